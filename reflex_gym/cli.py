@@ -1,0 +1,366 @@
+"""The ``reflex`` command line.
+
+Subcommands (``reflex COMMAND --help`` for each):
+
+* ``reflex world list``: the built-in worlds.
+* ``reflex world show WORLD --out world.png``: draw a world's ground truth.
+* ``reflex world generate --kind rooms|corridor|obstacles --seed N --out world.yaml``.
+* ``reflex world check WORLD``: reflector visibility and GDOP over the reachable free space.
+* ``reflex world place WORLD --out world.yaml``: place reflectors automatically.
+* ``reflex scan WORLD --pose X Y THETA --out scan.png``: one simulated S300 scan.
+* ``reflex map [WORLD] --out DIR``: scans at the world's reference poses into an occupancy map.
+
+``WORLD`` is a built-in name, a world file (``.yaml``) or a ROS map_server ``.yaml``.
+Poses on the command line are metres and degrees (counter-clockwise), world frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import __version__
+
+__all__ = ["main"]
+
+
+class CliError(Exception):
+    """An error to report to the user as ``reflex: error: ...`` with exit code 2."""
+
+
+def _load(name: str, seed: int = 0):
+    from .worlds import load_world
+
+    return load_world(name, seed=seed)
+
+
+def _cmd_world_list(args: argparse.Namespace) -> int:
+    from .worlds import BUILTIN_WORLDS, DEFAULT_WORLD
+
+    print(f"{'name':22s} {'size (m)':>12s} {'segments':>8s} {'reflectors':>10s}  description")
+    for name in BUILTIN_WORLDS:
+        w = _load(name)
+        x0, y0, x1, y1 = w.bounds
+        mark = " (default)" if name == DEFAULT_WORLD else ""
+        desc = w.description.split(". ")[0]
+        print(
+            f"{name:22s} {x1 - x0:5.1f} x {y1 - y0:4.1f} {len(w.segments):8d} "
+            f"{len(w.reflectors):10d}  {desc}{mark}"
+        )
+    print("\nAlso: any world file (.yaml), a ROS map_server .yaml, or `reflex world generate`.")
+    return 0
+
+
+def _cmd_world_show(args: argparse.Namespace) -> int:
+    from .render import draw_world, save_image
+
+    world = _load(args.world, args.seed)
+    canvas = draw_world(world)
+    out = save_image(canvas.image, args.out)
+    print(world.summary())
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_world_generate(args: argparse.Namespace) -> int:
+    from .world_format import save_world
+    from .world_generate import generate_world
+
+    world = generate_world(args.kind, args.seed, num_obstacles=args.num_obstacles)
+    out = Path(args.out) if args.out else Path(f"{world.name}.yaml")
+    save_world(world, out)
+    print(world.summary())
+    print(f"wrote {out}")
+    if args.png:
+        from .render import draw_world, save_image
+
+        print(f"wrote {save_image(draw_world(world).image, args.png)}")
+    return 0
+
+
+def _cmd_world_check(args: argparse.Namespace) -> int:
+    from .raster import rasterize_world
+    from .reflector_placement import evaluate_placement
+
+    world = _load(args.world, args.seed)
+    raster = rasterize_world(world, robot_radius_m=args.robot_radius)
+    report = evaluate_placement(
+        world,
+        raster=raster,
+        max_range_m=args.range,
+        sample_spacing_m=args.spacing,
+        robot_radius_m=args.robot_radius,
+    )
+    print(world.summary())
+    print(report.summary())
+    bad_poses = [
+        rp.label
+        for rp in world.reference_poses
+        if not raster.is_free_point(rp.pose.x_m, rp.pose.y_m, clearance_m=0.0)
+    ]
+    if world.reference_poses:
+        print(
+            f"reference poses in free space: {len(world.reference_poses) - len(bad_poses)}/"
+            f"{len(world.reference_poses)}"
+            + (f" (not: {', '.join(bad_poses)})" if bad_poses else "")
+        )
+    return 0 if report.ok and not bad_poses else 1
+
+
+def _cmd_world_place(args: argparse.Namespace) -> int:
+    from .reflector_placement import place_reflectors
+    from .world_format import save_world
+
+    world = _load(args.world, args.seed)
+    report = place_reflectors(
+        world,
+        diameter_m=args.diameter,
+        count=args.count,
+        seed=args.seed,
+        max_gdop=args.max_gdop,
+        max_range_m=args.range,
+    )
+    placed = world.with_reflectors(report.reflectors)
+    save_world(placed, args.out)
+    print(report.summary())
+    print(f"wrote {args.out}")
+    if args.png:
+        from .render import draw_world, save_image
+
+        print(f"wrote {save_image(draw_world(placed).image, args.png)}")
+    return 0 if report.ok else 1
+
+
+def _pose_from_args(values: Sequence[float]):
+    from .geometry import Pose2D, wrap_angle
+
+    x, y, theta_deg = (float(v) for v in values)
+    if not all(math.isfinite(v) for v in (x, y, theta_deg)):
+        raise CliError(f"--pose must be finite numbers, got {list(values)}")
+    return Pose2D(x, y, float(wrap_angle(math.radians(theta_deg))))
+
+
+def _noise(args: argparse.Namespace):
+    from .s300_sim import S300NoiseModel
+
+    return S300NoiseModel.noiseless() if args.noiseless else S300NoiseModel()
+
+
+def _cmd_scan(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .render import draw_scan, draw_world, save_image
+    from .s300_sim import SimulatedS300
+
+    world = _load(args.world, args.seed)
+    pose = _pose_from_args(args.pose)
+    sensor = SimulatedS300(world, noise=_noise(args), seed=args.seed)
+    scan = sensor.scan_at(pose)
+    canvas = draw_world(world, reference_poses=False)
+    draw_scan(canvas, scan, sensor.sensor_pose(pose))
+    out = save_image(canvas.image, args.out)
+    valid = scan.valid()
+    runs = np.flatnonzero(np.diff(np.concatenate([[0], scan.reflector.astype(np.int8), [0]])) != 0)
+    clusters = list(zip(runs[::2], runs[1::2] - 1, strict=True))
+    print(
+        f"scan at ({pose.x_m:.2f}, {pose.y_m:.2f}, {math.degrees(pose.heading_rad):.1f} deg) in {world.name}: "
+        f"{int(valid.sum())}/541 returns, range {scan.ranges_m[valid].min():.2f}..{scan.ranges_m[valid].max():.2f} m"
+        if valid.any()
+        else "no returns"
+    )
+    print(f"{len(clusters)} groups of reflector beams:")
+    for a, b in clusters:
+        ang = np.degrees(scan.angles_rad[a : b + 1]).mean()
+        print(
+            f"  beams {a}..{b} ({b - a + 1}): bearing {ang:+.1f} deg, range {scan.ranges_m[a : b + 1].min():.2f} m"
+        )
+    if args.words:
+        Path(args.words).write_bytes(scan.to_bytes())
+        print(f"wrote {args.words} (541 little-endian measurement words)")
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_map(args: argparse.Namespace) -> int:
+    from .occupancy import OccupancyGrid
+    from .raster import rasterize_world
+    from .render import draw_scan, draw_world, save_image
+    from .s300_sim import SimulatedS300
+    from .worlds import DEFAULT_WORLD
+
+    world = _load(args.world or DEFAULT_WORLD, args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.pose:
+        poses = [(f"pose {i + 1}", _pose_from_args(p)) for i, p in enumerate(args.pose)]
+    else:
+        steps = [rp for rp in world.reference_poses if rp.label.startswith("step")]
+        chosen = steps or list(world.reference_poses)
+        poses = [("start", world.start_pose)] + [
+            (rp.label, rp.pose) for rp in chosen if rp.pose != world.start_pose
+        ]
+    sensor = SimulatedS300(world, noise=_noise(args), seed=args.seed)
+    grid = OccupancyGrid(args.size, args.size, args.resolution)
+    map_frame = sensor.sensor_pose(poses[0][1])
+    to_map = map_frame.inverse()
+    canvas = draw_world(world, reference_poses=False)
+    raster = rasterize_world(world)
+    print(
+        f"{'pose':10s} {'x (m)':>7s} {'y (m)':>7s} {'theta (deg)':>11s} {'returns':>7s} {'searched':>9s}"
+    )
+    for label, pose in poses:
+        scan = sensor.scan_at(pose)
+        spose = sensor.sensor_pose(pose)
+        grid.update(scan, to_map.compose(spose))
+        draw_scan(canvas, scan, spose)
+        cov = grid.coverage(raster, map_frame)
+        print(
+            f"{label:10s} {pose.x_m:7.2f} {pose.y_m:7.2f} {math.degrees(pose.heading_rad):11.1f} "
+            f"{int(scan.valid().sum()):7d} {100 * cov.searched_fraction:8.1f}%"
+        )
+    cov = grid.coverage(raster, map_frame)
+    grid.save_png(out / "map.png")
+    grid.save_ros(out / "map")
+    save_image(canvas.image, out / "scans.png")
+    save_image(draw_world(world).image, out / "world.png")
+    summary = {
+        "world": world.name,
+        "poses": len(poses),
+        "resolution_m": grid.resolution_m,
+        "map_cells": list(grid.shape),
+        "cells": grid.counts(),
+        "searched_fraction": cov.searched_fraction,
+        "occupied_precision": cov.occupied_precision,
+        "occupied_recall": cov.occupied_recall,
+        "free_area_m2": cov.free_area_m2,
+        "searched_area_m2": cov.searched_area_m2,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    print(
+        f"searched {100 * cov.searched_fraction:.1f} % of {cov.free_area_m2:.1f} m^2 reachable free area; "
+        f"occupied precision {100 * cov.occupied_precision:.1f} %, recall {100 * cov.occupied_recall:.1f} %"
+    )
+    print(f"wrote {out}/map.png, map.pgm, map.yaml, scans.png, world.png, summary.json")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="reflex", description="reflex-gym: S300 + reflectors exploration"
+    )
+    p.add_argument("--version", action="version", version=f"reflex-gym {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    world = sub.add_parser("world", help="list, show, generate, check and place worlds")
+    wsub = world.add_subparsers(dest="world_command", required=True, metavar="ACTION")
+    wl = wsub.add_parser("list", help="the built-in worlds")
+    wl.set_defaults(func=_cmd_world_list)
+
+    ws = wsub.add_parser("show", help="draw a world's ground truth to PNG")
+    ws.add_argument("world", help="built-in name, world file or ROS map_server .yaml")
+    ws.add_argument("--out", default="world.png", help="PNG to write (default world.png)")
+    ws.add_argument("--seed", type=int, default=0, help="seed for automatic reflector placement")
+    ws.set_defaults(func=_cmd_world_show)
+
+    wg = wsub.add_parser("generate", help="a seeded procedural world")
+    wg.add_argument("--kind", choices=("rooms", "corridor", "obstacles"), default="rooms")
+    wg.add_argument("--seed", type=int, default=0)
+    wg.add_argument("--num-obstacles", type=int, default=None, help="obstacles kind: clutter count")
+    wg.add_argument("--out", default=None, help="world file to write (default gen-KIND-SEED.yaml)")
+    wg.add_argument("--png", default=None, help="also draw it to this PNG")
+    wg.set_defaults(func=_cmd_world_generate)
+
+    wc = wsub.add_parser("check", help="reflector visibility and GDOP over the reachable space")
+    wc.add_argument("world")
+    wc.add_argument(
+        "--range", type=float, default=None, help="visibility range, m (default: from diameter)"
+    )
+    wc.add_argument("--spacing", type=float, default=0.25, help="sample spacing, m")
+    wc.add_argument("--robot-radius", type=float, default=0.25, help="robot radius, m")
+    wc.add_argument("--seed", type=int, default=0)
+    wc.set_defaults(func=_cmd_world_check)
+
+    wp = wsub.add_parser("place", help="place reflectors automatically and write a world file")
+    wp.add_argument("world")
+    wp.add_argument("--out", required=True, help="world file to write")
+    wp.add_argument(
+        "--count", type=int, default=None, help="exactly this many (default: as needed)"
+    )
+    wp.add_argument("--diameter", type=float, default=0.08, help="reflector diameter, m")
+    wp.add_argument("--max-gdop", type=float, default=3.0)
+    wp.add_argument("--range", type=float, default=None, help="visibility range, m")
+    wp.add_argument("--png", default=None, help="also draw the result to this PNG")
+    wp.add_argument("--seed", type=int, default=0)
+    wp.set_defaults(func=_cmd_world_place)
+
+    sc = sub.add_parser("scan", help="one simulated S300 scan drawn over the world")
+    sc.add_argument("world")
+    sc.add_argument(
+        "--pose",
+        nargs=3,
+        type=float,
+        required=True,
+        metavar=("X", "Y", "THETA"),
+        help="robot pose: metres, metres, degrees CCW (world frame)",
+    )
+    sc.add_argument("--out", default="scan.png")
+    sc.add_argument("--seed", type=int, default=0, help="noise seed")
+    sc.add_argument("--noiseless", action="store_true", help="exact ranges, no dropouts")
+    sc.add_argument(
+        "--words", default=None, help="also write the 541 measurement words (1082 bytes)"
+    )
+    sc.set_defaults(func=_cmd_scan)
+
+    mp = sub.add_parser("map", help="build an occupancy map from scans at known poses")
+    mp.add_argument("world", nargs="?", default=None, help="default: the default world")
+    mp.add_argument(
+        "--pose",
+        nargs=3,
+        type=float,
+        action="append",
+        metavar=("X", "Y", "THETA"),
+        help="scan pose (repeatable); default: start + the world's reference poses",
+    )
+    mp.add_argument("--out", default="out/map", help="output folder (default out/map)")
+    mp.add_argument("--size", type=int, default=800, help="map size in cells (square)")
+    mp.add_argument("--resolution", type=float, default=0.05, help="cell size, m")
+    mp.add_argument("--seed", type=int, default=0)
+    mp.add_argument("--noiseless", action="store_true")
+    mp.set_defaults(func=_cmd_map)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``reflex`` console script; returns the exit code."""
+    from .occupancy import MapFormatError
+    from .rosmap import RosMapError
+    from .world_format import WorldFormatError
+    from .worlds import UnknownWorldError
+
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (
+        CliError,
+        WorldFormatError,
+        UnknownWorldError,
+        RosMapError,
+        MapFormatError,
+        ValueError,
+    ) as exc:
+        print(f"reflex: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("reflex: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

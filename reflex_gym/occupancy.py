@@ -1,0 +1,445 @@
+"""The thesis's three-state occupancy grid map (thesis 3.5.1).
+
+Cells hold one of three ``uint8`` values, the thesis's colours in grey levels: ``OCCUPIED = 0``
+(black, obstacle), ``UNKNOWN = 128`` (grey, unsearched), ``FREE = 255`` (white, searched).
+The default map is 800 x 800 cells of 5 cm (40 m x 40 m) with the map frame's origin, the
+sensor pose of the first scan (SPEC.md section 2), at its centre.
+
+Indexing: ``cells[iy, ix]``, rows growing with y (map frame x right, y up on screen). Cell
+``(iy, ix)`` covers ``[origin_x + ix*res, origin_x + (ix+1)*res)`` in x, likewise in y.
+Images (PNG, PGM) are written top row first, i.e. flipped, as ROS map_server expects.
+
+Update rule, per scan, from the sensor pose in the map frame (eqs. 3.11-3.13): every beam's
+hit point is transformed to the map frame; the cells of the Bresenham line from the sensor
+cell to the hit cell, hit cell excluded, become FREE; then every hit cell becomes OCCUPIED
+(so within one scan a neighbouring beam's free line never erases a hit). A beam with no
+return (``inf`` or beyond ``max_range_m``) clears its whole line up to ``max_range_m`` and
+marks nothing. With ``sticky_occupied=True`` (default) a FREE write never clears an OCCUPIED
+cell from an earlier scan: the world is static, and grazing beams would otherwise punch holes
+in walls that the occupied map check (85 % black along the boundary) needs closed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numba
+import numpy as np
+import yaml
+
+from .geometry import Pose2D
+from .scan import S300_ANGLES_RAD, S300_MAX_RANGE_M, Scan
+
+__all__ = [
+    "FREE",
+    "OCCUPIED",
+    "UNKNOWN",
+    "CoverageReport",
+    "MapFormatError",
+    "OccupancyGrid",
+    "bresenham_cells",
+]
+
+OCCUPIED = np.uint8(0)
+UNKNOWN = np.uint8(128)
+FREE = np.uint8(255)
+
+# ROS map_server trinary values for PGM files (negate: 0)
+_PGM_FREE = 254
+_PGM_OCCUPIED = 0
+_PGM_UNKNOWN = 205
+
+
+class MapFormatError(ValueError):
+    """A map file (PNG, PGM or map_server YAML) was refused; the message names it."""
+
+
+@numba.njit(cache=True, nogil=True)
+def _line_free(
+    cells: np.ndarray, x0: int, y0: int, x1: int, y1: int, include_end: bool, sticky: bool
+) -> None:
+    h, w = cells.shape
+    dx = abs(x1 - x0)
+    dy = -abs(y1 - y0)
+    sx = 1 if x0 < x1 else -1
+    sy = 1 if y0 < y1 else -1
+    err = dx + dy
+    x = x0
+    y = y0
+    while True:
+        at_end = x == x1 and y == y1
+        if at_end and not include_end:
+            break
+        if 0 <= x < w and 0 <= y < h:
+            if not (sticky and cells[y, x] == 0):
+                cells[y, x] = 255
+        if at_end:
+            break
+        e2 = 2 * err
+        if e2 >= dy:
+            err += dy
+            x += sx
+        if e2 <= dx:
+            err += dx
+            y += sy
+
+
+@numba.njit(cache=True, nogil=True)
+def _update_kernel(
+    cells: np.ndarray,
+    ranges: np.ndarray,
+    angles: np.ndarray,
+    sx: float,
+    sy: float,
+    heading: float,
+    max_range: float,
+    origin_x: float,
+    origin_y: float,
+    res: float,
+    sticky: bool,
+    hit_ix: np.ndarray,
+    hit_iy: np.ndarray,
+) -> int:
+    h, w = cells.shape
+    c0 = int(math.floor((sx - origin_x) / res))
+    r0 = int(math.floor((sy - origin_y) / res))
+    n_hits = 0
+    for k in range(ranges.shape[0]):
+        r = ranges[k]
+        hit = r <= max_range  # False for inf and NaN
+        if not hit:
+            r = max_range
+        a = heading + angles[k]
+        ex = sx + r * math.cos(a)
+        ey = sy + r * math.sin(a)
+        c1 = int(math.floor((ex - origin_x) / res))
+        r1 = int(math.floor((ey - origin_y) / res))
+        _line_free(cells, c0, r0, c1, r1, not hit, sticky)
+        if hit:
+            hit_ix[n_hits] = c1
+            hit_iy[n_hits] = r1
+            n_hits += 1
+    for i in range(n_hits):
+        if 0 <= hit_ix[i] < w and 0 <= hit_iy[i] < h:
+            cells[hit_iy[i], hit_ix[i]] = 0
+    return n_hits
+
+
+def bresenham_cells(x0: int, y0: int, x1: int, y1: int) -> list[tuple[int, int]]:
+    """Reference (pure Python) Bresenham line from ``(x0, y0)`` to ``(x1, y1)`` inclusive."""
+    out = []
+    dx, dy = abs(x1 - x0), -abs(y1 - y0)
+    sx, sy = (1 if x0 < x1 else -1), (1 if y0 < y1 else -1)
+    err = dx + dy
+    while True:
+        out.append((x0, y0))
+        if x0 == x1 and y0 == y1:
+            return out
+        e2 = 2 * err
+        if e2 >= dy:
+            err += dy
+            x0 += sx
+        if e2 <= dx:
+            err += dx
+            y0 += sy
+
+
+@dataclass(frozen=True)
+class CoverageReport:
+    """How a map compares with a world's ground truth.
+
+    Attributes:
+        searched_fraction: share of the reachable free area (free cells connected to the
+            start) that the map shows FREE.
+        occupied_precision: share of the map's OCCUPIED cells within one cell of a true
+            wall or obstacle cell.
+        occupied_recall: share of the true boundary cells (occupied cells next to the
+            reachable free area) within one cell of an OCCUPIED map cell.
+        free_area_m2, searched_area_m2: the two areas behind ``searched_fraction``.
+        false_free_fraction: share of the map's FREE cells that lie on true occupied cells.
+    """
+
+    searched_fraction: float
+    occupied_precision: float
+    occupied_recall: float
+    free_area_m2: float
+    searched_area_m2: float
+    false_free_fraction: float
+
+
+class OccupancyGrid:
+    """A three-state occupancy grid in the map frame.
+
+    Args:
+        width_cells, height_cells: size in cells (default 800 x 800).
+        resolution_m: cell size in metres (default 0.05).
+        origin_x_m, origin_y_m: map-frame coordinates of the lower-left corner of cell (0, 0);
+            default: the map frame's origin at the centre of the grid.
+        sticky_occupied: see the module docstring.
+    """
+
+    def __init__(
+        self,
+        width_cells: int = 800,
+        height_cells: int = 800,
+        resolution_m: float = 0.05,
+        origin_x_m: float | None = None,
+        origin_y_m: float | None = None,
+        sticky_occupied: bool = True,
+    ) -> None:
+        if width_cells < 1 or height_cells < 1:
+            raise ValueError("width_cells and height_cells must be >= 1")
+        if not (resolution_m > 0 and math.isfinite(resolution_m)):
+            raise ValueError(f"resolution_m must be > 0, got {resolution_m}")
+        self.resolution_m = float(resolution_m)
+        self.origin_x_m = (
+            -width_cells * resolution_m / 2 if origin_x_m is None else float(origin_x_m)
+        )
+        self.origin_y_m = (
+            -height_cells * resolution_m / 2 if origin_y_m is None else float(origin_y_m)
+        )
+        self.sticky_occupied = sticky_occupied
+        self.cells = np.full((height_cells, width_cells), UNKNOWN, dtype=np.uint8)
+        self._hit_ix = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
+        self._hit_iy = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
+
+    # -- geometry --------------------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(height_cells, width_cells)``."""
+        return self.cells.shape  # type: ignore[return-value]
+
+    def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
+        """``(iy, ix)`` of the cell holding map-frame point ``(x_m, y_m)``."""
+        return (
+            int(math.floor((y_m - self.origin_y_m) / self.resolution_m)),
+            int(math.floor((x_m - self.origin_x_m) / self.resolution_m)),
+        )
+
+    def cell_centre(self, iy: int, ix: int) -> tuple[float, float]:
+        """Map-frame ``(x_m, y_m)`` of the centre of cell ``(iy, ix)``."""
+        return (
+            self.origin_x_m + (ix + 0.5) * self.resolution_m,
+            self.origin_y_m + (iy + 0.5) * self.resolution_m,
+        )
+
+    # -- update ----------------------------------------------------------------------------
+    def update(
+        self, scan: Scan, sensor_pose: Pose2D, max_range_m: float = S300_MAX_RANGE_M
+    ) -> None:
+        """Integrate one scan taken at ``sensor_pose`` (map frame)."""
+        self.update_ranges(scan.ranges_m, scan.angles_rad, sensor_pose, max_range_m)
+
+    def update_ranges(
+        self,
+        ranges_m: np.ndarray,
+        angles_rad: np.ndarray,
+        sensor_pose: Pose2D,
+        max_range_m: float = S300_MAX_RANGE_M,
+    ) -> None:
+        """Integrate beams given as ranges (m, ``inf`` = no return) at sensor-frame angles."""
+        ranges = np.ascontiguousarray(ranges_m, dtype=np.float64)
+        angles = np.ascontiguousarray(angles_rad, dtype=np.float64)
+        if ranges.shape != angles.shape or ranges.ndim != 1:
+            raise ValueError("ranges_m and angles_rad must be 1-D arrays of one length")
+        if not all(
+            math.isfinite(v) for v in (sensor_pose.x_m, sensor_pose.y_m, sensor_pose.heading_rad)
+        ):
+            raise ValueError(f"sensor pose must be finite, got {sensor_pose}")
+        if len(ranges) > len(self._hit_ix):
+            self._hit_ix = np.empty(len(ranges), dtype=np.int64)
+            self._hit_iy = np.empty(len(ranges), dtype=np.int64)
+        _update_kernel(
+            self.cells,
+            ranges,
+            angles,
+            float(sensor_pose.x_m),
+            float(sensor_pose.y_m),
+            float(sensor_pose.heading_rad),
+            float(max_range_m),
+            self.origin_x_m,
+            self.origin_y_m,
+            self.resolution_m,
+            self.sticky_occupied,
+            self._hit_ix,
+            self._hit_iy,
+        )
+
+    # -- statistics ------------------------------------------------------------------------
+    def counts(self) -> dict[str, int]:
+        """Number of cells per state."""
+        return {
+            "occupied": int((self.cells == OCCUPIED).sum()),
+            "free": int((self.cells == FREE).sum()),
+            "unknown": int((self.cells == UNKNOWN).sum()),
+        }
+
+    def copy(self) -> OccupancyGrid:
+        """An independent copy."""
+        other = OccupancyGrid.__new__(OccupancyGrid)
+        other.__dict__.update(self.__dict__)
+        other.cells = self.cells.copy()
+        other._hit_ix = self._hit_ix.copy()
+        other._hit_iy = self._hit_iy.copy()
+        return other
+
+    def coverage(self, truth: GroundTruthRaster, map_pose_in_world: Pose2D) -> CoverageReport:
+        """Compare with ground truth; ``map_pose_in_world`` is the map frame in the world frame.
+
+        Each ground-truth cell centre is transformed into the map frame and looked up
+        (nearest cell); cells falling outside the map count as unknown.
+        """
+        h, w = truth.shape
+        iy, ix = np.mgrid[0:h, 0:w]
+        world_xy = truth.cell_centres_xy(iy.ravel(), ix.ravel())
+        map_xy = map_pose_in_world.inverse().transform_points(world_xy)
+        mc = np.floor((map_xy[:, 0] - self.origin_x_m) / self.resolution_m).astype(np.int64)
+        mr = np.floor((map_xy[:, 1] - self.origin_y_m) / self.resolution_m).astype(np.int64)
+        inside = (mc >= 0) & (mc < self.shape[1]) & (mr >= 0) & (mr < self.shape[0])
+        sampled = np.full(h * w, UNKNOWN, dtype=np.uint8)
+        sampled[inside] = self.cells[mr[inside], mc[inside]]
+        sampled = sampled.reshape(h, w)
+
+        free_truth = truth.free_connected
+        searched = (sampled == FREE) & free_truth
+        free_cells = int(free_truth.sum())
+        kernel = np.ones((3, 3), np.uint8)
+        occ_truth_dil = cv2.dilate(truth.occupied.astype(np.uint8), kernel) > 0
+        map_occ = sampled == OCCUPIED
+        map_occ_dil = cv2.dilate(map_occ.astype(np.uint8), kernel) > 0
+        # precision over the map's own occupied cells (not the resampled ones)
+        occ_r, occ_c = np.nonzero(self.cells == OCCUPIED)
+        if len(occ_r):
+            mxy = np.column_stack(
+                [
+                    self.origin_x_m + (occ_c + 0.5) * self.resolution_m,
+                    self.origin_y_m + (occ_r + 0.5) * self.resolution_m,
+                ]
+            )
+            wxy = map_pose_in_world.transform_points(mxy)
+            ty = np.floor((wxy[:, 1] - truth.origin_y_m) / truth.resolution_m).astype(np.int64)
+            tx = np.floor((wxy[:, 0] - truth.origin_x_m) / truth.resolution_m).astype(np.int64)
+            ok = (tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)
+            good = np.zeros(len(ty), dtype=bool)
+            good[ok] = occ_truth_dil[ty[ok], tx[ok]]
+            precision = float(good.mean())
+        else:
+            precision = 1.0
+        boundary = truth.boundary_occupied
+        n_boundary = int(boundary.sum())
+        recall = float((boundary & map_occ_dil).sum() / n_boundary) if n_boundary else 1.0
+        map_free = sampled == FREE
+        n_map_free = int(map_free.sum())
+        false_free = float((map_free & truth.occupied).sum() / n_map_free) if n_map_free else 0.0
+        area = truth.resolution_m**2
+        return CoverageReport(
+            searched_fraction=float(searched.sum() / free_cells) if free_cells else 0.0,
+            occupied_precision=precision,
+            occupied_recall=recall,
+            free_area_m2=free_cells * area,
+            searched_area_m2=float(searched.sum()) * area,
+            false_free_fraction=false_free,
+        )
+
+    # -- files -----------------------------------------------------------------------------
+    def to_image(self) -> np.ndarray:
+        """(H, W) uint8 grey image, top row = largest y (the thesis's colours)."""
+        return np.ascontiguousarray(self.cells[::-1])
+
+    def save_png(self, path: str | Path) -> Path:
+        """Write the map as an 8-bit grey PNG (black / grey / white)."""
+        path = Path(path)
+        if not cv2.imwrite(str(path), self.to_image()):
+            raise MapFormatError(f"{path}: could not write PNG")
+        return path
+
+    @classmethod
+    def from_image(
+        cls,
+        image: np.ndarray,
+        resolution_m: float = 0.05,
+        origin_x_m: float | None = None,
+        origin_y_m: float | None = None,
+        source: str = "<image>",
+    ) -> OccupancyGrid:
+        """Build a map from a grey image in the thesis's colours (0 / 128 / 255 only)."""
+        img = np.asarray(image)
+        if img.ndim != 2 or img.dtype != np.uint8:
+            raise MapFormatError(
+                f"{source}: expected an 8-bit single-channel image, got "
+                f"{img.dtype} with shape {img.shape}"
+            )
+        bad = ~np.isin(img, (OCCUPIED, UNKNOWN, FREE))
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise MapFormatError(
+                f"{source}: pixel (row {r}, column {c}) has value {img[r, c]}, "
+                "expected 0, 128 or 255"
+            )
+        grid = cls(img.shape[1], img.shape[0], resolution_m, origin_x_m, origin_y_m)
+        grid.cells[:] = img[::-1]
+        return grid
+
+    @classmethod
+    def load_png(cls, path: str | Path, resolution_m: float = 0.05) -> OccupancyGrid:
+        """Read a map PNG written by :meth:`save_png` (origin: centre of the image)."""
+        path = Path(path)
+        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise MapFormatError(f"{path}: not a readable image")
+        return cls.from_image(img, resolution_m, source=str(path))
+
+    def save_ros(self, path_stem: str | Path) -> tuple[Path, Path]:
+        """Write ROS map_server files ``STEM.pgm`` (binary P5) and ``STEM.yaml``.
+
+        Trinary encoding with ``negate: 0``: free 254, occupied 0, unknown 205; thresholds
+        0.65 / 0.196 classify them back exactly. ``origin`` is the lower-left cell corner.
+        """
+        stem = Path(path_stem)
+        pgm, yml = stem.with_suffix(".pgm"), stem.with_suffix(".yaml")
+        img = np.full(self.shape, _PGM_UNKNOWN, dtype=np.uint8)
+        img[self.cells == FREE] = _PGM_FREE
+        img[self.cells == OCCUPIED] = _PGM_OCCUPIED
+        img = img[::-1]
+        header = f"P5\n# reflex-gym occupancy grid, {self.resolution_m} m/cell\n{img.shape[1]} {img.shape[0]}\n255\n"
+        pgm.write_bytes(header.encode("ascii") + img.tobytes())
+        meta = {
+            "image": pgm.name,
+            "mode": "trinary",
+            "resolution": self.resolution_m,
+            "origin": [self.origin_x_m, self.origin_y_m, 0.0],
+            "negate": 0,
+            "occupied_thresh": 0.65,
+            "free_thresh": 0.196,
+        }
+        yml.write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
+        return pgm, yml
+
+    @classmethod
+    def load_ros(cls, yaml_path: str | Path) -> OccupancyGrid:
+        """Read a ROS map_server map (``.yaml`` + image) into three states.
+
+        Applies map_server's rule: ``p = (255 - v) / 255`` (or ``v / 255`` with ``negate``);
+        ``p > occupied_thresh`` -> OCCUPIED, ``p < free_thresh`` -> FREE, else UNKNOWN.
+        The map's origin yaw must be 0 (rotated maps are refused).
+        """
+        from .rosmap import read_map_server_yaml
+
+        meta = read_map_server_yaml(yaml_path)
+        grid = cls(
+            meta.occupied.shape[1],
+            meta.occupied.shape[0],
+            meta.resolution_m,
+            meta.origin_x_m,
+            meta.origin_y_m,
+        )
+        grid.cells[:] = UNKNOWN
+        grid.cells[meta.free] = FREE
+        grid.cells[meta.occupied] = OCCUPIED
+        return grid
+
+
+from .raster import GroundTruthRaster  # noqa: E402  (type used in annotations above)

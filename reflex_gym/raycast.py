@@ -1,0 +1,339 @@
+"""Exact-geometry ray casting of a fan of beams against segments and circles.
+
+Method: a polar z-buffer. All beams of a scan share one origin, so instead of testing every
+beam against every segment, each segment is projected once onto the beam fan: its two
+end-point bearings give the (at most 180 degree) arc it covers, and only the beams inside that
+arc (plus one beam of margin each side) are intersected with it, exactly, in floating point.
+Reflectors are circles, handled the same way with the arc ``bearing +- asin(r / d)``.
+The cost per scan is O(segments + beam-segment overlaps), i.e. it grows with the depth
+complexity of the scene, not with segments x beams. The kernels are compiled with numba
+(``cache=True``, so the compile cost of a few seconds is paid once per machine).
+
+Hit kinds written to ``kind_out``: ``-1`` no hit within ``max_range_m``, ``0`` plain surface,
+``1`` shiny surface (sets the S300 reflector bit, as polished metal does), ``2`` reflector.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = [
+    "HIT_NONE",
+    "HIT_REFLECTOR",
+    "HIT_SHINY",
+    "HIT_SURFACE",
+    "cast_fan",
+    "cast_fans",
+    "segments_block",
+]
+
+HIT_NONE = -1
+HIT_SURFACE = 0
+HIT_SHINY = 1
+HIT_REFLECTOR = 2
+
+_TWO_PI = 2.0 * math.pi
+
+
+@numba.njit(cache=True, fastmath=False, nogil=True)
+def _cast_fan_kernel(
+    ox: float,
+    oy: float,
+    heading: float,
+    angle_min: float,
+    angle_step: float,
+    max_range: float,
+    segments: np.ndarray,
+    segment_kinds: np.ndarray,
+    circles: np.ndarray,
+    cos_buf: np.ndarray,
+    sin_buf: np.ndarray,
+    range_out: np.ndarray,
+    kind_out: np.ndarray,
+    index_out: np.ndarray,
+) -> None:
+    n = range_out.shape[0]
+    base = heading + angle_min
+    for k in range(n):
+        a = base + angle_step * k
+        cos_buf[k] = math.cos(a)
+        sin_buf[k] = math.sin(a)
+        range_out[k] = max_range
+        kind_out[k] = -1
+        index_out[k] = -1
+    fan_end = angle_step * (n - 1)  # fan covers [0, fan_end] relative to base
+    inv_step = 1.0 / angle_step
+
+    for s in range(segments.shape[0]):
+        px = segments[s, 0] - ox
+        py = segments[s, 1] - oy
+        ex = segments[s, 2] - segments[s, 0]
+        ey = segments[s, 3] - segments[s, 1]
+        # range cull: distance from origin to the segment
+        ee = ex * ex + ey * ey
+        if ee > 0.0:
+            t = -(px * ex + py * ey) / ee
+            if t < 0.0:
+                t = 0.0
+            elif t > 1.0:
+                t = 1.0
+            cx = px + t * ex
+            cy = py + t * ey
+            if cx * cx + cy * cy > max_range * max_range:
+                continue
+        else:
+            continue
+        cross_pe = px * ey - py * ex
+        if cross_pe == 0.0:
+            continue  # origin on the segment's line: beams graze it, measure zero
+        a1 = math.atan2(py, px) - base
+        a2 = math.atan2(py + ey, px + ex) - base
+        d = a2 - a1
+        d = d - _TWO_PI * math.floor((d + math.pi) / _TWO_PI)  # wrap to [-pi, pi)
+        if d < 0.0:
+            start = a2
+            span = -d
+        else:
+            start = a1
+            span = d
+        start = start - _TWO_PI * math.floor(start / _TWO_PI)  # [0, 2pi)
+        kind = segment_kinds[s]
+        for shift in (-_TWO_PI, 0.0):
+            lo = start + shift
+            hi = lo + span
+            if hi < 0.0 or lo > fan_end:
+                continue
+            k0 = int(math.floor(lo * inv_step))
+            k1 = int(math.ceil(hi * inv_step))
+            if k0 < 0:
+                k0 = 0
+            if k1 > n - 1:
+                k1 = n - 1
+            for k in range(k0, k1 + 1):
+                dx = cos_buf[k]
+                dy = sin_buf[k]
+                den = dx * ey - dy * ex
+                if den == 0.0:
+                    continue
+                r = cross_pe / den
+                if r <= 0.0 or r >= range_out[k]:
+                    continue
+                u = (px * dy - py * dx) / den
+                if u < 0.0 or u > 1.0:
+                    continue
+                range_out[k] = r
+                kind_out[k] = kind
+                index_out[k] = s
+
+    for c in range(circles.shape[0]):
+        cx = circles[c, 0] - ox
+        cy = circles[c, 1] - oy
+        rad = circles[c, 2]
+        dist2 = cx * cx + cy * cy
+        if dist2 <= rad * rad:
+            continue  # origin inside the reflector
+        dist = math.sqrt(dist2)
+        if dist - rad > max_range:
+            continue
+        half = math.asin(rad / dist)
+        centre = math.atan2(cy, cx) - base
+        centre = centre - _TWO_PI * math.floor(centre / _TWO_PI)
+        cc = dist2 - rad * rad
+        for shift in (-_TWO_PI, 0.0):
+            lo = centre + shift - half
+            hi = centre + shift + half
+            if hi < 0.0 or lo > fan_end:
+                continue
+            k0 = int(math.floor(lo * inv_step))
+            k1 = int(math.ceil(hi * inv_step))
+            if k0 < 0:
+                k0 = 0
+            if k1 > n - 1:
+                k1 = n - 1
+            for k in range(k0, k1 + 1):
+                b = cos_buf[k] * cx + sin_buf[k] * cy
+                disc = b * b - cc
+                if disc < 0.0 or b <= 0.0:
+                    continue
+                r = b - math.sqrt(disc)
+                if r <= 0.0 or r >= range_out[k]:
+                    continue
+                range_out[k] = r
+                kind_out[k] = 2
+                index_out[k] = c
+
+
+@numba.njit(cache=True, nogil=True)
+def _cast_fans_kernel(
+    poses: np.ndarray,
+    angle_min: float,
+    angle_step: float,
+    max_range: float,
+    segments: np.ndarray,
+    segment_kinds: np.ndarray,
+    circles: np.ndarray,
+    range_out: np.ndarray,
+    kind_out: np.ndarray,
+    index_out: np.ndarray,
+) -> None:
+    n = range_out.shape[1]
+    cos_buf = np.empty(n)
+    sin_buf = np.empty(n)
+    for i in range(poses.shape[0]):
+        _cast_fan_kernel(
+            poses[i, 0],
+            poses[i, 1],
+            poses[i, 2],
+            angle_min,
+            angle_step,
+            max_range,
+            segments,
+            segment_kinds,
+            circles,
+            cos_buf,
+            sin_buf,
+            range_out[i],
+            kind_out[i],
+            index_out[i],
+        )
+
+
+def _as_geometry(
+    segments: np.ndarray, segment_kinds: np.ndarray | None, circles: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    seg = np.ascontiguousarray(segments, dtype=np.float64).reshape(-1, 4)
+    if segment_kinds is None:
+        kinds = np.zeros(seg.shape[0], dtype=np.int8)
+    else:
+        kinds = np.ascontiguousarray(segment_kinds, dtype=np.int8)
+        if kinds.shape != (seg.shape[0],):
+            raise ValueError("segment_kinds must have one entry per segment")
+    circ = (
+        np.zeros((0, 3))
+        if circles is None
+        else np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
+    )
+    return seg, kinds, circ
+
+
+def cast_fan(
+    origin_x_m: float,
+    origin_y_m: float,
+    heading_rad: float,
+    angle_min_rad: float,
+    angle_step_rad: float,
+    num_beams: int,
+    max_range_m: float,
+    segments: np.ndarray,
+    segment_kinds: np.ndarray | None = None,
+    circles: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cast ``num_beams`` rays from one origin, exactly.
+
+    Beam ``k`` points at ``heading_rad + angle_min_rad + k * angle_step_rad`` (world frame).
+    ``segments`` is (N, 4) ``[x1, y1, x2, y2]`` in metres, ``segment_kinds`` (N,) int8 with
+    ``HIT_SURFACE`` or ``HIT_SHINY``, ``circles`` (M, 3) ``[x, y, radius]`` reflectors.
+
+    Returns ``(range_m, kind, index)``: the range to the nearest hit (``max_range_m`` where
+    nothing is hit), the hit kind (``HIT_*``) and the index of the segment or circle hit.
+    The fan may span up to 360 degrees.
+    """
+    if angle_step_rad <= 0 or num_beams < 1:
+        raise ValueError("angle_step_rad must be > 0 and num_beams >= 1")
+    seg, kinds, circ = _as_geometry(segments, segment_kinds, circles)
+    rng = np.empty(num_beams)
+    kind = np.empty(num_beams, dtype=np.int8)
+    idx = np.empty(num_beams, dtype=np.int32)
+    _cast_fan_kernel(
+        float(origin_x_m),
+        float(origin_y_m),
+        float(heading_rad),
+        float(angle_min_rad),
+        float(angle_step_rad),
+        float(max_range_m),
+        seg,
+        kinds,
+        circ,
+        np.empty(num_beams),
+        np.empty(num_beams),
+        rng,
+        kind,
+        idx,
+    )
+    return rng, kind, idx
+
+
+def cast_fans(
+    poses_xyt: np.ndarray,
+    angle_min_rad: float,
+    angle_step_rad: float,
+    num_beams: int,
+    max_range_m: float,
+    segments: np.ndarray,
+    segment_kinds: np.ndarray | None = None,
+    circles: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Batch form of :func:`cast_fan` for (P, 3) origins ``[x_m, y_m, heading_rad]``.
+
+    Returns (P, num_beams) arrays. Runs on one core (the benchmark's per-core figure).
+    """
+    poses = np.ascontiguousarray(poses_xyt, dtype=np.float64).reshape(-1, 3)
+    seg, kinds, circ = _as_geometry(segments, segment_kinds, circles)
+    p = poses.shape[0]
+    rng = np.empty((p, num_beams))
+    kind = np.empty((p, num_beams), dtype=np.int8)
+    idx = np.empty((p, num_beams), dtype=np.int32)
+    _cast_fans_kernel(
+        poses,
+        float(angle_min_rad),
+        float(angle_step_rad),
+        float(max_range_m),
+        seg,
+        kinds,
+        circ,
+        rng,
+        kind,
+        idx,
+    )
+    return rng, kind, idx
+
+
+@numba.njit(cache=True, nogil=True)
+def _segments_block_kernel(
+    a: np.ndarray, b: np.ndarray, segments: np.ndarray, out: np.ndarray
+) -> None:
+    for i in range(a.shape[0]):
+        ax = a[i, 0]
+        ay = a[i, 1]
+        dx = b[i, 0] - ax
+        dy = b[i, 1] - ay
+        blocked = False
+        for s in range(segments.shape[0]):
+            px = segments[s, 0] - ax
+            py = segments[s, 1] - ay
+            ex = segments[s, 2] - segments[s, 0]
+            ey = segments[s, 3] - segments[s, 1]
+            den = dx * ey - dy * ex
+            if den == 0.0:
+                continue
+            t = (px * ey - py * ex) / den
+            u = (px * dy - py * dx) / den
+            if 0.0 < t < 1.0 and 0.0 <= u <= 1.0:
+                blocked = True
+                break
+        out[i] = blocked
+
+
+def segments_block(points_a: np.ndarray, points_b: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """(K,) bool: does any segment cross the open line of sight ``a[i] -> b[i]``?"""
+    a = np.ascontiguousarray(points_a, dtype=np.float64).reshape(-1, 2)
+    b = np.ascontiguousarray(points_b, dtype=np.float64).reshape(-1, 2)
+    if a.shape != b.shape:
+        raise ValueError("points_a and points_b must have the same shape")
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    seg = np.ascontiguousarray(segments, dtype=np.float64).reshape(-1, 4)
+    _segments_block_kernel(a, b, seg, out)
+    return out

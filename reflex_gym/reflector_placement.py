@@ -1,0 +1,302 @@
+"""Where to put reflectors: visibility and geometry over the free space a robot can reach.
+
+A robot localizes from at least three reflectors in line of sight (thesis 3.4). This module
+answers, for a world and a set of reflectors, "from where is that not so, and how good is the
+geometry?" (:func:`evaluate_placement`), and proposes a set that satisfies it
+(:func:`place_reflectors`).
+
+* Samples: centres of the cells the robot's centre can reach (``GroundTruthRaster.
+  robot_reachable``), thinned to a grid of ``sample_spacing_m``.
+* Visible: the straight line from a sample to the reflector centre crosses no wall or
+  obstacle edge (exact test), and the distance is at most ``max_range_m``, by default the
+  distance out to which the S300's 0.5 degree beams always hit a reflector of that diameter
+  (9.17 m for 8 cm, :func:`~reflex_gym.s300_sim.reflector_detection_range_m`).
+* GDOP: the geometric dilution of precision of a range fix from the visible reflectors,
+  ``sqrt(trace((H^T H)^-1))`` with ``H`` the unit vectors reflector -> robot. Three reflectors
+  120 degrees apart give 1.15; near-collinear ones give large values; fewer than two, inf.
+
+Placement is greedy: candidates on both sides of every wall and obstacle edge, 10 cm off the
+surface (a reflector on a bracket), jittered along the wall by the seeded generator so the
+layout has no symmetry that would make pairwise-distance matching ambiguous; pick the candidate
+that covers the most samples still short of ``min_visible``, then, while any sample's GDOP is
+above ``max_gdop``, the candidate that most reduces the number of such samples.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .raster import DEFAULT_ROBOT_RADIUS_M, GroundTruthRaster, rasterize_world
+from .raycast import segments_block
+from .s300_sim import reflector_detection_range_m
+from .world import DEFAULT_REFLECTOR_DIAMETER_M, Reflector, World
+
+_DEFICIT_WEIGHT = 40.0
+_GDOP_CAP = 20.0
+
+__all__ = ["PlacementReport", "evaluate_placement", "gdop", "place_reflectors"]
+
+
+@dataclass(frozen=True)
+class PlacementReport:
+    """Visibility and geometry of a reflector set over the reachable free space.
+
+    Attributes:
+        reflectors: the reflectors evaluated (or placed).
+        num_samples: free-space sample points checked.
+        sample_spacing_m: their spacing.
+        max_range_m: the visibility range used.
+        min_visible: the fewest reflectors visible from any sample.
+        fraction_below_min: share of samples that see fewer than ``required_visible``.
+        required_visible: the requirement (3 for trilateration).
+        worst_gdop, p95_gdop, median_gdop: GDOP over the samples (inf where < 2 visible).
+        worst_sample_xy: the sample with the worst GDOP (world frame, metres).
+    """
+
+    reflectors: tuple[Reflector, ...]
+    num_samples: int
+    sample_spacing_m: float
+    max_range_m: float
+    min_visible: int
+    fraction_below_min: float
+    required_visible: int
+    worst_gdop: float
+    p95_gdop: float
+    median_gdop: float
+    worst_sample_xy: tuple[float, float]
+
+    @property
+    def ok(self) -> bool:
+        """True when every sample sees at least ``required_visible`` reflectors."""
+        return self.min_visible >= self.required_visible
+
+    def summary(self) -> str:
+        """Human-readable two lines."""
+        return (
+            f"{len(self.reflectors)} reflectors, {self.num_samples} free-space samples at "
+            f"{self.sample_spacing_m:.2f} m, range {self.max_range_m:.2f} m: fewest visible "
+            f"{self.min_visible} (need {self.required_visible}; "
+            f"{100 * self.fraction_below_min:.1f} % of samples short)\n"
+            f"GDOP median {self.median_gdop:.2f}, p95 {self.p95_gdop:.2f}, worst "
+            f"{self.worst_gdop:.2f} at ({self.worst_sample_xy[0]:.2f}, {self.worst_sample_xy[1]:.2f}) m"
+        )
+
+
+def gdop(robot_xy: np.ndarray, reflectors_xy: np.ndarray) -> float:
+    """GDOP of a range-only 2-D fix at ``robot_xy`` from (K, 2) ``reflectors_xy``."""
+    d = np.asarray(robot_xy, float)[None, :] - np.asarray(reflectors_xy, float).reshape(-1, 2)
+    n = np.linalg.norm(d, axis=1)
+    if len(n) < 2 or np.any(n == 0):
+        return math.inf
+    u = d / n[:, None]
+    return _gdop_from_info(
+        float((u[:, 0] ** 2).sum()), float((u[:, 0] * u[:, 1]).sum()), float((u[:, 1] ** 2).sum())
+    )
+
+
+def _gdop_from_info(a: float | np.ndarray, b: float | np.ndarray, c: float | np.ndarray):
+    det = np.asarray(a) * c - np.asarray(b) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.sqrt((np.asarray(a) + c) / det)
+    out = np.where(det > 1e-9, out, np.inf)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def _samples(raster: GroundTruthRaster, spacing_m: float) -> tuple[np.ndarray, float]:
+    step = max(1, int(round(spacing_m / raster.resolution_m)))
+    mask = np.zeros_like(raster.robot_reachable)
+    mask[step // 2 :: step, step // 2 :: step] = True
+    iy, ix = np.nonzero(raster.robot_reachable & mask)
+    if len(iy) == 0:  # tiny reachable region: take all of it
+        iy, ix = np.nonzero(raster.robot_reachable)
+    return raster.cell_centres_xy(iy, ix), step * raster.resolution_m
+
+
+def _visibility(
+    samples: np.ndarray, points: np.ndarray, world: World, max_range_m: float
+) -> np.ndarray:
+    s, p = len(samples), len(points)
+    vis = np.zeros((s, p), dtype=bool)
+    if s == 0 or p == 0:
+        return vis
+    d = np.linalg.norm(samples[:, None, :] - points[None, :, :], axis=2)
+    si, pi = np.nonzero(d <= max_range_m)
+    if len(si):
+        blocked = segments_block(samples[si], points[pi], world.segments)
+        vis[si[~blocked], pi[~blocked]] = True
+    return vis
+
+
+def _info_terms(samples: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, ...]:
+    d = samples[:, None, :] - points[None, :, :]
+    n = np.linalg.norm(d, axis=2)
+    n[n == 0] = np.inf
+    ux, uy = d[..., 0] / n, d[..., 1] / n
+    return (ux * ux).astype(np.float32), (ux * uy).astype(np.float32), (uy * uy).astype(np.float32)
+
+
+def evaluate_placement(
+    world: World,
+    reflectors: tuple[Reflector, ...] | list[Reflector] | None = None,
+    *,
+    required_visible: int = 3,
+    max_range_m: float | None = None,
+    sample_spacing_m: float = 0.25,
+    robot_radius_m: float = DEFAULT_ROBOT_RADIUS_M,
+    raster: GroundTruthRaster | None = None,
+) -> PlacementReport:
+    """Check ``reflectors`` (default: the world's own) over the reachable free space."""
+    refl = tuple(world.reflectors if reflectors is None else reflectors)
+    if max_range_m is None:
+        diam = min((r.diameter_m for r in refl), default=DEFAULT_REFLECTOR_DIAMETER_M)
+        max_range_m = reflector_detection_range_m(diam)
+    raster = raster or rasterize_world(world, robot_radius_m=robot_radius_m)
+    samples, spacing = _samples(raster, sample_spacing_m)
+    pts = np.array([[r.x_m, r.y_m] for r in refl], dtype=float).reshape(-1, 2)
+    vis = _visibility(samples, pts, world, max_range_m)
+    return _report(refl, samples, spacing, max_range_m, vis, pts, required_visible)
+
+
+def _report(refl, samples, spacing, max_range_m, vis, pts, required_visible) -> PlacementReport:
+    counts = vis.sum(axis=1) if len(samples) else np.zeros(0, int)
+    if len(pts) and len(samples):
+        a, b, c = _info_terms(samples, pts)
+        g = _gdop_from_info((a * vis).sum(1), (b * vis).sum(1), (c * vis).sum(1))
+    else:
+        g = np.full(len(samples), np.inf)
+    g = np.atleast_1d(g)
+    worst_i = int(np.argmax(g)) if len(g) else 0
+    return PlacementReport(
+        reflectors=tuple(refl),
+        num_samples=len(samples),
+        sample_spacing_m=spacing,
+        max_range_m=float(max_range_m),
+        min_visible=int(counts.min()) if len(counts) else 0,
+        fraction_below_min=float((counts < required_visible).mean()) if len(counts) else 1.0,
+        required_visible=required_visible,
+        worst_gdop=float(g.max()) if len(g) else math.inf,
+        p95_gdop=float(np.percentile(g, 95)) if len(g) else math.inf,
+        median_gdop=float(np.median(g)) if len(g) else math.inf,
+        worst_sample_xy=(float(samples[worst_i, 0]), float(samples[worst_i, 1]))
+        if len(samples)
+        else (math.nan, math.nan),
+    )
+
+
+def _candidates(
+    world: World,
+    raster: GroundTruthRaster,
+    diameter_m: float,
+    spacing_m: float,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    offset = diameter_m / 2 + 0.06
+    out = []
+    for x1, y1, x2, y2 in world.segments:
+        dx, dy = x2 - x1, y2 - y1
+        length = math.hypot(dx, dy)
+        if length < 1e-6:
+            continue
+        tx, ty = dx / length, dy / length
+        n = max(1, int(length // spacing_m))
+        ts = (np.arange(n) + 0.5 + rng.uniform(-0.35, 0.35, n)) * (length / n)
+        for side in (-1.0, 1.0):
+            nx, ny = -ty * side * offset, tx * side * offset
+            for t in ts:
+                out.append((x1 + tx * t + nx, y1 + ty * t + ny))
+    pts = np.array(out, dtype=float).reshape(-1, 2)
+    if len(pts) == 0:
+        return pts
+    # inside the explored free region and clear of every surface
+    iy = np.floor((pts[:, 1] - raster.origin_y_m) / raster.resolution_m).astype(int)
+    ix = np.floor((pts[:, 0] - raster.origin_x_m) / raster.resolution_m).astype(int)
+    h, w = raster.shape
+    ok = (iy >= 0) & (iy < h) & (ix >= 0) & (ix < w)
+    ok[ok] = raster.free_connected[iy[ok], ix[ok]]
+    pts = pts[ok]
+    seg = world.segments
+    p = pts[:, None, :]
+    a, b = seg[None, :, :2], seg[None, :, 2:]
+    ab = b - a
+    t = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0, 1)
+    dist = np.linalg.norm(p - (a + t[..., None] * ab), axis=-1).min(axis=1)
+    return pts[dist >= diameter_m / 2 + 0.03]
+
+
+def place_reflectors(
+    world: World,
+    *,
+    diameter_m: float = DEFAULT_REFLECTOR_DIAMETER_M,
+    required_visible: int = 3,
+    max_gdop: float = 3.0,
+    max_range_m: float | None = None,
+    count: int | None = None,
+    max_reflectors: int = 400,
+    min_separation_m: float = 0.8,
+    sample_spacing_m: float = 0.25,
+    candidate_spacing_m: float = 0.5,
+    robot_radius_m: float = DEFAULT_ROBOT_RADIUS_M,
+    seed: int = 0,
+) -> PlacementReport:
+    """Propose reflectors on the walls of ``world`` (its own reflectors are ignored).
+
+    With ``count`` given, exactly that many are placed (best effort if it is too few);
+    otherwise as many as needed, at most ``max_reflectors``. Returns the report of the set.
+    """
+    rng = np.random.default_rng(seed)
+    if max_range_m is None:
+        max_range_m = reflector_detection_range_m(diameter_m)
+    raster = rasterize_world(world, robot_radius_m=robot_radius_m)
+    area = float(raster.robot_reachable.sum()) * raster.resolution_m**2
+    spacing = max(sample_spacing_m, math.sqrt(area / 4000.0))
+    samples, spacing = _samples(raster, spacing)
+    cand = _candidates(world, raster, diameter_m, candidate_spacing_m, rng)
+    if len(cand) > 1500:
+        cand = cand[rng.choice(len(cand), 1500, replace=False)]
+    vis = _visibility(samples, cand, world, max_range_m)
+    a, b, c = _info_terms(samples, cand)
+    limit = count if count is not None else max_reflectors
+    chosen: list[int] = []
+    available = np.ones(len(cand), dtype=bool)
+    cnt = np.zeros(len(samples), dtype=np.int32)
+    ia = np.zeros(len(samples), np.float64)
+    ib = np.zeros(len(samples), np.float64)
+    ic = np.zeros(len(samples), np.float64)
+
+    def take(j: int) -> None:
+        nonlocal ia, ib, ic
+        chosen.append(j)
+        v = vis[:, j]
+        cnt[v] += 1
+        ia = ia + a[:, j] * v
+        ib = ib + b[:, j] * v
+        ic = ic + c[:, j] * v
+        close = np.linalg.norm(cand - cand[j], axis=1) < min_separation_m
+        available[close] = False
+
+    def cost(count_: np.ndarray, g: np.ndarray) -> np.ndarray:
+        deficit = np.maximum(required_visible - count_, 0)
+        spare = np.maximum(required_visible + 1 - count_, 0)
+        return _DEFICIT_WEIGHT * deficit + 0.5 * spare + np.minimum(g, _GDOP_CAP)
+
+    while len(chosen) < limit and available.any():
+        g_now = np.atleast_1d(_gdop_from_info(ia, ib, ic))
+        done = (cnt >= required_visible).all() and (g_now <= max_gdop).all()
+        if done and count is None:
+            break
+        cost_now = cost(cnt, g_now).sum()
+        g_new = _gdop_from_info(ia[:, None] + a, ib[:, None] + b, ic[:, None] + c)
+        g_new = np.where(vis, g_new, g_now[:, None])
+        cost_new = cost(cnt[:, None] + vis, g_new).sum(axis=0)
+        score = cost_now - cost_new
+        score[~available] = -np.inf
+        j = int(np.argmax(score))
+        if not np.isfinite(score[j]) or (count is None and score[j] <= 1e-9):
+            break
+        take(j)
+    refl = tuple(Reflector(float(cand[j, 0]), float(cand[j, 1]), diameter_m) for j in chosen)
+    pts = cand[chosen].reshape(-1, 2)
+    return _report(refl, samples, spacing, max_range_m, vis[:, chosen], pts, required_visible)

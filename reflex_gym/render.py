@@ -1,0 +1,202 @@
+"""Pictures of worlds, scans and maps, drawn with OpenCV (no matplotlib needed).
+
+Images are BGR uint8 arrays with the world's +y pointing up; ``Canvas`` maps metres to
+pixels. Colours: walls black, obstacles dark grey, shiny surfaces orange, reflectors blue
+discs, the start pose a blue square with a heading tick, scan beams light red, beams that
+carry the reflector bit green, hit points red.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .geometry import Pose2D
+from .scan import S300_ANGLES_RAD, Scan
+from .world import World
+
+__all__ = ["Canvas", "draw_scan", "draw_world", "save_image"]
+
+_WALL = (0, 0, 0)
+_OBSTACLE = (90, 90, 90)
+_SHINY = (0, 140, 255)
+_REFLECTOR = (200, 80, 0)
+_POSE = (255, 0, 0)
+_BEAM = (190, 190, 255)
+_BEAM_REFLECTOR = (0, 170, 0)
+_HIT = (0, 0, 220)
+_TEXT = (40, 40, 40)
+
+
+@dataclass
+class Canvas:
+    """A white image covering a world rectangle at ``pixels_per_m``."""
+
+    x_min_m: float
+    y_min_m: float
+    x_max_m: float
+    y_max_m: float
+    pixels_per_m: float = 80.0
+    image: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        w = max(1, int(math.ceil((self.x_max_m - self.x_min_m) * self.pixels_per_m)))
+        h = max(1, int(math.ceil((self.y_max_m - self.y_min_m) * self.pixels_per_m)))
+        if w * h > 40_000_000:
+            raise ValueError(f"image of {w}x{h} pixels is too large; lower pixels_per_m")
+        if self.image is None:
+            self.image = np.full((h, w, 3), 255, dtype=np.uint8)
+
+    @classmethod
+    def for_world(cls, world: World, margin_m: float = 0.5, max_pixels: int = 1600) -> Canvas:
+        """A canvas holding ``world`` with ``margin_m``, at most ``max_pixels`` on its long side."""
+        x0, y0, x1, y1 = world.bounds
+        span = max(x1 - x0, y1 - y0) + 2 * margin_m
+        ppm = min(100.0, max_pixels / span)
+        return cls(x0 - margin_m, y0 - margin_m, x1 + margin_m, y1 + margin_m, ppm)
+
+    def px(self, xy: np.ndarray) -> np.ndarray:
+        """(N, 2) metres -> (N, 2) int32 pixel coordinates (column, row)."""
+        p = np.asarray(xy, dtype=float).reshape(-1, 2)
+        col = (p[:, 0] - self.x_min_m) * self.pixels_per_m
+        row = (self.y_max_m - p[:, 1]) * self.pixels_per_m
+        return np.round(np.column_stack([col, row])).astype(np.int32)
+
+    def radius_px(self, r_m: float) -> int:
+        """A length in metres as pixels (at least 1)."""
+        return max(1, int(round(r_m * self.pixels_per_m)))
+
+
+def _draw_pose(
+    canvas: Canvas, pose: Pose2D, colour: tuple[int, int, int], size_m: float = 0.15
+) -> None:
+    img = canvas.image
+    c = canvas.px([[pose.x_m, pose.y_m]])[0]
+    h = canvas.radius_px(size_m)
+    cv2.rectangle(img, tuple(int(v) for v in c - h), tuple(int(v) for v in c + h), colour, 2)
+    tip = canvas.px(
+        [
+            [
+                pose.x_m + 2.5 * size_m * math.cos(pose.heading_rad),
+                pose.y_m + 2.5 * size_m * math.sin(pose.heading_rad),
+            ]
+        ]
+    )[0]
+    cv2.line(img, tuple(int(v) for v in c), tuple(int(v) for v in tip), colour, 2, cv2.LINE_AA)
+
+
+def draw_world(
+    world: World, canvas: Canvas | None = None, *, labels: bool = True, reference_poses: bool = True
+) -> Canvas:
+    """Draw ``world``'s ground truth: walls, obstacles, shiny surfaces, reflectors, start."""
+    canvas = canvas or Canvas.for_world(world)
+    img = canvas.image
+    thick = max(2, canvas.radius_px(0.03))
+    for o in world.obstacles:
+        cv2.fillPoly(img, [canvas.px(o)], _OBSTACLE, cv2.LINE_AA)
+    for w in world.walls:
+        cv2.polylines(img, [canvas.px(w)], False, _WALL, thick, cv2.LINE_AA)
+    for s in world.shiny:
+        cv2.polylines(img, [canvas.px(s)], False, _SHINY, thick, cv2.LINE_AA)
+    for r in world.reflectors:
+        c = canvas.px([[r.x_m, r.y_m]])[0]
+        cv2.circle(
+            img,
+            (int(c[0]), int(c[1])),
+            max(3, canvas.radius_px(r.radius_m)),
+            _REFLECTOR,
+            -1,
+            cv2.LINE_AA,
+        )
+    if reference_poses:
+        for rp in world.reference_poses:
+            c = canvas.px([[rp.pose.x_m, rp.pose.y_m]])[0]
+            cv2.circle(img, (int(c[0]), int(c[1])), 4, (0, 120, 0), 1, cv2.LINE_AA)
+            if labels:
+                cv2.putText(
+                    img,
+                    rp.label,
+                    (int(c[0]) + 6, int(c[1]) - 6),
+                    cv2.FONT_HERSHEY_SIMPLEX,
+                    0.4,
+                    (0, 110, 0),
+                    1,
+                    cv2.LINE_AA,
+                )
+    _draw_pose(canvas, world.start_pose, _POSE)
+    if labels:
+        _scale_bar(canvas)
+        cv2.putText(
+            img,
+            f"{world.name}: {len(world.reflectors)} reflectors",
+            (10, 22),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.6,
+            _TEXT,
+            1,
+            cv2.LINE_AA,
+        )
+    return canvas
+
+
+def _scale_bar(canvas: Canvas) -> None:
+    img = canvas.image
+    h = img.shape[0]
+    length = canvas.radius_px(1.0)
+    cv2.line(img, (10, h - 12), (10 + length, h - 12), _TEXT, 2)
+    cv2.putText(
+        img, "1 m", (14 + length, h - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.45, _TEXT, 1, cv2.LINE_AA
+    )
+
+
+def draw_scan(
+    canvas: Canvas,
+    scan: Scan,
+    sensor_pose: Pose2D,
+    *,
+    max_range_m: float = 29.96,
+    no_return_length_m: float = 1.0,
+) -> Canvas:
+    """Overlay ``scan`` taken at ``sensor_pose`` (world frame): beams, hits, reflector beams."""
+    img = canvas.image
+    origin = canvas.px([[sensor_pose.x_m, sensor_pose.y_m]])[0]
+    ang = sensor_pose.heading_rad + S300_ANGLES_RAD
+    valid = scan.valid(max_range_m)
+    r = np.where(valid, scan.ranges_m, no_return_length_m)
+    ends = np.column_stack([sensor_pose.x_m + r * np.cos(ang), sensor_pose.y_m + r * np.sin(ang)])
+    ends_px = canvas.px(ends)
+    o = (int(origin[0]), int(origin[1]))
+    for k in range(len(r)):
+        if not scan.reflector[k]:
+            colour = _BEAM if valid[k] else (225, 225, 225)
+            cv2.line(img, o, (int(ends_px[k, 0]), int(ends_px[k, 1])), colour, 1, cv2.LINE_AA)
+    for k in np.flatnonzero(scan.reflector):
+        cv2.line(img, o, (int(ends_px[k, 0]), int(ends_px[k, 1])), _BEAM_REFLECTOR, 2, cv2.LINE_AA)
+    for k in np.flatnonzero(valid):
+        cv2.circle(img, (int(ends_px[k, 0]), int(ends_px[k, 1])), 2, _HIT, -1)
+    _draw_pose(canvas, sensor_pose, _POSE)
+    n_refl = int(scan.reflector.sum())
+    cv2.putText(
+        img,
+        f"scan {scan.scan_number}: {int(valid.sum())}/541 returns, {n_refl} beams with reflector bit",
+        (10, 44),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.5,
+        _TEXT,
+        1,
+        cv2.LINE_AA,
+    )
+    return canvas
+
+
+def save_image(image: np.ndarray, path: str | Path) -> Path:
+    """Write an image; the format follows the suffix (``.png``). Creates parent folders."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(path), image):
+        raise OSError(f"{path}: could not write image (unsupported suffix?)")
+    return path

@@ -1,0 +1,165 @@
+"""The simulated SICK S300: exact ray casting against a world, with a seeded noise model.
+
+Noise model (all per beam, independent, drawn from the sensor's own ``numpy`` Generator):
+
+====================  =========  ==============================================================
+parameter             default    effect
+====================  =========  ==============================================================
+range_sigma_m         0.01       Gaussian range noise added to the exact range, before the range
+                                 is rounded to whole centimetres as the S300 reports it
+dropout_probability   0.0        a beam returns nothing (range ``inf``, no reflector bit); off by
+                                 default because a no-return beam clears free space out to the
+                                 max range (thesis rule), drawing streaks through walls; set it
+                                 (e.g. 0.005) to test robustness
+reflector_miss_prob.  0.0        a beam on a reflector returns its range without the bit
+max_range_m           29.96      echoes beyond this are "no return" (``inf``)
+====================  =========  ==============================================================
+
+Beams are ideal rays (no divergence): a reflector of diameter d at distance D is hit by about
+``2*asin(d/2D) / 0.5 deg`` beams, so an 8 cm reflector is hit by at least one beam out to
+9.17 m (:func:`reflector_detection_range_m`). Shiny surfaces (``World.shiny``) set the
+reflector bit like a reflector does.
+
+The sensor may be mounted off the robot centre: ``mount`` is the sensor pose in the robot
+(base) frame. Time advances by the 40 ms scan period per scan.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import Pose2D
+from .raycast import HIT_REFLECTOR, HIT_SHINY, cast_fan
+from .scan import (
+    S300_ANGLE_MIN_RAD,
+    S300_ANGLE_STEP_RAD,
+    S300_MAX_RANGE_M,
+    S300_NUM_BEAMS,
+    S300_SCAN_PERIOD_S,
+    Scan,
+)
+from .world import World
+
+__all__ = ["S300NoiseModel", "SimulatedS300", "reflector_detection_range_m"]
+
+
+@dataclass(frozen=True)
+class S300NoiseModel:
+    """Parameters of the simulated scanner's noise (see module docstring)."""
+
+    range_sigma_m: float = 0.01
+    dropout_probability: float = 0.0
+    reflector_miss_probability: float = 0.0
+    max_range_m: float = S300_MAX_RANGE_M
+
+    def __post_init__(self) -> None:
+        if not (self.range_sigma_m >= 0 and math.isfinite(self.range_sigma_m)):
+            raise ValueError(f"range_sigma_m must be >= 0, got {self.range_sigma_m}")
+        for name in ("dropout_probability", "reflector_miss_probability"):
+            p = getattr(self, name)
+            if not 0.0 <= p <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {p}")
+        if not 0 < self.max_range_m <= 81.9:
+            raise ValueError(f"max_range_m must be in (0, 81.9], got {self.max_range_m}")
+
+    @classmethod
+    def noiseless(cls) -> S300NoiseModel:
+        """Exact ranges (still rounded to cm), no dropouts."""
+        return cls(range_sigma_m=0.0, dropout_probability=0.0)
+
+
+def reflector_detection_range_m(
+    diameter_m: float, beam_step_rad: float = S300_ANGLE_STEP_RAD
+) -> float:
+    """Largest distance (m) at which a cylinder of ``diameter_m`` always catches >= 1 beam.
+
+    The cylinder subtends ``2*asin(r/D)``; it holds at least one beam while that is at least
+    the beam step, i.e. ``D <= r / sin(step/2)``.
+    """
+    return (diameter_m / 2.0) / math.sin(beam_step_rad / 2.0)
+
+
+class SimulatedS300:
+    """A simulated S300 looking at ``world``; implements :class:`reflex_gym.protocols.Lidar`.
+
+    Args:
+        world: ground truth.
+        noise: the noise model (default :class:`S300NoiseModel`).
+        mount: sensor pose in the robot frame (default: at the robot centre, facing forward).
+        seed: seed of the noise generator; the same seed gives the same scans.
+    """
+
+    scan_period_s: float = S300_SCAN_PERIOD_S
+
+    def __init__(
+        self,
+        world: World,
+        noise: S300NoiseModel | None = None,
+        mount: Pose2D | None = None,
+        seed: int | None = None,
+    ) -> None:
+        self.world = world
+        self.noise = noise or S300NoiseModel()
+        self.mount = mount or Pose2D(0.0, 0.0, 0.0)
+        self.rng = np.random.default_rng(seed)
+        self.time_s = 0.0
+        self.scan_number = 0
+        self.robot_pose = world.start_pose
+        self._segments = np.ascontiguousarray(world.segments)
+        self._kinds = np.ascontiguousarray(world.segment_kinds)
+        self._circles = np.ascontiguousarray(world.reflector_circles)
+
+    def sensor_pose(self, robot_pose: Pose2D | None = None) -> Pose2D:
+        """World-frame pose of the sensor for ``robot_pose`` (default: the current pose)."""
+        return (robot_pose or self.robot_pose).compose(self.mount)
+
+    def exact_ranges(self, sensor_pose: Pose2D) -> tuple[np.ndarray, np.ndarray]:
+        """Noise-free ranges (m, ``inf`` beyond max range) and hit kinds for a sensor pose."""
+        rng, kind, _ = cast_fan(
+            sensor_pose.x_m,
+            sensor_pose.y_m,
+            sensor_pose.heading_rad,
+            S300_ANGLE_MIN_RAD,
+            S300_ANGLE_STEP_RAD,
+            S300_NUM_BEAMS,
+            self.noise.max_range_m,
+            self._segments,
+            self._kinds,
+            self._circles,
+        )
+        rng = np.where(kind < 0, np.inf, rng)
+        return rng, kind
+
+    def scan_at(self, robot_pose: Pose2D, timestamp_s: float | None = None) -> Scan:
+        """One noisy scan with the robot at ``robot_pose`` (world frame); advances the counter."""
+        sensor = self.sensor_pose(robot_pose)
+        exact, kind = self.exact_ranges(sensor)
+        nm = self.noise
+        hit = np.isfinite(exact)
+        noisy = exact.copy()
+        if nm.range_sigma_m > 0:
+            noisy[hit] += self.rng.normal(0.0, nm.range_sigma_m, int(hit.sum()))
+        noisy[hit] = np.maximum(np.rint(noisy[hit] * 100.0), 0.0) / 100.0
+        noisy[noisy > nm.max_range_m] = np.inf
+        flags = (kind == HIT_REFLECTOR) | (kind == HIT_SHINY)
+        if nm.reflector_miss_probability > 0:
+            flags &= self.rng.random(S300_NUM_BEAMS) >= nm.reflector_miss_probability
+        if nm.dropout_probability > 0:
+            drop = self.rng.random(S300_NUM_BEAMS) < nm.dropout_probability
+            noisy[drop] = np.inf
+            flags &= ~drop
+        flags &= np.isfinite(noisy)
+        if timestamp_s is None:
+            timestamp_s = self.time_s
+        scan = Scan(noisy, flags, timestamp_s=timestamp_s, scan_number=self.scan_number)
+        self.scan_number += 1
+        return scan
+
+    def read_scan(self) -> Scan:
+        """The next scan at the current ``robot_pose``; simulated time advances 40 ms."""
+        scan = self.scan_at(self.robot_pose, self.time_s)
+        self.time_s += self.scan_period_s
+        return scan

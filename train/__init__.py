@@ -1,0 +1,1 @@
+"""Training and evaluation entry points for learned explorers (needs the ``train`` extra)."""
