@@ -31,6 +31,7 @@ import numpy as np
 import yaml
 
 from .geometry import Pose2D
+from .raster import GroundTruthRaster
 from .scan import S300_ANGLES_RAD, S300_MAX_RANGE_M, Scan
 
 __all__ = [
@@ -440,6 +441,3 @@ class OccupancyGrid:
         grid.cells[meta.free] = FREE
         grid.cells[meta.occupied] = OCCUPIED
         return grid
-
-
-from .raster import GroundTruthRaster  # noqa: E402  (type used in annotations above)

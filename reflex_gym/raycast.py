@@ -201,6 +201,13 @@ def _cast_fans_kernel(
         )
 
 
+def _check_fan(angle_step_rad: float, num_beams: int) -> None:
+    if not angle_step_rad > 0 or num_beams < 1:
+        raise ValueError("angle_step_rad must be > 0 and num_beams >= 1")
+    if angle_step_rad * (num_beams - 1) >= _TWO_PI:
+        raise ValueError("a fan must span less than 360 degrees (step * (num_beams - 1) < 2 pi)")
+
+
 def _as_geometry(
     segments: np.ndarray, segment_kinds: np.ndarray | None, circles: np.ndarray | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -241,8 +248,7 @@ def cast_fan(
     nothing is hit), the hit kind (``HIT_*``) and the index of the segment or circle hit.
     The fan may span up to 360 degrees.
     """
-    if angle_step_rad <= 0 or num_beams < 1:
-        raise ValueError("angle_step_rad must be > 0 and num_beams >= 1")
+    _check_fan(angle_step_rad, num_beams)
     seg, kinds, circ = _as_geometry(segments, segment_kinds, circles)
     rng = np.empty(num_beams)
     kind = np.empty(num_beams, dtype=np.int8)
@@ -280,6 +286,7 @@ def cast_fans(
 
     Returns (P, num_beams) arrays. Runs on one core (the benchmark's per-core figure).
     """
+    _check_fan(angle_step_rad, num_beams)
     poses = np.ascontiguousarray(poses_xyt, dtype=np.float64).reshape(-1, 3)
     seg, kinds, circ = _as_geometry(segments, segment_kinds, circles)
     p = poses.shape[0]

@@ -308,7 +308,7 @@ def load_world_file(path: str | Path) -> World:
     try:
         doc = load_yaml_with_lines(path)
     except YamlError as exc:
-        raise WorldFormatError(path, None, "yaml", str(exc).split(": ", 1)[-1]) from exc
+        raise WorldFormatError(path, exc.line, "yaml", exc.problem) from exc
     if doc is None:
         raise WorldFormatError(path, 1, "document", "the file is empty")
     return parse_world(doc, path)

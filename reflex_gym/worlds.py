@@ -56,7 +56,7 @@ def load_world(name_or_path: str | Path, seed: int = 0) -> World:
     try:
         doc = load_yaml_with_lines(path)
     except YamlError as exc:
-        raise WorldFormatError(path, None, "yaml", str(exc).split(": ", 1)[-1]) from exc
+        raise WorldFormatError(path, exc.line, "yaml", exc.problem) from exc
     if isinstance(doc, LineDict) and "image" in doc and "reflex_world" not in doc:
         from .rosmap import world_from_ros_map
 

@@ -13,6 +13,13 @@ __all__ = ["LineDict", "LineList", "YamlError", "load_yaml_with_lines"]
 class YamlError(ValueError):
     """A YAML document could not be parsed; the message names the file and line."""
 
+    def __init__(self, path: str | Path, line: int | None, problem: str) -> None:
+        self.path = str(path)
+        self.line = line
+        self.problem = problem
+        where = f"{self.path}:{line}" if line else self.path
+        super().__init__(f"{where}: {problem}")
+
 
 class LineDict(dict):
     """A mapping that records the 1-based line of itself and of each key."""
@@ -42,7 +49,9 @@ def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode) -> LineDict:
         try:
             hash(key)
         except TypeError as exc:
-            raise YamlError(f"line {key_node.start_mark.line + 1}: unhashable key") from exc
+            raise YamlError(
+                key_node.start_mark.name, key_node.start_mark.line + 1, "unhashable key"
+            ) from exc
         out[key] = loader.construct_object(value_node, deep=True)
         out.key_lines[key] = value_node.start_mark.line + 1
     return out
@@ -66,14 +75,14 @@ def load_yaml_with_lines(path: str | Path, text: str | None = None) -> Any:
         try:
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
-            raise YamlError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+            raise YamlError(path, None, f"cannot read: {exc.strerror or exc}") from exc
         except UnicodeDecodeError as exc:
-            raise YamlError(f"{path}: not UTF-8 text (byte {exc.start})") from exc
+            raise YamlError(path, None, f"not UTF-8 text (byte {exc.start})") from exc
     try:
         return yaml.load(text, Loader=_LineLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
-        line = f":{mark.line + 1}" if mark is not None else ""
-        raise YamlError(f"{path}{line}: invalid YAML: {exc.problem or exc}") from exc
+        line = mark.line + 1 if mark is not None else None
+        raise YamlError(path, line, f"invalid YAML: {exc.problem or exc}") from exc
     except yaml.YAMLError as exc:
-        raise YamlError(f"{path}: invalid YAML: {exc}") from exc
+        raise YamlError(path, None, f"invalid YAML: {exc}") from exc

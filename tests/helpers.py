@@ -1,0 +1,33 @@
+"""Small worlds with closed-form answers, shared by the tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from reflex_gym.geometry import Pose2D
+from reflex_gym.world import Reflector, World
+
+
+def square_room(half_m: float = 2.0, reflectors: tuple[Reflector, ...] = ()) -> World:
+    """An empty square room [-half, half]^2 with the start at the origin."""
+    h = half_m
+    ring = np.array([[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]], dtype=float)
+    return World(
+        name="square",
+        description="test room",
+        walls=(ring,),
+        reflectors=reflectors,
+        start_pose=Pose2D(0.0, 0.0, 0.0),
+    )
+
+
+def square_room_ranges(
+    x: float, y: float, heading: float, angles: np.ndarray, half_m: float
+) -> np.ndarray:
+    """Closed-form range from (x, y) along heading + angles to the walls of ``square_room``."""
+    a = heading + angles
+    c, s = np.cos(a), np.sin(a)
+    with np.errstate(divide="ignore"):
+        tx = np.where(c > 0, (half_m - x) / c, np.where(c < 0, (-half_m - x) / c, np.inf))
+        ty = np.where(s > 0, (half_m - y) / s, np.where(s < 0, (-half_m - y) / s, np.inf))
+    return np.minimum(tx, ty)

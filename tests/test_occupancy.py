@@ -1,0 +1,165 @@
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from reflex_gym.geometry import Pose2D
+from reflex_gym.occupancy import (
+    FREE,
+    OCCUPIED,
+    UNKNOWN,
+    MapFormatError,
+    OccupancyGrid,
+    bresenham_cells,
+)
+from reflex_gym.raster import rasterize_world
+from reflex_gym.rosmap import read_pgm
+from reflex_gym.s300_sim import S300NoiseModel, SimulatedS300
+from reflex_gym.scan import Scan
+
+
+def small_grid(**kw):
+    return OccupancyGrid(20, 20, 0.1, origin_x_m=0.0, origin_y_m=0.0, **kw)
+
+
+def test_default_grid_is_the_thesis_map():
+    g = OccupancyGrid()
+    assert g.shape == (800, 800) and g.resolution_m == 0.05
+    assert (g.cells == UNKNOWN).all()
+    assert g.cell_of(0.0, 0.0) == (400, 400)  # map origin at the centre
+    assert (int(OCCUPIED), int(UNKNOWN), int(FREE)) == (0, 128, 255)
+
+
+def test_single_beam_marks_known_cells():
+    g = small_grid()
+    g.update_ranges(np.array([0.5]), np.array([0.0]), Pose2D(0.05, 0.05, 0.0))
+    free = {tuple(c) for c in np.argwhere(g.cells == FREE)}
+    occ = {tuple(c) for c in np.argwhere(g.cells == OCCUPIED)}
+    assert free == {(0, 0), (0, 1), (0, 2), (0, 3), (0, 4)}
+    assert occ == {(0, 5)}
+
+
+def test_heading_rotates_beams_eq_3_12_3_13():
+    g = small_grid()
+    # beam at +90 deg in the sensor frame with the sensor turned -90 deg: points along +x
+    g.update_ranges(np.array([0.5]), np.array([math.pi / 2]), Pose2D(0.05, 0.05, -math.pi / 2))
+    assert {tuple(c) for c in np.argwhere(g.cells == OCCUPIED)} == {(0, 5)}
+
+
+def test_no_return_clears_to_max_range_and_marks_nothing():
+    g = small_grid()
+    g.update_ranges(np.array([np.inf]), np.array([0.0]), Pose2D(0.05, 0.05, 0.0), max_range_m=0.75)
+    # end point x = 0.05 + 0.75 = 0.80 m lies in cell 8, which a no-return line includes
+    assert {tuple(c) for c in np.argwhere(g.cells == FREE)} == {(0, i) for i in range(9)}
+    assert not (g.cells == OCCUPIED).any()
+
+
+def test_full_scan_matches_reference_bresenham():
+    rng = np.random.default_rng(0)
+    ranges = np.round(rng.uniform(0.2, 12.0, 541), 2)
+    ranges[::37] = np.inf
+    scan = Scan(ranges, np.zeros(541, bool))
+    pose = Pose2D(0.37, -0.81, 0.6)
+    g = OccupancyGrid(400, 400, 0.05)
+    g.update(scan, pose, max_range_m=10.0)
+    expected = np.full((400, 400), UNKNOWN, np.uint8)
+    c0 = g.cell_of(pose.x_m, pose.y_m)
+    hits = []
+    for r, a in zip(ranges, scan.angles_rad, strict=True):
+        hit = r <= 10.0
+        rr = r if hit else 10.0
+        end = g.cell_of(
+            pose.x_m + rr * math.cos(pose.heading_rad + a),
+            pose.y_m + rr * math.sin(pose.heading_rad + a),
+        )
+        line = bresenham_cells(c0[1], c0[0], end[1], end[0])
+        if hit:
+            line = line[:-1]
+            hits.append(end)
+        for x, y in line:
+            if 0 <= x < 400 and 0 <= y < 400:
+                expected[y, x] = FREE
+    for iy, ix in hits:
+        if 0 <= ix < 400 and 0 <= iy < 400:
+            expected[iy, ix] = OCCUPIED
+    assert np.array_equal(g.cells, expected)
+
+
+def test_occupied_is_sticky_by_default():
+    for sticky, expected in ((True, OCCUPIED), (False, FREE)):
+        g = small_grid(sticky_occupied=sticky)
+        g.update_ranges(np.array([0.5]), np.array([0.0]), Pose2D(0.05, 0.05, 0.0))
+        g.update_ranges(np.array([1.0]), np.array([0.0]), Pose2D(0.05, 0.05, 0.0))
+        assert g.cells[0, 5] == expected
+        assert g.cells[0, 10] == OCCUPIED
+
+
+def test_a_hit_is_not_erased_by_a_neighbouring_beam_of_the_same_scan():
+    g = small_grid(sticky_occupied=False)
+    # beam 0 ends at cell (0, 5); beam 1 passes through it to (0, 9)
+    g.update_ranges(np.array([0.5, 0.9]), np.array([0.0, 0.0]), Pose2D(0.05, 0.05, 0.0))
+    assert g.cells[0, 5] == OCCUPIED
+
+
+def test_bad_pose_is_refused():
+    with pytest.raises(ValueError, match="finite"):
+        small_grid().update_ranges(np.array([1.0]), np.array([0.0]), Pose2D(math.nan, 0, 0))
+
+
+def test_ros_map_server_files_round_trip(tmp_path):
+    g = small_grid()
+    g.cells[:] = UNKNOWN
+    g.cells[2:5, 3:9] = FREE
+    g.cells[0, :] = OCCUPIED
+    pgm, yml = g.save_ros(tmp_path / "m")
+    raw = pgm.read_bytes()
+    assert raw.startswith(b"P5\n")
+    img = read_pgm(pgm)
+    assert img.shape == (20, 20) and set(np.unique(img)) == {0, 205, 254}
+    assert (img[-1] == 0).all()  # row 0 (lowest y) is the image's last row
+    meta = yaml.safe_load(yml.read_text())
+    assert set(meta) >= {
+        "image",
+        "resolution",
+        "origin",
+        "negate",
+        "occupied_thresh",
+        "free_thresh",
+    }
+    assert meta["image"] == "m.pgm" and meta["origin"] == [0.0, 0.0, 0.0] and meta["negate"] == 0
+    back = OccupancyGrid.load_ros(yml)
+    assert np.array_equal(back.cells, g.cells)
+    assert (back.origin_x_m, back.origin_y_m, back.resolution_m) == (0.0, 0.0, 0.1)
+
+
+def test_png_round_trip_and_bad_png(tmp_path):
+    g = small_grid()
+    g.cells[3, 4] = OCCUPIED
+    g.cells[5, 6] = FREE
+    g.save_png(tmp_path / "m.png")
+    back = OccupancyGrid.load_png(tmp_path / "m.png", resolution_m=0.1)
+    assert np.array_equal(back.cells, g.cells)
+    bad = np.full((4, 4), 128, np.uint8)
+    bad[1, 2] = 77
+    with pytest.raises(MapFormatError, match=r"row 1, column 2\) has value 77"):
+        OccupancyGrid.from_image(bad)
+
+
+def test_coverage_of_a_full_noiseless_survey(room):
+    raster = rasterize_world(room)
+    sensor = SimulatedS300(room, noise=S300NoiseModel.noiseless())
+    g = OccupancyGrid(200, 200, 0.05)
+    start = Pose2D(0.0, 0.0, 0.0)
+    for th in (0.0, math.pi):
+        g.update(
+            sensor.scan_at(Pose2D(0.0, 0.0, th)), start.inverse().compose(Pose2D(0.0, 0.0, th))
+        )
+    cov = g.coverage(raster, start)
+    assert cov.searched_fraction > 0.97
+    assert cov.occupied_precision == 1.0
+    assert cov.occupied_recall > 0.97
+    assert cov.false_free_fraction < 0.01  # Bresenham steps into wall cells near corners
+    assert cov.free_area_m2 == pytest.approx(16.0, rel=0.03)
+    empty = OccupancyGrid(200, 200, 0.05).coverage(raster, start)
+    assert empty.searched_fraction == 0.0 and empty.occupied_recall == 0.0

@@ -1,0 +1,137 @@
+import math
+
+import numpy as np
+import pytest
+
+from reflex_gym.geometry import polygon_to_segments
+from reflex_gym.raycast import (
+    HIT_NONE,
+    HIT_REFLECTOR,
+    HIT_SHINY,
+    HIT_SURFACE,
+    cast_fan,
+    cast_fans,
+    segments_block,
+)
+from reflex_gym.scan import S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, S300_ANGLES_RAD
+
+from .helpers import square_room_ranges
+
+SQUARE = polygon_to_segments(np.array([[-2, -2], [2, -2], [2, 2], [-2, 2]], float))
+
+
+def brute_force(ox, oy, angles, max_range, segments, circles):
+    """Reference: every beam against every segment and circle, in plain numpy."""
+    best = np.full(len(angles), max_range)
+    kind = np.full(len(angles), HIT_NONE)
+    d = np.column_stack([np.cos(angles), np.sin(angles)])
+    for x1, y1, x2, y2 in segments:
+        p = np.array([x1 - ox, y1 - oy])
+        e = np.array([x2 - x1, y2 - y1])
+        den = d[:, 0] * e[1] - d[:, 1] * e[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = (p[0] * e[1] - p[1] * e[0]) / den
+            u = (p[0] * d[:, 1] - p[1] * d[:, 0]) / den
+        ok = (den != 0) & (r > 0) & (u >= 0) & (u <= 1) & (r < best)
+        best[ok], kind[ok] = r[ok], HIT_SURFACE
+    for cx, cy, rad in circles:
+        c = np.array([cx - ox, cy - oy])
+        b = d @ c
+        disc = b * b - (c @ c - rad * rad)
+        with np.errstate(invalid="ignore"):
+            r = b - np.sqrt(disc)
+        ok = (disc >= 0) & (b > 0) & (r > 0) & (r < best)
+        best[ok], kind[ok] = r[ok], HIT_REFLECTOR
+    return best, kind
+
+
+@pytest.mark.parametrize("pose", [(0, 0, 0), (0.5, -1.2, 0.3), (-1.9, 1.9, 3.1), (1.0, 0.0, -2.0)])
+def test_square_room_matches_closed_form(pose):
+    x, y, th = pose
+    r, kind, _ = cast_fan(x, y, th, S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, 541, 30.0, SQUARE)
+    expected = square_room_ranges(x, y, th, S300_ANGLES_RAD, 2.0)
+    np.testing.assert_allclose(r, expected, rtol=0, atol=1e-12)
+    assert (kind == HIT_SURFACE).all()
+
+
+def test_full_circle_fan_wraps():
+    angles = np.deg2rad(np.arange(0, 360, 0.25))
+    r, _, _ = cast_fan(0.3, -0.4, 2.5, 0.0, np.deg2rad(0.25), len(angles), 30.0, SQUARE)
+    np.testing.assert_allclose(r, square_room_ranges(0.3, -0.4, 2.5, angles, 2.0), atol=1e-12)
+
+
+def test_random_scenes_match_brute_force():
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        segs = rng.uniform(-6, 6, (rng.integers(1, 40), 4))
+        circles = np.column_stack([rng.uniform(-6, 6, (5, 2)), rng.uniform(0.02, 0.3, 5)])
+        ox, oy = rng.uniform(-3, 3, 2)
+        th = rng.uniform(-math.pi, math.pi)
+        step = np.deg2rad(rng.choice([0.5, 1.0, 0.1]))
+        n = int(rng.integers(10, min(700, int(2 * math.pi / step))))
+        amin = rng.uniform(-math.pi, 0)
+        angles = th + amin + step * np.arange(n)
+        r, kind, _ = cast_fan(ox, oy, th, amin, step, n, 8.0, segs, circles=circles)
+        rb, kb = brute_force(ox, oy, angles, 8.0, segs, circles)
+        np.testing.assert_allclose(r, rb, rtol=1e-9, atol=1e-9)
+        assert np.array_equal(kind, kb)
+
+
+def test_reflector_sets_exactly_the_beams_that_hit_it():
+    # a reflector of 4 cm radius 3 m ahead: hit iff |angle| <= asin(0.04 / 3)
+    circles = np.array([[3.0, 0.0, 0.04]])
+    r, kind, idx = cast_fan(
+        0, 0, 0, S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, 541, 30.0, SQUARE * 2, circles=circles
+    )
+    half = math.asin(0.04 / 3.0)
+    expected = np.abs(S300_ANGLES_RAD) <= half
+    assert expected.sum() == 3  # asin(0.04 / 3) = 0.76 deg: beams at -0.5, 0, +0.5 degree
+    assert np.array_equal(kind == HIT_REFLECTOR, expected)
+    assert (idx[expected] == 0).all()
+    # range to the front surface of the cylinder on the centre beam
+    assert r[270] == pytest.approx(3.0 - 0.04, abs=1e-12)
+
+
+def test_reflector_behind_a_wall_is_not_seen():
+    wall = np.array([[1.0, -1.0, 1.0, 1.0]])
+    r, kind, _ = cast_fan(0, 0, 0, -0.1, 0.01, 21, 30.0, wall, circles=np.array([[3.0, 0.0, 0.04]]))
+    assert not (kind == HIT_REFLECTOR).any()
+    np.testing.assert_allclose(r[10], 1.0)
+
+
+def test_shiny_kind_and_max_range():
+    segs = np.array([[5.0, -1.0, 5.0, 1.0], [40.0, -50.0, 40.0, 50.0]])
+    r, kind, _ = cast_fan(
+        0,
+        0,
+        0,
+        -0.05,
+        0.01,
+        11,
+        29.96,
+        segs,
+        segment_kinds=np.array([HIT_SHINY, HIT_SURFACE], np.int8),
+    )
+    assert (kind == HIT_SHINY).all()
+    r, kind, _ = cast_fan(0, 0, math.pi / 2, -0.05, 0.01, 11, 29.96, segs)
+    assert (kind == HIT_NONE).all() and (r == 29.96).all()
+
+
+def test_fans_of_360_degrees_or_more_are_refused():
+    with pytest.raises(ValueError, match="360"):
+        cast_fan(0, 0, 0, 0.0, np.deg2rad(1.0), 361, 30.0, SQUARE)
+
+
+def test_batch_equals_single():
+    poses = np.array([[0, 0, 0], [0.5, 0.5, 1.0], [-1, 1.5, -2.0]])
+    rb, kb, _ = cast_fans(poses, S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, 541, 30.0, SQUARE)
+    for i, (x, y, t) in enumerate(poses):
+        r, k, _ = cast_fan(x, y, t, S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, 541, 30.0, SQUARE)
+        assert np.array_equal(rb[i], r) and np.array_equal(kb[i], k)
+
+
+def test_segments_block():
+    wall = np.array([[1.0, -1.0, 1.0, 1.0]])
+    a = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 2.0]])
+    b = np.array([[2.0, 0.0], [0.5, 0.0], [2.0, 2.0]])
+    assert segments_block(a, b, wall).tolist() == [True, False, False]
