@@ -54,37 +54,58 @@ _PGM_OCCUPIED = 0
 _PGM_UNKNOWN = 205
 
 
+# what a FREE write turns each cell value into
+_LUT_STICKY = np.full(256, 255, dtype=np.uint8)
+_LUT_STICKY[0] = 0
+_LUT_OVERWRITE = np.full(256, 255, dtype=np.uint8)
+_S300_COS = np.cos(S300_ANGLES_RAD)
+_S300_SIN = np.sin(S300_ANGLES_RAD)
+
+
+def _beam_directions(angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if angles_rad is S300_ANGLES_RAD:
+        return _S300_COS, _S300_SIN
+    a = np.ascontiguousarray(angles_rad, dtype=np.float64)
+    return np.cos(a), np.sin(a)
+
+
 class MapFormatError(ValueError):
     """A map file (PNG, PGM or map_server YAML) was refused; the message names it."""
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _line_free(
-    cells: np.ndarray, x0: int, y0: int, x1: int, y1: int, include_end: bool, sticky: bool
+    cells: np.ndarray, lut: np.ndarray, x0: int, y0: int, x1: int, y1: int, include_end: bool
 ) -> None:
+    """Bresenham from (x0, y0) to (x1, y1), major axis stepping; cells become lut[cell]."""
     h, w = cells.shape
     dx = abs(x1 - x0)
-    dy = -abs(y1 - y0)
-    sx = 1 if x0 < x1 else -1
-    sy = 1 if y0 < y1 else -1
-    err = dx + dy
+    dy = abs(y1 - y0)
+    sx = 1 if x1 >= x0 else -1
+    sy = 1 if y1 >= y0 else -1
+    n = max(dx, dy) + (1 if include_end else 0)
+    inside = 0 <= x0 < w and 0 <= y0 < h and 0 <= x1 < w and 0 <= y1 < h
     x = x0
     y = y0
-    while True:
-        at_end = x == x1 and y == y1
-        if at_end and not include_end:
-            break
-        if 0 <= x < w and 0 <= y < h:
-            if not (sticky and cells[y, x] == 0):
-                cells[y, x] = 255
-        if at_end:
-            break
-        e2 = 2 * err
-        if e2 >= dy:
-            err += dy
+    if dx >= dy:
+        err = 2 * dy - dx
+        for _ in range(n):
+            if inside or (0 <= x < w and 0 <= y < h):
+                cells[y, x] = lut[cells[y, x]]
+            if err > 0:
+                y += sy
+                err -= 2 * dx
+            err += 2 * dy
             x += sx
-        if e2 <= dx:
-            err += dx
+    else:
+        err = 2 * dx - dy
+        for _ in range(n):
+            if inside or (0 <= x < w and 0 <= y < h):
+                cells[y, x] = lut[cells[y, x]]
+            if err > 0:
+                x += sx
+                err -= 2 * dy
+            err += 2 * dx
             y += sy
 
 
@@ -92,7 +113,8 @@ def _line_free(
 def _update_kernel(
     cells: np.ndarray,
     ranges: np.ndarray,
-    angles: np.ndarray,
+    cos_a: np.ndarray,
+    sin_a: np.ndarray,
     sx: float,
     sy: float,
     heading: float,
@@ -100,25 +122,27 @@ def _update_kernel(
     origin_x: float,
     origin_y: float,
     res: float,
-    sticky: bool,
+    lut: np.ndarray,
     hit_ix: np.ndarray,
     hit_iy: np.ndarray,
 ) -> int:
     h, w = cells.shape
-    c0 = int(math.floor((sx - origin_x) / res))
-    r0 = int(math.floor((sy - origin_y) / res))
+    inv = 1.0 / res
+    c0 = int(math.floor((sx - origin_x) * inv))
+    r0 = int(math.floor((sy - origin_y) * inv))
+    ch = math.cos(heading)
+    sh = math.sin(heading)
     n_hits = 0
     for k in range(ranges.shape[0]):
         r = ranges[k]
         hit = r <= max_range  # False for inf and NaN
         if not hit:
             r = max_range
-        a = heading + angles[k]
-        ex = sx + r * math.cos(a)
-        ey = sy + r * math.sin(a)
-        c1 = int(math.floor((ex - origin_x) / res))
-        r1 = int(math.floor((ey - origin_y) / res))
-        _line_free(cells, c0, r0, c1, r1, not hit, sticky)
+        dx = ch * cos_a[k] - sh * sin_a[k]
+        dy = sh * cos_a[k] + ch * sin_a[k]
+        c1 = int(math.floor((sx + r * dx - origin_x) * inv))
+        r1 = int(math.floor((sy + r * dy - origin_y) * inv))
+        _line_free(cells, lut, c0, r0, c1, r1, not hit)
         if hit:
             hit_ix[n_hits] = c1
             hit_iy[n_hits] = r1
@@ -130,22 +154,34 @@ def _update_kernel(
 
 
 def bresenham_cells(x0: int, y0: int, x1: int, y1: int) -> list[tuple[int, int]]:
-    """Reference (pure Python) Bresenham line from ``(x0, y0)`` to ``(x1, y1)`` inclusive."""
+    """Reference (pure Python) Bresenham line from ``(x0, y0)`` to ``(x1, y1)`` inclusive.
+
+    Steps along the major axis; the minor coordinate steps when the error term is positive
+    (the map update uses the same rule, so both yield the same cells).
+    """
+    dx, dy = abs(x1 - x0), abs(y1 - y0)
+    sx, sy = (1 if x1 >= x0 else -1), (1 if y1 >= y0 else -1)
     out = []
-    dx, dy = abs(x1 - x0), -abs(y1 - y0)
-    sx, sy = (1 if x0 < x1 else -1), (1 if y0 < y1 else -1)
-    err = dx + dy
-    while True:
-        out.append((x0, y0))
-        if x0 == x1 and y0 == y1:
-            return out
-        e2 = 2 * err
-        if e2 >= dy:
-            err += dy
-            x0 += sx
-        if e2 <= dx:
-            err += dx
-            y0 += sy
+    x, y = x0, y0
+    if dx >= dy:
+        err = 2 * dy - dx
+        for _ in range(dx + 1):
+            out.append((x, y))
+            if err > 0:
+                y += sy
+                err -= 2 * dx
+            err += 2 * dy
+            x += sx
+    else:
+        err = 2 * dx - dy
+        for _ in range(dy + 1):
+            out.append((x, y))
+            if err > 0:
+                x += sx
+                err -= 2 * dy
+            err += 2 * dx
+            y += sy
+    return out
 
 
 @dataclass(frozen=True)
@@ -243,28 +279,28 @@ class OccupancyGrid:
     ) -> None:
         """Integrate beams given as ranges (m, ``inf`` = no return) at sensor-frame angles."""
         ranges = np.ascontiguousarray(ranges_m, dtype=np.float64)
-        angles = np.ascontiguousarray(angles_rad, dtype=np.float64)
-        if ranges.shape != angles.shape or ranges.ndim != 1:
+        if ranges.ndim != 1 or np.shape(angles_rad) != ranges.shape:
             raise ValueError("ranges_m and angles_rad must be 1-D arrays of one length")
-        if not all(
-            math.isfinite(v) for v in (sensor_pose.x_m, sensor_pose.y_m, sensor_pose.heading_rad)
-        ):
+        x, y, th = float(sensor_pose.x_m), float(sensor_pose.y_m), float(sensor_pose.heading_rad)
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
             raise ValueError(f"sensor pose must be finite, got {sensor_pose}")
+        cos_a, sin_a = _beam_directions(angles_rad)
         if len(ranges) > len(self._hit_ix):
             self._hit_ix = np.empty(len(ranges), dtype=np.int64)
             self._hit_iy = np.empty(len(ranges), dtype=np.int64)
         _update_kernel(
             self.cells,
             ranges,
-            angles,
-            float(sensor_pose.x_m),
-            float(sensor_pose.y_m),
-            float(sensor_pose.heading_rad),
+            cos_a,
+            sin_a,
+            x,
+            y,
+            th,
             float(max_range_m),
             self.origin_x_m,
             self.origin_y_m,
             self.resolution_m,
-            self.sticky_occupied,
+            _LUT_STICKY if self.sticky_occupied else _LUT_OVERWRITE,
             self._hit_ix,
             self._hit_iy,
         )

@@ -48,6 +48,7 @@ def _cast_fan_kernel(
     max_range: float,
     segments: np.ndarray,
     segment_kinds: np.ndarray,
+    one_sided: np.ndarray,
     circles: np.ndarray,
     cos_buf: np.ndarray,
     sin_buf: np.ndarray,
@@ -57,10 +58,20 @@ def _cast_fan_kernel(
 ) -> None:
     n = range_out.shape[0]
     base = heading + angle_min
+    # beam directions by rotation recurrence, re-seeded with exact trig every 32 beams
+    cs = math.cos(angle_step)
+    ss = math.sin(angle_step)
+    c = 1.0
+    sn = 0.0
     for k in range(n):
-        a = base + angle_step * k
-        cos_buf[k] = math.cos(a)
-        sin_buf[k] = math.sin(a)
+        if k % 32 == 0:
+            a = base + angle_step * k
+            c = math.cos(a)
+            sn = math.sin(a)
+        else:
+            c, sn = c * cs - sn * ss, sn * cs + c * ss
+        cos_buf[k] = c
+        sin_buf[k] = sn
         range_out[k] = max_range
         kind_out[k] = -1
         index_out[k] = -1
@@ -72,6 +83,11 @@ def _cast_fan_kernel(
         py = segments[s, 1] - oy
         ex = segments[s, 2] - segments[s, 0]
         ey = segments[s, 3] - segments[s, 1]
+        cross_pe = px * ey - py * ex
+        if cross_pe == 0.0:
+            continue  # origin on the segment's line: beams graze it, measure zero
+        if one_sided[s] and cross_pe > 0.0:
+            continue  # back face of a counter-clockwise obstacle: its front face is nearer
         # range cull: distance from origin to the segment
         ee = ex * ex + ey * ey
         if ee > 0.0:
@@ -86,9 +102,6 @@ def _cast_fan_kernel(
                 continue
         else:
             continue
-        cross_pe = px * ey - py * ex
-        if cross_pe == 0.0:
-            continue  # origin on the segment's line: beams graze it, measure zero
         a1 = math.atan2(py, px) - base
         a2 = math.atan2(py + ey, px + ex) - base
         d = a2 - a1
@@ -174,6 +187,7 @@ def _cast_fans_kernel(
     max_range: float,
     segments: np.ndarray,
     segment_kinds: np.ndarray,
+    one_sided: np.ndarray,
     circles: np.ndarray,
     range_out: np.ndarray,
     kind_out: np.ndarray,
@@ -192,6 +206,7 @@ def _cast_fans_kernel(
             max_range,
             segments,
             segment_kinds,
+            one_sided,
             circles,
             cos_buf,
             sin_buf,
@@ -209,8 +224,11 @@ def _check_fan(angle_step_rad: float, num_beams: int) -> None:
 
 
 def _as_geometry(
-    segments: np.ndarray, segment_kinds: np.ndarray | None, circles: np.ndarray | None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    segments: np.ndarray,
+    segment_kinds: np.ndarray | None,
+    circles: np.ndarray | None,
+    one_sided: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     seg = np.ascontiguousarray(segments, dtype=np.float64).reshape(-1, 4)
     if segment_kinds is None:
         kinds = np.zeros(seg.shape[0], dtype=np.int8)
@@ -223,7 +241,13 @@ def _as_geometry(
         if circles is None
         else np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
     )
-    return seg, kinds, circ
+    if one_sided is None:
+        sided = np.zeros(seg.shape[0], dtype=np.bool_)
+    else:
+        sided = np.ascontiguousarray(one_sided, dtype=np.bool_)
+        if sided.shape != (seg.shape[0],):
+            raise ValueError("one_sided must have one entry per segment")
+    return seg, kinds, circ, sided
 
 
 def cast_fan(
@@ -237,19 +261,22 @@ def cast_fan(
     segments: np.ndarray,
     segment_kinds: np.ndarray | None = None,
     circles: np.ndarray | None = None,
+    one_sided: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cast ``num_beams`` rays from one origin, exactly.
 
     Beam ``k`` points at ``heading_rad + angle_min_rad + k * angle_step_rad`` (world frame).
     ``segments`` is (N, 4) ``[x1, y1, x2, y2]`` in metres, ``segment_kinds`` (N,) int8 with
     ``HIT_SURFACE`` or ``HIT_SHINY``, ``circles`` (M, 3) ``[x, y, radius]`` reflectors.
+    ``one_sided`` (N,) bool marks edges of counter-clockwise obstacle polygons: they are seen
+    only from outside (back-face culling; ``World.segment_one_sided`` provides it).
 
     Returns ``(range_m, kind, index)``: the range to the nearest hit (``max_range_m`` where
     nothing is hit), the hit kind (``HIT_*``) and the index of the segment or circle hit.
     The fan may span up to 360 degrees.
     """
     _check_fan(angle_step_rad, num_beams)
-    seg, kinds, circ = _as_geometry(segments, segment_kinds, circles)
+    seg, kinds, circ, sided = _as_geometry(segments, segment_kinds, circles, one_sided)
     rng = np.empty(num_beams)
     kind = np.empty(num_beams, dtype=np.int8)
     idx = np.empty(num_beams, dtype=np.int32)
@@ -262,6 +289,7 @@ def cast_fan(
         float(max_range_m),
         seg,
         kinds,
+        sided,
         circ,
         np.empty(num_beams),
         np.empty(num_beams),
@@ -281,6 +309,7 @@ def cast_fans(
     segments: np.ndarray,
     segment_kinds: np.ndarray | None = None,
     circles: np.ndarray | None = None,
+    one_sided: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Batch form of :func:`cast_fan` for (P, 3) origins ``[x_m, y_m, heading_rad]``.
 
@@ -288,7 +317,7 @@ def cast_fans(
     """
     _check_fan(angle_step_rad, num_beams)
     poses = np.ascontiguousarray(poses_xyt, dtype=np.float64).reshape(-1, 3)
-    seg, kinds, circ = _as_geometry(segments, segment_kinds, circles)
+    seg, kinds, circ, sided = _as_geometry(segments, segment_kinds, circles, one_sided)
     p = poses.shape[0]
     rng = np.empty((p, num_beams))
     kind = np.empty((p, num_beams), dtype=np.int8)
@@ -300,6 +329,7 @@ def cast_fans(
         float(max_range_m),
         seg,
         kinds,
+        sided,
         circ,
         rng,
         kind,

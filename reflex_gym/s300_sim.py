@@ -111,6 +111,7 @@ class SimulatedS300:
         self._segments = np.ascontiguousarray(world.segments)
         self._kinds = np.ascontiguousarray(world.segment_kinds)
         self._circles = np.ascontiguousarray(world.reflector_circles)
+        self._one_sided = np.ascontiguousarray(world.segment_one_sided)
 
     def sensor_pose(self, robot_pose: Pose2D | None = None) -> Pose2D:
         """World-frame pose of the sensor for ``robot_pose`` (default: the current pose)."""
@@ -129,6 +130,7 @@ class SimulatedS300:
             self._segments,
             self._kinds,
             self._circles,
+            self._one_sided,
         )
         rng = np.where(kind < 0, np.inf, rng)
         return rng, kind

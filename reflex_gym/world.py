@@ -77,6 +77,8 @@ class World:
     def __post_init__(self) -> None:
         for group in ("walls", "obstacles", "shiny"):
             arrays = tuple(np.asarray(v, dtype=float).reshape(-1, 2) for v in getattr(self, group))
+            if group == "obstacles":  # counter-clockwise, so edges can be back-face culled
+                arrays = tuple(a[::-1].copy() if _signed_area(a) < 0 else a for a in arrays)
             for a in arrays:
                 a.setflags(write=False)
             object.__setattr__(self, group, arrays)
@@ -107,6 +109,17 @@ class World:
         )
         kinds.setflags(write=False)
         return kinds
+
+    @cached_property
+    def segment_one_sided(self) -> np.ndarray:
+        """(N,) bool per segment: True for obstacle edges (seen only from outside)."""
+        n_walls = sum(max(len(w) - 1, 0) for w in self.walls)
+        n_obst = sum(len(o) for o in self.obstacles if len(o) >= 3)
+        n_shiny = sum(max(len(s) - 1, 0) for s in self.shiny)
+        sided = np.zeros(n_walls + n_obst + n_shiny, dtype=bool)
+        sided[n_walls : n_walls + n_obst] = True
+        sided.setflags(write=False)
+        return sided
 
     @cached_property
     def reflector_circles(self) -> np.ndarray:
@@ -155,6 +168,13 @@ class World:
             reference_poses=self.reference_poses,
             source=self.source,
         )
+
+
+def _signed_area(vertices: np.ndarray) -> float:
+    if len(vertices) < 3:
+        return 0.0
+    x, y = vertices[:, 0], vertices[:, 1]
+    return float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2.0
 
 
 def heading_deg(pose: Pose2D) -> float:

@@ -1,0 +1,49 @@
+"""Helpers shared by the benchmarks: worlds, random poses, timing."""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from reflex_gym.raster import rasterize_world
+from reflex_gym.world import World
+from reflex_gym.world_generate import generate_world
+from reflex_gym.worlds import BUILTIN_WORLDS, load_world
+
+
+def bench_worlds() -> list[World]:
+    """The built-in worlds plus a generated hall of >= 200 segments."""
+    worlds = [load_world(n) for n in BUILTIN_WORLDS]
+    worlds.append(generate_world("obstacles", 0, num_obstacles=50))
+    worlds.append(generate_world("rooms", 0))
+    return worlds
+
+
+def random_poses(world: World, n: int, seed: int = 0) -> np.ndarray:
+    """(n, 3) poses ``[x, y, heading]`` uniformly over the cells the robot can reach."""
+    raster = rasterize_world(world)
+    iy, ix = np.nonzero(raster.robot_reachable)
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, len(iy), n)
+    xy = raster.cell_centres_xy(iy[pick], ix[pick])
+    xy += rng.uniform(-0.5, 0.5, xy.shape) * raster.resolution_m
+    return np.column_stack([xy, rng.uniform(-np.pi, np.pi, n)])
+
+
+def best_of(fn: Callable[..., object], *args: object, repeats: int = 5) -> float:
+    """Best wall time of ``repeats`` calls ``fn(*args)``, seconds (least disturbed by load)."""
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn(*args)
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def machine_line() -> str:
+    """One line describing where the numbers come from."""
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}"
