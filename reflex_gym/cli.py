@@ -188,7 +188,7 @@ def _cmd_scan(args: argparse.Namespace) -> int:
 def _cmd_map(args: argparse.Namespace) -> int:
     from .occupancy import OccupancyGrid
     from .raster import rasterize_world
-    from .render import draw_scan, draw_world, save_image
+    from .render import draw_poses, draw_scan, draw_world, save_image
     from .s300_sim import SimulatedS300
     from .worlds import DEFAULT_WORLD
 
@@ -216,14 +216,16 @@ def _cmd_map(args: argparse.Namespace) -> int:
         scan = sensor.scan_at(pose)
         spose = sensor.sensor_pose(pose)
         grid.update(scan, to_map.compose(spose))
-        draw_scan(canvas, scan, spose)
+        draw_scan(canvas, scan, spose, label=False)
         cov = grid.coverage(raster, map_frame)
         print(
             f"{label:10s} {pose.x_m:7.2f} {pose.y_m:7.2f} {math.degrees(pose.heading_rad):11.1f} "
             f"{int(scan.valid().sum()):7d} {100 * cov.searched_fraction:8.1f}%"
         )
     cov = grid.coverage(raster, map_frame)
+    draw_poses(canvas, [sensor.sensor_pose(p) for _, p in poses])
     grid.save_png(out / "map.png")
+    grid.save_preview_png(out / "map_preview.png")
     grid.save_ros(out / "map")
     save_image(canvas.image, out / "scans.png")
     save_image(draw_world(world).image, out / "world.png")
@@ -244,7 +246,9 @@ def _cmd_map(args: argparse.Namespace) -> int:
         f"searched {100 * cov.searched_fraction:.1f} % of {cov.free_area_m2:.1f} m^2 reachable free area; "
         f"occupied precision {100 * cov.occupied_precision:.1f} %, recall {100 * cov.occupied_recall:.1f} %"
     )
-    print(f"wrote {out}/map.png, map.pgm, map.yaml, scans.png, world.png, summary.json")
+    print(
+        f"wrote {out}/map.png, map_preview.png, map.pgm, map.yaml, scans.png, world.png, summary.json"
+    )
     return 0
 
 

@@ -386,6 +386,27 @@ class OccupancyGrid:
         """(H, W) uint8 grey image, top row = largest y (the thesis's colours)."""
         return np.ascontiguousarray(self.cells[::-1])
 
+    def known_window(self, margin_cells: int = 20) -> tuple[slice, slice]:
+        """``(rows, cols)`` slices around every known (non-UNKNOWN) cell, plus a margin."""
+        known = np.argwhere(self.cells != UNKNOWN)
+        if len(known) == 0:
+            return slice(0, self.shape[0]), slice(0, self.shape[1])
+        (r0, c0), (r1, c1) = known.min(axis=0), known.max(axis=0)
+        return (
+            slice(max(0, r0 - margin_cells), min(self.shape[0], r1 + margin_cells + 1)),
+            slice(max(0, c0 - margin_cells), min(self.shape[1], c1 + margin_cells + 1)),
+        )
+
+    def save_preview_png(self, path: str | Path, scale: int = 2, margin_cells: int = 20) -> Path:
+        """Write the known part of the map, enlarged ``scale`` times (for looking at it)."""
+        rows, cols = self.known_window(margin_cells)
+        crop = self.cells[rows, cols][::-1]
+        img = np.repeat(np.repeat(crop, scale, axis=0), scale, axis=1)
+        path = Path(path)
+        if not cv2.imwrite(str(path), img):
+            raise MapFormatError(f"{path}: could not write PNG")
+        return path
+
     def save_png(self, path: str | Path) -> Path:
         """Write the map as an 8-bit grey PNG (black / grey / white)."""
         path = Path(path)

@@ -19,7 +19,7 @@ from .geometry import Pose2D
 from .scan import S300_ANGLES_RAD, Scan
 from .world import World
 
-__all__ = ["Canvas", "draw_scan", "draw_world", "save_image"]
+__all__ = ["Canvas", "draw_poses", "draw_scan", "draw_world", "save_image"]
 
 _WALL = (0, 0, 0)
 _OBSTACLE = (90, 90, 90)
@@ -160,6 +160,7 @@ def draw_scan(
     *,
     max_range_m: float = 29.96,
     no_return_length_m: float = 1.0,
+    label: bool = True,
 ) -> Canvas:
     """Overlay ``scan`` taken at ``sensor_pose`` (world frame): beams, hits, reflector beams."""
     img = canvas.image
@@ -179,6 +180,8 @@ def draw_scan(
     for k in np.flatnonzero(valid):
         cv2.circle(img, (int(ends_px[k, 0]), int(ends_px[k, 1])), 2, _HIT, -1)
     _draw_pose(canvas, sensor_pose, _POSE)
+    if not label:
+        return canvas
     n_refl = int(scan.reflector.sum())
     cv2.putText(
         img,
@@ -190,6 +193,25 @@ def draw_scan(
         1,
         cv2.LINE_AA,
     )
+    return canvas
+
+
+def draw_poses(canvas: Canvas, poses: list[Pose2D], *, numbered: bool = True) -> Canvas:
+    """Draw robot poses (blue squares with heading ticks), numbered 1, 2, ... in order."""
+    for i, pose in enumerate(poses):
+        _draw_pose(canvas, pose, _POSE)
+        if numbered:
+            c = canvas.px([[pose.x_m, pose.y_m]])[0]
+            cv2.putText(
+                canvas.image,
+                str(i + 1),
+                (int(c[0]) + 10, int(c[1]) + 18),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.55,
+                _POSE,
+                2,
+                cv2.LINE_AA,
+            )
     return canvas
 
 
