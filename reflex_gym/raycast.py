@@ -38,6 +38,23 @@ HIT_REFLECTOR = 2
 _TWO_PI = 2.0 * math.pi
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _beams_in_arc(
+    lo: float, span: float, inv_step: float, fan_end: float, n: int
+) -> tuple[int, int]:
+    """Beam indices ``k0..k1`` (empty when k1 < k0) covering the arc ``[lo, lo + span]``.
+
+    Angles are relative to the first beam; one beam of margin each side is included, and the
+    caller's exact intersection test rejects the beams that miss.
+    """
+    hi = lo + span
+    if hi < 0.0 or lo > fan_end:
+        return 0, -1
+    k0 = int(math.floor(lo * inv_step))
+    k1 = int(math.ceil(hi * inv_step))
+    return max(k0, 0), min(k1, n - 1)
+
+
 @numba.njit(cache=True, fastmath=False, nogil=True)
 def _cast_fan_kernel(
     ox: float,
@@ -115,16 +132,7 @@ def _cast_fan_kernel(
         start = start - _TWO_PI * math.floor(start / _TWO_PI)  # [0, 2pi)
         kind = segment_kinds[s]
         for shift in (-_TWO_PI, 0.0):
-            lo = start + shift
-            hi = lo + span
-            if hi < 0.0 or lo > fan_end:
-                continue
-            k0 = int(math.floor(lo * inv_step))
-            k1 = int(math.ceil(hi * inv_step))
-            if k0 < 0:
-                k0 = 0
-            if k1 > n - 1:
-                k1 = n - 1
+            k0, k1 = _beams_in_arc(start + shift, span, inv_step, fan_end, n)
             for k in range(k0, k1 + 1):
                 dx = cos_buf[k]
                 dy = sin_buf[k]
@@ -152,20 +160,11 @@ def _cast_fan_kernel(
         if dist - rad > max_range:
             continue
         half = math.asin(rad / dist)
-        centre = math.atan2(cy, cx) - base
-        centre = centre - _TWO_PI * math.floor(centre / _TWO_PI)
+        start = math.atan2(cy, cx) - base - half
+        start = start - _TWO_PI * math.floor(start / _TWO_PI)  # [0, 2pi)
         cc = dist2 - rad * rad
         for shift in (-_TWO_PI, 0.0):
-            lo = centre + shift - half
-            hi = centre + shift + half
-            if hi < 0.0 or lo > fan_end:
-                continue
-            k0 = int(math.floor(lo * inv_step))
-            k1 = int(math.ceil(hi * inv_step))
-            if k0 < 0:
-                k0 = 0
-            if k1 > n - 1:
-                k1 = n - 1
+            k0, k1 = _beams_in_arc(start + shift, 2.0 * half, inv_step, fan_end, n)
             for k in range(k0, k1 + 1):
                 b = cos_buf[k] * cx + sin_buf[k] * cy
                 disc = b * b - cc

@@ -7,6 +7,7 @@ the built-in worlds, y left). The robot's map frame is the sensor pose of its fi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -156,18 +157,7 @@ class World:
 
     def with_reflectors(self, reflectors: tuple[Reflector, ...] | list[Reflector]) -> World:
         """A copy of this world with another set of reflectors."""
-        return World(
-            name=self.name,
-            description=self.description,
-            walls=self.walls,
-            obstacles=self.obstacles,
-            shiny=self.shiny,
-            reflectors=tuple(reflectors),
-            start_pose=self.start_pose,
-            environment_area_m2=self.environment_area_m2,
-            reference_poses=self.reference_poses,
-            source=self.source,
-        )
+        return dataclasses.replace(self, reflectors=tuple(reflectors))
 
 
 def _signed_area(vertices: np.ndarray) -> float:

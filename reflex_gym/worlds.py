@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from importlib import resources
 from pathlib import Path
 
@@ -65,15 +66,4 @@ def load_world(name_or_path: str | Path, seed: int = 0) -> World:
 
 
 def _as_builtin(world: World) -> World:
-    return World(
-        name=world.name,
-        description=world.description,
-        walls=world.walls,
-        obstacles=world.obstacles,
-        shiny=world.shiny,
-        reflectors=world.reflectors,
-        start_pose=world.start_pose,
-        environment_area_m2=world.environment_area_m2,
-        reference_poses=world.reference_poses,
-        source=f"builtin:{world.name}",
-    )
+    return dataclasses.replace(world, source=f"builtin:{world.name}")

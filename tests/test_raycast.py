@@ -135,3 +135,15 @@ def test_segments_block():
     a = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 2.0]])
     b = np.array([[2.0, 0.0], [0.5, 0.0], [2.0, 2.0]])
     assert segments_block(a, b, wall).tolist() == [True, False, False]
+
+
+def test_reflector_across_the_seam_of_a_full_circle_fan():
+    # the reflector's arc straddles angle 0 of a 360-degree fan: beams at both ends hit it
+    step = np.deg2rad(0.25)
+    n = 1440
+    circles = np.array([[math.cos(0.01) * 1.0, math.sin(0.01) * 1.0, 0.05]])
+    r, kind, _ = cast_fan(0.0, 0.0, 0.0, 0.0, step, n, 30.0, np.zeros((0, 4)), circles=circles)
+    rb, kb = brute_force(0.0, 0.0, step * np.arange(n), 30.0, np.zeros((0, 4)), circles)
+    assert kind[0] == HIT_REFLECTOR and kind[-1] == HIT_REFLECTOR
+    assert np.array_equal(kind, kb)
+    np.testing.assert_allclose(r, rb, atol=1e-9)
