@@ -135,6 +135,25 @@ class SimulatedS300:
         rng = np.where(kind < 0, np.inf, rng)
         return rng, kind
 
+    def visible_reflectors(self, robot_pose: Pose2D) -> np.ndarray:
+        """Indices of the world's reflectors that at least one beam hits from ``robot_pose``
+        (noise-free geometry): the ground truth of what the scan can show."""
+        sensor = self.sensor_pose(robot_pose)
+        _, kind, idx = cast_fan(
+            sensor.x_m,
+            sensor.y_m,
+            sensor.heading_rad,
+            S300_ANGLE_MIN_RAD,
+            S300_ANGLE_STEP_RAD,
+            S300_NUM_BEAMS,
+            self.noise.max_range_m,
+            self._segments,
+            self._kinds,
+            self._circles,
+            self._one_sided,
+        )
+        return np.unique(idx[kind == HIT_REFLECTOR])
+
     def scan_at(self, robot_pose: Pose2D, timestamp_s: float | None = None) -> Scan:
         """One noisy scan with the robot at ``robot_pose`` (world frame); advances the counter."""
         sensor = self.sensor_pose(robot_pose)
