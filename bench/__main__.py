@@ -7,10 +7,10 @@ import json
 import sys
 from pathlib import Path
 
-from . import mapping, raycast
+from . import localization, mapping, raycast
 from .common import machine_line
 
-SUITES = {"raycast": raycast, "mapping": mapping}
+SUITES = {"raycast": raycast, "mapping": mapping, "localization": localization}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,6 +9,7 @@ Subcommands (``reflex COMMAND --help`` for each):
 * ``reflex world place WORLD --out world.yaml``: place reflectors automatically.
 * ``reflex scan WORLD --pose X Y THETA --out scan.png``: one simulated S300 scan.
 * ``reflex map [WORLD] --out DIR``: scans at the world's reference poses into an occupancy map.
+* ``reflex localize [WORLD]``: the thesis's localization resolution experiment (Table 4.1).
 
 ``WORLD`` is a built-in name, a world file (``.yaml``) or a ROS map_server ``.yaml``.
 Poses on the command line are metres and degrees (counter-clockwise), world frame.
@@ -252,6 +253,58 @@ def _cmd_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _thesis_frame(pose) -> tuple[float, float, float]:
+    """(X_t cm, Y_t cm, heading deg clockwise) of a REP-103 pose (SPEC.md section 2)."""
+    return (-100.0 * pose.y_m + 0.0, 100.0 * pose.x_m + 0.0, -math.degrees(pose.heading_rad) + 0.0)
+
+
+def _cmd_localize(args: argparse.Namespace) -> int:
+    from .localization.experiments import resolution_experiment
+
+    world = _load(args.world, args.seed)
+    rep = resolution_experiment(world, repetitions=args.repetitions, seed=args.seed)
+    print(
+        f"Resolution of the localization system in {world.name}: {rep.repetitions} repetitions, "
+        f"default S300 noise; thesis frame (X right, Y forward, cm; heading clockwise, deg)"
+    )
+    print("estimates of the first repetition:")
+    head = f"{'target':8s} {'calculated':>22s} | {'thesis method':>22s} {'error':>18s} | {'default (wls)':>22s} {'error':>18s}"
+    print(head)
+    print("-" * len(head))
+
+    def fmt(p) -> str:
+        x, y, t = p
+        return f"({x:6.1f}, {y:6.1f}, {t:6.1f})"
+
+    for k, truth in enumerate(rep.targets):
+        tc = _thesis_frame(truth)
+        row = f"{k + 1:<8d} {fmt(tc):>22s}"
+        for m in ("thesis", "wls"):
+            est = rep.first_run[m][k]
+            if est is None:
+                row += f" | {'not ok':>22s} {'':>18s}"
+                continue
+            te = _thesis_frame(est)
+            dt = (te[2] - tc[2] + 180.0) % 360.0 - 180.0
+            err = f"{abs(te[0] - tc[0]):4.2f} {abs(te[1] - tc[1]):4.2f} {abs(dt):5.3f}"
+            row += f" | {fmt(te):>22s} {err:>18s}"
+        print(row)
+    print()
+    print(f"RMSE over all repetitions ({rep.repetitions} x {len(rep.targets)} fixes):")
+    print(
+        f"{'method':16s} {'X (cm)':>8s} {'Y (cm)':>8s} {'theta (deg)':>12s} {'max pos (cm)':>13s} {'not ok':>7s}"
+    )
+    for m, label in (("thesis", "thesis method"), ("wls", "default (wls)")):
+        st = rep.stats[m]
+        # thesis X is -y, thesis Y is x
+        print(
+            f"{label:16s} {100 * st.rmse_y_m:8.2f} {100 * st.rmse_x_m:8.2f} {st.rmse_heading_deg:12.3f} "
+            f"{100 * st.max_position_m:13.2f} {rep.failures[m]:7d}"
+        )
+    print(f"{'thesis real S300':16s} {1.24:8.2f} {1.50:8.2f} {0.728:12.3f} {'(Table 4.2)':>13s}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="reflex", description="reflex-gym: S300 + reflectors exploration"
@@ -318,6 +371,19 @@ def _parser() -> argparse.ArgumentParser:
         "--words", default=None, help="also write the 541 measurement words (1082 bytes)"
     )
     sc.set_defaults(func=_cmd_scan)
+
+    lo = sub.add_parser(
+        "localize", help="the thesis's localization resolution experiment, both methods"
+    )
+    lo.add_argument(
+        "world",
+        nargs="?",
+        default="thesis-localization",
+        help="a world with target points as reference poses",
+    )
+    lo.add_argument("--repetitions", type=int, default=100, help="noise repetitions (default 100)")
+    lo.add_argument("--seed", type=int, default=0)
+    lo.set_defaults(func=_cmd_localize)
 
     mp = sub.add_parser("map", help="build an occupancy map from scans at known poses")
     mp.add_argument("world", nargs="?", default=None, help="default: the default world")
