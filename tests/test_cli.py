@@ -104,6 +104,10 @@ def test_localize_prints_the_thesis_table(capsys):
     rows = [ln for ln in lines if ln[:1].isdigit()]
     assert len(rows) == 6  # the six target points of Table 4.1
     assert rows[0].split("|")[0].split()[1:] == ["(", "0.0,", "300.0,", "0.0)"]
-    rmse = {ln.split()[0]: ln.split() for ln in lines if ln.startswith(("thesis method", "default (wls)"))}
+    rmse = {
+        ln.split()[0]: ln.split()
+        for ln in lines
+        if ln.startswith(("thesis method", "default (wls)"))
+    }
     thesis_x, default_x = float(rmse["thesis"][2]), float(rmse["default"][2])
     assert default_x < thesis_x and default_x < 0.6
