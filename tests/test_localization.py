@@ -251,3 +251,24 @@ def test_observation_table_is_a_sequence():
         <= obs[0].bearing_rad
         <= S300_ANGLES_RAD[obs[0].last_beam]
     )
+
+
+def test_reflector_map_save_load_round_trip(tmp_path):
+    world = load_world("thesis-corridor")
+    sensor = SimulatedS300(world, seed=0)
+    loc = ReflectorLocalizer()
+    loc.update(sensor.scan_at(world.start_pose))
+    path = loc.map.save(tmp_path / "reflectors.json")
+    back = ReflectorMap.load(path)
+    np.testing.assert_allclose(back.positions_m, loc.map.positions_m)
+    np.testing.assert_allclose(back.weights, loc.map.weights, rtol=1e-12)
+    # a localizer on the loaded map localizes the next scan globally
+    r = ReflectorLocalizer(back).update(sensor.scan_at(world.start_pose))
+    assert r.ok and math.hypot(r.pose.x_m, r.pose.y_m) < 0.02
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"reflex_reflector_map": 1, "reflectors": [{"x_m": 1.0}]}')
+    with pytest.raises(ReflectorMapError, match=r"bad.json: reflectors\[0\]"):
+        ReflectorMap.load(bad)
+    bad.write_text('{"reflex_reflector_map": 1,\n "reflectors": [')
+    with pytest.raises(ReflectorMapError, match=r"bad.json:2: invalid JSON"):
+        ReflectorMap.load(bad)

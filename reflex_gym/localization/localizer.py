@@ -379,13 +379,7 @@ class ReflectorLocalizer:
     def _global(self, obs: ObservationTable, t: float) -> LocalizationResult:
         cfg = self.config
         if len(obs) < 3:
-            self.state = self.cov = (
-                None
-                if self.state is None or self._position_sigma() > cfg.lost_sigma_m
-                else self.state
-            )
-            if self.state is None:
-                self.cov = None
+            self.state = self.cov = None
             return LocalizationResult(
                 _LOST,
                 None,
@@ -668,10 +662,12 @@ class ReflectorLocalizer:
         keep = []
         for c in self._candidates:
             if c.count >= cfg.new_reflector_sightings:
-                try:
+                # a candidate that drifted next to a known reflector is dropped, not added
+                if (
+                    np.min(np.linalg.norm(self.map.positions_m - c.xy, axis=1), initial=np.inf)
+                    >= self.map.min_separation_m
+                ):
                     self.map.add(c.xy, c.weight)
-                except ReflectorMapError:
-                    pass
             elif self._scan_count - c.last_scan <= 25:
                 keep.append(c)
         self._candidates = keep

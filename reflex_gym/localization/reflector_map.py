@@ -8,8 +8,10 @@ is refined as a weighted mean of its sightings.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -108,6 +110,66 @@ class ReflectorMap:
         ) / (w0 + weights)[:, None]
         self.weights[indices] = w0 + weights
         self.sightings[indices] += 1
+
+    def save(self, path: str | Path) -> Path:
+        """Write the map as JSON (format ``reflex_reflector_map: 1``), map-frame metres."""
+        path = Path(path)
+        doc = {
+            "reflex_reflector_map": 1,
+            "min_separation_m": self.min_separation_m,
+            "reflectors": [
+                {
+                    "x_m": float(x),
+                    "y_m": float(y),
+                    "sigma_m": float(1.0 / math.sqrt(w)),
+                    "sightings": int(n),
+                }
+                for (x, y), w, n in zip(self.positions_m, self.weights, self.sightings, strict=True)
+            ],
+        }
+        path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> ReflectorMap:
+        """Read a map written by :meth:`save`; errors name the file and the field."""
+        path = Path(path)
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ReflectorMapError(f"{path}: cannot read: {exc}") from exc
+        except json.JSONDecodeError as exc:
+            raise ReflectorMapError(f"{path}:{exc.lineno}: invalid JSON: {exc.msg}") from exc
+        if not isinstance(doc, dict) or doc.get("reflex_reflector_map") != 1:
+            raise ReflectorMapError(f"{path}: reflex_reflector_map: expected format version 1")
+        items = doc.get("reflectors")
+        if not isinstance(items, list):
+            raise ReflectorMapError(f"{path}: reflectors: expected a list")
+        pos, w, n = [], [], []
+        for i, r in enumerate(items):
+            try:
+                x, y, sig = float(r["x_m"]), float(r["y_m"]), float(r.get("sigma_m", 0.01))
+                cnt = int(r.get("sightings", 1))
+            except (KeyError, TypeError, ValueError) as exc:
+                raise ReflectorMapError(
+                    f"{path}: reflectors[{i}]: needs numeric x_m and y_m ({exc})"
+                ) from exc
+            if not (math.isfinite(x) and math.isfinite(y) and sig > 0 and math.isfinite(sig)):
+                raise ReflectorMapError(
+                    f"{path}: reflectors[{i}]: x_m, y_m must be finite and sigma_m > 0"
+                )
+            pos.append((x, y))
+            w.append(1.0 / sig**2)
+            n.append(cnt)
+        try:
+            return cls(
+                np.array(pos).reshape(-1, 2),
+                np.array(w),
+                np.array(n, dtype=np.int64),
+                float(doc.get("min_separation_m", 0.15)),
+            )
+        except ReflectorMapError as exc:
+            raise ReflectorMapError(f"{path}: {exc}") from exc
 
     def position_sigma_m(self, index: int) -> float:
         """One-sigma position uncertainty of reflector ``index``, metres."""
