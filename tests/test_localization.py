@@ -272,3 +272,20 @@ def test_reflector_map_save_load_round_trip(tmp_path):
     bad.write_text('{"reflex_reflector_map": 1,\n "reflectors": [')
     with pytest.raises(ReflectorMapError, match=r"bad.json:2: invalid JSON"):
         ReflectorMap.load(bad)
+
+
+def test_three_equally_spaced_reflectors_on_one_wall_are_not_guessed():
+    # regression: the orientation of a near-collinear triangle is noise; the reversed match
+    # (the pose turned half round, outside the room) used to be accepted as ok
+    layout = [(-2.0, 3.9), (0.0, 3.9), (2.0, 3.9), (-5.9, -1.0), (5.9, 0.7), (1.1, -3.9)]
+    world = hall(layout)
+    only_wall = hall(layout[:3])  # the other three occluded
+    rmap = ReflectorMap.from_world(world)
+    for seed in range(20):
+        pose = Pose2D(0.3, 0.4, math.pi / 2 + 0.2)
+        scan = SimulatedS300(only_wall, seed=seed).scan_at(pose)
+        r = ReflectorLocalizer(rmap).update(scan)
+        if r.ok:
+            assert math.hypot(r.pose.x_m - pose.x_m, r.pose.y_m - pose.y_m) < 0.05
+        else:
+            assert r.status is LocalizationStatus.AMBIGUOUS and r.pose is None

@@ -19,6 +19,8 @@ import numpy as np
 
 from ..geometry import Pose2D, wrap_angle
 
+_SIN_COLLINEAR = math.sin(math.radians(10.0))
+
 __all__ = ["MatchHypothesis", "match_constellation", "poses_differ", "rigid_fit"]
 
 
@@ -91,15 +93,17 @@ def match_constellation(
         if len(cand_ab) == 0:
             continue
         orient = _cross(obs[i], obs[j], obs[n])
-        if abs(orient) < 1e-4:
-            continue  # nearly collinear: no orientation to check, weak fix
+        # nearly collinear (the angle at i under 10 degrees, or over 170): the sign of the
+        # orientation is noise, so both are tried; a reversed match then shows up as an
+        # equally good rival and the result is ambiguous rather than a guess
+        collinear = abs(orient) < _SIN_COLLINEAR * dobs[i, j] * dobs[i, n]
         for a, b in cand_ab:
             if a == b:
                 continue
             ok_c = (np.abs(dmap[a] - dobs[i, n]) < tol) & (np.abs(dmap[b] - dobs[j, n]) < tol)
             ok_c[[a, b]] = False
             for c in np.flatnonzero(ok_c):
-                if (_cross(mp[a], mp[b], mp[c]) > 0) != (orient > 0):
+                if not collinear and (_cross(mp[a], mp[b], mp[c]) > 0) != (orient > 0):
                     continue
                 pose = rigid_fit(obs[[i, j, n]], mp[[a, b, c]])
                 obs_map = pose.transform_points(obs)
