@@ -7,10 +7,10 @@ import json
 import sys
 from pathlib import Path
 
-from . import localization, mapping, raycast
+from . import localization, mapping, raycast, s300
 from .common import machine_line
 
-SUITES = {"raycast": raycast, "mapping": mapping, "localization": localization}
+SUITES = {"raycast": raycast, "mapping": mapping, "localization": localization, "s300": s300}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,6 +10,7 @@ Subcommands (``reflex COMMAND --help`` for each):
 * ``reflex scan WORLD --pose X Y THETA --out scan.png``: one simulated S300 scan.
 * ``reflex map [WORLD] --out DIR``: scans at the world's reference poses into an occupancy map.
 * ``reflex localize [WORLD]``: the thesis's localization resolution experiment (Table 4.1).
+* ``reflex s300 record|decode|view``: bring-up tools for a real scanner.
 
 ``WORLD`` is a built-in name, a world file (``.yaml``) or a ROS map_server ``.yaml``.
 Poses on the command line are metres and degrees (counter-clockwise), world frame.
@@ -384,6 +385,10 @@ def _parser() -> argparse.ArgumentParser:
     lo.add_argument("--repetitions", type=int, default=100, help="noise repetitions (default 100)")
     lo.add_argument("--seed", type=int, default=0)
     lo.set_defaults(func=_cmd_localize)
+
+    from hardware.s300.cli import add_parser as add_s300_parser
+
+    add_s300_parser(sub)
 
     mp = sub.add_parser("map", help="build an occupancy map from scans at known poses")
     mp.add_argument("world", nargs="?", default=None, help="default: the default world")
