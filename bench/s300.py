@@ -96,31 +96,39 @@ def _fuzz(cases: int) -> list[dict]:
             "resync_failures": 0,
         }
     )
-    # 2. bit flips (1-4 bits) in the middle telegram, random splits: the flipped telegram must
-    #    be refused and both neighbours decoded
-    bad_acc = fail = 0
-    for _ in range(cases):
-        mid = bytearray(good[1])
-        for _ in range(int(rng.integers(1, 5))):
-            b = int(rng.integers(0, len(mid)))
-            mid[b] ^= 1 << int(rng.integers(8))
-        data = good[0] + bytes(mid) + good[2]
-        cuts = np.sort(rng.integers(0, len(data), int(rng.integers(0, 8))))
-        s = TelegramStream()
-        got = []
-        for a, b in zip([0, *cuts], [*cuts, len(data)], strict=True):
-            got += s.feed(data[a:b])
-        nums = [t.scan_number for t in got]
-        bad_acc += sum(1 for t in got if t.scan_number == 1 and bytes(mid) != good[1])
-        fail += nums[:1] != [0] or nums[-1:] != [2]
-    out.append(
-        {
-            "fuzz": "1-4 bit flips + random splits",
-            "cases": cases,
-            "corrupted_accepted": bad_acc,
-            "resync_failures": int(fail),
-        }
-    )
+    # 2. bit flips in the middle telegram, random splits: the flipped telegram must be refused
+    #    and both neighbours decoded. CRC-16/CCITT detects every 1-3 bit error in a telegram
+    #    (Hamming distance 4 up to 32751 bits); 4-bit errors escape it with a small probability.
+    for flips in ((1, 3), (4, 4)):
+        bad_acc = fail = 0
+        for _ in range(cases):
+            mid = bytearray(good[1])
+            for b in rng.choice(
+                len(mid) * 8, int(rng.integers(flips[0], flips[1] + 1)), replace=False
+            ):
+                mid[int(b) // 8] ^= 1 << (int(b) % 8)
+            data = good[0] + bytes(mid) + good[2]
+            cuts = np.sort(rng.integers(0, len(data), int(rng.integers(0, 8))))
+            s = TelegramStream()
+            got = []
+            for a, b in zip([0, *cuts], [*cuts, len(data)], strict=True):
+                got += s.feed(data[a:b])
+            nums = [t.scan_number for t in got]
+            bad_acc += sum(1 for t in got if t.scan_number == 1)
+            fail += nums[:1] != [0] or nums[-1:] != [2]
+        label = (
+            f"{flips[0]}-{flips[1]} bit flips + random splits"
+            if flips[0] != flips[1]
+            else f"{flips[0]} bit flips + random splits"
+        )
+        out.append(
+            {
+                "fuzz": label,
+                "cases": cases,
+                "corrupted_accepted": bad_acc,
+                "resync_failures": int(fail),
+            }
+        )
     # 3. truncations: a cut-off telegram followed by a good one
     fail = 0
     for _ in range(cases):

@@ -203,3 +203,21 @@ def test_fuzz_truncated_telegram_then_good_one(cut):
     stream = TelegramStream()
     got = stream.feed(good[0][:cut] + good[1])
     assert [t.scan_number for t in got][-1:] == [1]
+
+
+def test_a_chance_crc_match_at_a_shorter_length_does_not_lose_the_telegram():
+    # regression: a 1.03 telegram's size field also reads as 1.02's "from byte 4" length
+    # (4 bytes shorter); when the CRC matched there by chance (1 in 65536) the real telegram
+    # was dropped. Build such a telegram: search scan numbers until the 1104-byte prefix's
+    # last two bytes equal its CRC.
+    rng = np.random.default_rng(5)
+    words = rng.integers(0, 0x3FFF, 541).astype(np.uint16)
+    for n in range(400_000):
+        raw = encode_telegram(words, protocol=PROTOCOL_1_03, scan_number=n)
+        if int.from_bytes(raw[1102:1104], "little") == crc16_ccitt_false(raw[4:1102]):
+            break
+    else:
+        pytest.skip("no chance collision found")
+    stream = TelegramStream()
+    got = stream.feed(raw + encode_telegram(words, scan_number=n + 1))
+    assert [t.scan_number for t in got] == [n, n + 1]

@@ -214,12 +214,19 @@ def encode_telegram(
 
 
 def candidate_lengths(header: bytes) -> list[tuple[int, str]]:
-    """Total telegram lengths (bytes) the size field at bytes 6-7 may mean, smallest first."""
+    """Total telegram lengths (bytes) the size field may mean, smallest first.
+
+    With the protocol bytes (``header`` of 12 bytes or more) only that protocol's conventions
+    are listed: 1.02 counts from byte 4, 1.03 from byte 8 or from byte 12.
+    """
     if len(header) < 8:
         raise TelegramError(len(header), "size", "need 8 bytes to read the size field")
     size = int.from_bytes(header[6:8], "big")
+    proto = _PROTOCOL_OF.get(bytes(header[10:12])) if len(header) >= 12 else None
     out = []
     for conv, off in _SIZE_OFFSET.items():
+        if proto is not None and (conv == SIZE_FROM_BYTE_4) != (proto == PROTOCOL_1_02):
+            continue
         total = 2 * size + off
         if (
             HEADER_BYTES + CRC_BYTES <= total <= MAX_TELEGRAM_BYTES

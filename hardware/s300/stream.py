@@ -17,6 +17,7 @@ from .protocol import (
     BLOCK_MEASURED,
     BLOCK_REFLECTOR,
     MAX_TELEGRAM_BYTES,
+    TELEGRAM_BYTES_541,
     MeasuredDataTelegram,
     TelegramError,
     candidate_lengths,
@@ -58,6 +59,7 @@ class TelegramStream:
         self.stats = StreamStats()
         self.latest: MeasuredDataTelegram | None = None
         self.last_error: TelegramError | None = None
+        self._last_length = 0
 
     @property
     def buffered_bytes(self) -> int:
@@ -80,7 +82,11 @@ class TelegramStream:
                 stats.skipped_bytes += keep_from - pos
                 pos = keep_from
                 break
-            if len(buf) < i + 9:
+            if len(buf) < i + 12:
+                if len(buf) >= i + 9 and buf[i + 8] != 0xFF:
+                    stats.skipped_bytes += i + 1 - pos
+                    pos = i + 1
+                    continue
                 stats.skipped_bytes += i - pos
                 pos = i
                 break
@@ -88,26 +94,28 @@ class TelegramStream:
                 stats.skipped_bytes += i + 1 - pos
                 pos = i + 1
                 continue
-            cands = candidate_lengths(bytes(buf[i : i + 8]))
-            matched = None
-            waiting = False
-            for total, _ in cands:
-                if len(buf) < i + total:
-                    waiting = True
-                    break
-                crc = int.from_bytes(buf[i + total - 2 : i + total], "little")
-                if crc == crc16_ccitt_false(bytes(buf[i + 4 : i + total - 2])):
-                    matched = total
-                    break
-            if matched is None and waiting:
+            cands = candidate_lengths(bytes(buf[i : i + 12]))
+            if cands and len(buf) < i + cands[-1][0]:
+                # wait until every candidate length can be checked (at most one telegram)
                 stats.skipped_bytes += i - pos
                 pos = i
                 break
-            if matched is None:
+            good = [
+                total
+                for total, _ in cands
+                if int.from_bytes(buf[i + total - 2 : i + total], "little")
+                == crc16_ccitt_false(bytes(buf[i + 4 : i + total - 2]))
+            ]
+            if not good:
                 stats.crc_failures += 1
                 stats.skipped_bytes += i + 1 - pos
                 pos = i + 1
                 continue
+            # two lengths whose CRCs both match (one by chance, 1 in 65536): prefer the length
+            # of the last good telegram, then a full 541-beam telegram
+            matched = next((t for t in good if t == self._last_length), None) or next(
+                (t for t in good if t == TELEGRAM_BYTES_541), good[-1]
+            )
             raw = bytes(buf[i : i + matched])
             try:
                 tel = decode_telegram(raw)
@@ -125,6 +133,7 @@ class TelegramStream:
                 continue
             stats.skipped_bytes += i - pos
             pos = i + matched
+            self._last_length = matched
             stats.telegrams += 1
             out.append(tel)
             self.latest = tel
