@@ -305,6 +305,29 @@ class OccupancyGrid:
             self._hit_iy,
         )
 
+    def mark_free_polygon(self, vertices_xy: np.ndarray) -> int:
+        """Mark the UNKNOWN cells whose centres lie inside a polygon (map frame, metres) as
+        FREE; OCCUPIED cells are kept. Used for the robot's own footprint: where the robot
+        stands is free, although its scanner cannot see behind itself. Returns cells changed."""
+        v = np.asarray(vertices_xy, dtype=float).reshape(-1, 2)
+        cols = (v[:, 0] - self.origin_x_m) / self.resolution_m
+        rows = (v[:, 1] - self.origin_y_m) / self.resolution_m
+        h, w = self.shape
+        c0, c1 = max(int(np.floor(cols.min())), 0), min(int(np.ceil(cols.max())) + 1, w)
+        r0, r1 = max(int(np.floor(rows.min())), 0), min(int(np.ceil(rows.max())) + 1, h)
+        if c0 >= c1 or r0 >= r1:
+            return 0
+        shift = 8
+        pts = np.round(np.column_stack([cols - c0 - 0.5, rows - r0 - 0.5]) * (1 << shift)).astype(
+            np.int32
+        )
+        mask = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
+        cv2.fillPoly(mask, [pts], 1, lineType=cv2.LINE_8, shift=shift)
+        window = self.cells[r0:r1, c0:c1]
+        change = (mask > 0) & (window == UNKNOWN)
+        window[change] = FREE
+        return int(change.sum())
+
     # -- statistics ------------------------------------------------------------------------
     def counts(self) -> dict[str, int]:
         """Number of cells per state."""

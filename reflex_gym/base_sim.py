@@ -1,0 +1,222 @@
+"""The simulated robot base: a pymunk rigid body with the thesis robot's drive and steering.
+
+Steering is modelled as on the real robot: a DC motor with no position feedback turns the
+rear wheels at ``steer_rate_rad_s`` until a limit switch (full lock) or, when homing, the
+infrared centre mark stops it. So the reliable steering states are left lock, right lock and
+centre; other angles exist only by timing. Drive: the front axle moves at
+``command x max_speed_m_s``.
+
+Kinematics, with ``phi`` the steering angle (positive turns the robot left; the rear wheels
+then point right) and ``v`` the front axle's speed: yaw rate ``omega = v tan(phi) / L``; the
+body centre moves at ``(v, -omega L / 2)`` in the robot frame (the rear swings out). Each
+physics step sets the body's velocity from this and lets pymunk resolve contacts with the
+world's walls and obstacles; a contact counts as a collision and stops the drive, like a
+bumper.
+
+Time advances only through :meth:`SimulatedBase.advance`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pymunk
+
+from .geometry import Pose2D, wrap_angle
+from .protocols import BaseStatus
+from .robot import RobotParameters
+from .world import World
+
+__all__ = ["SimulatedBase"]
+
+_ROBOT = 1
+_WORLD = 2
+
+
+class SimulatedBase:
+    """The robot in a world; implements :class:`reflex_gym.protocols.Base`.
+
+    Args:
+        world: walls and obstacles become static pymunk shapes.
+        params: the robot (:class:`RobotParameters`).
+        pose: the start pose of the robot centre (default: the world's start pose, which is
+            the sensor's: the mount offset is removed).
+        physics_dt_s: the physics step.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        params: RobotParameters | None = None,
+        pose: Pose2D | None = None,
+        physics_dt_s: float = 0.01,
+    ) -> None:
+        self.world = world
+        self.params = params or RobotParameters()
+        self.physics_dt_s = physics_dt_s
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        static = self.space.static_body
+        shapes = []
+        for w in world.walls:
+            for a, b in itertools.pairwise(w):
+                shapes.append(pymunk.Segment(static, tuple(a), tuple(b), 0.005))
+        for s in world.shiny:
+            for a, b in itertools.pairwise(s):
+                shapes.append(pymunk.Segment(static, tuple(a), tuple(b), 0.005))
+        for o in world.obstacles:
+            shapes.append(pymunk.Poly(static, [tuple(p) for p in o]))
+        for sh in shapes:
+            sh.collision_type = _WORLD
+            sh.friction = 0.0
+        self.space.add(*shapes)
+        p = self.params
+        self.body = pymunk.Body(
+            p.mass_kg, pymunk.moment_for_box(p.mass_kg, (p.length_m, p.width_m))
+        )
+        self.shape = pymunk.Poly.create_box(self.body, (p.length_m, p.width_m))
+        self.shape.collision_type = _ROBOT
+        self.shape.friction = 0.0
+        self.space.add(self.body, self.shape)
+        self.space.on_collision(_ROBOT, _WORLD, begin=self._on_collision)
+        start = pose or world.start_pose.compose(self.params.sensor_mount.inverse())
+        self.reset(start)
+
+    # -- state ---------------------------------------------------------------------------------
+    def reset(self, pose: Pose2D) -> None:
+        """Put the robot at ``pose`` (robot centre, world frame), steering centred, stopped."""
+        self.body.position = (pose.x_m, pose.y_m)
+        self.body.angle = pose.heading_rad
+        self.body.velocity = (0.0, 0.0)
+        self.body.angular_velocity = 0.0
+        self.space.reindex_shapes_for_body(self.body)
+        self.steer_angle_rad = 0.0
+        self.drive_command = 0.0
+        self.steer_direction = 0
+        self.homing = False
+        self.last_error = ""
+        self.time_s = 0.0
+        self.collisions = 0
+        self.distance_m = 0.0
+        self._in_contact = False
+
+    @property
+    def pose(self) -> Pose2D:
+        """True pose of the robot centre, world frame."""
+        x, y = self.body.position
+        return Pose2D(float(x), float(y), float(wrap_angle(self.body.angle)))
+
+    def _on_collision(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self.collisions += 1
+        self._in_contact = True
+        self.drive_command = 0.0
+        self.last_error = "collision"
+
+    # -- Base protocol ---------------------------------------------------------------------------
+    def home_steering(self) -> None:
+        """Start homing: run the steering motor towards the centre mark."""
+        if abs(self.steer_angle_rad) <= self.params.home_tolerance_rad:
+            self.homing = False
+            self.steer_direction = 0
+            return
+        self.homing = True
+        self.steer_direction = -1 if self.steer_angle_rad > 0 else 1
+
+    def set_drive(self, command: float) -> None:
+        """Drive command -1 .. 1 (fraction of full PWM)."""
+        c = float(command)
+        if not math.isfinite(c) or abs(c) > 1.0:
+            raise ValueError(f"drive command must be in [-1, 1], got {command!r}")
+        self.drive_command = c
+        if c != 0.0 and self.last_error == "collision":
+            self.last_error = ""
+
+    def set_steer(self, direction: int) -> None:
+        """Steering motor: +1 towards the left lock, -1 towards the right lock, 0 stop."""
+        if direction not in (-1, 0, 1):
+            raise ValueError(f"steering direction must be -1, 0 or 1, got {direction!r}")
+        self.homing = False
+        self.steer_direction = int(direction)
+
+    def stop(self) -> None:
+        """Stop both motors."""
+        self.drive_command = 0.0
+        self.steer_direction = 0
+        self.homing = False
+
+    def status(self) -> BaseStatus:
+        """Switches, homing, motor commands, last error."""
+        p = self.params
+        return BaseStatus(
+            left_limit=self.steer_angle_rad >= p.max_steer_rad - 1e-12,
+            right_limit=self.steer_angle_rad <= -p.max_steer_rad + 1e-12,
+            centred=abs(self.steer_angle_rad) <= p.home_tolerance_rad,
+            homing=self.homing,
+            drive=self.drive_command,
+            steering=self.steer_direction,
+            last_error=self.last_error,
+        )
+
+    # -- simulation ------------------------------------------------------------------------------
+    def _step_steering(self, dt: float) -> None:
+        p = self.params
+        if self.steer_direction == 0:
+            return
+        new = self.steer_angle_rad + self.steer_direction * p.steer_rate_rad_s * dt
+        if self.homing and (new * self.steer_angle_rad <= 0 or abs(new) <= p.home_tolerance_rad):
+            # the infrared mark is seen: the firmware stops the motor at the mark's edge
+            new = math.copysign(min(abs(new), p.home_tolerance_rad * 0.5), new) if new != 0 else 0.0
+            self.steer_direction = 0
+            self.homing = False
+        if new >= p.max_steer_rad:
+            new = p.max_steer_rad
+            self.steer_direction = 0
+        elif new <= -p.max_steer_rad:
+            new = -p.max_steer_rad
+            self.steer_direction = 0
+        self.steer_angle_rad = new
+
+    def advance(self, duration_s: float) -> None:
+        """Run the physics for ``duration_s`` seconds (in ``physics_dt_s`` steps)."""
+        if not (math.isfinite(duration_s) and duration_s >= 0):
+            raise ValueError(f"duration_s must be finite and >= 0, got {duration_s!r}")
+        n = max(1, int(round(duration_s / self.physics_dt_s))) if duration_s > 0 else 0
+        dt = duration_s / n if n else 0.0
+        p = self.params
+        for _ in range(n):
+            self._step_steering(dt)
+            v = self.drive_command * p.max_speed_m_s
+            omega = v * math.tan(self.steer_angle_rad) / p.wheelbase_m
+            th = self.body.angle
+            c, s = math.cos(th), math.sin(th)
+            vx_r, vy_r = v, -omega * p.wheelbase_m / 2.0
+            self.body.velocity = (c * vx_r - s * vy_r, s * vx_r + c * vy_r)
+            self.body.angular_velocity = omega
+            before = self.body.position
+            self._in_contact = False
+            self.space.step(dt)
+            after = self.body.position
+            self.distance_m += float(np.hypot(after[0] - before[0], after[1] - before[1]))
+            self.time_s += dt
+        # a body pushed by contacts keeps no velocity of its own between commands
+        self.body.velocity = (0.0, 0.0)
+        self.body.angular_velocity = 0.0
+
+    def commanded_motion(
+        self, duration_s: float, drive: float | None = None, steer_rad: float | None = None
+    ) -> Pose2D:
+        """The robot-frame displacement the commands would give in ``duration_s`` (odometry
+        from the commands; the real robot has no wheel encoders)."""
+        p = self.params
+        v = (self.drive_command if drive is None else drive) * p.max_speed_m_s
+        phi = self.steer_angle_rad if steer_rad is None else steer_rad
+        omega = v * math.tan(phi) / p.wheelbase_m
+        vx, vy = v, -omega * p.wheelbase_m / 2.0
+        dth = omega * duration_s
+        if abs(dth) < 1e-9:
+            return Pose2D(vx * duration_s, vy * duration_s, 0.0)
+        # exact integration of a constant body-frame twist
+        sx, cx = math.sin(dth) / omega, (1.0 - math.cos(dth)) / omega
+        return Pose2D(sx * vx - cx * vy, cx * vx + sx * vy, dth)

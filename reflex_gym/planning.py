@@ -1,0 +1,149 @@
+"""Paths over the known free space of an occupancy grid, for the robot's centre.
+
+The traversable set is the FREE cells whose distance to the nearest non-FREE cell (occupied
+*or* unknown) is at least the robot's radius plus a margin: the known free space inflated by
+the robot. Paths are 8-connected A* over those cells (cropped to the known region), then shortened by line-of-sight
+(a straight leg is kept when every cell it crosses is traversable).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import cv2
+import numba
+import numpy as np
+
+from .occupancy import FREE, OccupancyGrid
+
+__all__ = ["clearance_map", "plan_path", "segment_is_clear"]
+
+
+def clearance_map(grid: OccupancyGrid) -> np.ndarray:
+    """(H, W) float32: distance (m) from each cell centre to the nearest non-FREE cell's edge."""
+    free = (grid.cells == FREE).astype(np.uint8)
+    dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return (np.maximum(dist - 0.5, 0.0) * grid.resolution_m).astype(np.float32)
+
+
+@numba.njit(cache=True)
+def _segment_clear(ok: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> bool:
+    h, w = ok.shape
+    dx = abs(x1 - x0)
+    dy = abs(y1 - y0)
+    sx = 1 if x1 >= x0 else -1
+    sy = 1 if y1 >= y0 else -1
+    err = dx - dy
+    x, y = x0, y0
+    while True:
+        if not (0 <= x < w and 0 <= y < h) or not ok[y, x]:
+            return False
+        if x == x1 and y == y1:
+            return True
+        e2 = 2 * err
+        if e2 > -dy:
+            err -= dy
+            x += sx
+        if e2 < dx:
+            err += dx
+            y += sy
+
+
+def segment_is_clear(ok: np.ndarray, a_cell: tuple[int, int], b_cell: tuple[int, int]) -> bool:
+    """True when every cell on the line ``a -> b`` (``(iy, ix)``) is traversable in ``ok``."""
+    return bool(_segment_clear(ok, a_cell[1], a_cell[0], b_cell[1], b_cell[0]))
+
+
+def _astar(
+    ok: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+) -> list[tuple[int, int]] | None:
+    h, w = ok.shape
+    sq2 = math.sqrt(2.0)
+    moves = (
+        (1, 0, 1.0),
+        (-1, 0, 1.0),
+        (0, 1, 1.0),
+        (0, -1, 1.0),
+        (1, 1, sq2),
+        (1, -1, sq2),
+        (-1, 1, sq2),
+        (-1, -1, sq2),
+    )
+    g = np.full((h, w), np.inf)
+    parent = np.full((h, w), -1, dtype=np.int64)
+    gy, gx = goal
+    g[start] = 0.0
+    heap = [(math.hypot(start[0] - gy, start[1] - gx), 0.0, start[0], start[1])]
+    while heap:
+        _, cost, y, x = heapq.heappop(heap)
+        if (y, x) == goal:
+            path = [(y, x)]
+            idx = parent[y, x]
+            while idx >= 0:
+                y, x = divmod(int(idx), w)
+                path.append((y, x))
+                idx = parent[y, x]
+            return path[::-1]
+        if cost > g[y, x]:
+            continue
+        for dy, dx, step in moves:
+            ny, nx = y + dy, x + dx
+            if 0 <= ny < h and 0 <= nx < w and ok[ny, nx]:
+                if dy and dx and not (ok[y, nx] and ok[ny, x]):
+                    continue  # no corner cutting
+                nc = cost + step
+                if nc < g[ny, nx]:
+                    g[ny, nx] = nc
+                    parent[ny, nx] = y * w + x
+                    heapq.heappush(heap, (nc + math.hypot(ny - gy, nx - gx), nc, ny, nx))
+    return None
+
+
+def plan_path(
+    grid: OccupancyGrid,
+    start_xy: tuple[float, float],
+    goal_xy: tuple[float, float],
+    robot_radius_m: float,
+    *,
+    margin_m: float = 0.05,
+    clearance: np.ndarray | None = None,
+) -> list[tuple[float, float]] | None:
+    """Waypoints (map frame, metres) from ``start_xy`` to ``goal_xy``, or ``None``.
+
+    The start may lie closer to obstacles than the radius (the robot is already there): its
+    cell is allowed. ``clearance`` reuses a :func:`clearance_map`.
+    """
+    clr = clearance_map(grid) if clearance is None else clearance
+    ok = clr >= robot_radius_m + margin_m
+    s = grid.cell_of(*start_xy)
+    t = grid.cell_of(*goal_xy)
+    h, w = grid.shape
+    if not (0 <= t[0] < h and 0 <= t[1] < w) or not ok[t]:
+        return None
+    if not (0 <= s[0] < h and 0 <= s[1] < w):
+        return None
+    ok = ok.copy()
+    ok[s] = True
+    # crop to the known region around start and goal for speed
+    known = np.argwhere(grid.cells != 128)
+    r0, c0 = np.minimum(known.min(axis=0), [min(s[0], t[0]), min(s[1], t[1])])
+    r1, c1 = np.maximum(known.max(axis=0), [max(s[0], t[0]), max(s[1], t[1])])
+    sub = ok[r0 : r1 + 1, c0 : c1 + 1]
+    path = _astar(sub, (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0))
+    if path is None:
+        return None
+    cells = [(y + r0, x + c0) for y, x in path]
+    # line-of-sight shortening
+    out = [cells[0]]
+    i = 0
+    while i < len(cells) - 1:
+        j = len(cells) - 1
+        while j > i + 1 and not segment_is_clear(ok, cells[i], cells[j]):
+            j -= 1
+        out.append(cells[j])
+        i = j
+    pts = [grid.cell_centre(iy, ix) for iy, ix in out]
+    pts[0] = (float(start_xy[0]), float(start_xy[1]))
+    pts[-1] = (float(goal_xy[0]), float(goal_xy[1]))
+    return pts

@@ -1,0 +1,102 @@
+"""The thesis robot's parameters (thesis 3.2; SPEC.md section 7).
+
+Four wheels: the two front wheels are driven by one 12 V gear motor (TS-40CZ495D-49, 160 rpm
+at the 49:1 output), the two rear wheels steer, turned by a second DC motor between two limit
+switches, with an infrared sensor marking the centre. The thesis gives no dimensions or
+speeds in its text (only photographs), so the values below are chosen and say why.
+
+Frames: the robot frame's origin is the middle of the body, x forward, y left. The driven
+(front) axle is at ``+wheelbase/2``, the steered (rear) axle at ``-wheelbase/2``. A positive
+steering angle turns the rear wheels to the left, which turns the robot to the right
+(clockwise) when driving forward.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .geometry import Pose2D
+
+__all__ = ["RobotParameters"]
+
+
+@dataclass(frozen=True)
+class RobotParameters:
+    """Dimensions and dynamics of the robot (SI units).
+
+    Attributes:
+        length_m, width_m: the body's footprint, a rectangle (0.50 x 0.40 m: a small robot
+            that carries an S300, which alone is 0.10 x 0.15 m; the thesis's photographs show a
+            body a little wider than the scanner is long).
+        wheelbase_m: front (driven) to rear (steered) axle, 0.35 m.
+        max_steer_rad: the rear wheels' angle at the limit switches, 30 degrees (typical of
+            rear-steered carts; gives a 0.61 m minimum turning radius at the front axle).
+        steer_rate_rad_s: the steering motor's speed; 40 deg/s moves lock to lock in 1.5 s.
+        wheel_diameter_m: 0.10 m driven wheels.
+        motor_rpm: 160 rpm gear-motor output (datasheet of the TS-40CZ495D-49).
+        drive_speed_m_s: the cruising speed the robot system commands, 0.30 m/s, about a third
+            of the full-PWM 0.84 m/s; the thesis's step times (25-30 s for moves of 2-4.5 m
+            including two 5 s stops, a turn and homing) imply speeds of this order.
+        reverse_speed_m_s: speed for the backing parts of a turn.
+        home_tolerance_rad: half the infrared mark's width (0.25 deg): homing stops inside it, so a
+            straight drive drifts by at most tan(0.125 deg) x distance / wheelbase in heading.
+        sensor_mount: the S300's pose in the robot frame (default: at the centre, forward).
+        mass_kg: for the physics only.
+    """
+
+    length_m: float = 0.50
+    width_m: float = 0.40
+    wheelbase_m: float = 0.35
+    max_steer_rad: float = math.radians(30.0)
+    steer_rate_rad_s: float = math.radians(40.0)
+    wheel_diameter_m: float = 0.10
+    motor_rpm: float = 160.0
+    drive_speed_m_s: float = 0.30
+    reverse_speed_m_s: float = 0.20
+    home_tolerance_rad: float = math.radians(0.25)
+    sensor_mount: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
+    mass_kg: float = 8.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "length_m",
+            "width_m",
+            "wheelbase_m",
+            "max_steer_rad",
+            "steer_rate_rad_s",
+            "wheel_diameter_m",
+            "motor_rpm",
+            "drive_speed_m_s",
+            "reverse_speed_m_s",
+            "mass_kg",
+        ):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"RobotParameters.{name} must be a positive number, got {v!r}")
+        if self.wheelbase_m > self.length_m:
+            raise ValueError("wheelbase_m cannot exceed length_m")
+        if self.max_steer_rad >= math.radians(80):
+            raise ValueError("max_steer_rad must be below 80 degrees")
+        if self.drive_speed_m_s > self.max_speed_m_s:
+            raise ValueError(f"drive_speed_m_s exceeds the motor's {self.max_speed_m_s:.2f} m/s")
+
+    @property
+    def max_speed_m_s(self) -> float:
+        """Full-PWM speed: wheel circumference x motor revolutions per second."""
+        return math.pi * self.wheel_diameter_m * self.motor_rpm / 60.0
+
+    @property
+    def min_turn_radius_m(self) -> float:
+        """Turning radius of the front axle's centre at full lock."""
+        return self.wheelbase_m / math.tan(self.max_steer_rad)
+
+    @property
+    def radius_m(self) -> float:
+        """Radius of the circle around the robot centre that holds the body."""
+        return 0.5 * math.hypot(self.length_m, self.width_m)
+
+    @property
+    def lock_to_lock_s(self) -> float:
+        """Time the steering motor takes from one limit switch to the other."""
+        return 2.0 * self.max_steer_rad / self.steer_rate_rad_s

@@ -1,0 +1,415 @@
+"""The robot system (thesis 3.5.2.1, 3.5.2.4): scanner, base, localization and map on one clock.
+
+Time is simulated; the scanner's 40 ms period is the clock: every tick the base moves 40 ms
+and, depending on the fidelity, the scanner scans and localization runs.
+
+* ``fidelity="full"``: every scan goes through the reflector localizer (with the commanded
+  motion as the prediction), control uses the localized pose, and the map is built from the
+  localized sensor pose during the stops (125 scans per 5 s stop).
+* ``fidelity="fast"``: the same motion, commands and stops, but no scans while moving, no
+  localization (control and mapping use the true pose) and one scan per stop. For training.
+
+Moving to a target, the thesis's way: turn to face it (the car cannot turn on the spot: a
+K-turn of full-lock arcs, forward with the steering to one side and backward to the other,
+each arc checked against the known map), home the steering, stop 5 s while the map updates,
+drive straight, stop 5 s while the map updates. Targets a straight drive cannot reach safely
+(occupied or unknown space within the robot's half width of the segment) get a path over the
+known free space inflated by the robot's radius (:mod:`reflex_gym.planning`); with none the
+step ends without moving, with the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .base_sim import SimulatedBase
+from .geometry import Pose2D, wrap_angle
+from .localization import LocalizationStatus, LocalizerConfig, ReflectorLocalizer
+from .occupancy import FREE, OccupancyGrid
+from .planning import clearance_map, plan_path, segment_is_clear
+from .robot import RobotParameters
+from .s300_sim import S300NoiseModel, SimulatedS300
+from .scan import S300_SCAN_PERIOD_S
+from .world import World
+
+__all__ = ["FIDELITIES", "MoveReport", "RobotSystem"]
+
+FIDELITIES = ("full", "fast")
+_ARC_STEP_RAD = math.radians(30.0)
+_HEADING_TOLERANCE_RAD = math.radians(4.0)
+
+
+@dataclass
+class MoveReport:
+    """What one move did.
+
+    Attributes:
+        reached: the robot ended within ``goal_tolerance_m`` of the target.
+        reason: why the move ended ("reached", "no path ...", "collision", ...).
+        path_length_m: distance the robot centre travelled (truth).
+        duration_s: simulated time the move took.
+        collisions: contacts with walls or obstacles during the move.
+        waypoints: the legs driven (map frame).
+    """
+
+    reached: bool
+    reason: str
+    path_length_m: float = 0.0
+    duration_s: float = 0.0
+    collisions: int = 0
+    waypoints: list[tuple[float, float]] = field(default_factory=list)
+
+
+class RobotSystem:
+    """The simulated robot with its scanner, localization and map.
+
+    Args:
+        world: ground truth.
+        fidelity: ``"full"`` or ``"fast"`` (module docstring).
+        params: the robot.
+        map_size_cells, map_resolution_m: the occupancy grid (map frame at its centre).
+        stop_s: the thesis's 5 s stops.
+        seed: seeds the scanner's noise.
+        noise: the scanner's noise model.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        *,
+        fidelity: str = "full",
+        params: RobotParameters | None = None,
+        map_size_cells: int = 800,
+        map_resolution_m: float = 0.05,
+        stop_s: float = 5.0,
+        seed: int | None = None,
+        noise: S300NoiseModel | None = None,
+    ) -> None:
+        if fidelity not in FIDELITIES:
+            raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
+        self.world = world
+        self.fidelity = fidelity
+        self.params = params or RobotParameters()
+        self.stop_s = stop_s
+        self.sensor = SimulatedS300(world, noise=noise, mount=self.params.sensor_mount, seed=seed)
+        self.base = SimulatedBase(
+            world, self.params, physics_dt_s=0.01 if fidelity == "full" else 0.02
+        )
+        self.localizer = ReflectorLocalizer(config=LocalizerConfig(init_scans=1))
+        self.grid = OccupancyGrid(map_size_cells, map_size_cells, map_resolution_m)
+        # the map frame: the sensor pose of the first scan, in the world frame
+        self.map_in_world = self.base.pose.compose(self.params.sensor_mount)
+        self._to_map = self.map_in_world.inverse()
+        self.last_localization = None
+        self.scans_taken = 0
+        self._clearance: np.ndarray | None = None
+        self._first_scan()
+
+    # -- frames and estimates -----------------------------------------------------------------
+    def true_sensor_pose_map(self) -> Pose2D:
+        """The sensor's true pose in the map frame."""
+        return self._to_map.compose(self.base.pose.compose(self.params.sensor_mount))
+
+    def sensor_pose_map(self) -> Pose2D:
+        """The sensor pose the robot system believes (localized in full fidelity)."""
+        if self.fidelity == "full" and self.localizer.pose is not None:
+            return self.localizer.pose
+        return self.true_sensor_pose_map()
+
+    def robot_pose_map(self) -> Pose2D:
+        """The robot centre's believed pose in the map frame."""
+        return self.sensor_pose_map().compose(self.params.sensor_mount.inverse())
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time."""
+        return self.base.time_s
+
+    @property
+    def localization_status(self) -> str:
+        """The last localization status ("ok", "degraded", ...; "truth" in fast fidelity)."""
+        if self.fidelity == "fast":
+            return "truth"
+        return self.last_localization.status.value if self.last_localization else "none"
+
+    # -- the clock ------------------------------------------------------------------------------
+    def _first_scan(self) -> None:
+        scan = self.sensor.scan_at(self.base.pose, self.time_s)
+        self.scans_taken += 1
+        if self.fidelity == "full":
+            self.last_localization = self.localizer.update(scan)
+        self.grid.update(scan, self.sensor_pose_map())
+        self._clear_footprint()
+
+    def _clear_footprint(self) -> None:
+        """The cells under the robot are free (the scanner cannot see behind itself)."""
+        p = self.params
+        half = (
+            np.array(
+                [
+                    [p.length_m, p.width_m],
+                    [-p.length_m, p.width_m],
+                    [-p.length_m, -p.width_m],
+                    [p.length_m, -p.width_m],
+                ]
+            )
+            / 2.0
+        )
+        self.grid.mark_free_polygon(self.robot_pose_map().transform_points(half))
+        self._clearance = None
+
+    def _tick(self, scan: bool, map_update: bool) -> None:
+        """Advance one scanner period; scan, localize and map as asked."""
+        commanded = self.base.commanded_motion(S300_SCAN_PERIOD_S)
+        self.base.advance(S300_SCAN_PERIOD_S)
+        if not scan:
+            return
+        s = self.sensor.scan_at(self.base.pose, self.time_s)
+        self.scans_taken += 1
+        if self.fidelity == "full":
+            mount = self.params.sensor_mount
+            motion = mount.inverse().compose(commanded).compose(mount)
+            self.last_localization = self.localizer.update(s, motion)
+        if map_update:
+            self.grid.update(s, self.sensor_pose_map())
+            self._clear_footprint()
+
+    def wait(self, duration_s: float, map_update: bool = True) -> None:
+        """Stand still for ``duration_s`` (the thesis's stops), updating the map."""
+        self.base.set_drive(0.0)
+        n = max(1, int(round(duration_s / S300_SCAN_PERIOD_S)))
+        if self.fidelity == "full":
+            for _ in range(n):
+                self._tick(scan=True, map_update=map_update)
+        else:
+            self.base.advance(S300_SCAN_PERIOD_S * (n - 1))
+            self._tick(scan=True, map_update=map_update)
+
+    def _run(self, until, max_s: float) -> bool:
+        """Tick while moving until ``until()`` is true; False on timeout or collision."""
+        start_c = self.base.collisions
+        t_end = self.time_s + max_s
+        while not until():
+            if self.time_s >= t_end or self.base.collisions > start_c:
+                return False
+            self._tick(scan=self.fidelity == "full", map_update=False)
+        return True
+
+    # -- steering -------------------------------------------------------------------------------
+    def home(self) -> None:
+        """Home the steering to the centre mark (time passes while the motor runs)."""
+        self.base.set_drive(0.0)
+        self.base.home_steering()
+        self._run(lambda: not self.base.status().homing, 5.0)
+
+    def _steer_to_lock(self, direction: int) -> None:
+        self.base.set_drive(0.0)
+        self.base.set_steer(direction)
+        st = (
+            (lambda: self.base.status().left_limit)
+            if direction > 0
+            else (lambda: self.base.status().right_limit)
+        )
+        self._run(st, 5.0)
+
+    # -- safety -----------------------------------------------------------------------------------
+    def clearance(self) -> np.ndarray:
+        """Clearance map of the current occupancy grid (cached until the map changes)."""
+        if self._clearance is None:
+            self._clearance = clearance_map(self.grid)
+        return self._clearance
+
+    def _arc_is_clear(self, direction: int, forward: bool, angle_rad: float) -> bool:
+        p = self.params
+        radius = p.min_turn_radius_m
+        sign = 1.0 if forward else -1.0
+        phi = direction * p.max_steer_rad
+        clr = self.clearance()
+        pose = self.robot_pose_map()
+        n = max(2, int(abs(angle_rad) * radius / 0.05))
+        length = abs(angle_rad) * radius
+        for k in range(1, n + 1):
+            d = sign * length * k / n
+            v = d / 1.0
+            omega = v * math.tan(phi) / p.wheelbase_m
+            if abs(omega) < 1e-12:
+                delta = Pose2D(v, 0.0, 0.0)
+            else:
+                sx, cx = math.sin(omega) / omega, (1 - math.cos(omega)) / omega
+                vy = -omega * p.wheelbase_m / 2
+                delta = Pose2D(sx * v - cx * vy, cx * v + sx * vy, omega)
+            q = pose.compose(delta)
+            iy, ix = self.grid.cell_of(q.x_m, q.y_m)
+            if (
+                not (0 <= iy < clr.shape[0] and 0 <= ix < clr.shape[1])
+                or clr[iy, ix] < p.width_m / 2
+            ):
+                return False
+        return True
+
+    # -- manoeuvres ------------------------------------------------------------------------------
+    def turn_to(self, heading_rad: float, max_arcs: int = 24) -> str:
+        """K-turn until the heading is within 4 degrees of ``heading_rad``; returns a reason."""
+        p = self.params
+        for _ in range(max_arcs):
+            err = float(wrap_angle(heading_rad - self.robot_pose_map().heading_rad))
+            if abs(err) <= _HEADING_TOLERANCE_RAD:
+                return "turned"
+            ccw = err > 0
+            seg = min(abs(err), _ARC_STEP_RAD)
+            # forward with the lock towards the turn, or backward with the other lock
+            options = [(1 if ccw else -1, True), (-1 if ccw else 1, False)]
+            for direction, forward in options:
+                if self._arc_is_clear(direction, forward, seg):
+                    break
+            else:
+                return "no room to turn"
+            self._steer_to_lock(direction)
+            start_heading = self.robot_pose_map().heading_rad
+            speed = (p.drive_speed_m_s if forward else -p.reverse_speed_m_s) / p.max_speed_m_s
+            self.base.set_drive(speed)
+            ok = self._run(
+                lambda h0=start_heading, a=seg: (
+                    abs(float(wrap_angle(self.robot_pose_map().heading_rad - h0))) >= a - 1e-3
+                ),
+                max_s=seg * p.min_turn_radius_m / abs(speed * p.max_speed_m_s) * 2 + 1.0,
+            )
+            self.base.set_drive(0.0)
+            if not ok:
+                return (
+                    "collision while turning"
+                    if self.base.last_error == "collision"
+                    else "turn timed out"
+                )
+        return "turn did not converge"
+
+    def drive_to(self, xy: tuple[float, float], tolerance_m: float = 0.03) -> str:
+        """Drive straight (steering homed) until the target is abeam; returns a reason."""
+        p = self.params
+        self.base.set_drive(p.drive_speed_m_s / p.max_speed_m_s)
+
+        def arrived() -> bool:
+            r = self.robot_pose_map()
+            dx, dy = xy[0] - r.x_m, xy[1] - r.y_m
+            along = dx * math.cos(r.heading_rad) + dy * math.sin(r.heading_rad)
+            return (
+                along <= p.drive_speed_m_s * S300_SCAN_PERIOD_S / 2
+                or math.hypot(dx, dy) <= tolerance_m
+            )
+
+        r = self.robot_pose_map()
+        dist = math.hypot(xy[0] - r.x_m, xy[1] - r.y_m)
+        ok = self._run(
+            lambda: arrived() or self._lost(), max_s=dist / p.drive_speed_m_s * 1.5 + 2.0
+        )
+        self.base.set_drive(0.0)
+        if self._lost():
+            return "localization lost"
+        if not ok:
+            return (
+                "collision while driving"
+                if self.base.last_error == "collision"
+                else "drive timed out"
+            )
+        return "reached"
+
+    def _lost(self) -> bool:
+        return (
+            self.fidelity == "full"
+            and self.last_localization is not None
+            and self.last_localization.status
+            in (LocalizationStatus.LOST, LocalizationStatus.AMBIGUOUS)
+        )
+
+    def segment_is_safe(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """No occupied or unknown cell within the robot's half width of the segment ``a-b``."""
+        ok = self.clearance() >= self.params.width_m / 2
+        ca, cb = self.grid.cell_of(*a), self.grid.cell_of(*b)
+        ok = ok.copy()
+        if 0 <= ca[0] < ok.shape[0] and 0 <= ca[1] < ok.shape[1]:
+            ok[ca] = True  # the robot stands there already
+        return segment_is_clear(ok, ca, cb)
+
+    def initial_lookaround(self) -> MoveReport:
+        """Thesis 3.5.2.1: home, forward 1 m, turn 90 degrees clockwise, update the map."""
+        t0, d0, c0 = self.time_s, self.base.distance_m, self.base.collisions
+        self.home()
+        start = self.robot_pose_map()
+        ahead = (start.x_m + math.cos(start.heading_rad), start.y_m + math.sin(start.heading_rad))
+        reason = "look-around done"
+        if self.segment_is_safe((start.x_m, start.y_m), ahead):
+            r = self.drive_to(ahead)
+            if r != "reached":
+                reason = r
+        else:
+            reason = "no room to drive 1 m ahead"
+        if reason == "look-around done":
+            r = self.turn_to(start.heading_rad - math.pi / 2)
+            if r != "turned":
+                reason = r
+            self.home()
+        self.wait(self.stop_s)
+        return MoveReport(
+            reason == "look-around done",
+            reason,
+            self.base.distance_m - d0,
+            self.time_s - t0,
+            self.base.collisions - c0,
+        )
+
+    def move_to(self, target_xy: tuple[float, float], goal_tolerance_m: float = 0.15) -> MoveReport:
+        """Go to ``target_xy`` (map frame) the thesis's way; never raises for bad targets."""
+        t0, d0, c0 = self.time_s, self.base.distance_m, self.base.collisions
+        p = self.params
+        here = self.robot_pose_map()
+        h, w = self.grid.shape
+        tc = self.grid.cell_of(*target_xy)
+        if not (0 <= tc[0] < h and 0 <= tc[1] < w):
+            return MoveReport(False, "target outside the map")
+        if self.grid.cells[tc] != FREE:
+            return MoveReport(False, "target not in known free space")
+        if self.clearance()[tc] < p.radius_m:
+            return MoveReport(False, "target too close to obstacles or unknown space for the robot")
+        if self.segment_is_safe((here.x_m, here.y_m), target_xy):
+            legs = [tuple(target_xy)]
+        else:
+            path = plan_path(
+                self.grid, (here.x_m, here.y_m), target_xy, p.radius_m, clearance=self.clearance()
+            )
+            if path is None:
+                return MoveReport(False, "no path over known free space")
+            legs = [tuple(q) for q in path[1:]]
+        reason = "reached"
+        for k, leg in enumerate(legs):
+            r = self.robot_pose_map()
+            if math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) < 0.05:
+                continue
+            heading = math.atan2(leg[1] - r.y_m, leg[0] - r.x_m)
+            t = self.turn_to(heading)
+            if t != "turned":
+                reason = t
+                break
+            self.home()
+            if k == 0:
+                self.wait(self.stop_s)  # the thesis's stop after turning and homing
+            d = self.drive_to(leg)
+            if d != "reached":
+                reason = d
+                break
+        self.base.set_drive(0.0)
+        self.wait(self.stop_s)  # the thesis's stop at the point
+        end = self.robot_pose_map()
+        reached = math.hypot(target_xy[0] - end.x_m, target_xy[1] - end.y_m) <= goal_tolerance_m
+        if reason == "reached" and not reached:
+            reason = "stopped short of the target"
+        return MoveReport(
+            reached,
+            reason,
+            self.base.distance_m - d0,
+            self.time_s - t0,
+            self.base.collisions - c0,
+            [tuple(map(float, q)) for q in legs],
+        )
