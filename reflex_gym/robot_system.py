@@ -251,11 +251,21 @@ class RobotSystem:
         return True
 
     # -- manoeuvres ------------------------------------------------------------------------------
-    def turn_to(self, heading_rad: float, max_arcs: int = 24) -> str:
-        """K-turn until the heading is within 4 degrees of ``heading_rad``; returns a reason."""
+    def turn_to(
+        self,
+        heading_rad: float | None = None,
+        *,
+        face: tuple[float, float] | None = None,
+        max_arcs: int = 24,
+    ) -> str:
+        """K-turn until the heading is within 4 degrees of ``heading_rad``, or of the direction
+        to the point ``face`` (re-aimed after every arc, since the arcs move the robot);
+        returns a reason."""
         p = self.params
         for _ in range(max_arcs):
-            err = float(wrap_angle(heading_rad - self.robot_pose_map().heading_rad))
+            r = self.robot_pose_map()
+            goal = heading_rad if face is None else math.atan2(face[1] - r.y_m, face[0] - r.x_m)
+            err = float(wrap_angle(goal - r.heading_rad))
             if abs(err) <= _HEADING_TOLERANCE_RAD:
                 return "turned"
             ccw = err > 0
@@ -387,8 +397,7 @@ class RobotSystem:
             r = self.robot_pose_map()
             if math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) < 0.05:
                 continue
-            heading = math.atan2(leg[1] - r.y_m, leg[0] - r.x_m)
-            t = self.turn_to(heading)
+            t = self.turn_to(face=leg)
             if t != "turned":
                 reason = t
                 break
