@@ -1,0 +1,307 @@
+"""``reflex_gym/Explore-v0``: explore an unknown world with an S300 and reflectors.
+
+## Description
+The robot of the thesis (a rear-steered car with a SICK S300) stands in an unknown world with
+retro-reflectors. Each step the agent names a target point; the robot system drives there the
+thesis's way (turn to face it, home the steering, stop 5 s while the map updates, drive
+straight, stop 5 s while the map updates; around obstacles over the known free space) and the
+occupancy grid grows. The episode ends when the map is closed (the thesis's occupied map
+check) or nothing reachable is left to search.
+
+## Action space
+``Box(-1, 1, (2,), float32)``: the target point in the map frame, scaled to metres by the
+map's half extent: ``x_m = a[0] * half_extent_m``, ``y_m = a[1] * half_extent_m`` (20 m for
+the default 800 x 800 cells of 5 cm). NaN or infinite actions raise ``ValueError``; values
+outside [-1, 1] are clipped.
+
+## Observation space
+``Dict(map=Box(0, 255, (H, W), uint8), pose=Box(low, high, (3,), float32))``
+
+* ``map``: the occupancy grid in the thesis's three values, 0 obstacle (black), 128
+  unsearched (grey), 255 searched (white); row 0 is the lowest y (use ``np.flipud`` to view).
+* ``pose``: the robot centre ``[x_m, y_m, heading_rad]`` in the map frame (the sensor pose of
+  the first scan), as localization measures it (``fidelity="full"``) or the truth
+  (``fidelity="fast"``); bounded by the map's extent and (-pi, pi].
+
+## Rewards
+``area_weight * new_searched_m2 - path_weight * path_m - collision_penalty * collisions``
+per step (defaults 1.0 per m^2, 0.1 per m, 5.0 per collision); the terms are in
+``info["reward_terms"]``.
+
+## Episode end
+* Terminated: the occupied map check (thesis 3.5.2.5) says the map is closed, or no
+  unsearched area is reachable (no frontier cell within 1 m of the free space the robot can
+  reach). ``info["termination"]`` says which.
+* Truncated: the step limit (``max_episode_steps``, 60 for the registered ids).
+
+## Information
+``info`` holds ``step_reason`` (why the move ended), ``reached``, ``new_searched_m2``,
+``path_length_m``, ``collisions``, ``reward_terms``, ``searched_m2``, ``coverage`` (share of
+the reachable free area searched, from the ground truth), ``total_path_m``, ``sim_time_s``,
+``step_time_s``, ``localization`` (status), ``occupied_check`` (its reason) and
+``termination``.
+
+## Arguments
+``world``: a built-in name, a world file, a ROS map ``.yaml``, a :class:`World`, or
+``"generate:rooms"`` / ``"generate:corridor"`` / ``"generate:obstacles"`` / ``"generate:any"``
+for a procedural world drawn with the env's ``np_random`` at every reset. ``fidelity``:
+``"full"`` or ``"fast"`` (see :mod:`reflex_gym.robot_system`). ``map_size_cells``,
+``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
+``render_mode``: ``"rgb_array"``.
+
+## Version history
+* v0: first version.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import cv2
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..occupancy import FREE, UNKNOWN
+from ..raster import rasterize_world
+from ..robot import RobotParameters
+from ..robot_system import RobotSystem
+from ..termination import occupied_map_check
+from ..world import World
+from ..world_generate import WORLD_KINDS, generate_world
+from ..worlds import DEFAULT_WORLD, load_world
+
+__all__ = ["ExploreEnv"]
+
+
+class ExploreEnv(gym.Env):
+    """See the module docstring (the env's spec)."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        world: str | World = DEFAULT_WORLD,
+        *,
+        fidelity: str = "full",
+        map_size_cells: int = 800,
+        map_resolution_m: float = 0.05,
+        area_weight: float = 1.0,
+        path_weight: float = 0.1,
+        collision_penalty: float = 5.0,
+        stop_s: float = 5.0,
+        params: RobotParameters | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self._world_spec = world
+        self._fixed_world = None
+        if isinstance(world, World):
+            self._fixed_world = world
+        elif isinstance(world, str) and world.startswith("generate:"):
+            kind = world.split(":", 1)[1]
+            if kind not in (*WORLD_KINDS, "any"):
+                raise ValueError(f"world {world!r}: use generate:rooms|corridor|obstacles|any")
+        else:
+            self._fixed_world = load_world(world)
+        self.fidelity = fidelity
+        self.map_size_cells = map_size_cells
+        self.map_resolution_m = map_resolution_m
+        self.half_extent_m = map_size_cells * map_resolution_m / 2.0
+        self.weights = {"area": area_weight, "path": path_weight, "collision": collision_penalty}
+        self.stop_s = stop_s
+        self.params = params or RobotParameters()
+        self.observation_space = spaces.Dict(
+            {
+                "map": spaces.Box(0, 255, (map_size_cells, map_size_cells), np.uint8),
+                "pose": spaces.Box(
+                    np.array([-self.half_extent_m, -self.half_extent_m, -np.pi], np.float32),
+                    np.array([self.half_extent_m, self.half_extent_m, np.pi], np.float32),
+                    dtype=np.float32,
+                ),
+            }
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.system: RobotSystem | None = None
+        self.world: World | None = None
+        self._raster = None
+        self.trajectory: list[tuple[float, float]] = []
+        self.last_target: tuple[float, float] | None = None
+
+    # -- episode ---------------------------------------------------------------------------------
+    def _draw_world(self) -> World:
+        if self._fixed_world is not None:
+            return self._fixed_world
+        kind = self._world_spec.split(":", 1)[1]
+        if kind == "any":
+            kind = WORLD_KINDS[int(self.np_random.integers(len(WORLD_KINDS)))]
+        return generate_world(kind, int(self.np_random.integers(0, 2**31 - 1)))
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self.world = self._draw_world()
+        self._raster = rasterize_world(self.world, robot_radius_m=self.params.width_m / 2)
+        self.system = RobotSystem(
+            self.world,
+            fidelity=self.fidelity,
+            params=self.params,
+            map_size_cells=self.map_size_cells,
+            map_resolution_m=self.map_resolution_m,
+            stop_s=self.stop_s,
+            seed=int(self.np_random.integers(0, 2**31 - 1)),
+        )
+        report = self.system.initial_lookaround()
+        self.trajectory = [self._true_xy()]
+        self.last_target = None
+        self._total_path = report.path_length_m
+        self._searched = self._searched_m2()
+        info = self._info(report, 0.0, {"area": 0.0, "path": 0.0, "collision": 0.0}, "", None)
+        return self._obs(), info
+
+    def step(self, action):
+        if self.system is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {np.shape(action)}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {action!r}")
+        a = np.clip(a, -1.0, 1.0)
+        target = (float(a[0] * self.half_extent_m), float(a[1] * self.half_extent_m))
+        self.last_target = target
+        report = self.system.move_to(target)
+        self.trajectory.append(self._true_xy())
+        self._total_path += report.path_length_m
+        searched = self._searched_m2()
+        new = searched - self._searched
+        self._searched = searched
+        terms = {
+            "area": self.weights["area"] * new,
+            "path": -self.weights["path"] * report.path_length_m,
+            "collision": -self.weights["collision"] * report.collisions,
+        }
+        reward = float(sum(terms.values()))
+        check = occupied_map_check(self.system.grid, self._environment_area())
+        termination = ""
+        if check.complete:
+            termination = "occupied map check: " + check.reason
+        elif not self._frontier_reachable():
+            termination = "no reachable unsearched area left"
+        info = self._info(report, new, terms, termination, check)
+        return self._obs(), reward, bool(termination), False, info
+
+    # -- helpers -----------------------------------------------------------------------------------
+    def _environment_area(self) -> float:
+        w = self.world
+        if w.environment_area_m2 is not None:
+            return w.environment_area_m2
+        return self._raster.free_connected_area_m2 + w.obstacle_area_m2()
+
+    def _true_xy(self) -> tuple[float, float]:
+        p = self.system._to_map.compose(self.system.base.pose)
+        return (p.x_m, p.y_m)
+
+    def _searched_m2(self) -> float:
+        return float((self.system.grid.cells == FREE).sum()) * self.map_resolution_m**2
+
+    def _frontier_reachable(self) -> bool:
+        grid = self.system.grid
+        free = grid.cells == FREE
+        unknown = (grid.cells == UNKNOWN).astype(np.uint8)
+        near_unknown = cv2.dilate(unknown, np.ones((3, 3), np.uint8)) > 0
+        frontier = free & near_unknown
+        if not frontier.any():
+            return False
+        ok = (self.system.clearance() >= self.params.width_m / 2).astype(np.uint8)
+        r = self.system.robot_pose_map()
+        iy, ix = grid.cell_of(r.x_m, r.y_m)
+        h, w = grid.shape
+        if not (0 <= iy < h and 0 <= ix < w):
+            return False
+        ok[iy, ix] = 1
+        _, labels = cv2.connectedComponents(ok, connectivity=8)
+        reach = (labels == labels[iy, ix]).astype(np.uint8)
+        k = int(math.ceil(1.0 / self.map_resolution_m)) * 2 + 1
+        near_reach = cv2.dilate(reach, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
+        return bool((frontier & near_reach).any())
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        r = self.system.robot_pose_map()
+        pose = np.array([r.x_m, r.y_m, r.heading_rad], dtype=np.float32)
+        space = self.observation_space["pose"]
+        return {"map": self.system.grid.cells.copy(), "pose": np.clip(pose, space.low, space.high)}
+
+    def _info(
+        self, report, new_m2: float, terms: dict[str, float], termination: str, check
+    ) -> dict[str, Any]:
+        cov = self.system.grid.coverage(self._raster, self.system.map_in_world)
+        return {
+            "step_reason": report.reason,
+            "reached": report.reached,
+            "new_searched_m2": new_m2,
+            "path_length_m": report.path_length_m,
+            "collisions": report.collisions,
+            "reward_terms": terms,
+            "searched_m2": self._searched,
+            "coverage": cov.searched_fraction,
+            "total_path_m": self._total_path,
+            "sim_time_s": self.system.time_s,
+            "step_time_s": report.duration_s,
+            "localization": self.system.localization_status,
+            "occupied_check": check.reason if check is not None else "",
+            "termination": termination,
+            "target_m": self.last_target,
+        }
+
+    # -- rendering ------------------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: the known map (thesis colours), trajectory (red), robot (blue), target
+        (green) and the reflectors the localizer knows (blue dots)."""
+        if self.render_mode != "rgb_array" or self.system is None:
+            return None
+        grid = self.system.grid
+        rows, cols = grid.known_window(margin_cells=20)
+        scale = max(1, int(600 / max(rows.stop - rows.start, cols.stop - cols.start)))
+        img = cv2.cvtColor(grid.cells[rows, cols][::-1], cv2.COLOR_GRAY2RGB)
+        img = np.repeat(np.repeat(img, scale, axis=0), scale, axis=1)
+        h = img.shape[0]
+
+        def px(x: float, y: float) -> tuple[int, int]:
+            iy, ix = grid.cell_of(x, y)
+            return (int((ix - cols.start + 0.5) * scale), int(h - (iy - rows.start + 0.5) * scale))
+
+        if len(self.trajectory) > 1:
+            cv2.polylines(
+                img,
+                [np.array([px(*p) for p in self.trajectory], np.int32)],
+                False,
+                (220, 0, 0),
+                2,
+                cv2.LINE_AA,
+            )
+        if self.system.localizer.map is not None:
+            for x, y in self.system.localizer.map.positions_m:
+                cv2.circle(img, px(x, y), max(2, scale), (0, 80, 200), -1, cv2.LINE_AA)
+        if self.last_target is not None:
+            cv2.drawMarker(img, px(*self.last_target), (0, 170, 0), cv2.MARKER_SQUARE, 6 * scale, 2)
+        r = self.system.robot_pose_map()
+        c = px(r.x_m, r.y_m)
+        cv2.circle(
+            img,
+            c,
+            max(4, int(self.params.width_m / 2 / grid.resolution_m * scale)),
+            (0, 0, 255),
+            2,
+            cv2.LINE_AA,
+        )
+        tip = px(r.x_m + 0.4 * math.cos(r.heading_rad), r.y_m + 0.4 * math.sin(r.heading_rad))
+        cv2.line(img, c, tip, (0, 0, 255), 2, cv2.LINE_AA)
+        return img
+
+    def close(self) -> None:
+        self.system = None

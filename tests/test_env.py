@@ -1,0 +1,120 @@
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import reflex_gym
+from reflex_gym.envs import DownsampledMap, EgocentricMap, EpisodeRecorder, NormalizedPose
+from reflex_gym.envs.explore import ExploreEnv
+
+
+def test_registered_ids_make():
+    for eid in reflex_gym.ENV_IDS:
+        env = gym.make(eid)
+        assert env.spec.max_episode_steps == 60
+        assert env.observation_space["map"].shape == (800, 800)
+        assert env.action_space.shape == (2,) and env.action_space.dtype == np.float32
+        env.close()
+
+
+def test_gymnasium_env_checker_passes_without_warnings():
+    env = ExploreEnv("thesis-room", fidelity="fast", map_size_cells=200)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+
+
+def test_reset_observation_and_info():
+    env = ExploreEnv("thesis-room", fidelity="full", map_size_cells=400)
+    obs, info = env.reset(seed=1)
+    assert obs["map"].dtype == np.uint8 and set(np.unique(obs["map"])) <= {0, 128, 255}
+    assert obs["pose"].dtype == np.float32 and obs["pose"].shape == (3,)
+    # the look-around drove 1 m and turned clockwise by 90 degrees
+    assert obs["pose"][2] == pytest.approx(-np.pi / 2, abs=0.1)
+    assert 0.2 < info["coverage"] < 1.0 and info["step_reason"] == "look-around done"
+    assert info["localization"] in ("ok", "degraded")
+
+
+def test_step_moves_and_rewards_new_area():
+    env = ExploreEnv("thesis-room", fidelity="fast", map_size_cells=400)
+    env.reset(seed=0)
+    target = np.array([3.0, -1.0], np.float32) / env.half_extent_m
+    obs, reward, _term, trunc, info = env.step(target)
+    assert info["reached"], info["step_reason"]
+    assert np.hypot(obs["pose"][0] - 3.0, obs["pose"][1] + 1.0) < 0.2
+    terms = info["reward_terms"]
+    assert reward == pytest.approx(sum(terms.values()))
+    assert terms["area"] == pytest.approx(info["new_searched_m2"]) and terms["path"] < 0
+    assert info["path_length_m"] > 1.0 and info["collisions"] == 0 and not trunc
+
+
+def test_bad_actions_are_rejected():
+    env = ExploreEnv("thesis-room", fidelity="fast", map_size_cells=200)
+    env.reset(seed=0)
+    for bad in ([np.nan, 0.0], [0.0, np.inf]):
+        with pytest.raises(ValueError, match="finite"):
+            env.step(np.array(bad, np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3, np.float32))
+    # an unreachable target ends the step without moving, with the reason
+    before = env.system.base.pose
+    _, _, _, _, info = env.step(np.array([0.95, 0.95], np.float32))
+    assert (
+        not info["reached"] and "target" in info["step_reason"] and env.system.base.pose == before
+    )
+
+
+def test_same_seed_same_trajectory():
+    runs = []
+    for _ in range(2):
+        env = ExploreEnv("generate:rooms", fidelity="fast", map_size_cells=400)
+        obs, _ = env.reset(seed=7)
+        poses = [obs["pose"].copy()]
+        rng = np.random.default_rng(3)
+        for _ in range(3):
+            obs, *_ = env.step(rng.uniform(-0.15, 0.15, 2).astype(np.float32))
+            poses.append(obs["pose"].copy())
+        runs.append((env.world.name, np.array(poses), obs["map"].copy()))
+    assert runs[0][0] == runs[1][0]
+    assert np.array_equal(runs[0][1], runs[1][1]) and np.array_equal(runs[0][2], runs[1][2])
+
+
+def test_wrappers_give_sb3_sized_images(tmp_path):
+    base = ExploreEnv("thesis-room", fidelity="fast", map_size_cells=400, render_mode="rgb_array")
+    for wrapper in (DownsampledMap, EgocentricMap):
+        env = NormalizedPose(wrapper(base, size=64))
+        obs, _ = env.reset(seed=0)
+        assert obs["map"].shape == (1, 64, 64) and obs["map"].dtype == np.uint8
+        assert env.observation_space["map"].shape == (1, 64, 64)
+        assert obs["pose"].shape == (4,) and np.all(np.abs(obs["pose"]) <= 1)
+        assert env.observation_space.contains(obs)
+    ego = EgocentricMap(base, size=64, extent_m=8.0)
+    obs, _ = ego.reset(seed=0)
+    # the robot stands in known free space: the centre of the egocentric window is white
+    assert obs["map"][0, 30:34, 30:34].mean() > 200
+    rec = EpisodeRecorder(base, tmp_path)
+    rec.reset(seed=0)
+    rec.step(np.array([0.15, -0.05], np.float32))
+    frame = base.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    rec.close()
+    assert rec.paths and rec.paths[0].stat().st_size > 1000
+
+
+def test_async_vector_env():
+    envs = gym.make_vec(
+        "reflex_gym/ExploreFast-v0",
+        num_envs=2,
+        vectorization_mode="async",
+        world="thesis-room",
+        map_size_cells=200,
+    )
+    try:
+        obs, _ = envs.reset(seed=[1, 2])
+        assert obs["map"].shape == (2, 200, 200)
+        _, rew, _, _, _ = envs.step(np.zeros((2, 2), np.float32))
+        assert rew.shape == (2,)
+    finally:
+        envs.close()
