@@ -7,10 +7,16 @@ import json
 import sys
 from pathlib import Path
 
-from . import localization, mapping, raycast, s300
+from . import env, localization, mapping, raycast, s300
 from .common import machine_line
 
-SUITES = {"raycast": raycast, "mapping": mapping, "localization": localization, "s300": s300}
+SUITES = {
+    "raycast": raycast,
+    "mapping": mapping,
+    "localization": localization,
+    "s300": s300,
+    "env": env,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,13 +2,12 @@
 
 The traversable set is the FREE cells whose distance to the nearest non-FREE cell (occupied
 *or* unknown) is at least the robot's radius plus a margin: the known free space inflated by
-the robot. Paths are 8-connected A* over those cells (cropped to the known region), then shortened by line-of-sight
+the robot. Paths are 8-connected A* (numba) over those cells, cropped to the known region, then shortened by line-of-sight
 (a straight leg is kept when every cell it crosses is traversable).
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import cv2
@@ -55,49 +54,104 @@ def segment_is_clear(ok: np.ndarray, a_cell: tuple[int, int], b_cell: tuple[int,
     return bool(_segment_clear(ok, a_cell[1], a_cell[0], b_cell[1], b_cell[0]))
 
 
+@numba.njit(cache=True)
+def _astar_kernel(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int) -> np.ndarray:
+    """8-connected A* (no corner cutting); the path's flat cell indices goal first, or empty."""
+    h, w = ok.shape
+    g = np.full(h * w, np.inf)
+    parent = np.full(h * w, -1, dtype=np.int64)
+    closed = np.zeros(h * w, dtype=np.bool_)
+    cap = 8 * h * w + 16
+    heap_f = np.empty(cap)
+    heap_i = np.empty(cap, dtype=np.int64)
+    start = sy * w + sx
+    goal = gy * w + gx
+    g[start] = 0.0
+    heap_f[0] = math.hypot(sy - gy, sx - gx)
+    heap_i[0] = start
+    size = 1
+    dys = np.array([1, -1, 0, 0, 1, 1, -1, -1])
+    dxs = np.array([0, 0, 1, -1, 1, -1, 1, -1])
+    r2 = math.sqrt(2.0)
+    steps = np.array([1.0, 1.0, 1.0, 1.0, r2, r2, r2, r2])
+    found = False
+    while size > 0:
+        cur = heap_i[0]
+        size -= 1
+        if size > 0:  # sift the last element down from the root
+            lf = heap_f[size]
+            li = heap_i[size]
+            k = 0
+            while True:
+                c = 2 * k + 1
+                if c >= size:
+                    break
+                if c + 1 < size and heap_f[c + 1] < heap_f[c]:
+                    c += 1
+                if heap_f[c] >= lf:
+                    break
+                heap_f[k] = heap_f[c]
+                heap_i[k] = heap_i[c]
+                k = c
+            heap_f[k] = lf
+            heap_i[k] = li
+        if closed[cur]:
+            continue
+        closed[cur] = True
+        if cur == goal:
+            found = True
+            break
+        y = cur // w
+        x = cur % w
+        for m in range(8):
+            ny = y + dys[m]
+            nx = x + dxs[m]
+            if ny < 0 or ny >= h or nx < 0 or nx >= w or not ok[ny, nx]:
+                continue
+            if dys[m] != 0 and dxs[m] != 0 and not (ok[y, nx] and ok[ny, x]):
+                continue
+            ni = ny * w + nx
+            nc = g[cur] + steps[m]
+            if nc < g[ni]:
+                g[ni] = nc
+                parent[ni] = cur
+                f = nc + math.hypot(ny - gy, nx - gx)
+                k = size
+                size += 1
+                while k > 0:  # sift up
+                    pk = (k - 1) // 2
+                    if heap_f[pk] <= f:
+                        break
+                    heap_f[k] = heap_f[pk]
+                    heap_i[k] = heap_i[pk]
+                    k = pk
+                heap_f[k] = f
+                heap_i[k] = ni
+    if not found:
+        return np.empty(0, dtype=np.int64)
+    n = 0
+    i = goal
+    while i >= 0:
+        n += 1
+        i = parent[i]
+    out = np.empty(n, dtype=np.int64)
+    i = goal
+    k = 0
+    while i >= 0:
+        out[k] = i
+        k += 1
+        i = parent[i]
+    return out
+
+
 def _astar(
     ok: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
 ) -> list[tuple[int, int]] | None:
-    h, w = ok.shape
-    sq2 = math.sqrt(2.0)
-    moves = (
-        (1, 0, 1.0),
-        (-1, 0, 1.0),
-        (0, 1, 1.0),
-        (0, -1, 1.0),
-        (1, 1, sq2),
-        (1, -1, sq2),
-        (-1, 1, sq2),
-        (-1, -1, sq2),
-    )
-    g = np.full((h, w), np.inf)
-    parent = np.full((h, w), -1, dtype=np.int64)
-    gy, gx = goal
-    g[start] = 0.0
-    heap = [(math.hypot(start[0] - gy, start[1] - gx), 0.0, start[0], start[1])]
-    while heap:
-        _, cost, y, x = heapq.heappop(heap)
-        if (y, x) == goal:
-            path = [(y, x)]
-            idx = parent[y, x]
-            while idx >= 0:
-                y, x = divmod(int(idx), w)
-                path.append((y, x))
-                idx = parent[y, x]
-            return path[::-1]
-        if cost > g[y, x]:
-            continue
-        for dy, dx, step in moves:
-            ny, nx = y + dy, x + dx
-            if 0 <= ny < h and 0 <= nx < w and ok[ny, nx]:
-                if dy and dx and not (ok[y, nx] and ok[ny, x]):
-                    continue  # no corner cutting
-                nc = cost + step
-                if nc < g[ny, nx]:
-                    g[ny, nx] = nc
-                    parent[ny, nx] = y * w + x
-                    heapq.heappush(heap, (nc + math.hypot(ny - gy, nx - gx), nc, ny, nx))
-    return None
+    flat = _astar_kernel(np.ascontiguousarray(ok), start[0], start[1], goal[0], goal[1])
+    if len(flat) == 0:
+        return None
+    w = ok.shape[1]
+    return [(int(i) // w, int(i) % w) for i in flat[::-1]]
 
 
 def plan_path(

@@ -21,6 +21,7 @@ step ends without moving, with the reason.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -105,6 +106,10 @@ class RobotSystem:
         self._to_map = self.map_in_world.inverse()
         self.last_localization = None
         self.scans_taken = 0
+        #: wall-clock seconds spent per stage (motion, scans, localization, map), for profiling
+        self.timings: dict[str, float] = dict.fromkeys(
+            ("motion", "scans", "localization", "map"), 0.0
+        )
         self._clearance: np.ndarray | None = None
         self._first_scan()
 
@@ -137,12 +142,30 @@ class RobotSystem:
 
     # -- the clock ------------------------------------------------------------------------------
     def _first_scan(self) -> None:
-        scan = self.sensor.scan_at(self.base.pose, self.time_s)
-        self.scans_taken += 1
+        scan = self._scan()
         if self.fidelity == "full":
+            t = time.perf_counter()
             self.last_localization = self.localizer.update(scan)
+            self.timings["localization"] += time.perf_counter() - t
+        self._map(scan)
+
+    def _scan(self):
+        t = time.perf_counter()
+        s = self.sensor.scan_at(self.base.pose, self.time_s)
+        self.scans_taken += 1
+        self.timings["scans"] += time.perf_counter() - t
+        return s
+
+    def _map(self, scan) -> None:
+        t = time.perf_counter()
         self.grid.update(scan, self.sensor_pose_map())
         self._clear_footprint()
+        self.timings["map"] += time.perf_counter() - t
+
+    def _advance(self, duration_s: float) -> None:
+        t = time.perf_counter()
+        self.base.advance(duration_s)
+        self.timings["motion"] += time.perf_counter() - t
 
     def _clear_footprint(self) -> None:
         """The cells under the robot are free (the scanner cannot see behind itself)."""
@@ -164,18 +187,18 @@ class RobotSystem:
     def _tick(self, scan: bool, map_update: bool) -> None:
         """Advance one scanner period; scan, localize and map as asked."""
         commanded = self.base.commanded_motion(S300_SCAN_PERIOD_S)
-        self.base.advance(S300_SCAN_PERIOD_S)
+        self._advance(S300_SCAN_PERIOD_S)
         if not scan:
             return
-        s = self.sensor.scan_at(self.base.pose, self.time_s)
-        self.scans_taken += 1
+        s = self._scan()
         if self.fidelity == "full":
+            t = time.perf_counter()
             mount = self.params.sensor_mount
             motion = mount.inverse().compose(commanded).compose(mount)
             self.last_localization = self.localizer.update(s, motion)
+            self.timings["localization"] += time.perf_counter() - t
         if map_update:
-            self.grid.update(s, self.sensor_pose_map())
-            self._clear_footprint()
+            self._map(s)
 
     def wait(self, duration_s: float, map_update: bool = True) -> None:
         """Stand still for ``duration_s`` (the thesis's stops), updating the map."""
@@ -185,17 +208,28 @@ class RobotSystem:
             for _ in range(n):
                 self._tick(scan=True, map_update=map_update)
         else:
-            self.base.advance(S300_SCAN_PERIOD_S * (n - 1))
+            self._advance(S300_SCAN_PERIOD_S * (n - 1))
             self._tick(scan=True, map_update=map_update)
 
-    def _run(self, until, max_s: float) -> bool:
-        """Tick while moving until ``until()`` is true; False on timeout or collision."""
+    def _run(self, until, max_s: float, remaining=None) -> bool:
+        """Tick while moving until ``until()`` is true; False on timeout or collision.
+
+        In fast fidelity, ``remaining()`` (seconds left, from the kinematics) lets the base
+        advance in one call per stretch instead of tick by tick; the result is the same
+        motion to within a scanner period.
+        """
         start_c = self.base.collisions
         t_end = self.time_s + max_s
+        fast = self.fidelity == "fast" and remaining is not None
         while not until():
             if self.time_s >= t_end or self.base.collisions > start_c:
                 return False
-            self._tick(scan=self.fidelity == "full", map_update=False)
+            if fast:
+                left = min(remaining(), t_end - self.time_s)
+                n = max(1, math.ceil(left / S300_SCAN_PERIOD_S - 1e-9))
+                self._advance(n * S300_SCAN_PERIOD_S)
+            else:
+                self._tick(scan=self.fidelity == "full", map_update=False)
         return True
 
     # -- steering -------------------------------------------------------------------------------
@@ -203,7 +237,12 @@ class RobotSystem:
         """Home the steering to the centre mark (time passes while the motor runs)."""
         self.base.set_drive(0.0)
         self.base.home_steering()
-        self._run(lambda: not self.base.status().homing, 5.0)
+        rate = self.params.steer_rate_rad_s
+        self._run(
+            lambda: not self.base.status().homing,
+            5.0,
+            remaining=lambda: abs(self.base.steer_angle_rad) / rate,
+        )
 
     def _steer_to_lock(self, direction: int) -> None:
         self.base.set_drive(0.0)
@@ -281,9 +320,13 @@ class RobotSystem:
             start_heading = self.robot_pose_map().heading_rad
             speed = (p.drive_speed_m_s if forward else -p.reverse_speed_m_s) / p.max_speed_m_s
             self.base.set_drive(speed)
+            omega = abs(speed * p.max_speed_m_s * math.tan(p.max_steer_rad) / p.wheelbase_m)
             ok = self._run(
                 lambda h0=start_heading, a=seg: (
                     abs(float(wrap_angle(self.robot_pose_map().heading_rad - h0))) >= a - 1e-3
+                ),
+                remaining=lambda h0=start_heading, a=seg, w=omega: (
+                    (a - abs(float(wrap_angle(self.robot_pose_map().heading_rad - h0)))) / w
                 ),
                 max_s=seg * p.min_turn_radius_m / abs(speed * p.max_speed_m_s) * 2 + 1.0,
             )

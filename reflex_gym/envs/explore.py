@@ -140,7 +140,10 @@ class ExploreEnv(gym.Env):
         kind = self._world_spec.split(":", 1)[1]
         if kind == "any":
             kind = WORLD_KINDS[int(self.np_random.integers(len(WORLD_KINDS)))]
-        return generate_world(kind, int(self.np_random.integers(0, 2**31 - 1)))
+        # fast fidelity does not localize: the reflectors (costly to place) are not needed
+        return generate_world(
+            kind, int(self.np_random.integers(0, 2**31 - 1)), place=self.fidelity == "full"
+        )
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -210,25 +213,30 @@ class ExploreEnv(gym.Env):
         return float((self.system.grid.cells == FREE).sum()) * self.map_resolution_m**2
 
     def _frontier_reachable(self) -> bool:
+        """Is any frontier cell (FREE next to UNKNOWN) within 1 m of the free space the robot
+        can reach? Computed on the known part of the map."""
         grid = self.system.grid
-        free = grid.cells == FREE
-        unknown = (grid.cells == UNKNOWN).astype(np.uint8)
-        near_unknown = cv2.dilate(unknown, np.ones((3, 3), np.uint8)) > 0
+        rows, cols = grid.known_window(margin_cells=int(math.ceil(1.0 / self.map_resolution_m)) + 2)
+        cells = grid.cells[rows, cols]
+        free = cells == FREE
+        near_unknown = (
+            cv2.dilate((cells == UNKNOWN).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        )
         frontier = free & near_unknown
         if not frontier.any():
             return False
-        ok = (self.system.clearance() >= self.params.width_m / 2).astype(np.uint8)
+        ok = (self.system.clearance()[rows, cols] >= self.params.width_m / 2).astype(np.uint8)
         r = self.system.robot_pose_map()
         iy, ix = grid.cell_of(r.x_m, r.y_m)
-        h, w = grid.shape
-        if not (0 <= iy < h and 0 <= ix < w):
+        iy, ix = iy - rows.start, ix - cols.start
+        if not (0 <= iy < ok.shape[0] and 0 <= ix < ok.shape[1]):
             return False
         ok[iy, ix] = 1
         _, labels = cv2.connectedComponents(ok, connectivity=8)
-        reach = (labels == labels[iy, ix]).astype(np.uint8)
-        k = int(math.ceil(1.0 / self.map_resolution_m)) * 2 + 1
-        near_reach = cv2.dilate(reach, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
-        return bool((frontier & near_reach).any())
+        reach = labels == labels[iy, ix]
+        # distance from every cell to the reachable set, in metres
+        dist = cv2.distanceTransform((~reach).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        return bool((frontier & (dist * self.map_resolution_m <= 1.0)).any())
 
     def _obs(self) -> dict[str, np.ndarray]:
         r = self.system.robot_pose_map()
