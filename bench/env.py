@@ -21,7 +21,7 @@ def _rss_mb(pid: int | None = None) -> float:
 def _episode_steps(fidelity: str, actions: str, steps: int, seed: int) -> dict:
     env = ExploreEnv("generate:rooms", fidelity=fidelity)
     rng = np.random.default_rng(seed)
-    obs, info = env.reset(seed=seed)
+    env.reset(seed=seed)
     wall = sim = 0.0
     env_overhead = 0.0
     reached = 0
