@@ -38,6 +38,7 @@ __all__ = [
     "FREE",
     "OCCUPIED",
     "UNKNOWN",
+    "CoverageEvaluator",
     "CoverageReport",
     "MapFormatError",
     "OccupancyGrid",
@@ -207,6 +208,87 @@ class CoverageReport:
     false_free_fraction: float
 
 
+class CoverageEvaluator:
+    """Compares maps of one geometry with one ground truth; the cell lookup is computed once.
+
+    Args:
+        truth: the world's ground-truth raster.
+        map_pose_in_world: the map frame in the world frame (the first sensor pose).
+        like: a grid with the geometry (size, resolution, origin) of the maps to evaluate.
+    """
+
+    def __init__(
+        self, truth: GroundTruthRaster, map_pose_in_world: Pose2D, like: OccupancyGrid
+    ) -> None:
+        self.truth = truth
+        self.map_pose_in_world = map_pose_in_world
+        self.geometry = (like.shape, like.resolution_m, like.origin_x_m, like.origin_y_m)
+        h, w = truth.shape
+        iy, ix = np.mgrid[0:h, 0:w]
+        map_xy = map_pose_in_world.inverse().transform_points(
+            truth.cell_centres_xy(iy.ravel(), ix.ravel())
+        )
+        mc = np.floor((map_xy[:, 0] - like.origin_x_m) / like.resolution_m).astype(np.int64)
+        mr = np.floor((map_xy[:, 1] - like.origin_y_m) / like.resolution_m).astype(np.int64)
+        inside = (mc >= 0) & (mc < like.shape[1]) & (mr >= 0) & (mr < like.shape[0])
+        self._inside = inside
+        self._flat = (mr * like.shape[1] + mc)[inside]
+        kernel = np.ones((3, 3), np.uint8)
+        self._occ_truth_dil = cv2.dilate(truth.occupied.astype(np.uint8), kernel) > 0
+        self._free_truth = truth.free_connected
+        self._boundary = truth.boundary_occupied
+
+    def __call__(self, grid: OccupancyGrid) -> CoverageReport:
+        """The :class:`CoverageReport` of ``grid``."""
+        if (grid.shape, grid.resolution_m, grid.origin_x_m, grid.origin_y_m) != self.geometry:
+            raise ValueError("the grid's geometry differs from the evaluator's")
+        truth = self.truth
+        h, w = truth.shape
+        sampled = np.full(h * w, UNKNOWN, dtype=np.uint8)
+        sampled[self._inside] = grid.cells.ravel()[self._flat]
+        sampled = sampled.reshape(h, w)
+        free_truth = self._free_truth
+        searched = (sampled == FREE) & free_truth
+        free_cells = int(free_truth.sum())
+        map_occ_dil = (
+            cv2.dilate((sampled == OCCUPIED).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        )
+        # precision over the map's own occupied cells (not the resampled ones)
+        rows, cols = grid.known_window(margin_cells=0)
+        occ_r, occ_c = np.nonzero(grid.cells[rows, cols] == OCCUPIED)
+        occ_r, occ_c = occ_r + rows.start, occ_c + cols.start
+        if len(occ_r):
+            mxy = np.column_stack(
+                [
+                    grid.origin_x_m + (occ_c + 0.5) * grid.resolution_m,
+                    grid.origin_y_m + (occ_r + 0.5) * grid.resolution_m,
+                ]
+            )
+            wxy = self.map_pose_in_world.transform_points(mxy)
+            ty = np.floor((wxy[:, 1] - truth.origin_y_m) / truth.resolution_m).astype(np.int64)
+            tx = np.floor((wxy[:, 0] - truth.origin_x_m) / truth.resolution_m).astype(np.int64)
+            ok = (tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)
+            good = np.zeros(len(ty), dtype=bool)
+            good[ok] = self._occ_truth_dil[ty[ok], tx[ok]]
+            precision = float(good.mean())
+        else:
+            precision = 1.0
+        n_boundary = int(self._boundary.sum())
+        recall = float((self._boundary & map_occ_dil).sum() / n_boundary) if n_boundary else 1.0
+        map_free = sampled == FREE
+        n_map_free = int(map_free.sum())
+        false_free = float((map_free & truth.occupied).sum() / n_map_free) if n_map_free else 0.0
+        area = truth.resolution_m**2
+        return CoverageReport(
+            searched_fraction=float(searched.sum() / free_cells) if free_cells else 0.0,
+            occupied_precision=precision,
+            occupied_recall=recall,
+            free_area_m2=free_cells * area,
+            searched_area_m2=float(searched.sum()) * area,
+            false_free_fraction=false_free,
+        )
+
+
 class OccupancyGrid:
     """A three-state occupancy grid in the map frame.
 
@@ -350,59 +432,10 @@ class OccupancyGrid:
         """Compare with ground truth; ``map_pose_in_world`` is the map frame in the world frame.
 
         Each ground-truth cell centre is transformed into the map frame and looked up
-        (nearest cell); cells falling outside the map count as unknown.
+        (nearest cell); cells falling outside the map count as unknown. For repeated
+        comparisons in one episode use a :class:`CoverageEvaluator`.
         """
-        h, w = truth.shape
-        iy, ix = np.mgrid[0:h, 0:w]
-        world_xy = truth.cell_centres_xy(iy.ravel(), ix.ravel())
-        map_xy = map_pose_in_world.inverse().transform_points(world_xy)
-        mc = np.floor((map_xy[:, 0] - self.origin_x_m) / self.resolution_m).astype(np.int64)
-        mr = np.floor((map_xy[:, 1] - self.origin_y_m) / self.resolution_m).astype(np.int64)
-        inside = (mc >= 0) & (mc < self.shape[1]) & (mr >= 0) & (mr < self.shape[0])
-        sampled = np.full(h * w, UNKNOWN, dtype=np.uint8)
-        sampled[inside] = self.cells[mr[inside], mc[inside]]
-        sampled = sampled.reshape(h, w)
-
-        free_truth = truth.free_connected
-        searched = (sampled == FREE) & free_truth
-        free_cells = int(free_truth.sum())
-        kernel = np.ones((3, 3), np.uint8)
-        occ_truth_dil = cv2.dilate(truth.occupied.astype(np.uint8), kernel) > 0
-        map_occ = sampled == OCCUPIED
-        map_occ_dil = cv2.dilate(map_occ.astype(np.uint8), kernel) > 0
-        # precision over the map's own occupied cells (not the resampled ones)
-        occ_r, occ_c = np.nonzero(self.cells == OCCUPIED)
-        if len(occ_r):
-            mxy = np.column_stack(
-                [
-                    self.origin_x_m + (occ_c + 0.5) * self.resolution_m,
-                    self.origin_y_m + (occ_r + 0.5) * self.resolution_m,
-                ]
-            )
-            wxy = map_pose_in_world.transform_points(mxy)
-            ty = np.floor((wxy[:, 1] - truth.origin_y_m) / truth.resolution_m).astype(np.int64)
-            tx = np.floor((wxy[:, 0] - truth.origin_x_m) / truth.resolution_m).astype(np.int64)
-            ok = (tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)
-            good = np.zeros(len(ty), dtype=bool)
-            good[ok] = occ_truth_dil[ty[ok], tx[ok]]
-            precision = float(good.mean())
-        else:
-            precision = 1.0
-        boundary = truth.boundary_occupied
-        n_boundary = int(boundary.sum())
-        recall = float((boundary & map_occ_dil).sum() / n_boundary) if n_boundary else 1.0
-        map_free = sampled == FREE
-        n_map_free = int(map_free.sum())
-        false_free = float((map_free & truth.occupied).sum() / n_map_free) if n_map_free else 0.0
-        area = truth.resolution_m**2
-        return CoverageReport(
-            searched_fraction=float(searched.sum() / free_cells) if free_cells else 0.0,
-            occupied_precision=precision,
-            occupied_recall=recall,
-            free_area_m2=free_cells * area,
-            searched_area_m2=float(searched.sum()) * area,
-            false_free_fraction=false_free,
-        )
+        return CoverageEvaluator(truth, map_pose_in_world, self)(self)
 
     # -- files -----------------------------------------------------------------------------
     def to_image(self) -> np.ndarray:
@@ -411,10 +444,12 @@ class OccupancyGrid:
 
     def known_window(self, margin_cells: int = 20) -> tuple[slice, slice]:
         """``(rows, cols)`` slices around every known (non-UNKNOWN) cell, plus a margin."""
-        known = np.argwhere(self.cells != UNKNOWN)
-        if len(known) == 0:
+        known = self.cells != UNKNOWN
+        rows_any = np.flatnonzero(known.any(axis=1))
+        if len(rows_any) == 0:
             return slice(0, self.shape[0]), slice(0, self.shape[1])
-        (r0, c0), (r1, c1) = known.min(axis=0), known.max(axis=0)
+        cols_any = np.flatnonzero(known[rows_any[0] : rows_any[-1] + 1].any(axis=0))
+        r0, r1, c0, c1 = rows_any[0], rows_any[-1], cols_any[0], cols_any[-1]
         return (
             slice(max(0, r0 - margin_cells), min(self.shape[0], r1 + margin_cells + 1)),
             slice(max(0, c0 - margin_cells), min(self.shape[1], c1 + margin_cells + 1)),

@@ -20,10 +20,18 @@ __all__ = ["clearance_map", "plan_path", "segment_is_clear"]
 
 
 def clearance_map(grid: OccupancyGrid) -> np.ndarray:
-    """(H, W) float32: distance (m) from each cell centre to the nearest non-FREE cell's edge."""
-    free = (grid.cells == FREE).astype(np.uint8)
+    """(H, W) float32: distance (m) from each cell centre to the nearest non-FREE cell's edge.
+
+    Computed on the known part of the map (FREE cells only exist there); elsewhere 0.
+    """
+    out = np.zeros(grid.shape, dtype=np.float32)
+    rows, cols = grid.known_window(margin_cells=2)
+    free = (grid.cells[rows, cols] == FREE).astype(np.uint8)
+    if not free.any():
+        return out
     dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    return (np.maximum(dist - 0.5, 0.0) * grid.resolution_m).astype(np.float32)
+    out[rows, cols] = np.maximum(dist - 0.5, 0.0) * grid.resolution_m
+    return out
 
 
 @numba.njit(cache=True)

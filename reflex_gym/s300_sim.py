@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .geometry import Pose2D
@@ -80,6 +81,27 @@ def reflector_detection_range_m(
     the beam step, i.e. ``D <= r / sin(step/2)``.
     """
     return (diameter_m / 2.0) / math.sin(beam_step_rad / 2.0)
+
+
+_ZEROS = np.zeros(S300_NUM_BEAMS)
+_ONES = np.ones(S300_NUM_BEAMS)
+
+
+@numba.njit(cache=True, nogil=True)
+def _apply_noise(exact, kind, gauss, miss, drop, sigma, max_range, miss_p, drop_p, ranges, flags):
+    """Range noise, rounding to cm, max range, reflector misses and dropouts, per beam."""
+    for k in range(exact.shape[0]):
+        if kind[k] < 0 or drop[k] < drop_p:
+            ranges[k] = np.inf
+            flags[k] = False
+            continue
+        r = max(np.rint((exact[k] + sigma * gauss[k]) * 100.0), 0.0) / 100.0
+        if r > max_range:
+            ranges[k] = np.inf
+            flags[k] = False
+            continue
+        ranges[k] = r
+        flags[k] = (kind[k] == HIT_REFLECTOR or kind[k] == HIT_SHINY) and miss[k] >= miss_p
 
 
 class SimulatedS300:
@@ -157,25 +179,41 @@ class SimulatedS300:
     def scan_at(self, robot_pose: Pose2D, timestamp_s: float | None = None) -> Scan:
         """One noisy scan with the robot at ``robot_pose`` (world frame); advances the counter."""
         sensor = self.sensor_pose(robot_pose)
-        exact, kind = self.exact_ranges(sensor)
+        rng, kind, _ = cast_fan(
+            sensor.x_m,
+            sensor.y_m,
+            sensor.heading_rad,
+            S300_ANGLE_MIN_RAD,
+            S300_ANGLE_STEP_RAD,
+            S300_NUM_BEAMS,
+            self.noise.max_range_m,
+            self._segments,
+            self._kinds,
+            self._circles,
+            self._one_sided,
+        )
         nm = self.noise
-        hit = np.isfinite(exact)
-        noisy = exact.copy()
-        if nm.range_sigma_m > 0:
-            noisy[hit] += self.rng.normal(0.0, nm.range_sigma_m, int(hit.sum()))
-        noisy[hit] = np.maximum(np.rint(noisy[hit] * 100.0), 0.0) / 100.0
-        noisy[noisy > nm.max_range_m] = np.inf
-        flags = (kind == HIT_REFLECTOR) | (kind == HIT_SHINY)
-        if nm.reflector_miss_probability > 0:
-            flags &= self.rng.random(S300_NUM_BEAMS) >= nm.reflector_miss_probability
-        if nm.dropout_probability > 0:
-            drop = self.rng.random(S300_NUM_BEAMS) < nm.dropout_probability
-            noisy[drop] = np.inf
-            flags &= ~drop
-        flags &= np.isfinite(noisy)
+        gauss = self.rng.standard_normal(S300_NUM_BEAMS) if nm.range_sigma_m > 0 else _ZEROS
+        miss = self.rng.random(S300_NUM_BEAMS) if nm.reflector_miss_probability > 0 else _ONES
+        drop = self.rng.random(S300_NUM_BEAMS) if nm.dropout_probability > 0 else _ONES
+        ranges = np.empty(S300_NUM_BEAMS)
+        flags = np.empty(S300_NUM_BEAMS, dtype=np.bool_)
+        _apply_noise(
+            rng,
+            kind,
+            gauss,
+            miss,
+            drop,
+            nm.range_sigma_m,
+            nm.max_range_m,
+            nm.reflector_miss_probability,
+            nm.dropout_probability,
+            ranges,
+            flags,
+        )
         if timestamp_s is None:
             timestamp_s = self.time_s
-        scan = Scan(noisy, flags, timestamp_s=timestamp_s, scan_number=self.scan_number)
+        scan = Scan.trusted(ranges, flags, timestamp_s, self.scan_number)
         self.scan_number += 1
         return scan
 

@@ -58,6 +58,10 @@ WARNING_BIT = 0x8000
 NO_RETURN_CODE = DISTANCE_MASK
 
 
+_NO_FLAGS = np.zeros(541, dtype=bool)
+_NO_FLAGS.setflags(write=False)
+
+
 class ScanFormatError(ValueError):
     """Raised when arrays or words do not form a valid S300 scan."""
 
@@ -120,6 +124,23 @@ class Scan:
         object.__setattr__(self, "warning_field", _bool_field(self.warning_field, "warning_field"))
         object.__setattr__(self, "timestamp_s", float(self.timestamp_s))
         object.__setattr__(self, "scan_number", int(self.scan_number))
+
+    @classmethod
+    def trusted(
+        cls, ranges_m: np.ndarray, reflector: np.ndarray, timestamp_s: float, scan_number: int
+    ) -> Scan:
+        """A scan from arrays a producer guarantees valid (float64 and bool, shape (541,),
+        whole centimetres or inf): skips the checks. For the simulator's hot path."""
+        obj = object.__new__(cls)
+        ranges_m.setflags(write=False)
+        reflector.setflags(write=False)
+        object.__setattr__(obj, "ranges_m", ranges_m)
+        object.__setattr__(obj, "reflector", reflector)
+        object.__setattr__(obj, "timestamp_s", float(timestamp_s))
+        object.__setattr__(obj, "scan_number", int(scan_number))
+        object.__setattr__(obj, "protective_field", _NO_FLAGS)
+        object.__setattr__(obj, "warning_field", _NO_FLAGS)
+        return obj
 
     @property
     def angles_rad(self) -> np.ndarray:

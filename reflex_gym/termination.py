@@ -71,8 +71,13 @@ def occupied_map_check(
     """Run the occupied map check on ``grid`` against ``environment_area_m2``."""
     if not (environment_area_m2 > 0 and math.isfinite(environment_area_m2)):
         raise ValueError(f"environment_area_m2 must be > 0, got {environment_area_m2!r}")
-    free = (grid.cells == FREE).astype(np.uint8)
-    contours, _ = cv2.findContours(free, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    rows, cols = grid.known_window(margin_cells=2 + black_radius_cells)
+    window = grid.cells[rows, cols]
+    free = (window == FREE).astype(np.uint8)
+    # contours on the known window, offset back to grid cells
+    contours, _ = cv2.findContours(
+        free, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE, offset=(cols.start, rows.start)
+    )
     cell_area = grid.resolution_m**2
     best, best_area = None, 0.0
     for c in contours:

@@ -85,3 +85,15 @@ def test_scan_is_immutable():
     s = Scan(np.ones(541), np.zeros(541, bool))
     with pytest.raises(ValueError):
         s.ranges_m[0] = 5.0
+
+
+def test_trusted_scans_equal_validated_ones():
+    from reflex_gym.geometry import Pose2D
+    from reflex_gym.s300_sim import SimulatedS300
+
+    from .helpers import square_room
+
+    s = SimulatedS300(square_room(), seed=0).scan_at(Pose2D(0.1, 0.2, 0.3))
+    v = Scan(s.ranges_m, s.reflector, s.timestamp_s, s.scan_number)
+    assert v == s and v.to_bytes() == s.to_bytes()
+    assert not s.ranges_m.flags.writeable and not s.protective_field.any()

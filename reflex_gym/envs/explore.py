@@ -63,7 +63,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..occupancy import FREE, UNKNOWN
+from ..occupancy import FREE, UNKNOWN, CoverageEvaluator
 from ..raster import rasterize_world
 from ..robot import RobotParameters
 from ..robot_system import RobotSystem
@@ -158,6 +158,7 @@ class ExploreEnv(gym.Env):
             stop_s=self.stop_s,
             seed=int(self.np_random.integers(0, 2**31 - 1)),
         )
+        self._coverage = CoverageEvaluator(self._raster, self.system.map_in_world, self.system.grid)
         report = self.system.initial_lookaround()
         self.trajectory = [self._true_xy()]
         self.last_target = None
@@ -210,7 +211,9 @@ class ExploreEnv(gym.Env):
         return (p.x_m, p.y_m)
 
     def _searched_m2(self) -> float:
-        return float((self.system.grid.cells == FREE).sum()) * self.map_resolution_m**2
+        grid = self.system.grid
+        rows, cols = grid.known_window(margin_cells=0)
+        return float(np.count_nonzero(grid.cells[rows, cols] == FREE)) * self.map_resolution_m**2
 
     def _frontier_reachable(self) -> bool:
         """Is any frontier cell (FREE next to UNKNOWN) within 1 m of the free space the robot
@@ -247,7 +250,7 @@ class ExploreEnv(gym.Env):
     def _info(
         self, report, new_m2: float, terms: dict[str, float], termination: str, check
     ) -> dict[str, Any]:
-        cov = self.system.grid.coverage(self._raster, self.system.map_in_world)
+        cov = self._coverage(self.system.grid)
         return {
             "step_reason": report.reason,
             "reached": report.reached,

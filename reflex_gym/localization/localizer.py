@@ -71,6 +71,8 @@ class LocalizerConfig:
             motion is not given.
         lost_sigma_m: position sigma beyond which a pose without fixes counts as lost.
         grow_map, new_reflector_sightings, new_reflector_max_pose_sigma_m: map growth.
+        growth_spacing_m, growth_spacing_rad: sightings are fused into the map once the pose
+            has moved this far since the last fusion (not once per scan).
     """
 
     method: str = "wls"
@@ -89,6 +91,8 @@ class LocalizerConfig:
     grow_map: bool = True
     new_reflector_sightings: int = 3
     new_reflector_max_pose_sigma_m: float = 0.05
+    growth_spacing_m: float = 0.05
+    growth_spacing_rad: float = math.radians(2.0)
 
     def __post_init__(self) -> None:
         if self.method not in ("wls", "thesis"):
@@ -240,6 +244,7 @@ class ReflectorLocalizer:
         self._init_scans: list[Scan] = []
         self._candidates: list[_Candidate] = []
         self._scan_count = 0
+        self._last_growth_pose: Pose2D | None = None
 
     # -- public API --------------------------------------------------------------------------
     @property
@@ -254,6 +259,7 @@ class ReflectorLocalizer:
         self.state = None
         self.cov = None
         self._candidates.clear()
+        self._last_growth_pose = None
         if not keep_map:
             self.map = None
             self._init_scans.clear()
@@ -282,10 +288,19 @@ class ReflectorLocalizer:
                 result = self._global(obs, scan.timestamp_s)
             else:
                 result = self._track(obs, scan.timestamp_s)
-            if result.ok and self.config.grow_map:
+            if result.ok and self.config.grow_map and self._moved_since_growth(result.pose):
                 self._grow(obs, result)
+                self._last_growth_pose = result.pose
         self.last_result = result
         return result
+
+    def _moved_since_growth(self, pose: Pose2D) -> bool:
+        """Sightings from (nearly) the same pose share its error: fuse one per place, not one
+        per scan, so a 5 s stop does not make the map 125 times too confident."""
+        last = self._last_growth_pose
+        return last is None or poses_differ(
+            pose, last, self.config.growth_spacing_m, self.config.growth_spacing_rad
+        )
 
     def localize_global(self, scan: Scan) -> LocalizationResult:
         """Localize ``scan`` against the map with no prior (does not change the tracked pose)."""
