@@ -21,7 +21,6 @@ from __future__ import annotations
 import itertools
 import math
 
-import numpy as np
 import pymunk
 
 from .geometry import Pose2D, wrap_angle
@@ -185,24 +184,42 @@ class SimulatedBase:
         n = max(1, int(round(duration_s / self.physics_dt_s))) if duration_s > 0 else 0
         dt = duration_s / n if n else 0.0
         p = self.params
+        body = self.body
+        space = self.space
+        half_l = p.wheelbase_m / 2.0
         for _ in range(n):
-            self._step_steering(dt)
+            if self.steer_direction != 0:
+                self._step_steering(dt)
             v = self.drive_command * p.max_speed_m_s
+            if v == 0.0:
+                body.velocity = (0.0, 0.0)
+                body.angular_velocity = 0.0
+                space.step(dt)
+                self.time_s += dt
+                continue
             omega = v * math.tan(self.steer_angle_rad) / p.wheelbase_m
-            th = self.body.angle
+            th = body.angle
             c, s = math.cos(th), math.sin(th)
-            vx_r, vy_r = v, -omega * p.wheelbase_m / 2.0
-            self.body.velocity = (c * vx_r - s * vy_r, s * vx_r + c * vy_r)
-            self.body.angular_velocity = omega
-            before = self.body.position
-            self._in_contact = False
-            self.space.step(dt)
-            after = self.body.position
-            self.distance_m += float(np.hypot(after[0] - before[0], after[1] - before[1]))
+            vy_r = -omega * half_l
+            body.velocity = (c * v - s * vy_r, s * v + c * vy_r)
+            body.angular_velocity = omega
+            space.step(dt)
+            # path length from the commanded speed of the centre (contacts stop the drive)
+            self.distance_m += math.hypot(v, vy_r) * dt
             self.time_s += dt
         # a body pushed by contacts keeps no velocity of its own between commands
         self.body.velocity = (0.0, 0.0)
         self.body.angular_velocity = 0.0
+
+    def idle(self, duration_s: float) -> None:
+        """Let ``duration_s`` pass; with both motors stopped nothing moves, so no physics
+        runs (the fast fidelity's stops). Falls back to :meth:`advance` otherwise."""
+        if self.drive_command == 0.0 and self.steer_direction == 0:
+            if not (math.isfinite(duration_s) and duration_s >= 0):
+                raise ValueError(f"duration_s must be finite and >= 0, got {duration_s!r}")
+            self.time_s += duration_s
+        else:
+            self.advance(duration_s)
 
     def commanded_motion(
         self, duration_s: float, drive: float | None = None, steer_rad: float | None = None

@@ -208,7 +208,7 @@ class RobotSystem:
             for _ in range(n):
                 self._tick(scan=True, map_update=map_update)
         else:
-            self._advance(S300_SCAN_PERIOD_S * (n - 1))
+            self.base.idle(S300_SCAN_PERIOD_S * (n - 1))
             self._tick(scan=True, map_update=map_update)
 
     def _run(self, until, max_s: float, remaining=None) -> bool:
@@ -252,7 +252,14 @@ class RobotSystem:
             if direction > 0
             else (lambda: self.base.status().right_limit)
         )
-        self._run(st, 5.0)
+        p = self.params
+        self._run(
+            st,
+            5.0,
+            remaining=lambda: (
+                abs(direction * p.max_steer_rad - self.base.steer_angle_rad) / p.steer_rate_rad_s
+            ),
+        )
 
     # -- safety -----------------------------------------------------------------------------------
     def clearance(self) -> np.ndarray:
@@ -353,10 +360,19 @@ class RobotSystem:
                 or math.hypot(dx, dy) <= tolerance_m
             )
 
+        def remaining() -> float:
+            r = self.robot_pose_map()
+            along = (xy[0] - r.x_m) * math.cos(r.heading_rad) + (xy[1] - r.y_m) * math.sin(
+                r.heading_rad
+            )
+            return (along - p.drive_speed_m_s * S300_SCAN_PERIOD_S / 2) / p.drive_speed_m_s
+
         r = self.robot_pose_map()
         dist = math.hypot(xy[0] - r.x_m, xy[1] - r.y_m)
         ok = self._run(
-            lambda: arrived() or self._lost(), max_s=dist / p.drive_speed_m_s * 1.5 + 2.0
+            lambda: arrived() or self._lost(),
+            max_s=dist / p.drive_speed_m_s * 1.5 + 2.0,
+            remaining=remaining,
         )
         self.base.set_drive(0.0)
         if self._lost():
