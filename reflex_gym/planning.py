@@ -1,8 +1,8 @@
 """Paths over the known free space of an occupancy grid, for the robot's centre.
 
-The traversable set is the FREE cells whose distance to the nearest non-FREE cell (occupied
-*or* unknown) is at least the robot's radius plus a margin: the known free space inflated by
-the robot. Paths are 8-connected A* (numba) over those cells, cropped to the known region, then shortened by line-of-sight
+The traversable set is the cells whose distance to the nearest occupied or unknown cell
+(isolated unseen specks inside free space excepted, see :func:`clearance_map`) is at least
+the robot's radius plus a margin: the known free space inflated by the robot. Paths are 8-connected A* (numba) over those cells, cropped to the known region, then shortened by line-of-sight
 (a straight leg is kept when every cell it crosses is traversable).
 """
 
@@ -14,22 +14,27 @@ import cv2
 import numba
 import numpy as np
 
-from .occupancy import FREE, OccupancyGrid
+from .occupancy import FREE, OCCUPIED, OccupancyGrid
 
 __all__ = ["clearance_map", "plan_path", "segment_is_clear"]
 
 
 def clearance_map(grid: OccupancyGrid) -> np.ndarray:
-    """(H, W) float32: distance (m) from each cell centre to the nearest non-FREE cell's edge.
+    """(H, W) float32: distance (m) from each cell centre to the nearest non-passable cell.
 
-    Computed on the known part of the map (FREE cells only exist there); elsewhere 0.
+    Passable: FREE cells, and UNKNOWN specks inside free space (a 3x3 closing of the free
+    cells fills the single unseen cells that diverging beams leave far from the scanner);
+    OCCUPIED cells never. Computed on the known part of the map; elsewhere 0.
     """
     out = np.zeros(grid.shape, dtype=np.float32)
-    rows, cols = grid.known_window(margin_cells=2)
-    free = (grid.cells[rows, cols] == FREE).astype(np.uint8)
+    rows, cols = grid.known_window(margin_cells=3)
+    cells = grid.cells[rows, cols]
+    free = (cells == FREE).astype(np.uint8)
     if not free.any():
         return out
-    dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    closed = cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    passable = ((closed > 0) & (cells != OCCUPIED)).astype(np.uint8)
+    dist = cv2.distanceTransform(passable, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     out[rows, cols] = np.maximum(dist - 0.5, 0.0) * grid.resolution_m
     return out
 
@@ -170,14 +175,16 @@ def plan_path(
     *,
     margin_m: float = 0.05,
     clearance: np.ndarray | None = None,
+    allowed: np.ndarray | None = None,
 ) -> list[tuple[float, float]] | None:
     """Waypoints (map frame, metres) from ``start_xy`` to ``goal_xy``, or ``None``.
 
     The start may lie closer to obstacles than the radius (the robot is already there): its
-    cell is allowed. ``clearance`` reuses a :func:`clearance_map`.
+    cell is allowed. ``clearance`` reuses a :func:`clearance_map`; ``allowed`` replaces the
+    traversable mask (e.g. with the cells under the robot added).
     """
     clr = clearance_map(grid) if clearance is None else clearance
-    ok = clr >= robot_radius_m + margin_m
+    ok = clr >= robot_radius_m + margin_m if allowed is None else allowed
     s = grid.cell_of(*start_xy)
     t = grid.cell_of(*goal_xy)
     h, w = grid.shape

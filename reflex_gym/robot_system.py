@@ -40,7 +40,8 @@ __all__ = ["FIDELITIES", "MoveReport", "RobotSystem"]
 
 FIDELITIES = ("full", "fast")
 _ARC_STEP_RAD = math.radians(30.0)
-_HEADING_TOLERANCE_RAD = math.radians(4.0)
+_HEADING_TOLERANCE_RAD = math.radians(2.0)
+_SAFETY_MARGIN_M = 0.05
 
 
 @dataclass
@@ -275,6 +276,11 @@ class RobotSystem:
         phi = direction * p.max_steer_rad
         clr = self.clearance()
         pose = self.robot_pose_map()
+        # the body's corners sweep a circle of radius_m while it turns; where the robot already
+        # stands closer than that (after a collision, say), arcs may not get any closer
+        sy, sx0 = self.grid.cell_of(pose.x_m, pose.y_m)
+        here = clr[sy, sx0] if 0 <= sy < clr.shape[0] and 0 <= sx0 < clr.shape[1] else 0.0
+        need = min(p.radius_m + 0.02, max(here - 0.01, p.width_m / 2))
         n = max(2, int(abs(angle_rad) * radius / 0.05))
         length = abs(angle_rad) * radius
         for k in range(1, n + 1):
@@ -289,10 +295,7 @@ class RobotSystem:
                 delta = Pose2D(sx * v - cx * vy, cx * v + sx * vy, omega)
             q = pose.compose(delta)
             iy, ix = self.grid.cell_of(q.x_m, q.y_m)
-            if (
-                not (0 <= iy < clr.shape[0] and 0 <= ix < clr.shape[1])
-                or clr[iy, ix] < p.width_m / 2
-            ):
+            if not (0 <= iy < clr.shape[0] and 0 <= ix < clr.shape[1]) or clr[iy, ix] < need:
                 return False
         return True
 
@@ -304,7 +307,7 @@ class RobotSystem:
         face: tuple[float, float] | None = None,
         max_arcs: int = 24,
     ) -> str:
-        """K-turn until the heading is within 4 degrees of ``heading_rad``, or of the direction
+        """K-turn until the heading is within 2 degrees of ``heading_rad``, or of the direction
         to the point ``face`` (re-aimed after every arc, since the arcs move the robot);
         returns a reason."""
         p = self.params
@@ -315,14 +318,18 @@ class RobotSystem:
             if abs(err) <= _HEADING_TOLERANCE_RAD:
                 return "turned"
             ccw = err > 0
-            seg = min(abs(err), _ARC_STEP_RAD)
-            # forward with the lock towards the turn, or backward with the other lock
+            # forward with the lock towards the turn, or backward with the other lock; in
+            # tight spots shorter arcs (30, 15, 7.5 degrees) before giving up
             options = [(1 if ccw else -1, True), (-1 if ccw else 1, False)]
-            for direction, forward in options:
-                if self._arc_is_clear(direction, forward, seg):
+            choice = None
+            for arc in (_ARC_STEP_RAD, _ARC_STEP_RAD / 2, _ARC_STEP_RAD / 4):
+                seg = min(abs(err), arc)
+                choice = next((o for o in options if self._arc_is_clear(o[0], o[1], seg)), None)
+                if choice is not None:
                     break
-            else:
+            if choice is None:
                 return "no room to turn"
+            direction, forward = choice
             self._steer_to_lock(direction)
             start_heading = self.robot_pose_map().heading_rad
             speed = (p.drive_speed_m_s if forward else -p.reverse_speed_m_s) / p.max_speed_m_s
@@ -394,13 +401,36 @@ class RobotSystem:
         )
 
     def segment_is_safe(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
-        """No occupied or unknown cell within the robot's half width of the segment ``a-b``."""
-        ok = self.clearance() >= self.params.width_m / 2
+        """No occupied or unknown cell near the straight drive ``a -> b``: within the robot's
+        half width, a 5 cm margin, and the lateral drift that the 2 degree heading tolerance
+        and the homing residual allow over the segment's length."""
+        p = self.params
+        length = math.hypot(b[0] - a[0], b[1] - a[1])
+        drift = length * (
+            math.tan(_HEADING_TOLERANCE_RAD)
+            + length * math.tan(p.home_tolerance_rad / 2) / p.wheelbase_m / 2
+        )
+        ok = self.clearance() >= p.width_m / 2 + _SAFETY_MARGIN_M + drift
         ca, cb = self.grid.cell_of(*a), self.grid.cell_of(*b)
-        ok = ok.copy()
-        if 0 <= ca[0] < ok.shape[0] and 0 <= ca[1] < ok.shape[1]:
-            ok[ca] = True  # the robot stands there already
+        ok = self._free_around_robot(ok)
         return segment_is_clear(ok, ca, cb)
+
+    def _free_around_robot(self, ok: np.ndarray) -> np.ndarray:
+        """``ok`` with the free cells under the robot allowed: it stands there already, so a
+        move may start closer to a wall than the margins (after a collision, say)."""
+        out = ok.copy()
+        r = self.robot_pose_map()
+        cy, cx = self.grid.cell_of(r.x_m, r.y_m)
+        rad = int(math.ceil(self.params.radius_m / self.grid.resolution_m))
+        y0, y1 = max(cy - rad, 0), min(cy + rad + 1, out.shape[0])
+        x0, x1 = max(cx - rad, 0), min(cx + rad + 1, out.shape[1])
+        if y0 >= y1 or x0 >= x1:
+            return out
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        disk = (yy - cy) ** 2 + (xx - cx) ** 2 <= rad * rad
+        free = self.grid.cells[y0:y1, x0:x1] == FREE
+        out[y0:y1, x0:x1] |= disk & free
+        return out
 
     def initial_lookaround(self) -> MoveReport:
         """Thesis 3.5.2.1: home, forward 1 m, turn 90 degrees clockwise, update the map."""
@@ -445,16 +475,27 @@ class RobotSystem:
         if self.segment_is_safe((here.x_m, here.y_m), target_xy):
             legs = [tuple(target_xy)]
         else:
+            allowed = self._free_around_robot(self.clearance() >= p.radius_m + _SAFETY_MARGIN_M)
             path = plan_path(
-                self.grid, (here.x_m, here.y_m), target_xy, p.radius_m, clearance=self.clearance()
+                self.grid,
+                (here.x_m, here.y_m),
+                target_xy,
+                p.radius_m,
+                clearance=self.clearance(),
+                allowed=allowed,
             )
             if path is None:
                 return MoveReport(False, "no path over known free space")
             legs = [tuple(q) for q in path[1:]]
         reason = "reached"
-        for k, leg in enumerate(legs):
+        k = 0
+        replans = 0
+        driven = list(legs)
+        while legs:
+            leg = legs[0]
             r = self.robot_pose_map()
             if math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) < 0.05:
+                legs.pop(0)
                 continue
             t = self.turn_to(face=leg)
             if t != "turned":
@@ -463,10 +504,31 @@ class RobotSystem:
             self.home()
             if k == 0:
                 self.wait(self.stop_s)  # the thesis's stop after turning and homing
+            k += 1
+            here = self.robot_pose_map()
+            if not self.segment_is_safe((here.x_m, here.y_m), leg):
+                # the turn moved the robot: the straight drive from here was never checked
+                allowed = self._free_around_robot(self.clearance() >= p.radius_m + _SAFETY_MARGIN_M)
+                path = plan_path(
+                    self.grid,
+                    (here.x_m, here.y_m),
+                    target_xy,
+                    p.radius_m,
+                    clearance=self.clearance(),
+                    allowed=allowed,
+                )
+                replans += 1
+                if path is None or replans > 3:
+                    reason = "no safe straight drive after turning"
+                    break
+                legs = [tuple(q) for q in path[1:]]
+                driven += legs
+                continue
             d = self.drive_to(leg)
             if d != "reached":
                 reason = d
                 break
+            legs.pop(0)
         self.base.set_drive(0.0)
         self.wait(self.stop_s)  # the thesis's stop at the point
         end = self.robot_pose_map()
