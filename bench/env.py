@@ -115,7 +115,8 @@ def format_table(result: dict) -> str:
     m = result["memory"]
     lines += [
         "",
-        f"Memory: one full-fidelity env after reset {m['one_env_mb']:.0f} MB; 8 async fast envs, "
-        f"worker processes together {m['eight_async_workers_mb']:.0f} MB RSS.",
+        f"Memory: one full-fidelity env after reset and a step holds {m['one_env_mb']:.1f} MB of "
+        f"Python/numpy allocations; 8 async fast envs: worker processes together "
+        f"{m['eight_async_workers_mb']:.0f} MB RSS (each a Python with numpy, numba, OpenCV and pymunk).",
     ]
     return "\n".join(lines)
