@@ -176,12 +176,14 @@ def plan_path(
     margin_m: float = 0.05,
     clearance: np.ndarray | None = None,
     allowed: np.ndarray | None = None,
+    max_leg_m: float = 2.0,
 ) -> list[tuple[float, float]] | None:
     """Waypoints (map frame, metres) from ``start_xy`` to ``goal_xy``, or ``None``.
 
     The start may lie closer to obstacles than the radius (the robot is already there): its
     cell is allowed. ``clearance`` reuses a :func:`clearance_map`; ``allowed`` replaces the
-    traversable mask (e.g. with the cells under the robot added).
+    traversable mask (e.g. with the cells under the robot added). Legs are at most
+    ``max_leg_m`` long (a straight drive's lateral drift grows with its length).
     """
     clr = clearance_map(grid) if clearance is None else clearance
     ok = clr >= robot_radius_m + margin_m if allowed is None else allowed
@@ -206,9 +208,13 @@ def plan_path(
     # line-of-sight shortening
     out = [cells[0]]
     i = 0
+    max_cells = max_leg_m / grid.resolution_m
     while i < len(cells) - 1:
         j = len(cells) - 1
-        while j > i + 1 and not segment_is_clear(ok, cells[i], cells[j]):
+        while j > i + 1 and (
+            math.hypot(cells[j][0] - cells[i][0], cells[j][1] - cells[i][1]) > max_cells
+            or not segment_is_clear(ok, cells[i], cells[j])
+        ):
             j -= 1
         out.append(cells[j])
         i = j

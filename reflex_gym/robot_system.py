@@ -10,8 +10,8 @@ and, depending on the fidelity, the scanner scans and localization runs.
   localization (control and mapping use the true pose) and one scan per stop. For training.
 
 Moving to a target, the thesis's way: turn to face it (the car cannot turn on the spot: a
-K-turn of full-lock arcs, forward with the steering to one side and backward to the other,
-each arc checked against the known map), home the steering, stop 5 s while the map updates,
+K-turn of short full-lock moves found by a search whose swept body outline stays in the known
+free space, :mod:`reflex_gym.maneuver`), home the steering, stop 5 s while the map updates,
 drive straight, stop 5 s while the map updates. Targets a straight drive cannot reach safely
 (occupied or unknown space within the robot's half width of the segment) get a path over the
 known free space inflated by the robot's radius (:mod:`reflex_gym.planning`); with none the
@@ -27,8 +27,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .base_sim import SimulatedBase
-from .geometry import Pose2D, wrap_angle
+from .geometry import Pose2D
 from .localization import LocalizationStatus, LocalizerConfig, ReflectorLocalizer
+from .maneuver import facing_error, plan_turn
 from .occupancy import FREE, OccupancyGrid
 from .planning import clearance_map, plan_path, segment_is_clear
 from .robot import RobotParameters
@@ -39,7 +40,6 @@ from .world import World
 __all__ = ["FIDELITIES", "MoveReport", "RobotSystem"]
 
 FIDELITIES = ("full", "fast")
-_ARC_STEP_RAD = math.radians(30.0)
 _HEADING_TOLERANCE_RAD = math.radians(2.0)
 _SAFETY_MARGIN_M = 0.05
 
@@ -269,89 +269,85 @@ class RobotSystem:
             self._clearance = clearance_map(self.grid)
         return self._clearance
 
-    def _arc_is_clear(self, direction: int, forward: bool, angle_rad: float) -> bool:
-        p = self.params
-        radius = p.min_turn_radius_m
-        sign = 1.0 if forward else -1.0
-        phi = direction * p.max_steer_rad
-        clr = self.clearance()
-        pose = self.robot_pose_map()
-        # the body's corners sweep a circle of radius_m while it turns; where the robot already
-        # stands closer than that (after a collision, say), arcs may not get any closer
-        sy, sx0 = self.grid.cell_of(pose.x_m, pose.y_m)
-        here = clr[sy, sx0] if 0 <= sy < clr.shape[0] and 0 <= sx0 < clr.shape[1] else 0.0
-        need = min(p.radius_m + 0.02, max(here - 0.01, p.width_m / 2))
-        n = max(2, int(abs(angle_rad) * radius / 0.05))
-        length = abs(angle_rad) * radius
-        for k in range(1, n + 1):
-            d = sign * length * k / n
-            v = d / 1.0
-            omega = v * math.tan(phi) / p.wheelbase_m
-            if abs(omega) < 1e-12:
-                delta = Pose2D(v, 0.0, 0.0)
-            else:
-                sx, cx = math.sin(omega) / omega, (1 - math.cos(omega)) / omega
-                vy = -omega * p.wheelbase_m / 2
-                delta = Pose2D(sx * v - cx * vy, cx * v + sx * vy, omega)
-            q = pose.compose(delta)
-            iy, ix = self.grid.cell_of(q.x_m, q.y_m)
-            if not (0 <= iy < clr.shape[0] and 0 <= ix < clr.shape[1]) or clr[iy, ix] < need:
-                return False
-        return True
-
     # -- manoeuvres ------------------------------------------------------------------------------
+    def _outline_clearance(self, pose: Pose2D) -> float:
+        """Smallest clearance at the body's outline at ``pose`` (map frame), metres."""
+        from .maneuver import _outline
+
+        pts = pose.transform_points(_outline(self.params))
+        clr = self.clearance()
+        ix = np.floor((pts[:, 0] - self.grid.origin_x_m) / self.grid.resolution_m).astype(int)
+        iy = np.floor((pts[:, 1] - self.grid.origin_y_m) / self.grid.resolution_m).astype(int)
+        ok = (ix >= 0) & (ix < clr.shape[1]) & (iy >= 0) & (iy < clr.shape[0])
+        return float(clr[iy[ok], ix[ok]].min()) if ok.all() else 0.0
+
     def turn_to(
         self,
         heading_rad: float | None = None,
         *,
         face: tuple[float, float] | None = None,
-        max_arcs: int = 24,
+        max_plans: int = 3,
     ) -> str:
-        """K-turn until the heading is within 2 degrees of ``heading_rad``, or of the direction
-        to the point ``face`` (re-aimed after every arc, since the arcs move the robot);
-        returns a reason."""
+        """Turn until the heading is within 2 degrees of ``heading_rad``, or of the direction
+        to the point ``face``.
+
+        The car cannot turn on the spot: :func:`reflex_gym.maneuver.plan_turn` finds a K-turn
+        of short full-lock or straight moves whose swept body outline stays in the known free
+        space; the moves are driven (the steering set by its limit switches or homed), and the
+        turn is re-planned from the reached pose up to ``max_plans`` times. Returns a reason.
+        """
         p = self.params
-        for _ in range(max_arcs):
-            r = self.robot_pose_map()
-            goal = heading_rad if face is None else math.atan2(face[1] - r.y_m, face[0] - r.x_m)
-            err = float(wrap_angle(goal - r.heading_rad))
-            if abs(err) <= _HEADING_TOLERANCE_RAD:
+        err = facing_error(heading_rad, face)
+        for _ in range(max_plans):
+            here = self.robot_pose_map()
+            if err(here) <= _HEADING_TOLERANCE_RAD:
                 return "turned"
-            ccw = err > 0
-            # forward with the lock towards the turn, or backward with the other lock; in
-            # tight spots shorter arcs (30, 15, 7.5 degrees) before giving up
-            options = [(1 if ccw else -1, True), (-1 if ccw else 1, False)]
-            choice = None
-            for arc in (_ARC_STEP_RAD, _ARC_STEP_RAD / 2, _ARC_STEP_RAD / 4):
-                seg = min(abs(err), arc)
-                choice = next((o for o in options if self._arc_is_clear(o[0], o[1], seg)), None)
-                if choice is not None:
-                    break
-            if choice is None:
-                return "no room to turn"
-            direction, forward = choice
-            self._steer_to_lock(direction)
-            start_heading = self.robot_pose_map().heading_rad
-            speed = (p.drive_speed_m_s if forward else -p.reverse_speed_m_s) / p.max_speed_m_s
-            self.base.set_drive(speed)
-            omega = abs(speed * p.max_speed_m_s * math.tan(p.max_steer_rad) / p.wheelbase_m)
-            ok = self._run(
-                lambda h0=start_heading, a=seg: (
-                    abs(float(wrap_angle(self.robot_pose_map().heading_rad - h0))) >= a - 1e-3
-                ),
-                remaining=lambda h0=start_heading, a=seg, w=omega: (
-                    (a - abs(float(wrap_angle(self.robot_pose_map().heading_rad - h0)))) / w
-                ),
-                max_s=seg * p.min_turn_radius_m / abs(speed * p.max_speed_m_s) * 2 + 1.0,
+            margin = min(0.03, max(self._outline_clearance(here) - 0.01, 0.0))
+            st = self.base.status()
+            steer = 1 if st.left_limit else (-1 if st.right_limit else 0)
+            plan = plan_turn(
+                self.clearance(),
+                (self.grid.origin_x_m, self.grid.origin_y_m),
+                self.grid.resolution_m,
+                p,
+                here,
+                err,
+                tolerance_rad=_HEADING_TOLERANCE_RAD,
+                margin_m=margin,
+                current_steer=steer,
             )
-            self.base.set_drive(0.0)
-            if not ok:
-                return (
-                    "collision while turning"
-                    if self.base.last_error == "collision"
-                    else "turn timed out"
+            if plan is None:
+                return "no room to turn"
+            for move in plan:
+                if move.steer == 0:
+                    self.home()
+                else:
+                    self._steer_to_lock(move.steer)
+                v = p.drive_speed_m_s if move.direction > 0 else p.reverse_speed_m_s
+                self.base.set_drive(move.direction * v / p.max_speed_m_s)
+                t_end = self.time_s + move.length_m / v
+                ok = self._run(
+                    lambda t=t_end: (
+                        self.time_s >= t - 1e-9
+                        or err(self.robot_pose_map()) <= _HEADING_TOLERANCE_RAD / 2
+                    ),
+                    move.length_m / v + 1.0,
+                    remaining=lambda t=t_end: t - self.time_s,
                 )
-        return "turn did not converge"
+                self.base.set_drive(0.0)
+                if not ok:
+                    return (
+                        "collision while turning"
+                        if self.base.last_error == "collision"
+                        else "turn timed out"
+                    )
+                if err(self.robot_pose_map()) <= _HEADING_TOLERANCE_RAD:
+                    return "turned"
+        return (
+            "turned"
+            if err(self.robot_pose_map()) <= _HEADING_TOLERANCE_RAD
+            else "turn did not converge"
+        )
 
     def drive_to(self, xy: tuple[float, float], tolerance_m: float = 0.03) -> str:
         """Drive straight (steering homed) until the target is abeam; returns a reason."""

@@ -1,0 +1,166 @@
+"""Turning a car that cannot turn on the spot: a small search over short motion primitives.
+
+The thesis robot steers its rear wheels between two limit switches, so its reliable steering
+states are full left lock, full right lock and centre. To face a new direction it drives a
+K-turn: short moves (15 cm) at full lock or straight, forward or backward. This module finds
+such a sequence by A* over ``(x, y, heading)`` (5 cm, 5 degree bins), with every move's swept
+body outline checked against a clearance map (distance to the nearest occupied or unknown
+cell), so the plan fits the known free space. Cost: distance driven, plus the steering
+motor's time when the steering changes (converted to metres at the cruising speed), plus a
+little for reversing. Heuristic: the heading still to turn times the minimum turning radius.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import Pose2D, wrap_angle
+from .robot import RobotParameters
+
+__all__ = ["Move", "plan_turn"]
+
+
+@dataclass(frozen=True)
+class Move:
+    """One primitive: steering ``-1`` (right lock), ``0`` (centre) or ``+1`` (left lock),
+    ``direction`` +1 forward / -1 backward, ``length_m`` driven by the front axle."""
+
+    steer: int
+    direction: int
+    length_m: float
+
+
+def _outline(params: RobotParameters) -> np.ndarray:
+    hl, hw = params.length_m / 2, params.width_m / 2
+    xs = np.linspace(-hl, hl, 5)
+    ys = np.linspace(-hw, hw, 4)
+    pts = [(x, -hw) for x in xs] + [(x, hw) for x in xs]
+    pts += [(-hl, y) for y in ys[1:-1]] + [(hl, y) for y in ys[1:-1]]
+    return np.array(pts)
+
+
+def _move_samples(params: RobotParameters, move: Move, n: int = 10) -> np.ndarray:
+    """(n, 3) robot-frame poses ``[x, y, heading]`` along a move (the base's kinematics)."""
+    phi = move.steer * params.max_steer_rad
+    out = np.empty((n, 3))
+    for k in range(1, n + 1):
+        d = move.direction * move.length_m * k / n
+        omega = d * math.tan(phi) / params.wheelbase_m
+        vy = -omega * params.wheelbase_m / 2
+        if abs(omega) < 1e-12:
+            out[k - 1] = (d, vy, 0.0)
+        else:
+            sx, cx = math.sin(omega) / omega, (1 - math.cos(omega)) / omega
+            out[k - 1] = (sx * d - cx * vy, cx * d + sx * vy, omega)
+    return out
+
+
+def plan_turn(
+    clearance: np.ndarray,
+    origin_xy: tuple[float, float],
+    resolution_m: float,
+    params: RobotParameters,
+    start: Pose2D,
+    heading_error: Callable[[Pose2D], float],
+    *,
+    tolerance_rad: float = math.radians(2.0),
+    margin_m: float = 0.03,
+    step_m: float = 0.15,
+    current_steer: int = 0,
+    max_nodes: int = 3000,
+) -> list[Move] | None:
+    """Moves that bring ``heading_error(pose)`` (absolute, radians) within ``tolerance_rad``.
+
+    ``clearance`` is the map's clearance grid (rows growing with y) with cell (0, 0) at
+    ``origin_xy``. Returns ``[]`` when already facing, ``None`` when no sequence fits within
+    ``max_nodes`` expansions. The start pose itself is not checked (the robot is there). The
+    last move is cut where the heading enters the tolerance.
+    """
+    if heading_error(start) <= tolerance_rad:
+        return []
+    moves = [Move(s, d, step_m) for s in (1, -1, 0) for d in (1, -1)]
+    n_samples = 10
+    samples = {m: _move_samples(params, m, n_samples) for m in moves}
+    outline = _outline(params)
+    h, w = clearance.shape
+    ox, oy = origin_xy
+    steer_cost = (
+        params.lock_to_lock_s / 2 * params.drive_speed_m_s
+    )  # metres-equivalent per half lock
+    r_min = params.min_turn_radius_m
+
+    def sweep(pose: Pose2D, move: Move) -> tuple[int, list[Pose2D]]:
+        """How many samples of the move fit (0..n), and the sample poses (world)."""
+        rel = samples[move]
+        c, s_ = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+        wx = pose.x_m + c * rel[:, 0] - s_ * rel[:, 1]
+        wy = pose.y_m + s_ * rel[:, 0] + c * rel[:, 1]
+        wt = pose.heading_rad + rel[:, 2]
+        ct, st = np.cos(wt), np.sin(wt)
+        px = wx[:, None] + ct[:, None] * outline[None, :, 0] - st[:, None] * outline[None, :, 1]
+        py = wy[:, None] + st[:, None] * outline[None, :, 0] + ct[:, None] * outline[None, :, 1]
+        ix = np.floor((px - ox) / resolution_m).astype(np.int64)
+        iy = np.floor((py - oy) / resolution_m).astype(np.int64)
+        inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
+        clr = np.zeros(ix.shape, dtype=np.float32)
+        clr[inside] = clearance[iy[inside], ix[inside]]
+        ok = (clr >= margin_m).all(axis=1)
+        bad = np.flatnonzero(~ok)
+        fit = int(bad[0]) if len(bad) else n_samples
+        poses = [Pose2D(float(wx[i]), float(wy[i]), float(wrap_angle(wt[i]))) for i in range(fit)]
+        return fit, poses
+
+    def key(p: Pose2D, steer: int) -> tuple[int, int, int, int]:
+        return (
+            round(p.x_m / 0.05),
+            round(p.y_m / 0.05),
+            round(math.degrees(p.heading_rad) / 5.0),
+            steer,
+        )
+
+    counter = 0
+    frontier: list = [(heading_error(start) * r_min, 0.0, counter, start, current_steer, [])]
+    seen: dict[tuple[int, int, int, int], float] = {}
+    expanded = 0
+    while frontier and expanded < max_nodes:
+        _, cost, _, pose, steer, plan = heapq.heappop(frontier)
+        k = key(pose, steer)
+        if seen.get(k, math.inf) <= cost:
+            continue
+        seen[k] = cost
+        expanded += 1
+        for m in moves:
+            fit, poses = sweep(pose, m)
+            for i, q in enumerate(poses):
+                if heading_error(q) <= tolerance_rad:
+                    return [*plan, Move(m.steer, m.direction, m.length_m * (i + 1) / n_samples)]
+            if fit < n_samples:
+                continue
+            end = poses[-1]
+            c = (
+                cost
+                + m.length_m
+                + (0.05 if m.direction < 0 else 0.0)
+                + abs(m.steer - steer) * steer_cost
+            )
+            counter += 1
+            heapq.heappush(
+                frontier, (c + heading_error(end) * r_min, c, counter, end, m.steer, [*plan, m])
+            )
+    return None
+
+
+def facing_error(
+    goal_heading: float | None, face: tuple[float, float] | None
+) -> Callable[[Pose2D], float]:
+    """``heading_error`` for a fixed heading or for facing a point."""
+    if face is None:
+        return lambda p: abs(float(wrap_angle(goal_heading - p.heading_rad)))
+    return lambda p: abs(
+        float(wrap_angle(math.atan2(face[1] - p.y_m, face[0] - p.x_m) - p.heading_rad))
+    )
