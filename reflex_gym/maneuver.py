@@ -78,7 +78,8 @@ def plan_turn(
 
     ``clearance`` is the map's clearance grid (rows growing with y) with cell (0, 0) at
     ``origin_xy``. Returns ``[]`` when already facing, ``None`` when no sequence fits within
-    ``max_nodes`` expansions. The start pose itself is not checked (the robot is there). The
+    ``max_nodes`` expansions; an outline point must have clearance above ``margin_m`` (so
+    never on an occupied or unknown cell). The start pose itself is not checked. The
     last move is cut where the heading enters the tolerance.
     """
     if heading_error(start) <= tolerance_rad:
@@ -109,7 +110,7 @@ def plan_turn(
         inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
         clr = np.zeros(ix.shape, dtype=np.float32)
         clr[inside] = clearance[iy[inside], ix[inside]]
-        ok = (clr >= margin_m).all(axis=1)
+        ok = (clr > margin_m).all(axis=1)  # strict: cells in walls or unknown have clearance 0
         bad = np.flatnonzero(~ok)
         fit = int(bad[0]) if len(bad) else n_samples
         poses = [Pose2D(float(wx[i]), float(wy[i]), float(wrap_angle(wt[i]))) for i in range(fit)]

@@ -1,0 +1,75 @@
+import math
+
+import cv2
+import numpy as np
+
+from reflex_gym.base_sim import SimulatedBase
+from reflex_gym.geometry import Pose2D
+from reflex_gym.maneuver import facing_error, plan_turn
+from reflex_gym.robot import RobotParameters
+from reflex_gym.world import World
+
+P = RobotParameters()
+
+
+def box_clearance(width_m: float, height_m: float, res: float = 0.05):
+    n = int(6 / res)
+    free = np.zeros((n, n), np.uint8)
+    c = n // 2
+    hw, hh = int(round(width_m / res / 2)), int(round(height_m / res / 2))
+    free[c - hh : c + hh, c - hw : c + hw] = 1
+    dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return (np.maximum(dist - 0.5, 0) * res).astype(np.float32), (-3.0, -3.0)
+
+
+def drive_plan(plan, width_m, height_m):
+    """Execute a plan on the simulated base in a walled box; return the base."""
+    hx, hy = width_m / 2, height_m / 2
+    ring = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy], [-hx, -hy]])
+    base = SimulatedBase(World("box", "", (ring,)), P, pose=Pose2D(0, 0, 0))
+    for m in plan:
+        base.stop()
+        if m.steer == 0:
+            base.home_steering()
+        else:
+            base.set_steer(m.steer)
+        base.advance(2.0)
+        v = P.drive_speed_m_s if m.direction > 0 else P.reverse_speed_m_s
+        base.set_drive(m.direction * v / P.max_speed_m_s)
+        base.advance(m.length_m / v)
+        base.set_drive(0.0)
+    return base
+
+
+def test_half_turn_in_a_room_and_the_plan_drives_without_collision():
+    clr, origin = box_clearance(2.0, 2.0)
+    err = facing_error(math.pi, None)
+    plan = plan_turn(clr, origin, 0.05, P, Pose2D(0, 0, 0), err)
+    assert plan is not None and len(plan) > 1
+    assert any(m.direction < 0 for m in plan)  # a real K-turn: a 2 m room is too small for a U-turn
+    base = drive_plan(plan, 2.0, 2.0)
+    assert base.collisions == 0
+    assert err(base.pose) < math.radians(3.0)
+
+
+def test_u_turn_in_open_space_needs_no_reversing():
+    clr, origin = box_clearance(5.5, 5.5)
+    plan = plan_turn(clr, origin, 0.05, P, Pose2D(0, 0, 0), facing_error(math.pi, None))
+    assert plan is not None and all(m.direction > 0 for m in plan)
+
+
+def test_no_turn_where_the_body_does_not_fit():
+    # a corridor narrower than the body's diagonal (0.64 m): the car cannot turn round
+    clr, origin = box_clearance(4.0, 0.6)
+    assert (
+        plan_turn(clr, origin, 0.05, P, Pose2D(0, 0, 0), facing_error(math.pi, None), margin_m=0.0)
+        is None
+    )
+
+
+def test_already_facing_and_facing_a_point():
+    clr, origin = box_clearance(3.0, 3.0)
+    assert plan_turn(clr, origin, 0.05, P, Pose2D(0, 0, 0), facing_error(0.01, None)) == []
+    err = facing_error(None, (0.0, 1.0))  # a point to the left: turn about 90 degrees
+    plan = plan_turn(clr, origin, 0.05, P, Pose2D(0, 0, 0), err)
+    assert plan is not None and err(Pose2D(0, 0, 0)) > math.radians(80)
