@@ -76,6 +76,10 @@ class RobotSystem:
         stop_s: the thesis's 5 s stops.
         seed: seeds the scanner's noise.
         noise: the scanner's noise model.
+        map_while_moving: also map while driving (full fidelity: every scan; fast: a scan at
+            the end of each stretch) and mark the swept footprint free. The thesis maps during
+            its stops only; without this, the 270 degree scanner never sees the space behind
+            the robot, and K-turns, which reverse, find no room.
     """
 
     def __init__(
@@ -89,6 +93,7 @@ class RobotSystem:
         stop_s: float = 5.0,
         seed: int | None = None,
         noise: S300NoiseModel | None = None,
+        map_while_moving: bool = True,
     ) -> None:
         if fidelity not in FIDELITIES:
             raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
@@ -96,6 +101,7 @@ class RobotSystem:
         self.fidelity = fidelity
         self.params = params or RobotParameters()
         self.stop_s = stop_s
+        self.map_while_moving = map_while_moving
         self.sensor = SimulatedS300(world, noise=noise, mount=self.params.sensor_mount, seed=seed)
         self.base = SimulatedBase(
             world, self.params, physics_dt_s=0.01 if fidelity == "full" else 0.02
@@ -222,15 +228,26 @@ class RobotSystem:
         start_c = self.base.collisions
         t_end = self.time_s + max_s
         fast = self.fidelity == "fast" and remaining is not None
+        moved = False
         while not until():
             if self.time_s >= t_end or self.base.collisions > start_c:
                 return False
             if fast:
                 left = min(remaining(), t_end - self.time_s)
                 n = max(1, math.ceil(left / S300_SCAN_PERIOD_S - 1e-9))
-                self._advance(n * S300_SCAN_PERIOD_S)
+                # in chunks of at most 0.2 s, so the swept footprint can be marked free
+                for k in range(0, n, 5):
+                    self._advance(min(5, n - k) * S300_SCAN_PERIOD_S)
+                    if self.map_while_moving and self.base.drive_command != 0.0:
+                        self._clear_footprint()
+                moved = moved or self.base.drive_command != 0.0
             else:
-                self._tick(scan=self.fidelity == "full", map_update=False)
+                driving = self.base.drive_command != 0.0
+                self._tick(
+                    scan=self.fidelity == "full", map_update=self.map_while_moving and driving
+                )
+        if fast and moved and self.map_while_moving:
+            self._map(self._scan())  # fast fidelity: one scan at the end of each stretch
         return True
 
     # -- steering -------------------------------------------------------------------------------
