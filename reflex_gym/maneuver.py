@@ -17,6 +17,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .geometry import Pose2D, wrap_angle
@@ -60,6 +61,30 @@ def _move_samples(params: RobotParameters, move: Move, n: int = 10) -> np.ndarra
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def _sweep_kernel(x, y, th, rel, outline, clearance, ox, oy, res, margin, out):
+    """Fill ``out`` with the world poses of ``rel`` from (x, y, th); return how many fit (every
+    outline point on a cell whose clearance exceeds ``margin``)."""
+    h, w = clearance.shape
+    c0, s0 = math.cos(th), math.sin(th)
+    for k in range(rel.shape[0]):
+        wx = x + c0 * rel[k, 0] - s0 * rel[k, 1]
+        wy = y + s0 * rel[k, 0] + c0 * rel[k, 1]
+        wt = th + rel[k, 2]
+        out[k, 0] = wx
+        out[k, 1] = wy
+        out[k, 2] = wt
+        ct, st = math.cos(wt), math.sin(wt)
+        for j in range(outline.shape[0]):
+            px = wx + ct * outline[j, 0] - st * outline[j, 1]
+            py = wy + st * outline[j, 0] + ct * outline[j, 1]
+            ix = int(math.floor((px - ox) / res))
+            iy = int(math.floor((py - oy) / res))
+            if ix < 0 or iy < 0 or ix >= w or iy >= h or not clearance[iy, ix] > margin:
+                return k
+    return rel.shape[0]
+
+
 def plan_turn(
     clearance: np.ndarray,
     origin_xy: tuple[float, float],
@@ -88,33 +113,29 @@ def plan_turn(
     n_samples = 10
     samples = {m: _move_samples(params, m, n_samples) for m in moves}
     outline = _outline(params)
-    h, w = clearance.shape
     ox, oy = origin_xy
     steer_cost = (
         params.lock_to_lock_s / 2 * params.drive_speed_m_s
     )  # metres-equivalent per half lock
     r_min = params.min_turn_radius_m
 
-    def sweep(pose: Pose2D, move: Move) -> tuple[int, list[Pose2D]]:
-        """How many samples of the move fit (0..n), and the sample poses (world)."""
-        rel = samples[move]
-        c, s_ = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
-        wx = pose.x_m + c * rel[:, 0] - s_ * rel[:, 1]
-        wy = pose.y_m + s_ * rel[:, 0] + c * rel[:, 1]
-        wt = pose.heading_rad + rel[:, 2]
-        ct, st = np.cos(wt), np.sin(wt)
-        px = wx[:, None] + ct[:, None] * outline[None, :, 0] - st[:, None] * outline[None, :, 1]
-        py = wy[:, None] + st[:, None] * outline[None, :, 0] + ct[:, None] * outline[None, :, 1]
-        ix = np.floor((px - ox) / resolution_m).astype(np.int64)
-        iy = np.floor((py - oy) / resolution_m).astype(np.int64)
-        inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
-        clr = np.zeros(ix.shape, dtype=np.float32)
-        clr[inside] = clearance[iy[inside], ix[inside]]
-        ok = (clr > margin_m).all(axis=1)  # strict: cells in walls or unknown have clearance 0
-        bad = np.flatnonzero(~ok)
-        fit = int(bad[0]) if len(bad) else n_samples
-        poses = [Pose2D(float(wx[i]), float(wy[i]), float(wrap_angle(wt[i]))) for i in range(fit)]
-        return fit, poses
+    def sweep(pose: Pose2D, move: Move) -> tuple[int, np.ndarray]:
+        """How many samples of the move fit (0..n), and the (n, 3) sample poses (world)."""
+        out = np.empty((n_samples, 3))
+        fit = _sweep_kernel(
+            pose.x_m,
+            pose.y_m,
+            pose.heading_rad,
+            samples[move],
+            outline,
+            clearance,
+            ox,
+            oy,
+            resolution_m,
+            margin_m,
+            out,
+        )
+        return fit, out
 
     def key(p: Pose2D, steer: int) -> tuple[int, int, int, int]:
         return (
@@ -137,12 +158,13 @@ def plan_turn(
         expanded += 1
         for m in moves:
             fit, poses = sweep(pose, m)
-            for i, q in enumerate(poses):
+            for i in range(fit):
+                q = Pose2D(float(poses[i, 0]), float(poses[i, 1]), float(wrap_angle(poses[i, 2])))
                 if heading_error(q) <= tolerance_rad:
                     return [*plan, Move(m.steer, m.direction, m.length_m * (i + 1) / n_samples)]
             if fit < n_samples:
                 continue
-            end = poses[-1]
+            end = Pose2D(float(poses[-1, 0]), float(poses[-1, 1]), float(wrap_angle(poses[-1, 2])))
             c = (
                 cost
                 + m.length_m
