@@ -14,7 +14,7 @@ def test_registered_ids_make():
     for eid in reflex_gym.ENV_IDS:
         env = gym.make(eid)
         assert env.spec.max_episode_steps == 60
-        assert env.observation_space["map"].shape == (800, 800)
+        assert env.observation_space["map"].shape == (1, 800, 800)
         assert env.action_space.shape == (2,) and env.action_space.dtype == np.float32
         env.close()
 
@@ -113,8 +113,21 @@ def test_async_vector_env():
     )
     try:
         obs, _ = envs.reset(seed=[1, 2])
-        assert obs["map"].shape == (2, 200, 200)
+        assert obs["map"].shape == (2, 1, 200, 200)
         _, rew, _, _, _ = envs.step(np.zeros((2, 2), np.float32))
         assert rew.shape == (2,)
     finally:
         envs.close()
+
+
+def test_stable_baselines3_env_checker_passes_without_warnings():
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    for env in (
+        ExploreEnv("thesis-room", fidelity="fast", map_size_cells=200),
+        NormalizedPose(
+            DownsampledMap(ExploreEnv("thesis-room", fidelity="fast", map_size_cells=200), size=64)
+        ),
+    ):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            sb3_checker.check_env(env, warn=True)

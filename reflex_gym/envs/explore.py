@@ -15,10 +15,11 @@ the default 800 x 800 cells of 5 cm). NaN or infinite actions raise ``ValueError
 outside [-1, 1] are clipped.
 
 ## Observation space
-``Dict(map=Box(0, 255, (H, W), uint8), pose=Box(low, high, (3,), float32))``
+``Dict(map=Box(0, 255, (1, H, W), uint8), pose=Box(low, high, (3,), float32))``
 
 * ``map``: the occupancy grid in the thesis's three values, 0 obstacle (black), 128
-  unsearched (grey), 255 searched (white); row 0 is the lowest y (use ``np.flipud`` to view).
+  unsearched (grey), 255 searched (white), as one channel (channel first, an image for
+  SB3); row 0 is the lowest y (``np.flipud(obs["map"][0])`` to view it north up).
 * ``pose``: the robot centre ``[x_m, y_m, heading_rad]`` in the map frame (the sensor pose of
   the first scan), as localization measures it (``fidelity="full"``) or the truth
   (``fidelity="fast"``); bounded by the map's extent and (-pi, pi].
@@ -118,7 +119,7 @@ class ExploreEnv(gym.Env):
         self.params = params or RobotParameters()
         self.observation_space = spaces.Dict(
             {
-                "map": spaces.Box(0, 255, (map_size_cells, map_size_cells), np.uint8),
+                "map": spaces.Box(0, 255, (1, map_size_cells, map_size_cells), np.uint8),
                 "pose": spaces.Box(
                     np.array([-self.half_extent_m, -self.half_extent_m, -np.pi], np.float32),
                     np.array([self.half_extent_m, self.half_extent_m, np.pi], np.float32),
@@ -245,7 +246,10 @@ class ExploreEnv(gym.Env):
         r = self.system.robot_pose_map()
         pose = np.array([r.x_m, r.y_m, r.heading_rad], dtype=np.float32)
         space = self.observation_space["pose"]
-        return {"map": self.system.grid.cells.copy(), "pose": np.clip(pose, space.low, space.high)}
+        return {
+            "map": self.system.grid.cells[None].copy(),
+            "pose": np.clip(pose, space.low, space.high),
+        }
 
     def _info(
         self, report, new_m2: float, terms: dict[str, float], termination: str, check

@@ -40,7 +40,9 @@ class DownsampledMap(gym.ObservationWrapper):
         self.observation_space = _with_map_space(env, size)
 
     def observation(self, obs: dict) -> dict:
-        small = cv2.resize(obs["map"][::-1], (self.size, self.size), interpolation=cv2.INTER_AREA)
+        small = cv2.resize(
+            obs["map"][0][::-1], (self.size, self.size), interpolation=cv2.INTER_AREA
+        )
         return {**obs, "map": small[None].astype(np.uint8)}
 
 
@@ -57,7 +59,7 @@ class EgocentricMap(gym.ObservationWrapper):
 
     def observation(self, obs: dict) -> dict:
         grid_res = self.unwrapped.map_resolution_m
-        h, w = obs["map"].shape
+        h, w = obs["map"].shape[1:]
         x, y, th = (float(v) for v in obs["pose"])
         # map cell coordinates of the robot (column, row with rows growing with y)
         cx = x / grid_res + w / 2.0
@@ -69,7 +71,7 @@ class EgocentricMap(gym.ObservationWrapper):
         m = np.array([[c * scale, -s * scale, 0.0], [-s * scale, -c * scale, 0.0]])
         m[:, 2] = np.array([self.size / 2, self.size / 2]) - m[:, :2] @ np.array([cx, cy])
         out = cv2.warpAffine(
-            obs["map"],
+            obs["map"][0],
             m,
             (self.size, self.size),
             flags=cv2.INTER_AREA,
