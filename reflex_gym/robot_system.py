@@ -445,6 +445,20 @@ class RobotSystem:
         out[y0:y1, x0:x1] |= disk & free
         return out
 
+    def _plan_from_here(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
+        """A path from the robot to ``target_xy`` over the inflated known free space."""
+        p = self.params
+        here = self.robot_pose_map()
+        allowed = self._free_around_robot(self.clearance() >= p.radius_m + _SAFETY_MARGIN_M)
+        return plan_path(
+            self.grid,
+            (here.x_m, here.y_m),
+            target_xy,
+            p.radius_m,
+            clearance=self.clearance(),
+            allowed=allowed,
+        )
+
     def initial_lookaround(self) -> MoveReport:
         """Thesis 3.5.2.1: home, forward 1 m, turn 90 degrees clockwise, update the map."""
         t0, d0, c0 = self.time_s, self.base.distance_m, self.base.collisions
@@ -488,15 +502,7 @@ class RobotSystem:
         if self.segment_is_safe((here.x_m, here.y_m), target_xy):
             legs = [tuple(target_xy)]
         else:
-            allowed = self._free_around_robot(self.clearance() >= p.radius_m + _SAFETY_MARGIN_M)
-            path = plan_path(
-                self.grid,
-                (here.x_m, here.y_m),
-                target_xy,
-                p.radius_m,
-                clearance=self.clearance(),
-                allowed=allowed,
-            )
+            path = self._plan_from_here(target_xy)
             if path is None:
                 return MoveReport(False, "no path over known free space")
             legs = [tuple(q) for q in path[1:]]
@@ -521,15 +527,7 @@ class RobotSystem:
             here = self.robot_pose_map()
             if not self.segment_is_safe((here.x_m, here.y_m), leg):
                 # the turn moved the robot: the straight drive from here was never checked
-                allowed = self._free_around_robot(self.clearance() >= p.radius_m + _SAFETY_MARGIN_M)
-                path = plan_path(
-                    self.grid,
-                    (here.x_m, here.y_m),
-                    target_xy,
-                    p.radius_m,
-                    clearance=self.clearance(),
-                    allowed=allowed,
-                )
+                path = self._plan_from_here(target_xy)
                 replans += 1
                 if path is None or replans > 3:
                     reason = "no safe straight drive after turning"

@@ -139,12 +139,12 @@ class SimulatedS300:
         """World-frame pose of the sensor for ``robot_pose`` (default: the current pose)."""
         return (robot_pose or self.robot_pose).compose(self.mount)
 
-    def exact_ranges(self, sensor_pose: Pose2D) -> tuple[np.ndarray, np.ndarray]:
-        """Noise-free ranges (m, ``inf`` beyond max range) and hit kinds for a sensor pose."""
-        rng, kind, _ = cast_fan(
-            sensor_pose.x_m,
-            sensor_pose.y_m,
-            sensor_pose.heading_rad,
+    def _cast(self, sensor: Pose2D) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ray cast the S300's fan from ``sensor`` (world frame): ranges, hit kinds, indices."""
+        return cast_fan(
+            sensor.x_m,
+            sensor.y_m,
+            sensor.heading_rad,
             S300_ANGLE_MIN_RAD,
             S300_ANGLE_STEP_RAD,
             S300_NUM_BEAMS,
@@ -154,6 +154,10 @@ class SimulatedS300:
             self._circles,
             self._one_sided,
         )
+
+    def exact_ranges(self, sensor_pose: Pose2D) -> tuple[np.ndarray, np.ndarray]:
+        """Noise-free ranges (m, ``inf`` beyond max range) and hit kinds for a sensor pose."""
+        rng, kind, _ = self._cast(sensor_pose)
         rng = np.where(kind < 0, np.inf, rng)
         return rng, kind
 
@@ -161,37 +165,13 @@ class SimulatedS300:
         """Indices of the world's reflectors that at least one beam hits from ``robot_pose``
         (noise-free geometry): the ground truth of what the scan can show."""
         sensor = self.sensor_pose(robot_pose)
-        _, kind, idx = cast_fan(
-            sensor.x_m,
-            sensor.y_m,
-            sensor.heading_rad,
-            S300_ANGLE_MIN_RAD,
-            S300_ANGLE_STEP_RAD,
-            S300_NUM_BEAMS,
-            self.noise.max_range_m,
-            self._segments,
-            self._kinds,
-            self._circles,
-            self._one_sided,
-        )
+        _, kind, idx = self._cast(sensor)
         return np.unique(idx[kind == HIT_REFLECTOR])
 
     def scan_at(self, robot_pose: Pose2D, timestamp_s: float | None = None) -> Scan:
         """One noisy scan with the robot at ``robot_pose`` (world frame); advances the counter."""
         sensor = self.sensor_pose(robot_pose)
-        rng, kind, _ = cast_fan(
-            sensor.x_m,
-            sensor.y_m,
-            sensor.heading_rad,
-            S300_ANGLE_MIN_RAD,
-            S300_ANGLE_STEP_RAD,
-            S300_NUM_BEAMS,
-            self.noise.max_range_m,
-            self._segments,
-            self._kinds,
-            self._circles,
-            self._one_sided,
-        )
+        rng, kind, _ = self._cast(sensor)
         nm = self.noise
         gauss = self.rng.standard_normal(S300_NUM_BEAMS) if nm.range_sigma_m > 0 else _ZEROS
         miss = self.rng.random(S300_NUM_BEAMS) if nm.reflector_miss_probability > 0 else _ONES

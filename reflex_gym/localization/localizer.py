@@ -391,33 +391,31 @@ class ReflectorLocalizer:
         _predict_kernel(self.state, self.cov, u, sp, sr)
 
     # -- global ----------------------------------------------------------------------------------
-    def _global(self, obs: ObservationTable, t: float) -> LocalizationResult:
+    def _match_globally(self, obs: ObservationTable, t: float, needs: str):
+        """The best constellation match of ``obs``, or the lost/ambiguous result saying why."""
         cfg = self.config
         if len(obs) < 3:
-            self.state = self.cov = None
-            return LocalizationResult(
+            return None, LocalizationResult(
                 _LOST,
                 None,
                 None,
                 (),
                 obs,
-                message=f"lost: {len(obs)} reflector(s) seen, 3 needed to localize without a prior",
                 timestamp_s=t,
+                message=f"lost: {len(obs)} reflector(s) seen, {needs} needs 3",
             )
-        _, _, _, _, xy = _obs_arrays(obs)
         hyps = match_constellation(
-            xy, self.map.positions_m, distance_tolerance_m=cfg.distance_tolerance_m
+            obs.xy, self.map.positions_m, distance_tolerance_m=cfg.distance_tolerance_m
         )
         if not hyps:
-            self.state = self.cov = None
-            return LocalizationResult(
+            return None, LocalizationResult(
                 _LOST,
                 None,
                 None,
                 (),
                 obs,
-                message=f"lost: no 3 of the {len(obs)} reflectors seen match the map's distances",
                 timestamp_s=t,
+                message=f"lost: no 3 of the {len(obs)} reflectors seen match the map's distances",
             )
         best = hyps[0]
         rivals = [
@@ -428,17 +426,23 @@ class ReflectorLocalizer:
             and poses_differ(h.pose, best.pose)
         ]
         if rivals:
-            self.state = self.cov = None
-            return LocalizationResult(
+            return None, LocalizationResult(
                 _AMBIGUOUS,
                 None,
                 None,
                 (),
                 obs,
-                message=f"ambiguous: {1 + len(rivals)} poses explain {len(best.pairs)} reflectors equally well",
                 timestamp_s=t,
+                message=f"ambiguous: {1 + len(rivals)} poses explain {len(best.pairs)} reflectors equally well",
                 alternatives=tuple(h.pose for h in [best, *rivals]),
             )
+        return best, None
+
+    def _global(self, obs: ObservationTable, t: float) -> LocalizationResult:
+        best, failure = self._match_globally(obs, t, "localizing without a prior")
+        if failure is not None:
+            self.state = self.cov = None
+            return failure
         result = self._fit(obs, best.pairs, best.pose, None, t)
         if result.pose is not None:
             self.state = result.pose.as_array()
@@ -573,49 +577,10 @@ class ReflectorLocalizer:
 
     # -- thesis method -----------------------------------------------------------------------------
     def _thesis_fix(self, obs: ObservationTable, t: float) -> LocalizationResult:
-        if len(obs) < 3:
-            return LocalizationResult(
-                _LOST,
-                None,
-                None,
-                (),
-                obs,
-                message=f"lost: {len(obs)} reflector(s) seen, the thesis method needs 3",
-                timestamp_s=t,
-            )
+        best, failure = self._match_globally(obs, t, "the thesis method")
+        if failure is not None:
+            return failure
         rng, brg, s_r, s_b, xy = _obs_arrays(obs)
-        hyps = match_constellation(
-            xy, self.map.positions_m, distance_tolerance_m=self.config.distance_tolerance_m
-        )
-        if not hyps:
-            return LocalizationResult(
-                _LOST,
-                None,
-                None,
-                (),
-                obs,
-                message="lost: no 3 reflectors match the map's distances",
-                timestamp_s=t,
-            )
-        best = hyps[0]
-        rivals = [
-            h
-            for h in hyps[1:]
-            if len(h.pairs) == len(best.pairs)
-            and poses_differ(h.pose, best.pose)
-            and h.rms_m <= self.config.ambiguity_rms_ratio * max(best.rms_m, 0.01)
-        ]
-        if rivals:
-            return LocalizationResult(
-                _AMBIGUOUS,
-                None,
-                None,
-                (),
-                obs,
-                message="ambiguous match",
-                timestamp_s=t,
-                alternatives=tuple(h.pose for h in [best, *rivals]),
-            )
         # the thesis does not say which three: take the matched trio with the best geometry
         trio = _best_trio(best.pairs, xy)
         oi = [p[0] for p in trio]
