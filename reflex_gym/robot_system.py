@@ -29,6 +29,7 @@ import numpy as np
 from .base_sim import SimulatedBase
 from .geometry import Pose2D
 from .localization import LocalizationStatus, LocalizerConfig, ReflectorLocalizer
+from .localization.matching import poses_differ
 from .maneuver import facing_error, plan_turn
 from .occupancy import FREE, OccupancyGrid
 from .planning import clearance_map, plan_path, segment_is_clear
@@ -118,6 +119,7 @@ class RobotSystem:
             ("motion", "scans", "localization", "map"), 0.0
         )
         self._clearance: np.ndarray | None = None
+        self._footprint_pose: Pose2D | None = None
         self._first_scan()
 
     # -- frames and estimates -----------------------------------------------------------------
@@ -175,8 +177,15 @@ class RobotSystem:
         self.timings["motion"] += time.perf_counter() - t
 
     def _clear_footprint(self) -> None:
-        """The cells under the robot are free (the scanner cannot see behind itself)."""
+        """The cells under the robot are free (the scanner cannot see behind itself). Skipped
+        while the robot has not moved 2 cm or turned 2 degrees since the last time."""
         p = self.params
+        pose = self.robot_pose_map()
+        last = self._footprint_pose
+        if last is not None and not poses_differ(pose, last, 0.02, math.radians(2.0)):
+            self._clearance = None  # the map changed all the same
+            return
+        self._footprint_pose = pose
         half = (
             np.array(
                 [
@@ -188,7 +197,7 @@ class RobotSystem:
             )
             / 2.0
         )
-        self.grid.mark_free_polygon(self.robot_pose_map().transform_points(half))
+        self.grid.mark_free_polygon(pose.transform_points(half))
         self._clearance = None
 
     def _tick(self, scan: bool, map_update: bool) -> None:
