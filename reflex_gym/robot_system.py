@@ -120,6 +120,8 @@ class RobotSystem:
         )
         self._clearance: np.ndarray | None = None
         self._footprint_pose: Pose2D | None = None
+        #: the robot centre's true path in the map frame, a point per centimetre or more
+        self.trajectory: list[tuple[float, float]] = [self._true_xy()]
         self._first_scan()
 
     # -- frames and estimates -----------------------------------------------------------------
@@ -175,6 +177,14 @@ class RobotSystem:
         t = time.perf_counter()
         self.base.advance(duration_s)
         self.timings["motion"] += time.perf_counter() - t
+        x, y = self._true_xy()
+        lx, ly = self.trajectory[-1]
+        if (x - lx) ** 2 + (y - ly) ** 2 >= 1e-4:  # a point every centimetre or more
+            self.trajectory.append((x, y))
+
+    def _true_xy(self) -> tuple[float, float]:
+        p = self._to_map.compose(self.base.pose)
+        return (p.x_m, p.y_m)
 
     def _clear_footprint(self) -> None:
         """The cells under the robot are free (the scanner cannot see behind itself). Skipped

@@ -48,6 +48,10 @@ def test_step_moves_and_rewards_new_area():
     assert reward == pytest.approx(sum(terms.values()))
     assert terms["area"] == pytest.approx(info["new_searched_m2"]) and terms["path"] < 0
     assert info["path_length_m"] > 1.0 and info["collisions"] == 0 and not trunc
+    # the true path is recorded (points at least 1 cm apart): as long as the distance driven
+    path = np.array(env.trajectory)
+    assert len(path) > 20
+    assert np.hypot(*np.diff(path, axis=0).T).sum() == pytest.approx(info["total_path_m"], rel=0.05)
 
 
 def test_bad_actions_are_rejected():
@@ -99,6 +103,8 @@ def test_wrappers_give_sb3_sized_images(tmp_path):
     rec.step(np.array([0.15, -0.05], np.float32))
     frame = base.render()
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    red = (frame[..., 0] > 200) & (frame[..., 1] < 50) & (frame[..., 2] < 50)
+    assert red.sum() > 50  # the trajectory is drawn
     rec.close()
     assert rec.paths and rec.paths[0].stat().st_size > 1000
 

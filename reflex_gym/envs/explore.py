@@ -131,7 +131,6 @@ class ExploreEnv(gym.Env):
         self.system: RobotSystem | None = None
         self.world: World | None = None
         self._raster = None
-        self.trajectory: list[tuple[float, float]] = []
         self.last_target: tuple[float, float] | None = None
 
     # -- episode ---------------------------------------------------------------------------------
@@ -161,7 +160,6 @@ class ExploreEnv(gym.Env):
         )
         self._coverage = CoverageEvaluator(self._raster, self.system.map_in_world, self.system.grid)
         report = self.system.initial_lookaround()
-        self.trajectory = [self._true_xy()]
         self.last_target = None
         self._total_path = report.path_length_m
         self._searched = self._searched_m2()
@@ -180,7 +178,6 @@ class ExploreEnv(gym.Env):
         target = (float(a[0] * self.half_extent_m), float(a[1] * self.half_extent_m))
         self.last_target = target
         report = self.system.move_to(target)
-        self.trajectory.append(self._true_xy())
         self._total_path += report.path_length_m
         searched = self._searched_m2()
         new = searched - self._searched
@@ -207,9 +204,10 @@ class ExploreEnv(gym.Env):
             return w.environment_area_m2
         return self._raster.free_connected_area_m2 + w.obstacle_area_m2()
 
-    def _true_xy(self) -> tuple[float, float]:
-        p = self.system._to_map.compose(self.system.base.pose)
-        return (p.x_m, p.y_m)
+    @property
+    def trajectory(self) -> list[tuple[float, float]]:
+        """The robot centre's true path this episode (map frame, metres)."""
+        return self.system.trajectory if self.system is not None else []
 
     def _searched_m2(self) -> float:
         grid = self.system.grid
