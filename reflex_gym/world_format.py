@@ -319,7 +319,7 @@ def _r(v: float) -> float:
 
 
 class _FlowList(list):
-    pass
+    """A list written in YAML flow style, ``[x, y]``."""
 
 
 def _flow_list_representer(dumper: yaml.SafeDumper, data: _FlowList) -> yaml.Node:
@@ -327,7 +327,7 @@ def _flow_list_representer(dumper: yaml.SafeDumper, data: _FlowList) -> yaml.Nod
 
 
 class _Dumper(yaml.SafeDumper):
-    pass
+    """A SafeDumper that writes :class:`_FlowList` in flow style."""
 
 
 _Dumper.add_representer(_FlowList, _flow_list_representer)

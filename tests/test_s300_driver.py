@@ -64,7 +64,7 @@ class DyingPort:
         raise serial.SerialException("device reports readiness to read but returned no data")
 
     def close(self) -> None:
-        pass
+        """Nothing to release."""
 
 
 def test_lost_port_raises_a_connection_error_after_the_last_scan():

@@ -152,7 +152,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
                     save_image(canvas.image, args.png)
                 shown += 1
     except KeyboardInterrupt:
-        pass
+        print("interrupted", file=sys.stderr)
     finally:
         if emulator:
             emulator.stop()
