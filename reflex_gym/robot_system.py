@@ -227,12 +227,15 @@ class RobotSystem:
             self._map(s)
 
     def wait(self, duration_s: float, map_update: bool = True) -> None:
-        """Stand still for ``duration_s`` (the thesis's stops), updating the map."""
+        """Stand still for ``duration_s`` (the thesis's stops), updating the map.
+
+        Full fidelity localizes every scan and maps every fifth (5 Hz: scans from one pose
+        differ only by noise, and the thesis's map thread runs beside localization)."""
         self.base.set_drive(0.0)
         n = max(1, int(round(duration_s / S300_SCAN_PERIOD_S)))
         if self.fidelity == "full":
-            for _ in range(n):
-                self._tick(scan=True, map_update=map_update)
+            for k in range(n):
+                self._tick(scan=True, map_update=map_update and k % 5 == 0)
         else:
             self.base.idle(S300_SCAN_PERIOD_S * (n - 1))
             self._tick(scan=True, map_update=map_update)
