@@ -21,8 +21,14 @@ __all__ = [
 ]
 
 
+_TWO_PI = 2.0 * math.pi
+
+
 def wrap_angle(angle_rad: float | np.ndarray) -> float | np.ndarray:
-    """Wrap an angle (radians) to (-pi, pi]."""
+    """Wrap an angle (radians) to (-pi, pi]; scalars in, a float out (fast path)."""
+    if isinstance(angle_rad, (float, int)) and not isinstance(angle_rad, bool):
+        a = math.remainder(float(angle_rad), _TWO_PI)  # in [-pi, pi]
+        return math.pi if a == -math.pi else a
     wrapped = np.pi - np.mod(np.pi - np.asarray(angle_rad, dtype=float), 2.0 * np.pi)
     if np.ndim(wrapped) == 0:
         return float(wrapped)

@@ -146,11 +146,15 @@ def plan_turn(
         )
 
     counter = 0
-    frontier: list = [(heading_error(start) * r_min, 0.0, counter, start, current_steer, [])]
+    # entries: (f, g, tie, pose, steer, plan, is_goal); a goal is returned when it is popped,
+    # so the plan is the cheapest found, not the first to touch the tolerance
+    frontier: list = [(heading_error(start) * r_min, 0.0, counter, start, current_steer, [], False)]
     seen: dict[tuple[int, int, int, int], float] = {}
     expanded = 0
     while frontier and expanded < max_nodes:
-        _, cost, _, pose, steer, plan = heapq.heappop(frontier)
+        _, cost, _, pose, steer, plan, is_goal = heapq.heappop(frontier)
+        if is_goal:
+            return plan
         k = key(pose, steer)
         if seen.get(k, math.inf) <= cost:
             continue
@@ -158,23 +162,39 @@ def plan_turn(
         expanded += 1
         for m in moves:
             fit, poses = sweep(pose, m)
+            base_cost = (
+                cost + (0.05 if m.direction < 0 else 0.0) + abs(m.steer - steer) * steer_cost
+            )
             for i in range(fit):
                 q = Pose2D(float(poses[i, 0]), float(poses[i, 1]), float(wrap_angle(poses[i, 2])))
                 if heading_error(q) <= tolerance_rad:
-                    return [*plan, Move(m.steer, m.direction, m.length_m * (i + 1) / n_samples)]
-            if fit < n_samples:
-                continue
-            end = Pose2D(float(poses[-1, 0]), float(poses[-1, 1]), float(wrap_angle(poses[-1, 2])))
-            c = (
-                cost
-                + m.length_m
-                + (0.05 if m.direction < 0 else 0.0)
-                + abs(m.steer - steer) * steer_cost
-            )
-            counter += 1
-            heapq.heappush(
-                frontier, (c + heading_error(end) * r_min, c, counter, end, m.steer, [*plan, m])
-            )
+                    length = m.length_m * (i + 1) / n_samples
+                    counter += 1
+                    heapq.heappush(
+                        frontier,
+                        (
+                            base_cost + length,
+                            base_cost + length,
+                            counter,
+                            q,
+                            m.steer,
+                            [*plan, Move(m.steer, m.direction, length)],
+                            True,
+                        ),
+                    )
+                    break
+            else:
+                if fit < n_samples:
+                    continue
+                end = Pose2D(
+                    float(poses[-1, 0]), float(poses[-1, 1]), float(wrap_angle(poses[-1, 2]))
+                )
+                c = base_cost + m.length_m
+                counter += 1
+                heapq.heappush(
+                    frontier,
+                    (c + heading_error(end) * r_min, c, counter, end, m.steer, [*plan, m], False),
+                )
     return None
 
 
