@@ -322,6 +322,8 @@ class OccupancyGrid:
         )
         self.sticky_occupied = sticky_occupied
         self.cells = np.full((height_cells, width_cells), UNKNOWN, dtype=np.uint8)
+        #: incremented by every update through this class (for caching what depends on the map)
+        self.version = 0
         self._hit_ix = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
         self._hit_iy = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
 
@@ -370,6 +372,7 @@ class OccupancyGrid:
         if len(ranges) > len(self._hit_ix):
             self._hit_ix = np.empty(len(ranges), dtype=np.int64)
             self._hit_iy = np.empty(len(ranges), dtype=np.int64)
+        self.version += 1
         _update_kernel(
             self.cells,
             ranges,
@@ -407,8 +410,11 @@ class OccupancyGrid:
         cv2.fillPoly(mask, [pts], 1, lineType=cv2.LINE_8, shift=shift)
         window = self.cells[r0:r1, c0:c1]
         change = (mask > 0) & (window == UNKNOWN)
-        window[change] = FREE
-        return int(change.sum())
+        n = int(change.sum())
+        if n:
+            window[change] = FREE
+            self.version += 1
+        return n
 
     # -- statistics ------------------------------------------------------------------------
     def counts(self) -> dict[str, int]:

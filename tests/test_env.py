@@ -137,3 +137,17 @@ def test_stable_baselines3_env_checker_passes_without_warnings():
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             sb3_checker.check_env(env, warn=True)
+
+
+def test_map_statistics_are_cached_only_while_nothing_changed():
+    env = ExploreEnv("thesis-room", fidelity="fast", map_size_cells=400)
+    env.reset(seed=0)
+    v0 = env.system.grid.version
+    _, _, _, _, refused = env.step(np.array([0.95, 0.95], np.float32))
+    assert not refused["reached"] and env.system.grid.version == v0  # a refused target maps nothing
+    _, _, _, _, again = env.step(np.array([0.9, 0.9], np.float32))
+    assert again["coverage"] == refused["coverage"] and again["occupied_check"] == refused["occupied_check"]
+    _, _, _, _, moved = env.step(np.array([3.0, -1.0], np.float32) / env.half_extent_m)
+    assert moved["reached"] and env.system.grid.version > v0
+    fresh = env.unwrapped._coverage(env.system.grid).searched_fraction
+    assert moved["coverage"] == fresh and moved["coverage"] > refused["coverage"]

@@ -159,6 +159,8 @@ class ExploreEnv(gym.Env):
             seed=int(self.np_random.integers(0, 2**31 - 1)),
         )
         self._coverage = CoverageEvaluator(self._raster, self.system.map_in_world, self.system.grid)
+        self._stats_key = None
+        self._stats: dict[str, Any] = {}
         report = self.system.initial_lookaround()
         self.last_target = None
         self._total_path = report.path_length_m
@@ -179,7 +181,8 @@ class ExploreEnv(gym.Env):
         self.last_target = target
         report = self.system.move_to(target)
         self._total_path += report.path_length_m
-        searched = self._searched_m2()
+        stats = self._map_statistics()
+        searched = stats["searched_m2"]
         new = searched - self._searched
         self._searched = searched
         terms = {
@@ -188,13 +191,13 @@ class ExploreEnv(gym.Env):
             "collision": -self.weights["collision"] * report.collisions,
         }
         reward = float(sum(terms.values()))
-        check = occupied_map_check(self.system.grid, self._environment_area())
+        check = stats["check"]
         termination = ""
         if check.complete:
             termination = "occupied map check: " + check.reason
-        elif not self._frontier_reachable():
+        elif not stats["frontier_reachable"]:
             termination = "no reachable unsearched area left"
-        info = self._info(report, new, terms, termination, check)
+        info = self._info(report, new, terms, termination, check, stats["coverage"])
         return self._obs(), reward, bool(termination), False, info
 
     # -- helpers -----------------------------------------------------------------------------------
@@ -249,10 +252,27 @@ class ExploreEnv(gym.Env):
             "pose": np.clip(pose, space.low, space.high),
         }
 
+    def _map_statistics(self) -> dict[str, Any]:
+        """Searched area, occupied map check, frontier reachability and coverage; cached
+        while neither the map nor the robot's pose changed (a refused target changes
+        neither)."""
+        grid = self.system.grid
+        r = self.system.robot_pose_map()
+        key = (grid.version, round(r.x_m, 4), round(r.y_m, 4), round(r.heading_rad, 4))
+        if self._stats_key != key:
+            self._stats = {
+                "searched_m2": self._searched_m2(),
+                "check": occupied_map_check(grid, self._environment_area()),
+                "frontier_reachable": self._frontier_reachable(),
+                "coverage": self._coverage(grid),
+            }
+            self._stats_key = key
+        return self._stats
+
     def _info(
-        self, report, new_m2: float, terms: dict[str, float], termination: str, check
+        self, report, new_m2: float, terms: dict[str, float], termination: str, check, cov=None
     ) -> dict[str, Any]:
-        cov = self._coverage(self.system.grid)
+        cov = cov if cov is not None else self._coverage(self.system.grid)
         return {
             "step_reason": report.reason,
             "reached": report.reached,
