@@ -146,7 +146,10 @@ def test_map_statistics_are_cached_only_while_nothing_changed():
     _, _, _, _, refused = env.step(np.array([0.95, 0.95], np.float32))
     assert not refused["reached"] and env.system.grid.version == v0  # a refused target maps nothing
     _, _, _, _, again = env.step(np.array([0.9, 0.9], np.float32))
-    assert again["coverage"] == refused["coverage"] and again["occupied_check"] == refused["occupied_check"]
+    assert (
+        again["coverage"] == refused["coverage"]
+        and again["occupied_check"] == refused["occupied_check"]
+    )
     _, _, _, _, moved = env.step(np.array([3.0, -1.0], np.float32) / env.half_extent_m)
     assert moved["reached"] and env.system.grid.version > v0
     fresh = env.unwrapped._coverage(env.system.grid).searched_fraction

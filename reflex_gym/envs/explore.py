@@ -165,7 +165,8 @@ class ExploreEnv(gym.Env):
         self.last_target = None
         self._total_path = report.path_length_m
         self._searched = self._searched_m2()
-        info = self._info(report, 0.0, {"area": 0.0, "path": 0.0, "collision": 0.0}, "", None)
+        zero = {"area": 0.0, "path": 0.0, "collision": 0.0}
+        info = self._info(report, 0.0, zero, "", None, self._coverage(self.system.grid))
         return self._obs(), info
 
     def step(self, action):
@@ -270,9 +271,8 @@ class ExploreEnv(gym.Env):
         return self._stats
 
     def _info(
-        self, report, new_m2: float, terms: dict[str, float], termination: str, check, cov=None
+        self, report, new_m2: float, terms: dict[str, float], termination: str, check, cov
     ) -> dict[str, Any]:
-        cov = cov if cov is not None else self._coverage(self.system.grid)
         return {
             "step_reason": report.reason,
             "reached": report.reached,

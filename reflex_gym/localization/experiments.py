@@ -18,6 +18,7 @@ from ..s300_sim import S300NoiseModel, SimulatedS300
 from ..scan import S300_ANGLE_STEP_RAD, Scan
 from ..world import World
 from .localizer import LocalizerConfig, ReflectorLocalizer
+from .matching import poses_differ
 from .reflector_map import ReflectorMap
 
 __all__ = [
@@ -252,6 +253,14 @@ def random_pose_experiment(
     )
 
 
+def _route(world: World, poses: list[Pose2D]) -> list[Pose2D]:
+    """The start, then every pose more than 5 cm from it."""
+    return [
+        world.start_pose,
+        *[p for p in poses if poses_differ(p, world.start_pose, 0.05, math.inf)],
+    ]
+
+
 def _drive_path(
     waypoints: list[Pose2D], speed_m_s: float, turn_rad_s: float, dt: float
 ) -> list[Pose2D]:
@@ -315,7 +324,7 @@ def tracking_experiment(
     refs = [rp.pose for rp in world.reference_poses if rp.label.startswith("step")] or [
         rp.pose for rp in world.reference_poses
     ]
-    waypoints = [world.start_pose, *[p for p in refs if poses_far(p, world.start_pose)]]
+    waypoints = _route(world, refs)
     path = _drive_path(waypoints, speed_m_s, turn_rad_s, 0.04)
     sensor = SimulatedS300(world, seed=seed)
     loc = ReflectorLocalizer()
@@ -357,18 +366,11 @@ def tracking_experiment(
     )
 
 
-def poses_far(a: Pose2D, b: Pose2D, eps_m: float = 0.05) -> bool:
-    """True when two positions are more than ``eps_m`` apart."""
-    return math.hypot(a.x_m - b.x_m, a.y_m - b.y_m) > eps_m
-
-
 def latency(world: World, scans: int = 500, seed: int = 0) -> dict[str, float]:
     """Per-scan time of ``update()`` while tracking along a drive (ms: p50, p95, max), and of
     global localization (no prior)."""
     refs = [rp.pose for rp in world.reference_poses] or [world.start_pose]
-    path = _drive_path(
-        [world.start_pose, *[p for p in refs if poses_far(p, world.start_pose)]], 0.3, 0.6, 0.04
-    )[:scans]
+    path = _drive_path(_route(world, refs), 0.3, 0.6, 0.04)[:scans]
     sensor = SimulatedS300(world, seed=seed)
     data = [sensor.scan_at(p) for p in path]
     loc = ReflectorLocalizer()

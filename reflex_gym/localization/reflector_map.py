@@ -3,7 +3,8 @@
 The thesis stores, from the first scan, every reflector's position with the sensor at the
 origin, and every distance between two reflectors (thesis 3.4). This map also grows: a
 reflector first seen later is added once it has been seen consistently, and every position
-is refined as a weighted mean of its sightings.
+is refined as a weighted mean of its sightings (the localizer fuses them into
+``positions_m`` and ``weights``).
 """
 
 from __future__ import annotations
@@ -92,24 +93,6 @@ class ReflectorMap:
         self.weights = np.append(self.weights, weight)
         self.sightings = np.append(self.sightings, 1)
         return len(self) - 1
-
-    def refine(self, index: int, xy: np.ndarray, weight: float) -> None:
-        """Fuse one more sighting ``xy`` (information ``weight``) into reflector ``index``."""
-        w0 = self.weights[index]
-        self.positions_m[index] = (w0 * self.positions_m[index] + weight * np.asarray(xy)) / (
-            w0 + weight
-        )
-        self.weights[index] = w0 + weight
-        self.sightings[index] += 1
-
-    def refine_many(self, indices: np.ndarray, xy: np.ndarray, weights: np.ndarray) -> None:
-        """:meth:`refine` for several distinct reflectors at once."""
-        w0 = self.weights[indices]
-        self.positions_m[indices] = (
-            w0[:, None] * self.positions_m[indices] + weights[:, None] * xy
-        ) / (w0 + weights)[:, None]
-        self.weights[indices] = w0 + weights
-        self.sightings[indices] += 1
 
     def save(self, path: str | Path) -> Path:
         """Write the map as JSON (format ``reflex_reflector_map: 1``), map-frame metres."""

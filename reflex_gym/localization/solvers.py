@@ -19,7 +19,6 @@ __all__ = [
     "FitResult",
     "SolverError",
     "fit_pose_wls",
-    "predict_observations",
     "thesis_trilateration",
 ]
 
@@ -74,28 +73,6 @@ def thesis_trilateration(
     xn, yn = np.linalg.solve(a, b)
     theta = math.atan2(y1 - yn, x1 - xn) - float(bearings_rad[0])
     return Pose2D(float(xn), float(yn), float(wrap_angle(theta)))
-
-
-def predict_observations(pose: np.ndarray, map_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Expected range (m) and bearing (rad) of map points from ``pose = [x, y, theta]``."""
-    dx = map_xy[:, 0] - pose[0]
-    dy = map_xy[:, 1] - pose[1]
-    return np.hypot(dx, dy), np.arctan2(dy, dx) - pose[2]
-
-
-def _jacobian(pose: np.ndarray, map_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    dx = map_xy[:, 0] - pose[0]
-    dy = map_xy[:, 1] - pose[1]
-    q = dx * dx + dy * dy
-    r = np.sqrt(q)
-    k = len(map_xy)
-    h = np.zeros((2 * k, 3))
-    h[:k, 0] = -dx / r
-    h[:k, 1] = -dy / r
-    h[k:, 0] = dy / q
-    h[k:, 1] = -dx / q
-    h[k:, 2] = -1.0
-    return h, r, np.arctan2(dy, dx) - pose[2]
 
 
 @numba.njit(cache=True, nogil=True)
