@@ -118,7 +118,7 @@ class RobotSystem:
         self.timings: dict[str, float] = dict.fromkeys(
             ("motion", "scans", "localization", "map"), 0.0
         )
-        self._clearance: np.ndarray | None = None
+        self._clearance: tuple[int, np.ndarray] | None = None  # (grid version, map)
         self._footprint_pose: Pose2D | None = None
         #: the robot centre's true path in the map frame, a point per centimetre or more
         self.trajectory: list[tuple[float, float]] = [self._true_xy()]
@@ -193,7 +193,6 @@ class RobotSystem:
         pose = self.robot_pose_map()
         last = self._footprint_pose
         if last is not None and not poses_differ(pose, last, 0.02, math.radians(2.0)):
-            self._clearance = None  # the map changed all the same
             return
         self._footprint_pose = pose
         half = (
@@ -208,7 +207,6 @@ class RobotSystem:
             / 2.0
         )
         self.grid.mark_free_polygon(pose.transform_points(half))
-        self._clearance = None
 
     def _tick(self, scan: bool, map_update: bool) -> None:
         """Advance one scanner period; scan, localize and map as asked."""
@@ -304,9 +302,9 @@ class RobotSystem:
     # -- safety -----------------------------------------------------------------------------------
     def clearance(self) -> np.ndarray:
         """Clearance map of the current occupancy grid (cached until the map changes)."""
-        if self._clearance is None:
-            self._clearance = clearance_map(self.grid)
-        return self._clearance
+        if self._clearance is None or self._clearance[0] != self.grid.version:
+            self._clearance = (self.grid.version, clearance_map(self.grid))
+        return self._clearance[1]
 
     # -- manoeuvres ------------------------------------------------------------------------------
     def _outline_clearance(self, pose: Pose2D) -> float:
@@ -393,21 +391,21 @@ class RobotSystem:
         p = self.params
         self.base.set_drive(p.drive_speed_m_s / p.max_speed_m_s)
 
-        def arrived() -> bool:
-            r = self.robot_pose_map()
-            dx, dy = xy[0] - r.x_m, xy[1] - r.y_m
-            along = dx * math.cos(r.heading_rad) + dy * math.sin(r.heading_rad)
-            return (
-                along <= p.drive_speed_m_s * S300_SCAN_PERIOD_S / 2
-                or math.hypot(dx, dy) <= tolerance_m
-            )
+        half_tick_m = p.drive_speed_m_s * S300_SCAN_PERIOD_S / 2
 
-        def remaining() -> float:
+        def along() -> float:
+            """Distance still to go along the heading to the target's abeam point."""
             r = self.robot_pose_map()
-            along = (xy[0] - r.x_m) * math.cos(r.heading_rad) + (xy[1] - r.y_m) * math.sin(
+            return (xy[0] - r.x_m) * math.cos(r.heading_rad) + (xy[1] - r.y_m) * math.sin(
                 r.heading_rad
             )
-            return (along - p.drive_speed_m_s * S300_SCAN_PERIOD_S / 2) / p.drive_speed_m_s
+
+        def arrived() -> bool:
+            r = self.robot_pose_map()
+            return along() <= half_tick_m or math.hypot(xy[0] - r.x_m, xy[1] - r.y_m) <= tolerance_m
+
+        def remaining() -> float:
+            return (along() - half_tick_m) / p.drive_speed_m_s
 
         r = self.robot_pose_map()
         dist = math.hypot(xy[0] - r.x_m, xy[1] - r.y_m)
