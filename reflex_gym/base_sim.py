@@ -178,38 +178,46 @@ class SimulatedBase:
         self.steer_angle_rad = new
 
     def advance(self, duration_s: float) -> None:
-        """Run the physics for ``duration_s`` seconds (in ``physics_dt_s`` steps)."""
+        """Run the physics for ``duration_s`` seconds (in ``physics_dt_s`` steps).
+
+        Each step gives the body the velocity of the exact displacement of the commanded
+        (constant) twist over the step, so free motion is exact at any step length; contacts
+        are resolved by pymunk. While the steering motor runs with the drive on, the steps
+        are at most 10 ms (the steering angle changes within a step)."""
         if not (math.isfinite(duration_s) and duration_s >= 0):
             raise ValueError(f"duration_s must be finite and >= 0, got {duration_s!r}")
-        n = max(1, int(round(duration_s / self.physics_dt_s))) if duration_s > 0 else 0
-        dt = duration_s / n if n else 0.0
         p = self.params
         body = self.body
         space = self.space
-        half_l = p.wheelbase_m / 2.0
-        for _ in range(n):
+        remaining = duration_s
+        while remaining > 1e-12:
+            dt_max = self.physics_dt_s
+            if self.steer_direction != 0 and self.drive_command != 0.0:
+                dt_max = min(dt_max, 0.01)
+            n = max(1, math.ceil(remaining / dt_max - 1e-9))
+            dt = remaining / n
             if self.steer_direction != 0:
                 self._step_steering(dt)
             v = self.drive_command * p.max_speed_m_s
             if v == 0.0:
                 body.velocity = (0.0, 0.0)
                 body.angular_velocity = 0.0
-                space.step(dt)
-                self.time_s += dt
-                continue
-            omega = v * math.tan(self.steer_angle_rad) / p.wheelbase_m
-            th = body.angle
-            c, s = math.cos(th), math.sin(th)
-            vy_r = -omega * half_l
-            body.velocity = (c * v - s * vy_r, s * v + c * vy_r)
-            body.angular_velocity = omega
+                if self.steer_direction == 0:  # nothing moves until the end: one step
+                    dt = remaining
+            else:
+                dx, dy, dth = self._twist_displacement(v, self.steer_angle_rad, dt)
+                th = body.angle
+                c, s = math.cos(th), math.sin(th)
+                body.velocity = ((c * dx - s * dy) / dt, (s * dx + c * dy) / dt)
+                body.angular_velocity = dth / dt
+                # path length of the centre from the commands (contacts stop the drive)
+                self.distance_m += math.hypot(v, v * math.tan(self.steer_angle_rad) / 2.0) * dt
             space.step(dt)
-            # path length from the commanded speed of the centre (contacts stop the drive)
-            self.distance_m += math.hypot(v, vy_r) * dt
             self.time_s += dt
+            remaining -= dt
         # a body pushed by contacts keeps no velocity of its own between commands
-        self.body.velocity = (0.0, 0.0)
-        self.body.angular_velocity = 0.0
+        body.velocity = (0.0, 0.0)
+        body.angular_velocity = 0.0
 
     def idle(self, duration_s: float) -> None:
         """Let ``duration_s`` pass; with both motors stopped nothing moves, so no physics
@@ -229,11 +237,19 @@ class SimulatedBase:
         p = self.params
         v = (self.drive_command if drive is None else drive) * p.max_speed_m_s
         phi = self.steer_angle_rad if steer_rad is None else steer_rad
-        omega = v * math.tan(phi) / p.wheelbase_m
-        vx, vy = v, -omega * p.wheelbase_m / 2.0
+        return Pose2D(*self._twist_displacement(v, phi, duration_s))
+
+    def _twist_displacement(
+        self, v: float, phi: float, duration_s: float
+    ) -> tuple[float, float, float]:
+        """Exact robot-frame ``(dx, dy, dheading)`` of front-axle speed ``v`` (m/s) at steering
+        angle ``phi`` (rad) held for ``duration_s``."""
+        L = self.params.wheelbase_m
+        omega = v * math.tan(phi) / L
+        vx, vy = v, -omega * L / 2.0
         dth = omega * duration_s
         if abs(dth) < 1e-9:
-            return Pose2D(vx * duration_s, vy * duration_s, 0.0)
+            return (vx * duration_s, vy * duration_s, 0.0)
         # exact integration of a constant body-frame twist
         sx, cx = math.sin(dth) / omega, (1.0 - math.cos(dth)) / omega
-        return Pose2D(sx * vx - cx * vy, cx * vx + sx * vy, dth)
+        return (sx * vx - cx * vy, cx * vx + sx * vy, dth)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
@@ -23,7 +22,7 @@ import numpy as np
 from .geometry import Pose2D, wrap_angle
 from .robot import RobotParameters
 
-__all__ = ["Move", "plan_turn"]
+__all__ = ["FacingGoal", "Move", "facing_error", "plan_turn"]
 
 
 @dataclass(frozen=True)
@@ -85,13 +84,166 @@ def _sweep_kernel(x, y, th, rel, outline, clearance, ox, oy, res, margin, out):
     return rel.shape[0]
 
 
+@numba.njit(cache=True, nogil=True)
+def _wrap(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(cache=True, nogil=True)
+def _heading_error(mode, goal, fx, fy, x, y, th):
+    if mode == 0:
+        return abs(_wrap(goal - th))
+    return abs(_wrap(math.atan2(fy - y, fx - x) - th))
+
+
+@numba.njit(cache=True, nogil=True)
+def _turn_search(
+    clearance,
+    ox,
+    oy,
+    res,
+    outline,
+    samples,
+    move_steer,
+    move_dir,
+    step_m,
+    sx,
+    sy,
+    sth,
+    steer0,
+    mode,
+    goal,
+    fx,
+    fy,
+    tol,
+    margin,
+    steer_cost,
+    r_min,
+    max_nodes,
+):
+    """A* over (x, y, heading, steering) with the moves' swept outlines checked.
+
+    Returns ``(n_moves, moves)``: ``moves[k] = (steer, direction, length_m)`` in driving
+    order, ``n_moves = -1`` when no plan was found within ``max_nodes`` expansions."""
+    n_samples = samples.shape[1]
+    cap = max_nodes * samples.shape[0] + 2
+    node_x = np.empty(cap)
+    node_y = np.empty(cap)
+    node_th = np.empty(cap)
+    node_g = np.empty(cap)
+    node_steer = np.empty(cap, np.int64)
+    node_parent = np.empty(cap, np.int64)
+    node_move = np.empty(cap, np.int64)
+    node_len = np.empty(cap)
+    node_goal = np.zeros(cap, np.bool_)
+    node_x[0], node_y[0], node_th[0], node_g[0] = sx, sy, sth, 0.0
+    node_steer[0], node_parent[0], node_move[0], node_len[0] = steer0, -1, -1, 0.0
+    n_nodes = 1
+    heap = [(_heading_error(mode, goal, fx, fy, sx, sy, sth) * r_min, 0)]
+    seen = dict()
+    seen[np.int64(-1)] = 0.0
+    out = np.empty((n_samples, 3))
+    expanded = 0
+    found = -1
+    while len(heap) > 0 and expanded < max_nodes:
+        _, i = heapq.heappop(heap)
+        if node_goal[i]:
+            found = i
+            break
+        x, y, th, g, steer = node_x[i], node_y[i], node_th[i], node_g[i], node_steer[i]
+        kx = np.int64(round(x / 0.05)) + 100000
+        ky = np.int64(round(y / 0.05)) + 100000
+        kt = np.int64(round(math.degrees(th) / 5.0)) + 40
+        k = ((kx * 200003 + ky) * 80 + kt) * 3 + (steer + 1)
+        if k in seen and seen[k] <= g:
+            continue
+        seen[k] = g
+        expanded += 1
+        for m in range(samples.shape[0]):
+            fit = _sweep_kernel(x, y, th, samples[m], outline, clearance, ox, oy, res, margin, out)
+            base = g + abs(move_steer[m] - steer) * steer_cost
+            if move_dir[m] < 0:
+                base += 0.05
+            reached = False
+            for j in range(fit):
+                if _heading_error(mode, goal, fx, fy, out[j, 0], out[j, 1], out[j, 2]) <= tol:
+                    length = step_m * (j + 1) / n_samples
+                    c = base + length
+                    node_x[n_nodes], node_y[n_nodes] = out[j, 0], out[j, 1]
+                    node_th[n_nodes], node_g[n_nodes] = _wrap(out[j, 2]), c
+                    node_steer[n_nodes], node_parent[n_nodes] = move_steer[m], i
+                    node_move[n_nodes], node_len[n_nodes] = m, length
+                    node_goal[n_nodes] = True
+                    heapq.heappush(heap, (c, n_nodes))
+                    n_nodes += 1
+                    reached = True
+                    break
+            if reached or fit < n_samples:
+                continue
+            ex, ey, et = out[n_samples - 1, 0], out[n_samples - 1, 1], _wrap(out[n_samples - 1, 2])
+            c = base + step_m
+            node_x[n_nodes], node_y[n_nodes], node_th[n_nodes], node_g[n_nodes] = ex, ey, et, c
+            node_steer[n_nodes], node_parent[n_nodes] = move_steer[m], i
+            node_move[n_nodes], node_len[n_nodes] = m, step_m
+            heapq.heappush(
+                heap, (c + _heading_error(mode, goal, fx, fy, ex, ey, et) * r_min, n_nodes)
+            )
+            n_nodes += 1
+    plan = np.empty((0, 3))
+    if found < 0:
+        return -1, plan
+    count = 0
+    j = found
+    while node_parent[j] >= 0:
+        count += 1
+        j = node_parent[j]
+    plan = np.empty((count, 3))
+    j = found
+    for q in range(count - 1, -1, -1):
+        m = node_move[j]
+        plan[q, 0], plan[q, 1], plan[q, 2] = move_steer[m], move_dir[m], node_len[j]
+        j = node_parent[j]
+    return count, plan
+
+
+@dataclass(frozen=True)
+class FacingGoal:
+    """What a turn must achieve: a heading (``heading_rad``) or facing a point (``face_xy``),
+    both in the frame of the poses it is applied to. Calling it gives the absolute heading
+    error of a pose, radians."""
+
+    heading_rad: float | None = None
+    face_xy: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if (self.heading_rad is None) == (self.face_xy is None):
+            raise ValueError("give exactly one of heading_rad and face_xy")
+        vals = (self.heading_rad,) if self.face_xy is None else tuple(self.face_xy)
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"turn goal must be finite, got {vals}")
+
+    def __call__(self, pose: Pose2D) -> float:
+        if self.face_xy is None:
+            return abs(float(wrap_angle(self.heading_rad - pose.heading_rad)))
+        fx, fy = self.face_xy
+        return abs(float(wrap_angle(math.atan2(fy - pose.y_m, fx - pose.x_m) - pose.heading_rad)))
+
+
+def facing_error(goal_heading: float | None, face: tuple[float, float] | None) -> FacingGoal:
+    """The turn goal for a fixed heading or for facing a point."""
+    return FacingGoal(goal_heading, None if face is None else (float(face[0]), float(face[1])))
+
+
+_MOVES = tuple(Move(s, d, 0.0) for s in (1, -1, 0) for d in (1, -1))
+
+
 def plan_turn(
     clearance: np.ndarray,
     origin_xy: tuple[float, float],
     resolution_m: float,
     params: RobotParameters,
     start: Pose2D,
-    heading_error: Callable[[Pose2D], float],
+    goal: FacingGoal,
     *,
     tolerance_rad: float = math.radians(2.0),
     margin_m: float = 0.03,
@@ -99,111 +251,49 @@ def plan_turn(
     current_steer: int = 0,
     max_nodes: int = 3000,
 ) -> list[Move] | None:
-    """Moves that bring ``heading_error(pose)`` (absolute, radians) within ``tolerance_rad``.
+    """Moves that bring the heading error ``goal(pose)`` within ``tolerance_rad``.
 
-    ``clearance`` is the map's clearance grid (rows growing with y) with cell (0, 0) at
-    ``origin_xy``. Returns ``[]`` when already facing, ``None`` when no sequence fits within
+    ``clearance`` is the map's clearance grid (rows growing with y, metres) with cell (0, 0)
+    at ``origin_xy``. Returns ``[]`` when already facing, ``None`` when no sequence fits within
     ``max_nodes`` expansions; an outline point must have clearance above ``margin_m`` (so
-    never on an occupied or unknown cell). The start pose itself is not checked. The
-    last move is cut where the heading enters the tolerance.
+    never on an occupied or unknown cell). The start pose itself is not checked. The last
+    move is cut where the heading enters the tolerance. The whole search runs in numba.
     """
-    if heading_error(start) <= tolerance_rad:
+    if goal(start) <= tolerance_rad:
         return []
-    moves = [Move(s, d, step_m) for s in (1, -1, 0) for d in (1, -1)]
     n_samples = 10
-    samples = {m: _move_samples(params, m, n_samples) for m in moves}
-    outline = _outline(params)
-    ox, oy = origin_xy
-    steer_cost = (
-        params.lock_to_lock_s / 2 * params.drive_speed_m_s
-    )  # metres-equivalent per half lock
-    r_min = params.min_turn_radius_m
-
-    def sweep(pose: Pose2D, move: Move) -> tuple[int, np.ndarray]:
-        """How many samples of the move fit (0..n), and the (n, 3) sample poses (world)."""
-        out = np.empty((n_samples, 3))
-        fit = _sweep_kernel(
-            pose.x_m,
-            pose.y_m,
-            pose.heading_rad,
-            samples[move],
-            outline,
-            clearance,
-            ox,
-            oy,
-            resolution_m,
-            margin_m,
-            out,
-        )
-        return fit, out
-
-    def key(p: Pose2D, steer: int) -> tuple[int, int, int, int]:
-        return (
-            round(p.x_m / 0.05),
-            round(p.y_m / 0.05),
-            round(math.degrees(p.heading_rad) / 5.0),
-            steer,
-        )
-
-    counter = 0
-    # entries: (f, g, tie, pose, steer, plan, is_goal); a goal is returned when it is popped,
-    # so the plan is the cheapest found, not the first to touch the tolerance
-    frontier: list = [(heading_error(start) * r_min, 0.0, counter, start, current_steer, [], False)]
-    seen: dict[tuple[int, int, int, int], float] = {}
-    expanded = 0
-    while frontier and expanded < max_nodes:
-        _, cost, _, pose, steer, plan, is_goal = heapq.heappop(frontier)
-        if is_goal:
-            return plan
-        k = key(pose, steer)
-        if seen.get(k, math.inf) <= cost:
-            continue
-        seen[k] = cost
-        expanded += 1
-        for m in moves:
-            fit, poses = sweep(pose, m)
-            base_cost = (
-                cost + (0.05 if m.direction < 0 else 0.0) + abs(m.steer - steer) * steer_cost
-            )
-            for i in range(fit):
-                q = Pose2D(float(poses[i, 0]), float(poses[i, 1]), float(wrap_angle(poses[i, 2])))
-                if heading_error(q) <= tolerance_rad:
-                    length = m.length_m * (i + 1) / n_samples
-                    counter += 1
-                    heapq.heappush(
-                        frontier,
-                        (
-                            base_cost + length,
-                            base_cost + length,
-                            counter,
-                            q,
-                            m.steer,
-                            [*plan, Move(m.steer, m.direction, length)],
-                            True,
-                        ),
-                    )
-                    break
-            else:
-                if fit < n_samples:
-                    continue
-                end = Pose2D(
-                    float(poses[-1, 0]), float(poses[-1, 1]), float(wrap_angle(poses[-1, 2]))
-                )
-                c = base_cost + m.length_m
-                counter += 1
-                heapq.heappush(
-                    frontier,
-                    (c + heading_error(end) * r_min, c, counter, end, m.steer, [*plan, m], False),
-                )
-    return None
-
-
-def facing_error(
-    goal_heading: float | None, face: tuple[float, float] | None
-) -> Callable[[Pose2D], float]:
-    """``heading_error`` for a fixed heading or for facing a point."""
-    if face is None:
-        return lambda p: abs(float(wrap_angle(goal_heading - p.heading_rad)))
-    return lambda p: abs(
-        float(wrap_angle(math.atan2(face[1] - p.y_m, face[0] - p.x_m) - p.heading_rad))
+    samples = np.stack(
+        [_move_samples(params, Move(m.steer, m.direction, step_m), n_samples) for m in _MOVES]
     )
+    steers = np.array([m.steer for m in _MOVES], np.int64)
+    dirs = np.array([m.direction for m in _MOVES], np.int64)
+    mode = 0 if goal.face_xy is None else 1
+    fx, fy = goal.face_xy if mode else (0.0, 0.0)
+    n, moves = _turn_search(
+        np.ascontiguousarray(clearance, dtype=np.float32),
+        float(origin_xy[0]),
+        float(origin_xy[1]),
+        float(resolution_m),
+        _outline(params),
+        samples,
+        steers,
+        dirs,
+        float(step_m),
+        start.x_m,
+        start.y_m,
+        start.heading_rad,
+        int(current_steer),
+        mode,
+        float(goal.heading_rad or 0.0),
+        float(fx),
+        float(fy),
+        float(tolerance_rad),
+        float(margin_m),
+        # metres-equivalent per half lock of steering-motor time
+        params.lock_to_lock_s / 2 * params.drive_speed_m_s,
+        params.min_turn_radius_m,
+        int(max_nodes),
+    )
+    if n < 0:
+        return None
+    return [Move(int(s), int(d), float(length)) for s, d, length in moves]

@@ -289,6 +289,29 @@ class CoverageEvaluator:
         )
 
 
+@numba.njit(cache=True, nogil=True)
+def _mark_rect_kernel(cells, ox, oy, res, cx, cy, c, s, hl, hw):
+    """UNKNOWN -> FREE for cell centres in the rotated rectangle; the number changed."""
+    h, w = cells.shape
+    ex = abs(c) * hl + abs(s) * hw  # half extents of the bounding box
+    ey = abs(s) * hl + abs(c) * hw
+    c0 = max(int(math.floor((cx - ex - ox) / res)), 0)
+    c1 = min(int(math.ceil((cx + ex - ox) / res)), w - 1)
+    r0 = max(int(math.floor((cy - ey - oy) / res)), 0)
+    r1 = min(int(math.ceil((cy + ey - oy) / res)), h - 1)
+    n = 0
+    for iy in range(r0, r1 + 1):
+        py = oy + (iy + 0.5) * res - cy
+        for ix in range(c0, c1 + 1):
+            if cells[iy, ix] != UNKNOWN:
+                continue
+            px = ox + (ix + 0.5) * res - cx
+            if abs(c * px + s * py) <= hl and abs(-s * px + c * py) <= hw:
+                cells[iy, ix] = FREE
+                n += 1
+    return n
+
+
 class OccupancyGrid:
     """A three-state occupancy grid in the map frame.
 
@@ -390,29 +413,31 @@ class OccupancyGrid:
             self._hit_iy,
         )
 
-    def mark_free_polygon(self, vertices_xy: np.ndarray) -> int:
-        """Mark the UNKNOWN cells whose centres lie inside a polygon (map frame, metres) as
-        FREE; OCCUPIED cells are kept. Used for the robot's own footprint: where the robot
+    def mark_free_rectangle(
+        self, x_m: float, y_m: float, heading_rad: float, length_m: float, width_m: float
+    ) -> int:
+        """Mark the UNKNOWN cells whose centres lie inside a rectangle (centre ``x_m, y_m`` and
+        ``heading_rad`` in the map frame, ``length_m`` along the heading, ``width_m`` across)
+        as FREE; OCCUPIED cells are kept. Used for the robot's own footprint: where the robot
         stands is free, although its scanner cannot see behind itself. Returns cells changed."""
-        v = np.asarray(vertices_xy, dtype=float).reshape(-1, 2)
-        cols = (v[:, 0] - self.origin_x_m) / self.resolution_m
-        rows = (v[:, 1] - self.origin_y_m) / self.resolution_m
-        h, w = self.shape
-        c0, c1 = max(int(np.floor(cols.min())), 0), min(int(np.ceil(cols.max())) + 1, w)
-        r0, r1 = max(int(np.floor(rows.min())), 0), min(int(np.ceil(rows.max())) + 1, h)
-        if c0 >= c1 or r0 >= r1:
-            return 0
-        shift = 8
-        pts = np.round(np.column_stack([cols - c0 - 0.5, rows - r0 - 0.5]) * (1 << shift)).astype(
-            np.int32
+        vals = (x_m, y_m, heading_rad, length_m, width_m)
+        if not all(math.isfinite(v) for v in vals) or length_m < 0 or width_m < 0:
+            raise ValueError(f"rectangle must be finite with sizes >= 0, got {vals}")
+        n = int(
+            _mark_rect_kernel(
+                self.cells,
+                self.origin_x_m,
+                self.origin_y_m,
+                self.resolution_m,
+                x_m,
+                y_m,
+                math.cos(heading_rad),
+                math.sin(heading_rad),
+                length_m / 2.0,
+                width_m / 2.0,
+            )
         )
-        mask = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
-        cv2.fillPoly(mask, [pts], 1, lineType=cv2.LINE_8, shift=shift)
-        window = self.cells[r0:r1, c0:c1]
-        change = (mask > 0) & (window == UNKNOWN)
-        n = int(change.sum())
         if n:
-            window[change] = FREE
             self.version += 1
         return n
 

@@ -5,9 +5,13 @@ and, depending on the fidelity, the scanner scans and localization runs.
 
 * ``fidelity="full"``: every scan goes through the reflector localizer (with the commanded
   motion as the prediction), control uses the localized pose, and the map is built from the
-  localized sensor pose during the stops (125 scans per 5 s stop).
+  localized sensor pose: every fifth scan during the stops (5 Hz, 25 scans per 5 s stop) and,
+  with ``map_while_moving``, every second scan while driving. Physics steps of 40 ms.
 * ``fidelity="fast"``: the same motion, commands and stops, but no scans while moving, no
-  localization (control and mapping use the true pose) and one scan per stop. For training.
+  localization (control and mapping use the true pose), one scan per stop and one at the end
+  of each stretch driven; physics steps of 100 ms (the base integrates the commanded twist
+  exactly at any step, so free motion is the same; contacts are found within 3 cm of travel).
+  For training.
 
 Moving to a target, the thesis's way: turn to face it (the car cannot turn on the spot: a
 K-turn of short full-lock moves found by a search whose swept body outline stays in the known
@@ -105,7 +109,7 @@ class RobotSystem:
         self.map_while_moving = map_while_moving
         self.sensor = SimulatedS300(world, noise=noise, mount=self.params.sensor_mount, seed=seed)
         self.base = SimulatedBase(
-            world, self.params, physics_dt_s=0.01 if fidelity == "full" else 0.02
+            world, self.params, physics_dt_s=0.04 if fidelity == "full" else 0.1
         )
         self.localizer = ReflectorLocalizer(config=LocalizerConfig(init_scans=1))
         self.grid = OccupancyGrid(map_size_cells, map_size_cells, map_resolution_m)
@@ -120,6 +124,7 @@ class RobotSystem:
         )
         self._clearance: tuple[int, np.ndarray] | None = None  # (grid version, map)
         self._footprint_pose: Pose2D | None = None
+        self._ticks_moving = 0
         #: the robot centre's true path in the map frame, a point per centimetre or more
         self.trajectory: list[tuple[float, float]] = [self._true_xy()]
         self._first_scan()
@@ -175,8 +180,11 @@ class RobotSystem:
 
     def _advance(self, duration_s: float) -> None:
         t = time.perf_counter()
-        self.base.advance(duration_s)
+        moved0 = self.base.distance_m
+        self.base.idle(duration_s)  # physics only while a motor runs
         self.timings["motion"] += time.perf_counter() - t
+        if self.base.distance_m == moved0:
+            return
         x, y = self._true_xy()
         lx, ly = self.trajectory[-1]
         if (x - lx) ** 2 + (y - ly) ** 2 >= 1e-4:  # a point every centimetre or more
@@ -195,18 +203,7 @@ class RobotSystem:
         if last is not None and not poses_differ(pose, last, 0.02, math.radians(2.0)):
             return
         self._footprint_pose = pose
-        half = (
-            np.array(
-                [
-                    [p.length_m, p.width_m],
-                    [-p.length_m, p.width_m],
-                    [-p.length_m, -p.width_m],
-                    [p.length_m, -p.width_m],
-                ]
-            )
-            / 2.0
-        )
-        self.grid.mark_free_polygon(pose.transform_points(half))
+        self.grid.mark_free_rectangle(pose.x_m, pose.y_m, pose.heading_rad, p.length_m, p.width_m)
 
     def _tick(self, scan: bool, map_update: bool) -> None:
         """Advance one scanner period; scan, localize and map as asked."""
@@ -255,16 +252,21 @@ class RobotSystem:
             if fast:
                 left = min(remaining(), t_end - self.time_s)
                 n = max(1, math.ceil(left / S300_SCAN_PERIOD_S - 1e-9))
-                # in chunks of at most 0.2 s, so the swept footprint can be marked free
-                for k in range(0, n, 5):
-                    self._advance(min(5, n - k) * S300_SCAN_PERIOD_S)
+                # in chunks of at most 0.4 s (12 cm at cruising speed, a quarter of the body's
+                # length), so the swept footprint can be marked free
+                for k in range(0, n, 10):
+                    self._advance(min(10, n - k) * S300_SCAN_PERIOD_S)
                     if self.map_while_moving and self.base.drive_command != 0.0:
                         self._clear_footprint()
                 moved = moved or self.base.drive_command != 0.0
             else:
+                # full fidelity: every scan is localized; while driving every second one is
+                # mapped (12.5 Hz, 2.4 cm apart at cruising speed, finer than a cell)
                 driving = self.base.drive_command != 0.0
+                self._ticks_moving += driving
                 self._tick(
-                    scan=self.fidelity == "full", map_update=self.map_while_moving and driving
+                    scan=self.fidelity == "full",
+                    map_update=self.map_while_moving and driving and self._ticks_moving % 2 == 1,
                 )
         if fast and moved and self.map_while_moving:
             self._map(self._scan())  # fast fidelity: one scan at the end of each stretch

@@ -163,3 +163,28 @@ def test_coverage_of_a_full_noiseless_survey(room):
     assert cov.free_area_m2 == pytest.approx(16.0, rel=0.03)
     empty = OccupancyGrid(200, 200, 0.05).coverage(raster, start)
     assert empty.searched_fraction == 0.0 and empty.occupied_recall == 0.0
+
+
+def test_mark_free_rectangle_marks_exactly_the_cell_centres_inside():
+    grid = OccupancyGrid(100, 100, 0.05)
+    grid.cells[50, 50] = OCCUPIED
+    cx, cy, th, length, width = 0.12, -0.03, math.radians(30.0), 0.5, 0.4
+    v0 = grid.version
+    n = grid.mark_free_rectangle(cx, cy, th, length, width)
+    iy, ix = np.mgrid[0:100, 0:100]
+    px = grid.origin_x_m + (ix + 0.5) * 0.05 - cx
+    py = grid.origin_y_m + (iy + 0.5) * 0.05 - cy
+    inside = (np.abs(np.cos(th) * px + np.sin(th) * py) <= length / 2) & (
+        np.abs(-np.sin(th) * px + np.cos(th) * py) <= width / 2
+    )
+    assert inside[50, 50]  # the occupied cell lies inside and is kept
+    assert grid.cells[50, 50] == OCCUPIED
+    expected_free = inside.copy()
+    expected_free[50, 50] = False
+    np.testing.assert_array_equal(grid.cells == FREE, expected_free)
+    assert n == expected_free.sum() and 60 < n < 90  # 0.2 m^2 / 0.0025 m^2 = 80 cells
+    assert grid.version == v0 + 1
+    assert grid.mark_free_rectangle(cx, cy, th, length, width) == 0
+    assert grid.version == v0 + 1  # nothing changed, no new version
+    with pytest.raises(ValueError, match="finite"):
+        grid.mark_free_rectangle(float("nan"), 0.0, 0.0, 0.5, 0.4)

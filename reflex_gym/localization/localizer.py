@@ -451,13 +451,12 @@ class ReflectorLocalizer:
 
     # -- tracking ----------------------------------------------------------------------------------
     def _gate(self, obs: ObservationTable) -> list[tuple[int, int]]:
-        rng, brg, s_r, s_b, _ = _obs_arrays(obs)
         msig2 = 1.0 / self.map.weights
         cand = _gate_kernel(
-            rng,
-            brg,
-            s_r,
-            s_b,
+            obs.range_m,
+            obs.bearing_rad,
+            obs.range_sigma_m,
+            obs.bearing_sigma_rad,
             self.map.positions_m,
             msig2,
             self.state,
