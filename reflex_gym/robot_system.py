@@ -395,19 +395,20 @@ class RobotSystem:
 
         half_tick_m = p.drive_speed_m_s * S300_SCAN_PERIOD_S / 2
 
-        def along() -> float:
+        def along(r: Pose2D) -> float:
             """Distance still to go along the heading to the target's abeam point."""
-            r = self.robot_pose_map()
             return (xy[0] - r.x_m) * math.cos(r.heading_rad) + (xy[1] - r.y_m) * math.sin(
                 r.heading_rad
             )
 
         def arrived() -> bool:
             r = self.robot_pose_map()
-            return along() <= half_tick_m or math.hypot(xy[0] - r.x_m, xy[1] - r.y_m) <= tolerance_m
+            return (
+                along(r) <= half_tick_m or math.hypot(xy[0] - r.x_m, xy[1] - r.y_m) <= tolerance_m
+            )
 
         def remaining() -> float:
-            return (along() - half_tick_m) / p.drive_speed_m_s
+            return (along(self.robot_pose_map()) - half_tick_m) / p.drive_speed_m_s
 
         r = self.robot_pose_map()
         dist = math.hypot(xy[0] - r.x_m, xy[1] - r.y_m)

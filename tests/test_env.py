@@ -154,3 +154,36 @@ def test_map_statistics_are_cached_only_while_nothing_changed():
     assert moved["reached"] and env.system.grid.version > v0
     fresh = env.unwrapped._coverage(env.system.grid).searched_fraction
     assert moved["coverage"] == fresh and moved["coverage"] > refused["coverage"]
+
+
+def test_human_render_mode_shows_the_rgb_picture_in_a_matplotlib_window(monkeypatch):
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    monkeypatch.setattr(plt, "pause", lambda s: None)  # no event loop under Agg
+    env = ExploreEnv("thesis-room", fidelity="fast", map_size_cells=400, render_mode="human")
+    env.reset(seed=0)
+    fig, _, artist = env._window
+    shown = np.asarray(artist.get_array())
+    ref = ExploreEnv("thesis-room", fidelity="fast", map_size_cells=400, render_mode="rgb_array")
+    ref.reset(seed=0)
+    assert np.array_equal(shown, ref.render())  # the same picture as rgb_array
+    assert env.render() is None
+    env.close()
+    assert not plt.fignum_exists(fig.number)
+
+
+def test_human_render_mode_without_matplotlib_says_what_to_install(monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_matplotlib(name, *a, **k):
+        if name.startswith("matplotlib"):
+            raise ImportError("no matplotlib")
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_matplotlib)
+    with pytest.raises(ImportError, match=r"reflex-gym\[plot\]"):
+        ExploreEnv("thesis-room", fidelity="fast", render_mode="human")

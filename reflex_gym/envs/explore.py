@@ -48,7 +48,9 @@ the reachable free area searched, from the ground truth), ``total_path_m``, ``si
 for a procedural world drawn with the env's ``np_random`` at every reset. ``fidelity``:
 ``"full"`` or ``"fast"`` (see :mod:`reflex_gym.robot_system`). ``map_size_cells``,
 ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
-``render_mode``: ``"rgb_array"``.
+``render_mode``: ``"rgb_array"`` (:meth:`render` returns the picture) or ``"human"`` (a
+matplotlib window, updated at every reset and step; needs ``pip install "reflex-gym[plot]"``
+and a display).
 
 ## Version history
 * v0: first version.
@@ -79,7 +81,7 @@ __all__ = ["ExploreEnv"]
 class ExploreEnv(gym.Env):
     """See the module docstring (the env's spec)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 4}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
 
     def __init__(
         self,
@@ -100,6 +102,14 @@ class ExploreEnv(gym.Env):
                 f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
             )
         self.render_mode = render_mode
+        self._window = None
+        if render_mode == "human":
+            try:
+                import matplotlib  # noqa: F401 - only checked here, used in render()
+            except ImportError as exc:
+                raise ImportError(
+                    'render_mode="human" needs matplotlib: pip install "reflex-gym[plot]"'
+                ) from exc
         self._world_spec = world
         self._fixed_world = None
         if isinstance(world, World):
@@ -167,6 +177,8 @@ class ExploreEnv(gym.Env):
         self._searched = self._searched_m2()
         zero = {"area": 0.0, "path": 0.0, "collision": 0.0}
         info = self._info(report, 0.0, zero, "", None, self._coverage(self.system.grid))
+        if self.render_mode == "human":
+            self.render()
         return self._obs(), info
 
     def step(self, action):
@@ -199,6 +211,8 @@ class ExploreEnv(gym.Env):
         elif not stats["frontier_reachable"]:
             termination = "no reachable unsearched area left"
         info = self._info(report, new, terms, termination, check, stats["coverage"])
+        if self.render_mode == "human":
+            self.render()
         return self._obs(), reward, bool(termination), False, info
 
     # -- helpers -----------------------------------------------------------------------------------
@@ -295,8 +309,34 @@ class ExploreEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         """``rgb_array``: the known map (thesis colours), trajectory (red), robot (blue), target
         (green) and the reflectors the localizer knows (blue dots)."""
-        if self.render_mode != "rgb_array" or self.system is None:
+        if self.render_mode is None or self.system is None:
             return None
+        img = self._picture()
+        if self.render_mode == "rgb_array":
+            return img
+        self._show(img)
+        return None
+
+    def _show(self, img: np.ndarray) -> None:
+        """The ``human`` mode's window (matplotlib, imported here: optional)."""
+        import matplotlib.pyplot as plt
+
+        if self._window is None or not plt.fignum_exists(self._window[0].number):
+            fig, ax = plt.subplots(num="reflex-gym Explore")
+            ax.set_axis_off()
+            self._window = (fig, ax, ax.imshow(img))
+            plt.ion()
+            plt.show(block=False)
+        fig, ax, artist = self._window
+        artist.set_data(img)
+        artist.set_extent((-0.5, img.shape[1] - 0.5, img.shape[0] - 0.5, -0.5))
+        info = f"t = {self.system.time_s:.0f} s, path {self._total_path:.1f} m"
+        ax.set_title(info)
+        fig.canvas.draw_idle()
+        plt.pause(1.0 / self.metadata["render_fps"])
+
+    def _picture(self) -> np.ndarray:
+        """The ``rgb_array`` picture."""
         grid = self.system.grid
         rows, cols = grid.known_window(margin_cells=20)
         scale = max(1, int(600 / max(rows.stop - rows.start, cols.stop - cols.start)))
@@ -337,4 +377,9 @@ class ExploreEnv(gym.Env):
         return img
 
     def close(self) -> None:
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
         self.system = None

@@ -534,14 +534,17 @@ class ReflectorLocalizer:
         )
         if not ratio > 1e-10:
             return self._track_without_fix(obs, t, "degenerate reflector geometry")
-        kept = [p for p, k in zip(pairs, keep, strict=True) if k]
+        # a handful of pairs: plain Python beats numpy's per-call overhead here
+        keep_l = keep.tolist()
+        kept = [p for p, k in zip(pairs, keep_l, strict=True) if k]
         dropped = len(pairs) - len(kept)
         if not kept:
             return self._track_without_fix(
                 obs, t, f"all matched reflectors inconsistent ({dropped} dropped)"
             )
-        worst = float(chi2[keep].max())
-        rms = math.sqrt(float(chi2[keep].mean()) / 2.0)
+        kept_chi2 = [c for c, k in zip(chi2.tolist(), keep_l, strict=True) if k]
+        worst = max(kept_chi2)
+        rms = math.sqrt(sum(kept_chi2) / len(kept_chi2) / 2.0)
         k = len(kept)
         if k >= 3 and worst <= cfg.residual_chi2:
             status = _OK
