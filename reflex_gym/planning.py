@@ -197,9 +197,9 @@ def plan_path(
     ok = ok.copy()
     ok[s] = True
     # crop to the known region around start and goal for speed
-    known = np.argwhere(grid.cells != 128)
-    r0, c0 = np.minimum(known.min(axis=0), [min(s[0], t[0]), min(s[1], t[1])])
-    r1, c1 = np.maximum(known.max(axis=0), [max(s[0], t[0]), max(s[1], t[1])])
+    rows, cols = grid.known_window(margin_cells=0)
+    r0, c0 = min(rows.start, s[0], t[0]), min(cols.start, s[1], t[1])
+    r1, c1 = max(rows.stop - 1, s[0], t[0]), max(cols.stop - 1, s[1], t[1])
     sub = ok[r0 : r1 + 1, c0 : c1 + 1]
     path = _astar(sub, (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0))
     if path is None:
