@@ -43,6 +43,7 @@ __all__ = [
     "MapFormatError",
     "OccupancyGrid",
     "bresenham_cells",
+    "known_window",
 ]
 
 OCCUPIED = np.uint8(0)
@@ -289,6 +290,21 @@ class CoverageEvaluator:
         )
 
 
+def known_window(cells: np.ndarray, margin_cells: int = 20) -> tuple[slice, slice]:
+    """``(rows, cols)`` slices around every known (non-UNKNOWN) cell of a (H, W) map in the
+    three values, plus a margin; the whole array when nothing is known."""
+    known = cells != UNKNOWN
+    rows_any = np.flatnonzero(known.any(axis=1))
+    if len(rows_any) == 0:
+        return slice(0, cells.shape[0]), slice(0, cells.shape[1])
+    cols_any = np.flatnonzero(known[rows_any[0] : rows_any[-1] + 1].any(axis=0))
+    r0, r1, c0, c1 = rows_any[0], rows_any[-1], cols_any[0], cols_any[-1]
+    return (
+        slice(max(0, r0 - margin_cells), min(cells.shape[0], r1 + margin_cells + 1)),
+        slice(max(0, c0 - margin_cells), min(cells.shape[1], c1 + margin_cells + 1)),
+    )
+
+
 @numba.njit(cache=True, nogil=True)
 def _mark_rect_kernel(cells, ox, oy, res, cx, cy, c, s, hl, hw):
     """UNKNOWN -> FREE for cell centres in the rotated rectangle; the number changed."""
@@ -475,16 +491,7 @@ class OccupancyGrid:
 
     def known_window(self, margin_cells: int = 20) -> tuple[slice, slice]:
         """``(rows, cols)`` slices around every known (non-UNKNOWN) cell, plus a margin."""
-        known = self.cells != UNKNOWN
-        rows_any = np.flatnonzero(known.any(axis=1))
-        if len(rows_any) == 0:
-            return slice(0, self.shape[0]), slice(0, self.shape[1])
-        cols_any = np.flatnonzero(known[rows_any[0] : rows_any[-1] + 1].any(axis=0))
-        r0, r1, c0, c1 = rows_any[0], rows_any[-1], cols_any[0], cols_any[-1]
-        return (
-            slice(max(0, r0 - margin_cells), min(self.shape[0], r1 + margin_cells + 1)),
-            slice(max(0, c0 - margin_cells), min(self.shape[1], c1 + margin_cells + 1)),
-        )
+        return known_window(self.cells, margin_cells)
 
     def save_preview_png(self, path: str | Path, scale: int = 2, margin_cells: int = 20) -> Path:
         """Write the known part of the map, enlarged ``scale`` times (for looking at it)."""

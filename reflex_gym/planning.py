@@ -14,9 +14,15 @@ import cv2
 import numba
 import numpy as np
 
-from .occupancy import FREE, OCCUPIED, OccupancyGrid
+from .occupancy import FREE, OCCUPIED, OccupancyGrid, known_window
 
-__all__ = ["clearance_map", "plan_path", "segment_is_clear"]
+__all__ = [
+    "clearance_from_cells",
+    "clearance_map",
+    "known_window",
+    "plan_path",
+    "segment_is_clear",
+]
 
 
 def clearance_map(grid: OccupancyGrid) -> np.ndarray:
@@ -26,16 +32,25 @@ def clearance_map(grid: OccupancyGrid) -> np.ndarray:
     cells fills the single unseen cells that diverging beams leave far from the scanner);
     OCCUPIED cells never. Computed on the known part of the map; elsewhere 0.
     """
-    out = np.zeros(grid.shape, dtype=np.float32)
-    rows, cols = grid.known_window(margin_cells=3)
-    cells = grid.cells[rows, cols]
-    free = (cells == FREE).astype(np.uint8)
+    return clearance_from_cells(grid.cells, grid.resolution_m, grid.known_window(margin_cells=3))
+
+
+def clearance_from_cells(
+    cells: np.ndarray, resolution_m: float, window: tuple[slice, slice] | None = None
+) -> np.ndarray:
+    """:func:`clearance_map` of a bare (H, W) uint8 map in the three values (0 / 128 / 255),
+    for code that sees only an observation. ``window`` limits the work to the known part
+    (:func:`known_window`, computed when not given)."""
+    out = np.zeros(cells.shape, dtype=np.float32)
+    rows, cols = known_window(cells, 3) if window is None else window
+    sub = cells[rows, cols]
+    free = (sub == FREE).astype(np.uint8)
     if not free.any():
         return out
     closed = cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-    passable = ((closed > 0) & (cells != OCCUPIED)).astype(np.uint8)
+    passable = ((closed > 0) & (sub != OCCUPIED)).astype(np.uint8)
     dist = cv2.distanceTransform(passable, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    out[rows, cols] = np.maximum(dist - 0.5, 0.0) * grid.resolution_m
+    out[rows, cols] = np.maximum(dist - 0.5, 0.0) * resolution_m
     return out
 
 

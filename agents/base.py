@@ -1,0 +1,148 @@
+"""What every agent shares: reading the observation, SB3's ``predict``, per-episode memory.
+
+An agent sees only the env's observation, ``{"map": (1, H, W) uint8, "pose": (3,) float32}``
+(or a batch of them from a vector env), and knows the map's resolution and the robot's size
+from its own arguments, not from the env. Actions are target points in the map frame
+divided by the map's half extent (the env's action space).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from reflex_gym.robot import RobotParameters
+
+__all__ = ["MapAgent", "MapView"]
+
+
+@dataclass(frozen=True)
+class MapView:
+    """One observation, with the geometry to turn cells into metres.
+
+    Attributes:
+        cells: (H, W) uint8 map, 0 occupied / 128 unknown / 255 free, row 0 the lowest y.
+        x_m, y_m, heading_rad: the robot centre in the map frame.
+        resolution_m: cell size.
+    """
+
+    cells: np.ndarray
+    x_m: float
+    y_m: float
+    heading_rad: float
+    resolution_m: float
+
+    @property
+    def half_extent_m(self) -> float:
+        """Half the map's width in metres (the action scale)."""
+        return self.cells.shape[1] * self.resolution_m / 2.0
+
+    @property
+    def origin_xy_m(self) -> tuple[float, float]:
+        """Map-frame corner of cell (0, 0): the map frame is at the grid's centre."""
+        h, w = self.cells.shape
+        return (-w * self.resolution_m / 2.0, -h * self.resolution_m / 2.0)
+
+    def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
+        """``(iy, ix)`` of the cell holding map-frame point ``(x_m, y_m)``."""
+        ox, oy = self.origin_xy_m
+        return (
+            int(math.floor((y_m - oy) / self.resolution_m)),
+            int(math.floor((x_m - ox) / self.resolution_m)),
+        )
+
+    def centre_of(self, iy: float, ix: float) -> tuple[float, float]:
+        """Map-frame ``(x_m, y_m)`` of the centre of cell ``(iy, ix)``."""
+        ox, oy = self.origin_xy_m
+        return (ox + (ix + 0.5) * self.resolution_m, oy + (iy + 0.5) * self.resolution_m)
+
+    def action_for(self, x_m: float, y_m: float) -> np.ndarray:
+        """The env action (float32, [-1, 1]^2) for target ``(x_m, y_m)``."""
+        a = np.array([x_m, y_m], dtype=np.float64) / self.half_extent_m
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
+class MapAgent:
+    """Base of the scripted agents: SB3's ``predict`` over single or batched observations.
+
+    Subclasses implement :meth:`decide` (one observation, one episode's memory dict) and may
+    override :meth:`new_memory`. Memory is kept per vector-env index and cleared when
+    ``episode_start`` says an episode began (SB3's ``evaluate_policy`` passes it).
+
+    Args:
+        map_resolution_m: the env's cell size (the default env: 5 cm).
+        params: the robot (its radius decides which targets the env accepts).
+    """
+
+    def __init__(
+        self, map_resolution_m: float = 0.05, params: RobotParameters | None = None
+    ) -> None:
+        if not (math.isfinite(map_resolution_m) and map_resolution_m > 0):
+            raise ValueError(f"map_resolution_m must be > 0, got {map_resolution_m!r}")
+        self.map_resolution_m = float(map_resolution_m)
+        self.params = params or RobotParameters()
+        self._memories: list[dict[str, Any]] = []
+        #: wall-clock seconds of each decision (planner time), newest last
+        self.decision_times_s: list[float] = []
+        #: what the last decision chose and why (for step tables), per env index
+        self.last_explanations: list[dict[str, Any]] = []
+
+    # -- to override --------------------------------------------------------------------------
+    def new_memory(self) -> dict[str, Any]:
+        """Fresh per-episode memory."""
+        return {}
+
+    def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
+        """The action for one observation, and an explanation dict."""
+        raise NotImplementedError
+
+    # -- SB3 interface --------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget every episode's memory."""
+        self._memories = []
+
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """SB3's signature: ``(actions, None)``; actions (2,) for one observation, (n, 2) for
+        a batch (a vector env's), float32 in [-1, 1]."""
+        maps = np.asarray(observation["map"])
+        poses = np.asarray(observation["pose"], dtype=np.float64)
+        single = maps.ndim == 3
+        if single:
+            maps, poses = maps[None], poses[None]
+        if maps.ndim != 4 or maps.shape[1] != 1 or poses.shape != (maps.shape[0], 3):
+            raise ValueError(
+                f"observation must hold map (1, H, W) and pose (3,) (or batches of them), got "
+                f"map {np.shape(observation['map'])} and pose {np.shape(observation['pose'])}"
+            )
+        if not np.isfinite(poses).all():
+            raise ValueError(f"observation pose must be finite, got {observation['pose']!r}")
+        n = maps.shape[0]
+        while len(self._memories) < n:
+            self._memories.append(self.new_memory())
+            self.last_explanations.append({})
+        starts = np.zeros(n, bool) if episode_start is None else np.asarray(episode_start, bool)
+        actions = np.empty((n, 2), np.float32)
+        for i in range(n):
+            if starts.reshape(-1)[i] if starts.size == n else bool(starts):
+                self._memories[i] = self.new_memory()
+            view = MapView(
+                maps[i, 0],
+                float(poses[i, 0]),
+                float(poses[i, 1]),
+                float(poses[i, 2]),
+                self.map_resolution_m,
+            )
+            t = time.perf_counter()
+            actions[i], self.last_explanations[i] = self.decide(view, self._memories[i])
+            self.decision_times_s.append(time.perf_counter() - t)
+        return (actions[0] if single else actions), None

@@ -1,0 +1,299 @@
+"""The thesis planner (3.5.2.2-3.5.2.3): colour-sequence scanning and the perpendicular point.
+
+1. **Nearest unsearched point.** The map, viewed as the thesis's bitmap (north up, row 0 at
+   the top), is scanned horizontally (each row left to right) and vertically (each column top
+   to bottom). Each line is read as runs of one colour; wherever three consecutive runs read
+   White-Gray-White, White-Gray-Black, Black-Gray-White or Black-White-Gray, the end of the
+   sequence is an unsearched point. Of all such points the one nearest the robot is kept.
+2. **Next observation point.** On the line through the unsearched point ``b`` perpendicular
+   to robot -> ``b``, at ``R_out = d1 + r_in`` from ``b`` (eqs. 3.14-3.25, written with a
+   unit normal so a vertical line needs no special case): ``d1 = 0.30 m``; ``r_in`` is at most
+   ``0.20 m`` and shrinks to the distance from ``b`` to the nearest obstacle pixel when one
+   lies inside that circle. Of the two candidates the one whose surrounding square
+   (``square_side_m``) holds fewer white pixels wins. If it lies behind an obstacle, it is
+   recomputed with ``R_out = d1``; if that is still behind one, the other candidate is taken.
+
+Where the thesis leaves a gap, the choices (parameters below, tested in
+``tests/test_agents.py``):
+
+* *Square size*: 1.0 m a side (20 pixels), about the candidates' spacing, so the two squares
+  barely overlap.
+* *Behind an obstacle*: the straight line from the robot to the point crosses an obstacle
+  (black) pixel or leaves the known map: what the robot's straight drive would hit.
+* *Which pixel is "the end of the sequence"*: the gray pixel that touches the sequence's
+  white run (White-Gray-White: the last gray pixel; White-Gray-Black: the first;
+  Black-Gray-White: the last; Black-White-Gray: the first), so the point lies where
+  searched space meets unsearched space, where looking helps. Taking the gray pixel next
+  to the black instead sends the robot to stare at the inside of obstacles whose far face
+  is not mapped yet (in ``thesis-obstacles`` it took 11 steps instead of 4).
+* *Leaks*: a white run shorter than ``min_white_run_px`` (3 pixels, 15 cm) does not count
+  as white: grazing beams leave single white pixels on the far side of walls, which would
+  read Black-White-Gray and send the robot to look behind every wall.
+* *Walls with holes*: a wall drawn from grazing beams is a band two pixels thick with white
+  holes, and an unknown pixel behind such a hole reads White-Gray-... although nobody can see
+  it. For the scan, white pixels touching a black one (8-neighbours) count as black, which
+  seals those bands; doors lose 10 cm of their width in the scan only.
+* *Specks*: single unseen pixels inside searched space (diverging beams leave them far from
+  the scanner) are filled before scanning (a 3x3 closing of the white pixels); otherwise
+  every such speck reads White-Gray-White and the robot would be sent to each one.
+* *A point the robot cannot stand on*: the env takes targets only in known free space with
+  room for the body. When the thesis's point is not such a target, the nearest one within
+  ``nudge_m`` (0.5 m) of it is taken; when there is none, the next nearest unsearched point
+  is tried (up to ``max_candidates``).
+* *Memory*: an unsearched point chosen twice (the robot went to look and it is still
+  unsearched), or whose target did not move the robot, is skipped for the rest of the
+  episode (``blacklist_radius_m`` around it). Without this the thesis loop can send the
+  robot to the same unobservable pixel for ever.
+* *The environment area for the occupied map check* is held by the env (the world's area),
+  not the agent: the agent only proposes points.
+
+With no unsearched point left (or none usable) the agent names its own position: the env
+then stops 5 s and its termination (the occupied map check, or no reachable unsearched
+area) ends the episode.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import cv2
+import numpy as np
+
+from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN, known_window
+from reflex_gym.robot import RobotParameters
+
+from .base import MapAgent, MapView
+from .map_features import Reachability, fill_specks
+
+__all__ = ["THESIS_SEQUENCES", "ColourSequenceAgent", "seal_walls", "unsearched_points"]
+
+W, G, B = int(FREE), int(UNKNOWN), int(OCCUPIED)
+#: the thesis's four colour sequences (scan order), each with its unsearched point:
+#: ``(run, last)`` = the first (``last=False``) or last (``True``) pixel of run ``run`` (0-2),
+#: always the gray pixel that touches the sequence's white run
+THESIS_SEQUENCES: tuple[tuple[tuple[int, int, int], tuple[int, bool]], ...] = (
+    ((W, G, W), (1, True)),
+    ((W, G, B), (1, False)),
+    ((B, G, W), (1, True)),
+    ((B, W, G), (2, False)),
+)
+
+
+def _line_points(
+    lines: np.ndarray, sequences, min_white_run: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
+    """(line index, position) of the unsearched points in each row of ``lines`` (L, N);
+    white runs shorter than ``min_white_run`` pixels do not count as white."""
+    n_lines, n = lines.shape
+    # a sentinel value ends every line, so no run spans two lines
+    flat = np.concatenate([lines, np.full((n_lines, 1), 1, lines.dtype)], axis=1).ravel()
+    starts = np.concatenate([[0], np.flatnonzero(flat[1:] != flat[:-1]) + 1])
+    vals = flat[starts].astype(np.int16)
+    lengths = np.diff(np.append(starts, len(flat)))
+    vals[(vals == W) & (lengths < min_white_run)] = -1  # a leak, not searched space
+    if len(vals) < 3:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    v0, v1, v2 = vals[:-2], vals[1:-1], vals[2:]
+    picks = []
+    ends = np.append(starts[1:], len(flat)) - 1
+    for (a, b, c), (run, last) in sequences:
+        k = np.flatnonzero((v0 == a) & (v1 == b) & (v2 == c))
+        picks.append((ends if last else starts)[k + run])
+    idx = np.concatenate(picks) if picks else np.empty(0, np.int64)
+    return idx // (n + 1), idx % (n + 1)
+
+
+def seal_walls(cells: np.ndarray) -> np.ndarray:
+    """A copy of ``cells`` where white pixels with a black 8-neighbour are black."""
+    black = (cells == OCCUPIED).astype(np.uint8)
+    near = cv2.dilate(black, np.ones((3, 3), np.uint8)) > 0
+    out = cells.copy()
+    out[near & (cells == FREE)] = OCCUPIED
+    return out
+
+
+def unsearched_points(
+    cells: np.ndarray, sequences=THESIS_SEQUENCES, min_white_run_px: int = 1
+) -> np.ndarray:
+    """(K, 2) ``(iy, ix)`` cells (observation rows: row 0 the lowest y) that the colour
+    sequences mark as unsearched, from the horizontal and the vertical scan of the north-up
+    bitmap; duplicates removed. White runs shorter than ``min_white_run_px`` pixels do not
+    count as white (see :class:`ColourSequenceAgent`)."""
+    img = cells[::-1]  # the thesis's bitmap: north up
+    h = img.shape[0]
+    r, c = _line_points(img, sequences, min_white_run_px)  # horizontal: rows, left to right
+    # vertical: columns, top down
+    vc, vr = _line_points(np.ascontiguousarray(img.T), sequences, min_white_run_px)
+    rows = np.concatenate([r, vr])
+    cols = np.concatenate([c, vc])
+    pts = np.unique(np.stack([h - 1 - rows, cols], axis=1), axis=0)
+    return pts.reshape(-1, 2)
+
+
+class ColourSequenceAgent(MapAgent):
+    """The thesis's planner as an agent (module docstring: the method and the choices).
+
+    Args:
+        map_resolution_m: the env's cell size.
+        params: the robot (its radius decides valid targets).
+        d1_m: the safety distance ``d1`` (thesis: 30 cm).
+        r_in_max_m: the largest ``r_in`` (thesis: 20 cm).
+        square_side_m: side of the squares whose white pixels are counted.
+        nudge_m: how far from the thesis's point a valid target may be taken.
+        max_candidates: unsearched points tried per decision, nearest first.
+        blacklist_radius_m: unsearched points this close to a skipped one are skipped too.
+        min_white_run_px: shorter white runs do not count as white.
+        sequences: the colour sequences (default: the thesis's four).
+    """
+
+    def __init__(
+        self,
+        map_resolution_m: float = 0.05,
+        params: RobotParameters | None = None,
+        *,
+        d1_m: float = 0.30,
+        r_in_max_m: float = 0.20,
+        square_side_m: float = 1.0,
+        nudge_m: float = 0.5,
+        max_candidates: int = 25,
+        blacklist_radius_m: float = 0.25,
+        min_white_run_px: int = 3,
+        sequences=THESIS_SEQUENCES,
+    ) -> None:
+        super().__init__(map_resolution_m, params)
+        for name, v in (
+            ("d1_m", d1_m),
+            ("r_in_max_m", r_in_max_m),
+            ("square_side_m", square_side_m),
+            ("nudge_m", nudge_m),
+            ("blacklist_radius_m", blacklist_radius_m),
+        ):
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+        self.d1_m = d1_m
+        self.r_in_max_m = r_in_max_m
+        self.square_side_m = square_side_m
+        self.nudge_m = nudge_m
+        self.max_candidates = int(max_candidates)
+        self.blacklist_radius_m = blacklist_radius_m
+        self.sequences = tuple(sequences)
+        self.min_white_run_px = int(min_white_run_px)
+
+    def new_memory(self) -> dict[str, Any]:
+        return {"blacklist": [], "last_point": None, "last_pose": None, "chosen": []}
+
+    # -- the thesis's geometry ------------------------------------------------------------------
+    def r_in(self, reach: Reachability, b_xy: tuple[float, float]) -> float:
+        """``r_in``: ``r_in_max_m``, or less when an obstacle pixel lies inside the circle."""
+        res = reach.view.resolution_m
+        ly, lx = reach.to_local(*b_xy)
+        k = int(math.ceil(self.r_in_max_m / res)) + 1
+        y0, y1 = max(ly - k, 0), min(ly + k + 1, reach.cells.shape[0])
+        x0, x1 = max(lx - k, 0), min(lx + k + 1, reach.cells.shape[1])
+        ys, xs = np.nonzero(reach.cells[y0:y1, x0:x1] == OCCUPIED)
+        if len(ys) == 0:
+            return self.r_in_max_m
+        d = np.hypot(ys + y0 - ly, xs + x0 - lx).min() * res
+        return float(min(self.r_in_max_m, d))
+
+    @staticmethod
+    def perpendicular_points(
+        robot_xy: tuple[float, float], b_xy: tuple[float, float], r_out_m: float
+    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Eqs. 3.24-3.25: the two points on the perpendicular to robot -> b through b, at
+        ``r_out_m`` from b."""
+        dx, dy = b_xy[0] - robot_xy[0], b_xy[1] - robot_xy[1]
+        n = math.hypot(dx, dy)
+        if n < 1e-9:
+            nx, ny = 1.0, 0.0
+        else:
+            nx, ny = -dy / n, dx / n
+        return (
+            (b_xy[0] + r_out_m * nx, b_xy[1] + r_out_m * ny),
+            (b_xy[0] - r_out_m * nx, b_xy[1] - r_out_m * ny),
+        )
+
+    def white_in_square(self, reach: Reachability, xy: tuple[float, float]) -> int:
+        """White (searched) pixels in the square of ``square_side_m`` around ``xy``."""
+        half = int(round(self.square_side_m / reach.view.resolution_m / 2))
+        ly, lx = reach.to_local(*xy)
+        y0, y1 = max(ly - half, 0), max(min(ly + half, reach.cells.shape[0]), 0)
+        x0, x1 = max(lx - half, 0), max(min(lx + half, reach.cells.shape[1]), 0)
+        return int(np.count_nonzero(reach.cells[y0:y1, x0:x1] == FREE))
+
+    def observation_point(
+        self, reach: Reachability, b_xy: tuple[float, float]
+    ) -> tuple[tuple[float, float], str]:
+        """The thesis's next observation point for unsearched point ``b_xy`` and how it was
+        found (``"fewer white"``, ``"R_out = d1"`` or ``"other candidate"``)."""
+        robot = (reach.view.x_m, reach.view.y_m)
+        r_in = self.r_in(reach, b_xy)
+        p1, p2 = self.perpendicular_points(robot, b_xy, self.d1_m + r_in)
+        if self.white_in_square(reach, p2) < self.white_in_square(reach, p1):
+            p1, p2 = p2, p1
+        if not reach.occupied_between(robot, p1):
+            return p1, "fewer white"
+        q1, q2 = self.perpendicular_points(robot, b_xy, self.d1_m)
+        q = (
+            q1
+            if math.hypot(q1[0] - p1[0], q1[1] - p1[1]) <= math.hypot(q2[0] - p1[0], q2[1] - p1[1])
+            else q2
+        )
+        if not reach.occupied_between(robot, q):
+            return q, "R_out = d1"
+        return p2, "other candidate"
+
+    # -- the decision ----------------------------------------------------------------------------
+    def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
+        here = (view.x_m, view.y_m)
+        last = memory["last_point"]
+        if last is not None and memory["last_pose"] is not None:
+            lx, ly = memory["last_pose"]
+            if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
+                memory["blacklist"].append(last)  # the target did not move the robot
+        # everything on the known part of the map (and a margin): the rest is all gray
+        rows, cols = known_window(view.cells, margin_cells=3)
+        cells = fill_specks(view.cells[rows, cols])
+        pts = unsearched_points(seal_walls(cells), self.sequences, self.min_white_run_px)
+        reach = Reachability(view, self.params.radius_m, cells=cells, window=(rows, cols))
+        explanation: dict[str, Any] = {"unsearched_points": len(pts)}
+        if len(pts):
+            xy = np.column_stack(view.centre_of(pts[:, 0] + rows.start, pts[:, 1] + cols.start))
+            d = np.hypot(xy[:, 0] - here[0], xy[:, 1] - here[1])
+            if memory["blacklist"]:
+                bl = np.asarray(memory["blacklist"])
+                near_bl = (
+                    np.hypot(xy[:, None, 0] - bl[None, :, 0], xy[:, None, 1] - bl[None, :, 1])
+                    <= self.blacklist_radius_m
+                ).any(axis=1)
+                d = np.where(near_bl, np.inf, d)
+            order = np.argsort(d, kind="stable")[: self.max_candidates]
+            for i in order:
+                if not np.isfinite(d[i]):
+                    break
+                b = (float(xy[i, 0]), float(xy[i, 1]))
+                point, how = self.observation_point(reach, b)
+                target = (
+                    point if reach.is_target(*point) else reach.nearest_target(*point, self.nudge_m)
+                )
+                if target is None:
+                    continue
+                if any(
+                    math.hypot(b[0] - c[0], b[1] - c[1]) <= self.blacklist_radius_m
+                    for c in memory["chosen"]
+                ):
+                    # chosen before and still unsearched: one more look, then skip it
+                    memory["blacklist"].append(b)
+                memory["chosen"].append(b)
+                memory["last_point"], memory["last_pose"] = b, here
+                explanation.update(
+                    unsearched_xy=b,
+                    observation_xy=point,
+                    target_xy=target,
+                    how=how if target == point else how + ", nudged to a reachable cell",
+                )
+                return view.action_for(*target), explanation
+        memory["last_point"], memory["last_pose"] = None, here
+        explanation.update(target_xy=here, how="no usable unsearched point: stay")
+        return view.action_for(*here), explanation

@@ -1,0 +1,210 @@
+"""Map analysis the agents share, computed from the observation alone.
+
+:class:`Reachability` answers the questions every planner asks of an observed map: which
+cells can the robot's centre stand on (known free, at least its radius plus a margin from
+any occupied or unknown cell, the rule the env applies to targets), which of them it can
+reach from where it stands, how far they are along the ground, and which valid target lies
+nearest a wanted point. Everything is computed on the known part of the map only.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import cv2
+import numba
+import numpy as np
+
+from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN, known_window
+from reflex_gym.planning import clearance_from_cells
+
+from .base import MapView
+
+__all__ = ["Reachability", "fill_specks", "frontier_mask"]
+
+
+def fill_specks(cells: np.ndarray) -> np.ndarray:
+    """A copy of ``cells`` with isolated unknown specks inside free space made free: a 3x3
+    closing of the free cells fills the single unseen cells that diverging beams leave far
+    from the scanner (the same rule as :func:`reflex_gym.planning.clearance_map`)."""
+    free = (cells == FREE).astype(np.uint8)
+    closed = cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)) > 0
+    out = cells.copy()
+    out[closed & (cells == UNKNOWN)] = FREE
+    return out
+
+
+def frontier_mask(cells: np.ndarray) -> np.ndarray:
+    """Free cells with an unknown 4-neighbour (cells outside the array count as known)."""
+    unknown = cells == UNKNOWN
+    near = np.zeros_like(unknown)
+    near[1:, :] |= unknown[:-1, :]
+    near[:-1, :] |= unknown[1:, :]
+    near[:, 1:] |= unknown[:, :-1]
+    near[:, :-1] |= unknown[:, 1:]
+    return (cells == FREE) & near
+
+
+@numba.njit(cache=True, nogil=True)
+def _geodesic_kernel(ok: np.ndarray, sy: int, sx: int) -> np.ndarray:
+    """8-connected Dijkstra over ``ok`` from (sy, sx), no corner cutting; cells, inf where
+    unreachable."""
+    h, w = ok.shape
+    dist = np.full((h, w), np.inf)
+    dist[sy, sx] = 0.0
+    heap = [(0.0, sy * w + sx)]
+    diag = math.sqrt(2.0)
+    while len(heap) > 0:
+        d, i = heapq.heappop(heap)
+        y, x = i // w, i % w
+        if d > dist[y, x]:
+            continue
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if dy == 0 and dx == 0:
+                    continue
+                ny, nx = y + dy, x + dx
+                if ny < 0 or nx < 0 or ny >= h or nx >= w or not ok[ny, nx]:
+                    continue
+                if dy != 0 and dx != 0 and not (ok[y, nx] and ok[ny, x]):
+                    continue
+                nd = d + (diag if dy != 0 and dx != 0 else 1.0)
+                if nd < dist[ny, nx]:
+                    dist[ny, nx] = nd
+                    heapq.heappush(heap, (nd, ny * w + nx))
+    return dist
+
+
+class Reachability:
+    """Where the robot can go in one observed map.
+
+    Args:
+        view: the observation.
+        robot_radius_m: the robot's radius (half its diagonal).
+        margin_m: extra clearance a target needs (the env plans with 5 cm).
+        cells, window: the map to use instead of ``view.cells`` (e.g. with specks filled),
+            already cropped to ``window`` (``(rows, cols)`` slices of the full map); by
+            default the known part of ``view.cells``.
+    """
+
+    def __init__(
+        self,
+        view: MapView,
+        robot_radius_m: float,
+        margin_m: float = 0.05,
+        cells: np.ndarray | None = None,
+        window: tuple[slice, slice] | None = None,
+    ) -> None:
+        self.view = view
+        if cells is None:
+            self.rows, self.cols = known_window(view.cells, margin_cells=3)
+            self.cells = view.cells[self.rows, self.cols]
+        else:
+            if window is None:
+                raise ValueError("cells need the window they were cropped to")
+            self.rows, self.cols = window
+            self.cells = cells
+        res = view.resolution_m
+        self.clearance = clearance_from_cells(
+            self.cells, res, (slice(0, self.cells.shape[0]), slice(0, self.cells.shape[1]))
+        )
+        self.traversable = (self.clearance >= robot_radius_m + margin_m) & (self.cells == FREE)
+        iy, ix = view.cell_of(view.x_m, view.y_m)
+        self.robot_cell = (iy - self.rows.start, ix - self.cols.start)
+        ok = self.traversable.copy()
+        ry, rx = self.robot_cell
+        h, w = ok.shape
+        self._robot_inside = 0 <= ry < h and 0 <= rx < w
+        if self._robot_inside:
+            # the robot stands where it stands: the free cells under it are allowed
+            rad = int(math.ceil(robot_radius_m / res))
+            y0, y1, x0, x1 = (
+                max(ry - rad, 0),
+                min(ry + rad + 1, h),
+                max(rx - rad, 0),
+                min(rx + rad + 1, w),
+            )
+            yy, xx = np.mgrid[y0:y1, x0:x1]
+            disk = (yy - ry) ** 2 + (xx - rx) ** 2 <= rad * rad
+            ok[y0:y1, x0:x1] |= disk & (self.cells[y0:y1, x0:x1] == FREE)
+            ok[ry, rx] = True
+        self.passable = ok
+        if self._robot_inside:
+            _, labels = cv2.connectedComponents(ok.astype(np.uint8), connectivity=8)
+            self.reachable = (labels == labels[ry, rx]) & self.traversable
+        else:
+            self.reachable = np.zeros_like(ok)
+        self._geodesic: np.ndarray | None = None
+        self._nearest: tuple[np.ndarray, np.ndarray] | None = None
+
+    # -- cells of the cropped window <-> map frame ---------------------------------------------
+    def to_local(self, x_m: float, y_m: float) -> tuple[int, int]:
+        """Cell of a map-frame point in the cropped window (may lie outside it)."""
+        iy, ix = self.view.cell_of(x_m, y_m)
+        return iy - self.rows.start, ix - self.cols.start
+
+    def to_map(self, ly: float, lx: float) -> tuple[float, float]:
+        """Map-frame centre of a cropped-window cell."""
+        return self.view.centre_of(ly + self.rows.start, lx + self.cols.start)
+
+    def inside(self, ly: int, lx: int) -> bool:
+        return 0 <= ly < self.cells.shape[0] and 0 <= lx < self.cells.shape[1]
+
+    # -- questions ---------------------------------------------------------------------------
+    def is_target(self, x_m: float, y_m: float) -> bool:
+        """Can the robot be sent to this point (reachable, with room for its body)?"""
+        ly, lx = self.to_local(x_m, y_m)
+        return self.inside(ly, lx) and bool(self.reachable[ly, lx])
+
+    def occupied_between(self, a_xy: tuple[float, float], b_xy: tuple[float, float]) -> bool:
+        """Does the straight line a -> b cross an occupied cell (or leave the known map)?"""
+        (ay, ax), (by, bx) = self.to_local(*a_xy), self.to_local(*b_xy)
+        n = max(abs(by - ay), abs(bx - ax)) + 1
+        ys = np.rint(np.linspace(ay, by, n)).astype(int)
+        xs = np.rint(np.linspace(ax, bx, n)).astype(int)
+        h, w = self.cells.shape
+        if ((ys < 0) | (ys >= h) | (xs < 0) | (xs >= w)).any():
+            return True
+        return bool((self.cells[ys, xs] == OCCUPIED).any())
+
+    def nearest_target(self, x_m: float, y_m: float, within_m: float) -> tuple[float, float] | None:
+        """The reachable target cell nearest ``(x_m, y_m)`` (Euclidean), if within
+        ``within_m``; ``None`` otherwise."""
+        if not self.reachable.any():
+            return None
+        if self._nearest is None:
+            src = (~self.reachable).astype(np.uint8)
+            dist, labels = cv2.distanceTransformWithLabels(
+                src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE, labelType=cv2.DIST_LABEL_PIXEL
+            )
+            ys, xs = np.nonzero(self.reachable)
+            # label k (1-based) is the k-th zero pixel of src in row-major order
+            lut = np.zeros((labels.max() + 1, 2), np.int64)
+            order = np.argsort(ys * self.cells.shape[1] + xs)
+            lut[1 : len(ys) + 1, 0] = ys[order]
+            lut[1 : len(ys) + 1, 1] = xs[order]
+            self._nearest = (dist, lut[labels])
+        ly, lx = self.to_local(x_m, y_m)
+        h, w = self.cells.shape
+        cy, cx = min(max(ly, 0), h - 1), min(max(lx, 0), w - 1)
+        dist, near = self._nearest
+        ny, nx = near[cy, cx]
+        tx, ty = self.to_map(ny, nx)
+        if math.hypot(tx - x_m, ty - y_m) > within_m:
+            return None
+        return (tx, ty)
+
+    def geodesic_m(self) -> np.ndarray:
+        """Ground distance (m) from the robot to every cell of the window over the cells it
+        may pass; ``inf`` where it cannot go."""
+        if self._geodesic is None:
+            if not self._robot_inside:
+                self._geodesic = np.full(self.cells.shape, np.inf)
+            else:
+                ry, rx = self.robot_cell
+                self._geodesic = (
+                    _geodesic_kernel(np.ascontiguousarray(self.passable), ry, rx)
+                    * self.view.resolution_m
+                )
+        return self._geodesic
