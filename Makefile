@@ -22,8 +22,7 @@ $(VENV)/.dev: $(VENV)/.core
 	touch $@
 
 run: $(VENV)/.core
-	$(BIN)/reflex world show thesis-corridor --out $(OUT)/world.png
-	$(BIN)/reflex map --out $(OUT)/map
+	$(BIN)/reflex explore --out $(OUT)/explore
 
 test: $(VENV)/.dev
 	$(BIN)/python -m pytest -q

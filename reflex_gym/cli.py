@@ -8,6 +8,7 @@ Subcommands (``reflex COMMAND --help`` for each):
 * ``reflex world check WORLD``: reflector visibility and GDOP over the reachable free space.
 * ``reflex world place WORLD --out world.yaml``: place reflectors automatically.
 * ``reflex scan WORLD --pose X Y THETA --out scan.png``: one simulated S300 scan.
+* ``reflex explore [--world W] [--agent A]``: explore a world end to end (the main job).
 * ``reflex map [WORLD] --out DIR``: scans at the world's reference poses into an occupancy map.
 * ``reflex localize [WORLD]``: the thesis's localization resolution experiment (Table 4.1).
 * ``reflex s300 record|decode|view``: bring-up tools for a real scanner.
@@ -254,6 +255,61 @@ def _cmd_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _make_agent(spec: str, resolution_m: float, seed: int):
+    """An agent by name (reference, frontier, random, learned) or a saved model's path."""
+    from agents import AGENTS, make_agent
+
+    if spec in AGENTS:
+        kwargs = {"map_resolution_m": resolution_m}
+        if spec == "random":
+            kwargs["seed"] = seed
+        return make_agent(spec, **kwargs)
+    from agents.learned import load_learned_agent
+
+    return load_learned_agent(spec)
+
+
+def _cmd_explore(args: argparse.Namespace) -> int:
+    from agents.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
+
+    from .envs.explore import ExploreEnv
+    from .worlds import DEFAULT_WORLD
+
+    world = args.world or DEFAULT_WORLD
+    env = ExploreEnv(
+        world,
+        fidelity=args.fidelity,
+        map_size_cells=args.size,
+        map_resolution_m=args.resolution,
+        render_mode="rgb_array",
+    )
+    agent = _make_agent(args.agent, args.resolution, args.seed)
+    out = Path(args.out)
+    print(
+        f"exploring {world} with the {args.agent} agent ({args.fidelity} fidelity, seed {args.seed}); "
+        f"writing to {out}/"
+    )
+    print(STEP_TABLE_HEADER)
+
+    def show(r) -> None:
+        print(format_step(r), flush=True)
+
+    summary = run_exploration(
+        env, agent, out, seed=args.seed, max_steps=args.max_steps, on_step=show
+    )
+    s = summary
+    print(
+        f"\nstopped: {s['stopped']}\n"
+        f"steps {s['steps']}, path {s['path_length_m']:.1f} m, simulated time {s['sim_time_s']:.1f} s "
+        f"(wall {s['wall_time_s']:.1f} s), collisions {s['collisions']}\n"
+        f"searched {100 * s['coverage']:.1f} % of the {s['reachable_free_m2']:.1f} m^2 reachable free area; "
+        f"occupied precision {100 * s['occupied_precision']:.1f} %, recall {100 * s['occupied_recall']:.1f} %\n"
+        f"planner time per decision p50 {s['planner_ms_p50'] or 0:.1f} ms, p95 {s['planner_ms_p95'] or 0:.1f} ms"
+    )
+    print(f"wrote {out}/: " + ", ".join(s["files"]))
+    return 130 if s["stopped"].startswith("interrupted") else 0
+
+
 def _thesis_frame(pose) -> tuple[float, float, float]:
     """(X_t cm, Y_t cm, heading deg clockwise) of a REP-103 pose (SPEC.md section 2)."""
     return (-100.0 * pose.y_m + 0.0, 100.0 * pose.x_m + 0.0, -math.degrees(pose.heading_rad) + 0.0)
@@ -389,6 +445,26 @@ def _parser() -> argparse.ArgumentParser:
     from hardware.s300.cli import add_parser as add_s300_parser
 
     add_s300_parser(sub)
+
+    ex = sub.add_parser(
+        "explore",
+        help="explore a world with an agent: step table, map, trajectory (the main job)",
+        description="Explore a world end to end the thesis's way and write the map, the step "
+        "table and the pictures. With no arguments: the default world and the reference agent.",
+    )
+    ex.add_argument("--world", default=None, help="built-in name, world file or ROS map .yaml")
+    ex.add_argument(
+        "--agent",
+        default="reference",
+        help="reference (the thesis planner), frontier, random, learned, or a saved model's path",
+    )
+    ex.add_argument("--seed", type=int, default=0, help="seeds the scanner noise and the world")
+    ex.add_argument("--fidelity", choices=("full", "fast"), default="full")
+    ex.add_argument("--out", default="out/explore", help="output folder (default out/explore)")
+    ex.add_argument("--max-steps", type=int, default=60, help="step limit (default 60)")
+    ex.add_argument("--size", type=int, default=800, help="map size in cells (square)")
+    ex.add_argument("--resolution", type=float, default=0.05, help="cell size, m")
+    ex.set_defaults(func=_cmd_explore)
 
     mp = sub.add_parser("map", help="build an occupancy map from scans at known poses")
     mp.add_argument("world", nargs="?", default=None, help="default: the default world")

@@ -19,7 +19,16 @@ from .geometry import Pose2D
 from .scan import S300_ANGLES_RAD, Scan
 from .world import World
 
-__all__ = ["Canvas", "draw_poses", "draw_scan", "draw_world", "save_image"]
+__all__ = [
+    "Canvas",
+    "draw_poses",
+    "draw_scan",
+    "draw_world",
+    "map_vs_truth_image",
+    "save_image",
+    "truth_in_map_cells",
+    "write_video",
+]
 
 _WALL = (0, 0, 0)
 _OBSTACLE = (90, 90, 90)
@@ -222,3 +231,79 @@ def save_image(image: np.ndarray, path: str | Path) -> Path:
     if not cv2.imwrite(str(path), image):
         raise OSError(f"{path}: could not write image (unsupported suffix?)")
     return path
+
+
+def write_video(frames_rgb: list[np.ndarray], path: str | Path, fps: float = 2.0) -> Path:
+    """Write RGB frames (any sizes: each is placed top-left on a grey canvas of the largest
+    size) to an MP4 (``mp4v``). Creates parent folders."""
+    path = Path(path)
+    if not frames_rgb:
+        raise ValueError(f"{path}: no frames to write")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    h = max(f.shape[0] for f in frames_rgb)
+    w = max(f.shape[1] for f in frames_rgb)
+    h, w = h + h % 2, w + w % 2  # even sizes for the codec
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    if not writer.isOpened():
+        raise OSError(f"{path}: could not open the video writer")
+    try:
+        for f in frames_rgb:
+            canvas = np.full((h, w, 3), 128, np.uint8)
+            canvas[: f.shape[0], : f.shape[1]] = f
+            writer.write(cv2.cvtColor(canvas, cv2.COLOR_RGB2BGR))
+    finally:
+        writer.release()
+    return path
+
+
+def truth_in_map_cells(
+    raster,
+    map_in_world: Pose2D,
+    shape: tuple[int, int],
+    resolution_m: float,
+    origin_xy_m: tuple[float, float],
+    rows: slice,
+    cols: slice,
+) -> np.ndarray:
+    """The ground truth sampled at the centres of map cells ``[rows, cols]`` (map frame with
+    the given geometry), in the map's three values: 0 occupied, 255 reachable free, 128
+    elsewhere (outside the explorable area)."""
+    iy, ix = np.mgrid[rows, cols]
+    mx = origin_xy_m[0] + (ix.ravel() + 0.5) * resolution_m
+    my = origin_xy_m[1] + (iy.ravel() + 0.5) * resolution_m
+    wxy = map_in_world.transform_points(np.column_stack([mx, my]))
+    ty = np.floor((wxy[:, 1] - raster.origin_y_m) / raster.resolution_m).astype(np.int64)
+    tx = np.floor((wxy[:, 0] - raster.origin_x_m) / raster.resolution_m).astype(np.int64)
+    h, w = raster.shape
+    inside = (tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)
+    out = np.full(len(mx), 128, np.uint8)
+    txc, tyc = np.clip(tx, 0, w - 1), np.clip(ty, 0, h - 1)
+    out[inside & raster.free_connected[tyc, txc]] = 255
+    out[inside & raster.occupied[tyc, txc]] = 0
+    return out.reshape(iy.shape)
+
+
+def map_vs_truth_image(cells: np.ndarray, truth_cells: np.ndarray, scale: int = 2) -> np.ndarray:
+    """Thesis figure 4.3 as one BGR picture: the map, the ground truth and their
+    differences side by side (north up). ``cells`` and ``truth_cells`` cover the same map
+    cells (row 0 the lowest y). Differences: red where the map says free on a true wall or
+    obstacle, blue where it shows an obstacle more than a cell from any true one (the
+    reflectors' posts, which the ground truth leaves out, among them), grey where the
+    explorable area was not searched."""
+    m, t = cells[::-1], truth_cells[::-1]
+    near_wall = cv2.dilate((t == 0).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    diff = np.full((*m.shape, 3), 255, np.uint8)
+    diff[(t == 255) & (m == 128)] = (170, 170, 170)
+    diff[near_wall & (m == 0)] = (0, 0, 0)
+    diff[(t == 0) & (m == 255)] = (0, 0, 230)
+    diff[(t == 255) & (m == 0) & ~near_wall] = (230, 80, 0)
+    panels = [cv2.cvtColor(m, cv2.COLOR_GRAY2BGR), cv2.cvtColor(t, cv2.COLOR_GRAY2BGR), diff]
+    panels = [np.repeat(np.repeat(p, scale, axis=0), scale, axis=1) for p in panels]
+    head = 28
+    gap = np.full((panels[0].shape[0] + head, 12, 3), 255, np.uint8)
+    out = []
+    for title, p in zip(("map", "ground truth", "differences"), panels, strict=True):
+        top = np.full((head, p.shape[1], 3), 255, np.uint8)
+        cv2.putText(top, title, (4, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 1, cv2.LINE_AA)
+        out += [np.vstack([top, p]), gap]
+    return np.hstack(out[:-1])

@@ -42,11 +42,15 @@ from .s300_sim import S300NoiseModel, SimulatedS300
 from .scan import S300_SCAN_PERIOD_S
 from .world import World
 
-__all__ = ["FIDELITIES", "MoveReport", "RobotSystem"]
+__all__ = ["FIDELITIES", "MoveReport", "RobotSystem", "StartPoseError"]
 
 FIDELITIES = ("full", "fast")
 _HEADING_TOLERANCE_RAD = math.radians(2.0)
 _SAFETY_MARGIN_M = 0.05
+
+
+class StartPoseError(ValueError):
+    """The world's start pose puts the robot inside a wall or an obstacle."""
 
 
 @dataclass
@@ -111,6 +115,15 @@ class RobotSystem:
         self.base = SimulatedBase(
             world, self.params, physics_dt_s=0.04 if fidelity == "full" else 0.1
         )
+        overlaps = self.base.space.shape_query(self.base.shape)
+        if overlaps:
+            st = world.start_pose
+            raise StartPoseError(
+                f"world {world.name!r}: the robot at the start pose (x {st.x_m:.2f} m, "
+                f"y {st.y_m:.2f} m, heading {math.degrees(st.heading_rad):.1f} deg) overlaps "
+                f"{len(overlaps)} wall or obstacle shape(s); move `start:` into free space with "
+                f"room for the {self.params.length_m:.2f} x {self.params.width_m:.2f} m body"
+            )
         self.localizer = ReflectorLocalizer(config=LocalizerConfig(init_scans=1))
         self.grid = OccupancyGrid(map_size_cells, map_size_cells, map_resolution_m)
         # the map frame: the sensor pose of the first scan, in the world frame

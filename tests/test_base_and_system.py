@@ -1,3 +1,4 @@
+import dataclasses
 import itertools
 import math
 
@@ -179,3 +180,14 @@ def test_sensor_mount_offset_is_honoured():
     )
     sensor = SimulatedS300(world)
     assert sensor.sensor_pose(world.start_pose) == world.start_pose
+
+
+def test_a_start_pose_inside_an_obstacle_is_refused_with_its_coordinates():
+    from reflex_gym.robot_system import StartPoseError
+
+    box = np.array([[1.5, -0.5], [2.5, -0.5], [2.5, 0.5], [1.5, 0.5]])
+    world = dataclasses.replace(
+        square_room(half_m=4.0), obstacles=(box,), start_pose=Pose2D(2.0, 0.0, 0.0)
+    )
+    with pytest.raises(StartPoseError, match=r"x 2\.00 m, y 0\.00 m"):
+        RobotSystem(world, fidelity="fast")

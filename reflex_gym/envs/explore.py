@@ -173,6 +173,8 @@ class ExploreEnv(gym.Env):
         self._stats: dict[str, Any] = {}
         report = self.system.initial_lookaround()
         self.last_target = None
+        #: every step's target point (map frame) and whether it was reached
+        self.targets: list[tuple[tuple[float, float], bool]] = []
         self._total_path = report.path_length_m
         self._searched = self._searched_m2()
         zero = {"area": 0.0, "path": 0.0, "collision": 0.0}
@@ -193,6 +195,7 @@ class ExploreEnv(gym.Env):
         target = (float(a[0] * self.half_extent_m), float(a[1] * self.half_extent_m))
         self.last_target = target
         report = self.system.move_to(target)
+        self.targets.append((target, report.reached))
         self._total_path += report.path_length_m
         stats = self._map_statistics()
         searched = stats["searched_m2"]
@@ -335,8 +338,43 @@ class ExploreEnv(gym.Env):
         fig.canvas.draw_idle()
         plt.pause(1.0 / self.metadata["render_fps"])
 
-    def _picture(self) -> np.ndarray:
-        """The ``rgb_array`` picture."""
+    @property
+    def ground_truth(self):
+        """The current world's ground-truth raster (:class:`reflex_gym.raster.GroundTruthRaster`),
+        for evaluation; agents must not use it."""
+        return self._raster
+
+    def coverage_report(self):
+        """The map against the ground truth now (:class:`reflex_gym.occupancy.CoverageReport`:
+        searched share of the reachable free area, occupied precision and recall)."""
+        if self.system is None:
+            raise RuntimeError("call reset() first")
+        return self._coverage(self.system.grid)
+
+    def render_trajectory(self) -> np.ndarray:
+        """Thesis figure 4.2: the final map with the path and every step's target point,
+        numbered (green: reached, orange: not), as an RGB array."""
+        if self.system is None:
+            raise RuntimeError("call reset() first")
+        img, px, scale = self._picture(with_target=False, return_mapping=True)
+        for k, (t, reached) in enumerate(self.targets, start=1):
+            colour = (0, 170, 0) if reached else (255, 140, 0)
+            c = px(*t)
+            cv2.drawMarker(img, c, colour, cv2.MARKER_SQUARE, 5 * scale, 2)
+            cv2.putText(
+                img,
+                str(k),
+                (c[0] + 6, c[1] - 6),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.5,
+                colour,
+                2,
+                cv2.LINE_AA,
+            )
+        return img
+
+    def _picture(self, with_target: bool = True, return_mapping: bool = False):
+        """The ``rgb_array`` picture (and, if asked, the metres-to-pixel mapping and scale)."""
         grid = self.system.grid
         rows, cols = grid.known_window(margin_cells=20)
         scale = max(1, int(600 / max(rows.stop - rows.start, cols.stop - cols.start)))
@@ -360,7 +398,7 @@ class ExploreEnv(gym.Env):
         if self.system.localizer.map is not None:
             for x, y in self.system.localizer.map.positions_m:
                 cv2.circle(img, px(x, y), max(2, scale), (0, 80, 200), -1, cv2.LINE_AA)
-        if self.last_target is not None:
+        if with_target and self.last_target is not None:
             cv2.drawMarker(img, px(*self.last_target), (0, 170, 0), cv2.MARKER_SQUARE, 6 * scale, 2)
         r = self.system.robot_pose_map()
         c = px(r.x_m, r.y_m)
@@ -374,6 +412,8 @@ class ExploreEnv(gym.Env):
         )
         tip = px(r.x_m + 0.4 * math.cos(r.heading_rad), r.y_m + 0.4 * math.sin(r.heading_rad))
         cv2.line(img, c, tip, (0, 0, 255), 2, cv2.LINE_AA)
+        if return_mapping:
+            return img, px, scale
         return img
 
     def close(self) -> None:

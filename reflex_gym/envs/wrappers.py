@@ -20,7 +20,17 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["DownsampledMap", "EgocentricMap", "EpisodeRecorder", "NormalizedPose"]
+from ..render import write_video
+
+__all__ = [
+    "DownsampledMap",
+    "EgocentricMap",
+    "EpisodeRecorder",
+    "NormalizedPose",
+    "downsample_map",
+    "egocentric_map",
+    "normalize_pose",
+]
 
 
 def _with_map_space(env: gym.Env, size: int) -> spaces.Dict:
@@ -29,8 +39,52 @@ def _with_map_space(env: gym.Env, size: int) -> spaces.Dict:
     return spaces.Dict(sub)
 
 
+def downsample_map(map_chw: np.ndarray, size: int) -> np.ndarray:
+    """``(1, H, W)`` map -> ``(1, size, size)`` uint8, north up, area-averaged."""
+    small = cv2.resize(map_chw[0][::-1], (size, size), interpolation=cv2.INTER_AREA)
+    return small[None].astype(np.uint8)
+
+
+def egocentric_map(
+    map_chw: np.ndarray, pose: np.ndarray, size: int, extent_m: float, resolution_m: float
+) -> np.ndarray:
+    """``(1, size, size)`` uint8 window of ``extent_m`` around the robot at ``pose``
+    (``[x_m, y_m, heading_rad]``, map frame), robot at the centre facing up; outside the
+    map is unknown (128)."""
+    h, w = map_chw.shape[1:]
+    x, y, th = (float(v) for v in pose[:3])
+    # map cell coordinates of the robot (column, row with rows growing with y)
+    cx = x / resolution_m + w / 2.0
+    cy = y / resolution_m + h / 2.0
+    scale = size / (extent_m / resolution_m)
+    # output pixel (u, v): v grows downwards; robot at the centre facing up (-v)
+    rot = math.pi / 2 - th
+    c, s = math.cos(rot), math.sin(rot)
+    m = np.array([[c * scale, -s * scale, 0.0], [-s * scale, -c * scale, 0.0]])
+    m[:, 2] = np.array([size / 2, size / 2]) - m[:, :2] @ np.array([cx, cy])
+    out = cv2.warpAffine(
+        map_chw[0],
+        m,
+        (size, size),
+        flags=cv2.INTER_AREA,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=128,
+    )
+    return out[None].astype(np.uint8)
+
+
+def normalize_pose(pose: np.ndarray, half_extent_m: float) -> np.ndarray:
+    """``[x / half_extent, y / half_extent, cos(heading), sin(heading)]``, float32."""
+    x, y, th = (float(v) for v in pose[:3])
+    return np.clip(
+        np.array([x / half_extent_m, y / half_extent_m, math.cos(th), math.sin(th)], np.float32),
+        -1,
+        1,
+    )
+
+
 class DownsampledMap(gym.ObservationWrapper):
-    """The map area-averaged to ``(1, size, size)`` uint8."""
+    """The map area-averaged to ``(1, size, size)`` uint8 (north up)."""
 
     def __init__(self, env: gym.Env, size: int = 64) -> None:
         super().__init__(env)
@@ -40,10 +94,7 @@ class DownsampledMap(gym.ObservationWrapper):
         self.observation_space = _with_map_space(env, size)
 
     def observation(self, obs: dict) -> dict:
-        small = cv2.resize(
-            obs["map"][0][::-1], (self.size, self.size), interpolation=cv2.INTER_AREA
-        )
-        return {**obs, "map": small[None].astype(np.uint8)}
+        return {**obs, "map": downsample_map(obs["map"], self.size)}
 
 
 class EgocentricMap(gym.ObservationWrapper):
@@ -58,27 +109,11 @@ class EgocentricMap(gym.ObservationWrapper):
         self.observation_space = _with_map_space(env, size)
 
     def observation(self, obs: dict) -> dict:
-        grid_res = self.unwrapped.map_resolution_m
-        h, w = obs["map"].shape[1:]
-        x, y, th = (float(v) for v in obs["pose"])
-        # map cell coordinates of the robot (column, row with rows growing with y)
-        cx = x / grid_res + w / 2.0
-        cy = y / grid_res + h / 2.0
-        scale = self.size / (self.extent_m / grid_res)
-        # output pixel (u, v): v grows downwards; robot at the centre facing up (-v)
-        rot = math.pi / 2 - th
-        c, s = math.cos(rot), math.sin(rot)
-        m = np.array([[c * scale, -s * scale, 0.0], [-s * scale, -c * scale, 0.0]])
-        m[:, 2] = np.array([self.size / 2, self.size / 2]) - m[:, :2] @ np.array([cx, cy])
-        out = cv2.warpAffine(
-            obs["map"][0],
-            m,
-            (self.size, self.size),
-            flags=cv2.INTER_AREA,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=128,
-        )
-        return {**obs, "map": out[None].astype(np.uint8)}
+        res = self.unwrapped.map_resolution_m
+        return {
+            **obs,
+            "map": egocentric_map(obs["map"], obs["pose"], self.size, self.extent_m, res),
+        }
 
 
 class NormalizedPose(gym.ObservationWrapper):
@@ -91,12 +126,7 @@ class NormalizedPose(gym.ObservationWrapper):
         self.observation_space = spaces.Dict(sub)
 
     def observation(self, obs: dict) -> dict:
-        half = self.unwrapped.half_extent_m
-        x, y, th = (float(v) for v in obs["pose"])
-        pose = np.clip(
-            np.array([x / half, y / half, math.cos(th), math.sin(th)], np.float32), -1, 1
-        )
-        return {**obs, "pose": pose}
+        return {**obs, "pose": normalize_pose(obs["pose"], self.unwrapped.half_extent_m)}
 
 
 class EpisodeRecorder(gym.Wrapper):
@@ -117,15 +147,8 @@ class EpisodeRecorder(gym.Wrapper):
     def _flush(self) -> None:
         if not self.frames:
             return
-        h = max(f.shape[0] for f in self.frames)
-        w = max(f.shape[1] for f in self.frames)
         path = self.folder / f"episode-{self.episode}.mp4"
-        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
-        for f in self.frames:
-            canvas = np.full((h, w, 3), 128, np.uint8)
-            canvas[: f.shape[0], : f.shape[1]] = f
-            writer.write(cv2.cvtColor(canvas, cv2.COLOR_RGB2BGR))
-        writer.release()
+        write_video(self.frames, path, self.fps)
         self.paths.append(path)
         self.frames = []
 

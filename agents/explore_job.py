@@ -1,0 +1,250 @@
+"""The main job: explore one world with one agent, print the thesis's step table, write the
+results (``reflex explore``).
+
+Written to ``out_dir`` (each file as soon as it exists, so Ctrl-C keeps everything so far):
+
+* ``steps/step-NN.png``: the map after each step (thesis figures 4.1, 4.4, 4.7); step 0 is
+  the look-around;
+* ``steps.csv``: the step table, a row per step as it happens;
+* ``map.png`` (800 x 800, the thesis's three colours), ``map.pgm`` + ``map.yaml`` (ROS
+  map_server), rewritten after every step;
+* at the end: ``trajectory.png`` (figure 4.2), ``map_vs_truth.png`` (figure 4.3: map, ground
+  truth, differences), ``explore.mp4`` and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.render import map_vs_truth_image, save_image, truth_in_map_cells, write_video
+
+from .base import MapAgent
+
+__all__ = ["STEP_TABLE_HEADER", "StepRecord", "format_step", "run_exploration"]
+
+
+@dataclass
+class StepRecord:
+    """One row of the step table. Poses and points in the map frame (the first sensor pose):
+    metres and degrees counter-clockwise; the ``thesis_*`` fields give the pose in the
+    thesis's frame (X right and Y forward of the start, cm, heading clockwise)."""
+
+    step: int
+    x_m: float
+    y_m: float
+    heading_deg: float
+    thesis_x_cm: float
+    thesis_y_cm: float
+    thesis_heading_deg: float
+    target_x_m: float
+    target_y_m: float
+    how: str
+    step_time_s: float
+    sim_time_s: float
+    planner_ms: float
+    reason: str
+    reached: bool
+    path_m: float
+    total_path_m: float
+    collisions: int
+    coverage: float
+    localization: str
+    occupied: str
+    termination: str
+
+
+STEP_TABLE_HEADER = (
+    f"{'step':>4s}  {'pose x, y (m), heading (deg)':>28s}  {'next point (m)':>14s}  "
+    f"{'step s':>6s}  {'plan ms':>7s}  {'searched':>8s}  {'occupied':>8s}  result"
+)
+
+
+def format_step(r: StepRecord) -> str:
+    """One line of the printed step table."""
+    target = "-" if math.isnan(r.target_x_m) else f"{r.target_x_m:6.2f},{r.target_y_m:6.2f}"
+    planner = "-" if math.isnan(r.planner_ms) else f"{r.planner_ms:7.1f}"
+    occupied = ("closed" if r.occupied.startswith("closed") else "open") if r.occupied else "-"
+    return (
+        f"{r.step:4d}  {r.x_m:8.2f},{r.y_m:8.2f},{r.heading_deg:8.1f}  {target:>14s}  "
+        f"{r.step_time_s:6.1f}  {planner:>7s}  {100 * r.coverage:7.1f}%  {occupied[:8]:>8s}  "
+        f"{r.reason}"
+    )
+
+
+def _pose_fields(obs: dict[str, np.ndarray]) -> dict[str, float]:
+    x, y, th = (float(v) for v in obs["pose"])
+    return {
+        "x_m": x,
+        "y_m": y,
+        "heading_deg": math.degrees(th),
+        "thesis_x_cm": -100.0 * y + 0.0,
+        "thesis_y_cm": 100.0 * x + 0.0,
+        "thesis_heading_deg": -math.degrees(th) + 0.0,
+    }
+
+
+def _write_map(env: ExploreEnv, out: Path) -> None:
+    grid = env.system.grid
+    grid.save_png(out / "map.png")
+    grid.save_ros(out / "map")
+
+
+def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray]) -> list[str]:
+    grid = env.system.grid
+    written = []
+    save_image(env.render_trajectory()[..., ::-1], out / "trajectory.png")
+    written.append("trajectory.png")
+    rows, cols = grid.known_window(margin_cells=10)
+    truth = truth_in_map_cells(
+        env.ground_truth,
+        env.system.map_in_world,
+        grid.shape,
+        grid.resolution_m,
+        (grid.origin_x_m, grid.origin_y_m),
+        rows,
+        cols,
+    )
+    save_image(map_vs_truth_image(grid.cells[rows, cols], truth), out / "map_vs_truth.png")
+    written.append("map_vs_truth.png")
+    if frames:
+        write_video(frames, out / "explore.mp4", fps=1.0)
+        written.append("explore.mp4")
+    return written
+
+
+def run_exploration(
+    env: ExploreEnv,
+    agent: MapAgent | Any,
+    out_dir: str | Path | None,
+    *,
+    seed: int | None = 0,
+    max_steps: int = 60,
+    on_step: Callable[[StepRecord], None] | None = None,
+    write_step_pngs: bool = True,
+) -> dict[str, Any]:
+    """Explore until the env terminates, ``max_steps`` steps, or Ctrl-C; return the summary.
+
+    ``env`` must be an :class:`ExploreEnv` made with ``render_mode="rgb_array"`` (unwrapped:
+    this job reads the ground truth for the summary; the agent sees only observations).
+    ``agent`` is anything with SB3's ``predict``. ``out_dir=None`` writes nothing.
+    ``on_step`` gets each :class:`StepRecord` as it happens (the CLI prints it).
+    """
+    if env.render_mode != "rgb_array":
+        raise ValueError("run_exploration needs an ExploreEnv made with render_mode='rgb_array'")
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        (out / "steps").mkdir(parents=True, exist_ok=True)
+    records: list[StepRecord] = []
+    frames: list[np.ndarray] = []
+    stopped = "step limit"
+    csv_file = None
+    writer = None
+    wall0 = time.perf_counter()
+    obs, info = env.reset(seed=seed)
+    episode_start = True
+    try:
+        if out is not None:
+            csv_file = open(out / "steps.csv", "w", newline="", encoding="utf-8")
+            writer = csv.DictWriter(csv_file, fieldnames=list(StepRecord.__dataclass_fields__))
+            writer.writeheader()
+
+        def record(step: int, obs, info, target, how, planner_s) -> None:
+            r = StepRecord(
+                step=step,
+                **_pose_fields(obs),
+                target_x_m=target[0],
+                target_y_m=target[1],
+                how=how,
+                step_time_s=info["step_time_s"],
+                sim_time_s=info["sim_time_s"],
+                planner_ms=planner_s * 1e3,
+                reason=info["step_reason"],
+                reached=bool(info["reached"]),
+                path_m=info["path_length_m"],
+                total_path_m=info["total_path_m"],
+                collisions=int(info["collisions"]),
+                coverage=info["coverage"],
+                localization=info["localization"],
+                occupied=info["occupied_check"],
+                termination=info["termination"],
+            )
+            records.append(r)
+            frame = env.render()
+            frames.append(frame)
+            if out is not None:
+                if write_step_pngs:
+                    save_image(frame[..., ::-1], out / "steps" / f"step-{step:02d}.png")
+                writer.writerow(asdict(r))
+                csv_file.flush()
+                _write_map(env, out)
+            if on_step is not None:
+                on_step(r)
+
+        record(0, obs, info, (math.nan, math.nan), "look-around", math.nan)
+        for step in range(1, max_steps + 1):
+            t = time.perf_counter()
+            action, _ = agent.predict(obs, None, np.array([episode_start]), True)
+            planner_s = time.perf_counter() - t
+            episode_start = False
+            explanation = {}
+            if hasattr(agent, "last_explanations") and agent.last_explanations:
+                explanation = agent.last_explanations[0]
+            target = tuple(
+                float(v) for v in np.asarray(action, float).reshape(2) * env.half_extent_m
+            )
+            obs, _, terminated, truncated, info = env.step(action)
+            record(step, obs, info, target, str(explanation.get("how", "")), planner_s)
+            if terminated:
+                stopped = info["termination"]
+                break
+            if truncated:
+                stopped = "truncated"
+                break
+    except KeyboardInterrupt:
+        stopped = "interrupted (Ctrl-C)"
+    finally:
+        if csv_file is not None:
+            csv_file.close()
+    summary = _summary(env, records, stopped, time.perf_counter() - wall0)
+    if out is not None:
+        _write_map(env, out)
+        summary["files"] = ["steps.csv", "steps/", "map.png", "map.pgm", "map.yaml"]
+        summary["files"] += _final_pictures(env, out, frames)
+        summary["files"].append("summary.json")
+        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    return summary
+
+
+def _summary(env: ExploreEnv, records: list[StepRecord], stopped: str, wall_s: float) -> dict:
+    cov = env.coverage_report()
+    planner = [r.planner_ms for r in records if not math.isnan(r.planner_ms)]
+    last = records[-1] if records else None
+    return {
+        "world": env.world.name,
+        "fidelity": env.fidelity,
+        "steps": len(records) - 1,
+        "stopped": stopped,
+        "map_closed": bool(last and last.termination.startswith("occupied map check")),
+        "path_length_m": last.total_path_m if last else 0.0,
+        "sim_time_s": last.sim_time_s if last else 0.0,
+        "wall_time_s": wall_s,
+        "coverage": cov.searched_fraction,
+        "searched_m2": cov.searched_area_m2,
+        "reachable_free_m2": cov.free_area_m2,
+        "occupied_precision": cov.occupied_precision,
+        "occupied_recall": cov.occupied_recall,
+        "collisions": int(sum(r.collisions for r in records)),
+        "planner_ms_p50": float(np.percentile(planner, 50)) if planner else None,
+        "planner_ms_p95": float(np.percentile(planner, 95)) if planner else None,
+        "observation_points_m": [[r.target_x_m, r.target_y_m] for r in records[1:]],
+    }

@@ -1,0 +1,246 @@
+"""Learned explorers: the interface between the env and a policy network, and loading one.
+
+A learned policy does not see the env's raw observation nor name the env's raw action; a
+:class:`PolicyInterface`, saved in the model's ``config.yaml``, translates both ways, from
+the observation alone (so the same policy runs in simulation and on the robot):
+
+* **Observation**: ``map`` is ``(C, size, size)`` uint8: the egocentric window
+  (``extent_m`` around the robot, robot facing up) and, with ``global_map``, the whole map
+  downsampled (north up); ``pose`` is ``[x / half_extent, y / half_extent, cos, sin]``.
+* **Action**: ``Box(-1, 1, (2,))``, a point relative to the robot: ``a[0] * range_m`` ahead,
+  ``a[1] * range_m`` to the left. With ``snap="frontier"`` the point is moved to the nearest
+  goal of the frontier clusters (:class:`agents.NearestFrontierAgent`'s goals: reachable,
+  with room for the body), so every action is a move the env accepts and the policy learns
+  *which* frontier to visit; ``snap="reachable"``: the nearest reachable cell;
+  ``snap="none"``: the point as it is.
+
+:func:`load_learned_agent` reads a model folder (``best_model.zip`` or ``model.zip`` with
+``config.yaml``), a model ``.zip`` with ``config.yaml`` beside it, or ``"learned"`` (the
+policy shipped in ``agents/data/learned/``). Needs the ``train`` extra (SB3, CPU torch).
+"""
+
+from __future__ import annotations
+
+import math
+import zipfile
+from dataclasses import asdict, dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from reflex_gym.envs.wrappers import downsample_map, egocentric_map, normalize_pose
+from reflex_gym.occupancy import known_window
+from reflex_gym.robot import RobotParameters
+
+from .base import MapAgent, MapView
+from .frontier import NearestFrontierAgent
+from .map_features import Reachability, fill_specks
+
+__all__ = ["LearnedAgent", "ModelLoadError", "PolicyInterface", "load_learned_agent"]
+
+SNAP_MODES = ("frontier", "reachable", "none")
+
+
+class ModelLoadError(ValueError):
+    """A model file or its config could not be used; the message names the file and why."""
+
+
+@dataclass(frozen=True)
+class PolicyInterface:
+    """How a policy network sees the env and acts on it (module docstring).
+
+    Attributes:
+        size: side of the map images, pixels (>= 36 for SB3's CNN).
+        extent_m: side of the egocentric window, metres.
+        global_map: add the downsampled whole map as a second channel.
+        range_m: the action's scale (metres for ``|a| = 1``).
+        snap: ``"frontier"``, ``"reachable"`` or ``"none"``.
+        map_resolution_m: the env's cell size.
+    """
+
+    size: int = 64
+    extent_m: float = 16.0
+    global_map: bool = True
+    range_m: float = 8.0
+    snap: str = "frontier"
+    map_resolution_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.size < 36:
+            raise ValueError(f"size must be >= 36 for SB3's CNN, got {self.size}")
+        if self.snap not in SNAP_MODES:
+            raise ValueError(f"snap must be one of {SNAP_MODES}, got {self.snap!r}")
+        for name in ("extent_m", "range_m", "map_resolution_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be > 0, got {v!r}")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], where: str = "interface") -> PolicyInterface:
+        """From a config mapping; unknown keys are refused with their name."""
+        known = set(cls.__dataclass_fields__)
+        bad = sorted(set(d) - known)
+        if bad:
+            raise ValueError(f"{where}: unknown key(s) {bad}; known: {sorted(known)}")
+        return cls(**d)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @property
+    def channels(self) -> int:
+        return 2 if self.global_map else 1
+
+    def observation_space(self):
+        """The policy's observation space (gymnasium)."""
+        from gymnasium import spaces
+
+        return spaces.Dict(
+            {
+                "map": spaces.Box(0, 255, (self.channels, self.size, self.size), np.uint8),
+                "pose": spaces.Box(-1.0, 1.0, (4,), np.float32),
+            }
+        )
+
+    def observe(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Env observation -> policy observation."""
+        maps = [
+            egocentric_map(obs["map"], obs["pose"], self.size, self.extent_m, self.map_resolution_m)
+        ]
+        if self.global_map:
+            maps.append(downsample_map(obs["map"], self.size))
+        half = obs["map"].shape[2] * self.map_resolution_m / 2.0
+        return {"map": np.concatenate(maps, axis=0), "pose": normalize_pose(obs["pose"], half)}
+
+    def target(
+        self, obs: dict[str, np.ndarray], action: np.ndarray, params: RobotParameters
+    ) -> tuple[tuple[float, float], tuple[float, float], str]:
+        """Policy action -> ``(target_xy, wanted_xy, how)`` in the map frame."""
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (2,) or not np.isfinite(a).all():
+            raise ValueError(f"policy action must be 2 finite numbers, got {action!r}")
+        a = np.clip(a, -1.0, 1.0)
+        x, y, th = (float(v) for v in obs["pose"])
+        fwd, left = a * self.range_m
+        wanted = (
+            x + fwd * math.cos(th) - left * math.sin(th),
+            y + fwd * math.sin(th) + left * math.cos(th),
+        )
+        if self.snap == "none":
+            return wanted, wanted, "as named"
+        view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
+        rows, cols = known_window(view.cells, margin_cells=3)
+        cells = fill_specks(view.cells[rows, cols])
+        reach = Reachability(view, params.radius_m, cells=cells, window=(rows, cols))
+        if self.snap == "frontier":
+            goals = [
+                c["goal_xy"]
+                for c in NearestFrontierAgent(self.map_resolution_m, params).frontiers(reach)
+                if c["goal_xy"] is not None and math.isfinite(c["distance_m"])
+            ]
+            if goals:
+                d = [math.hypot(g[0] - wanted[0], g[1] - wanted[1]) for g in goals]
+                return goals[int(np.argmin(d))], wanted, "snapped to a frontier goal"
+        t = reach.nearest_target(*wanted, within_m=math.inf)
+        if t is None:
+            return (x, y), wanted, "nowhere reachable: stay"
+        return t, wanted, "snapped to the nearest reachable cell"
+
+    def env_action(self, obs: dict[str, np.ndarray], target_xy: tuple[float, float]) -> np.ndarray:
+        """The env's action for a map-frame target."""
+        half = obs["map"].shape[2] * self.map_resolution_m / 2.0
+        return np.clip(np.asarray(target_xy, np.float64) / half, -1, 1).astype(np.float32)
+
+
+class LearnedAgent(MapAgent):
+    """A trained SB3 model behind a :class:`PolicyInterface`; SB3's ``predict`` on the env's
+    own observations.
+
+    Args:
+        model: anything with SB3's ``predict`` on the interface's observations.
+        interface: how the model sees and acts.
+        params: the robot.
+        source: where the model came from (for messages).
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        interface: PolicyInterface,
+        params: RobotParameters | None = None,
+        source: str = "",
+    ) -> None:
+        super().__init__(interface.map_resolution_m, params)
+        self.model = model
+        self.interface = interface
+        self.source = source
+
+    def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
+        obs = {
+            "map": view.cells[None],
+            "pose": np.array([view.x_m, view.y_m, view.heading_rad], np.float32),
+        }
+        policy_action, _ = self.model.predict(self.interface.observe(obs), deterministic=True)
+        target, wanted, how = self.interface.target(obs, policy_action, self.params)
+        return self.interface.env_action(obs, target), {
+            "target_xy": target,
+            "policy_point_xy": wanted,
+            "how": how,
+        }
+
+
+def shipped_model_dir() -> Path:
+    """The folder of the policy shipped with the package (``--agent learned``)."""
+    return Path(str(resources.files("agents") / "data" / "learned"))
+
+
+def _find_files(path: Path) -> tuple[Path, Path]:
+    if path.is_dir():
+        for name in ("best_model.zip", "model.zip"):
+            if (path / name).is_file():
+                return path / name, path / "config.yaml"
+        raise ModelLoadError(f"model folder {path}: holds neither best_model.zip nor model.zip")
+    if path.is_file():
+        return path, path.parent / "config.yaml"
+    raise ModelLoadError(f"model {path}: no such file or folder")
+
+
+def load_learned_agent(spec: str | Path, params: RobotParameters | None = None) -> LearnedAgent:
+    """A :class:`LearnedAgent` from a saved model (module docstring for what ``spec`` may be)."""
+    path = shipped_model_dir() if str(spec) == "learned" else Path(spec)
+    model_path, config_path = _find_files(path)
+    if not zipfile.is_zipfile(model_path):
+        raise ModelLoadError(f"model {model_path}: not a Stable-Baselines3 model (not a zip file)")
+    if not config_path.is_file():
+        raise ModelLoadError(
+            f"model {model_path}: no config.yaml beside it (written by `reflex train`; it says "
+            "which algorithm and observation interface the model uses)"
+        )
+    try:
+        config = yaml.safe_load(config_path.read_text(encoding="utf-8")) or {}
+    except yaml.YAMLError as exc:
+        raise ModelLoadError(f"{config_path}: not valid YAML: {exc}") from exc
+    if not isinstance(config, dict) or "algo" not in config or "interface" not in config:
+        raise ModelLoadError(f"{config_path}: needs the keys 'algo' and 'interface'")
+    try:
+        interface = PolicyInterface.from_dict(config["interface"], f"{config_path}: interface")
+    except (TypeError, ValueError) as exc:
+        raise ModelLoadError(str(exc)) from exc
+    try:
+        import stable_baselines3 as sb3
+    except ImportError as exc:
+        raise ModelLoadError(
+            f"model {model_path}: loading needs Stable-Baselines3: pip install 'reflex-gym[train]'"
+        ) from exc
+    algo = str(config["algo"]).upper()
+    cls = getattr(sb3, algo, None)
+    if cls is None:
+        raise ModelLoadError(f"{config_path}: unknown algorithm {config['algo']!r}")
+    try:
+        model = cls.load(str(model_path), device="cpu")
+    except Exception as exc:  # SB3 raises many kinds on a bad file
+        raise ModelLoadError(f"model {model_path}: could not be loaded by {algo}: {exc}") from exc
+    return LearnedAgent(model, interface, params, source=str(model_path))

@@ -1,0 +1,79 @@
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from agents import ColourSequenceAgent
+from agents.explore_job import run_exploration
+from reflex_gym.cli import main
+from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.occupancy import OccupancyGrid
+
+
+def test_reflex_explore_writes_every_output_and_prints_the_step_table(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(
+        ["explore", "--world", "thesis-room", "--fidelity", "fast", "--out", str(out), "--max-steps", "4"]
+    )
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "step  pose x, y (m), heading (deg)" in printed and "stopped:" in printed
+    summary = json.loads((out / "summary.json").read_text())
+    for name in ("steps.csv", "map.png", "map.pgm", "map.yaml", "trajectory.png", "map_vs_truth.png", "explore.mp4"):
+        assert (out / name).stat().st_size > 100, name
+    rows = list(csv.DictReader(open(out / "steps.csv")))
+    assert len(rows) == summary["steps"] + 1 and rows[0]["step"] == "0"
+    assert len(list((out / "steps").glob("step-*.png"))) == len(rows)
+    assert summary["map_closed"] and summary["coverage"] >= 0.95 and summary["collisions"] == 0
+    # the written map is the explored one
+    grid = OccupancyGrid.load_ros(out / "map.yaml")
+    assert (grid.cells == 255).sum() * 0.05**2 == pytest.approx(summary["searched_m2"], rel=0.05)
+    assert f"steps {summary['steps']}" in printed
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_what_was_written(tmp_path):
+    class InterruptedAgent(ColourSequenceAgent):
+        def decide(self, view, memory):
+            if len(self.decision_times_s) >= 1:
+                raise KeyboardInterrupt
+            return super().decide(view, memory)
+
+    env = ExploreEnv("thesis-corridor", fidelity="fast", render_mode="rgb_array")
+    summary = run_exploration(env, InterruptedAgent(), tmp_path, seed=0)
+    assert summary["stopped"] == "interrupted (Ctrl-C)" and summary["steps"] == 1
+    rows = list(csv.DictReader(open(tmp_path / "steps.csv")))
+    assert [r["step"] for r in rows] == ["0", "1"]
+    assert (tmp_path / "map.png").exists() and (tmp_path / "summary.json").exists()
+    assert (tmp_path / "trajectory.png").exists()
+
+
+def test_explore_refuses_unknown_worlds_and_unreadable_models(tmp_path, capsys):
+    assert main(["explore", "--world", "nowhere", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "thesis-corridor" in err  # lists the available worlds
+    bad = tmp_path / "model.zip"
+    bad.write_bytes(b"not a zip")
+    assert main(["explore", "--agent", str(bad), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err
+    assert main(["explore", "--agent", str(tmp_path / "missing.zip"), "--out", str(tmp_path)]) == 2
+    assert "missing.zip" in capsys.readouterr().err
+
+
+def test_run_exploration_needs_rgb_array():
+    with pytest.raises(ValueError, match="rgb_array"):
+        run_exploration(ExploreEnv("thesis-room", fidelity="fast"), ColourSequenceAgent(), None)
+
+
+def test_map_vs_truth_marks_false_free_cells_red():
+    from reflex_gym.render import map_vs_truth_image
+
+    truth = np.full((10, 10), 255, np.uint8)
+    truth[:, 5] = 0
+    cells = truth.copy()
+    cells[3, 5] = 255  # a hole in the wall
+    img = map_vs_truth_image(cells, truth, scale=1)
+    diff = img[28:, 2 * (10 + 12) :]
+    red = (diff[..., 2] > 200) & (diff[..., 0] < 50)
+    assert red.sum() == 1 and red[9 - 3, 5]
