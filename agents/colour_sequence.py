@@ -40,6 +40,11 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
   room for the body. When the thesis's point is not such a target, the nearest one within
   ``nudge_m`` (0.5 m) of it is taken; when there is none, the next nearest unsearched point
   is tried (up to ``max_candidates``).
+* *The list is not mirror-symmetric*: Black-White-Gray is matched but Gray-White-Black is
+  not, so with the scans running left to right and top to bottom, an unsearched area to the
+  left of (or above) a white run that ends at a wall is never found: the thesis planner stops
+  short in such worlds by construction. ``sequences=MIRRORED_SEQUENCES`` adds the mirror
+  image; the default stays the thesis's.
 * *Memory*: an unsearched point chosen twice (the robot went to look and it is still
   unsearched), or whose target did not move the robot, is skipped for the rest of the
   episode (``blacklist_radius_m`` around it). Without this the thesis loop can send the
@@ -66,7 +71,13 @@ from reflex_gym.robot import RobotParameters
 from .base import MapAgent, MapView
 from .map_features import Reachability, fill_specks
 
-__all__ = ["THESIS_SEQUENCES", "ColourSequenceAgent", "seal_walls", "unsearched_points"]
+__all__ = [
+    "MIRRORED_SEQUENCES",
+    "THESIS_SEQUENCES",
+    "ColourSequenceAgent",
+    "seal_walls",
+    "unsearched_points",
+]
 
 W, G, B = int(FREE), int(UNKNOWN), int(OCCUPIED)
 #: the thesis's four colour sequences (scan order), each with its unsearched point:
@@ -78,6 +89,9 @@ THESIS_SEQUENCES: tuple[tuple[tuple[int, int, int], tuple[int, bool]], ...] = (
     ((B, G, W), (1, True)),
     ((B, W, G), (2, False)),
 )
+#: the mirror image of Black-White-Gray, which the thesis's list lacks (its other three are
+#: their own mirrors or each other's): with it, frontiers facing left or up are found too
+MIRRORED_SEQUENCES = (*THESIS_SEQUENCES, ((G, W, B), (0, True)))
 
 
 def _line_points(
@@ -125,10 +139,10 @@ def unsearched_points(
     r, c = _line_points(img, sequences, min_white_run_px)  # horizontal: rows, left to right
     # vertical: columns, top down
     vc, vr = _line_points(np.ascontiguousarray(img.T), sequences, min_white_run_px)
-    rows = np.concatenate([r, vr])
-    cols = np.concatenate([c, vc])
-    pts = np.unique(np.stack([h - 1 - rows, cols], axis=1), axis=0)
-    return pts.reshape(-1, 2)
+    mark = np.zeros(cells.shape, np.bool_)  # a mask removes duplicates faster than unique
+    mark[h - 1 - r, c] = True
+    mark[h - 1 - vr, vc] = True
+    return np.argwhere(mark)
 
 
 class ColourSequenceAgent(MapAgent):

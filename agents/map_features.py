@@ -136,7 +136,7 @@ class Reachability:
         else:
             self.reachable = np.zeros_like(ok)
         self._geodesic: np.ndarray | None = None
-        self._nearest: tuple[np.ndarray, np.ndarray] | None = None
+        self._nearest: tuple[np.ndarray, ...] | None = None
 
     # -- cells of the cropped window <-> map frame ---------------------------------------------
     def to_local(self, x_m: float, y_m: float) -> tuple[int, int]:
@@ -169,28 +169,27 @@ class Reachability:
         return bool((self.cells[ys, xs] == OCCUPIED).any())
 
     def nearest_target(self, x_m: float, y_m: float, within_m: float) -> tuple[float, float] | None:
-        """The reachable target cell nearest ``(x_m, y_m)`` (Euclidean), if within
-        ``within_m``; ``None`` otherwise."""
-        if not self.reachable.any():
-            return None
-        if self._nearest is None:
-            src = (~self.reachable).astype(np.uint8)
-            dist, labels = cv2.distanceTransformWithLabels(
-                src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE, labelType=cv2.DIST_LABEL_PIXEL
-            )
-            ys, xs = np.nonzero(self.reachable)
-            # label k (1-based) is the k-th zero pixel of src in row-major order
-            lut = np.zeros((labels.max() + 1, 2), np.int64)
-            order = np.argsort(ys * self.cells.shape[1] + xs)
-            lut[1 : len(ys) + 1, 0] = ys[order]
-            lut[1 : len(ys) + 1, 1] = xs[order]
-            self._nearest = (dist, lut[labels])
+        """The reachable target cell nearest ``(x_m, y_m)`` (Euclidean, cell centres), if
+        within ``within_m`` (may be ``inf``); ``None`` otherwise."""
+        res = self.view.resolution_m
         ly, lx = self.to_local(x_m, y_m)
         h, w = self.cells.shape
-        cy, cx = min(max(ly, 0), h - 1), min(max(lx, 0), w - 1)
-        dist, near = self._nearest
-        ny, nx = near[cy, cx]
-        tx, ty = self.to_map(ny, nx)
+        if math.isfinite(within_m):
+            k = int(math.ceil(within_m / res)) + 1
+            y0, y1 = max(ly - k, 0), min(ly + k + 1, h)
+            x0, x1 = max(lx - k, 0), min(lx + k + 1, w)
+            if y0 >= y1 or x0 >= x1:
+                return None
+            ys, xs = np.nonzero(self.reachable[y0:y1, x0:x1])
+            ys, xs = ys + y0, xs + x0
+        else:
+            if self._nearest is None:
+                self._nearest = np.nonzero(self.reachable)
+            ys, xs = self._nearest
+        if len(ys) == 0:
+            return None
+        i = int(np.argmin((ys - ly) ** 2 + (xs - lx) ** 2))
+        tx, ty = self.to_map(ys[i], xs[i])
         if math.hypot(tx - x_m, ty - y_m) > within_m:
             return None
         return (tx, ty)

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from . import env, localization, mapping, raycast, s300
+from . import env, explore, localization, mapping, raycast, s300
 from .common import machine_line
 
 SUITES = {
@@ -16,6 +16,7 @@ SUITES = {
     "localization": localization,
     "s300": s300,
     "env": env,
+    "explore": explore,
 }
 
 

@@ -272,7 +272,7 @@ def _make_agent(spec: str, resolution_m: float, seed: int):
 def _cmd_explore(args: argparse.Namespace) -> int:
     from agents.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
 
-    from .envs.explore import ExploreEnv
+    from .envs.explore import STOP_CONDITIONS, ExploreEnv
     from .worlds import DEFAULT_WORLD
 
     world = args.world or DEFAULT_WORLD
@@ -282,6 +282,7 @@ def _cmd_explore(args: argparse.Namespace) -> int:
         map_size_cells=args.size,
         map_resolution_m=args.resolution,
         render_mode="rgb_array",
+        stop_on=("no_frontier",) if args.until == "explored" else STOP_CONDITIONS,
     )
     agent = _make_agent(args.agent, args.resolution, args.seed)
     out = Path(args.out)
@@ -462,6 +463,13 @@ def _parser() -> argparse.ArgumentParser:
     ex.add_argument("--fidelity", choices=("full", "fast"), default="full")
     ex.add_argument("--out", default="out/explore", help="output folder (default out/explore)")
     ex.add_argument("--max-steps", type=int, default=60, help="step limit (default 60)")
+    ex.add_argument(
+        "--until",
+        choices=("closed", "explored"),
+        default="closed",
+        help="closed: stop when the thesis's occupied map check closes the map (or nothing "
+        "reachable is left); explored: only when nothing reachable is left to search",
+    )
     ex.add_argument("--size", type=int, default=800, help="map size in cells (square)")
     ex.add_argument("--resolution", type=float, default=0.05, help="cell size, m")
     ex.set_defaults(func=_cmd_explore)

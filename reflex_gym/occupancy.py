@@ -192,7 +192,8 @@ class CoverageReport:
 
     Attributes:
         searched_fraction: share of the reachable free area (free cells connected to the
-            start) that the map shows FREE.
+            start) that the map shows as seen: FREE, or OCCUPIED (a wall's edge drawn into
+            the free cell beside it, or a reflector's post).
         occupied_precision: share of the map's OCCUPIED cells within one cell of a true
             wall or obstacle cell.
         occupied_recall: share of the true boundary cells (occupied cells next to the
@@ -249,7 +250,10 @@ class CoverageEvaluator:
         sampled[self._inside] = grid.cells.ravel()[self._flat]
         sampled = sampled.reshape(h, w)
         free_truth = self._free_truth
-        searched = (sampled == FREE) & free_truth
+        # searched = seen: white, or black where a wall's edge falls into a true-free cell
+        # (a wall is drawn in whichever cell its hit lands, so a row of free cells along
+        # every wall reads black; counting only white would cap coverage near 98 %)
+        searched = (sampled != UNKNOWN) & free_truth
         free_cells = int(free_truth.sum())
         map_occ_dil = (
             cv2.dilate((sampled == OCCUPIED).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0

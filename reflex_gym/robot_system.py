@@ -508,10 +508,11 @@ class RobotSystem:
                 reason = r
         else:
             reason = "no room to drive 1 m ahead"
-        if reason == "look-around done":
+        if not reason.startswith("collision"):
+            # the turn still shows what lies beside and behind, even without the drive
             r = self.turn_to(start.heading_rad - math.pi / 2)
             if r != "turned":
-                reason = r
+                reason = r if reason == "look-around done" else f"{reason}; {r}"
             self.home()
         self.wait(self.stop_s)
         return MoveReport(

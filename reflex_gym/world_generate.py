@@ -11,11 +11,13 @@ Three kinds, each a closed enclosure with the robot's start inside and reflector
   gap between two obstacles, or an obstacle and a wall, is at least 0.7 m wide, so the free
   space stays connected for a robot of 0.5 m diameter.
 
-``generate_world(kind, seed)`` is a pure function of its arguments.
+The start pose faces at least 1.6 m of free space (the thesis's look-around drives 1 m
+ahead first). ``generate_world(kind, seed)`` is a pure function of its arguments.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -180,6 +182,32 @@ def _obstacles(
     return walls, obstacles, start
 
 
+def _look_around_heading(world: World, ahead_m: float = 1.6, half_width_m: float = 0.3) -> Pose2D:
+    """The start pose turned, if need be, so the thesis's look-around fits: ``ahead_m`` of
+    free space straight ahead (1 m of driving plus the body) with ``half_width_m`` of
+    clearance. The drawn heading is kept when it fits; otherwise the nearest of 36 headings
+    that does (and the drawn one when none does)."""
+    from .raster import rasterize_world
+
+    raster = rasterize_world(world)
+    start = world.start_pose
+
+    def fits(heading: float) -> bool:
+        for d in np.arange(0.0, ahead_m + 1e-9, 0.1):
+            x = start.x_m + d * math.cos(heading)
+            y = start.y_m + d * math.sin(heading)
+            if not raster.is_free_point(x, y, clearance_m=half_width_m):
+                return False
+        return True
+
+    offsets = sorted((math.radians(10.0 * k) for k in range(-17, 19)), key=abs)
+    for off in offsets:
+        h = math.atan2(math.sin(start.heading_rad + off), math.cos(start.heading_rad + off))
+        if fits(h):
+            return Pose2D(start.x_m, start.y_m, h)
+    return start
+
+
 def generate_world(
     kind: str, seed: int, *, num_obstacles: int | None = None, place: bool = True
 ) -> World:
@@ -209,6 +237,7 @@ def generate_world(
         start_pose=start,
         source=f"generated:{kind}:{seed}{suffix}",
     )
+    world = dataclasses.replace(world, start_pose=_look_around_heading(world))
     if place:
         plan = place_reflectors(world, seed=int(seed))
         world = world.with_reflectors(plan.reflectors)

@@ -130,3 +130,14 @@ def test_place_reflectors_with_a_count():
     report = place_reflectors(world, count=5, seed=1)
     assert len(report.reflectors) == 5
     assert math.isfinite(report.worst_gdop) or report.min_visible < 2
+
+
+@pytest.mark.parametrize("kind", WORLD_KINDS)
+def test_generated_start_poses_leave_room_for_the_look_around(kind):
+    for seed in range(8):
+        world = generate_world(kind, seed, place=False)
+        raster = rasterize_world(world)
+        s = world.start_pose
+        for d in np.arange(0.0, 1.61, 0.1):
+            x, y = s.x_m + d * math.cos(s.heading_rad), s.y_m + d * math.sin(s.heading_rad)
+            assert raster.is_free_point(x, y, clearance_m=0.3), (world.name, d)

@@ -32,7 +32,9 @@ per step (defaults 1.0 per m^2, 0.1 per m, 5.0 per collision); the terms are in
 ## Episode end
 * Terminated: the occupied map check (thesis 3.5.2.5) says the map is closed, or no
   unsearched area is reachable (no frontier cell within 1 m of the free space the robot can
-  reach). ``info["termination"]`` says which.
+  reach). ``info["termination"]`` says which. ``stop_on=("no_frontier",)`` explores on
+  after the thesis's check closes (the check passes with up to 15 % of the outline open,
+  e.g. a door to an unseen room); ``info["occupied_check"]`` still reports it.
 * Truncated: the step limit (``max_episode_steps``, 60 for the registered ids).
 
 ## Information
@@ -48,6 +50,7 @@ the reachable free area searched, from the ground truth), ``total_path_m``, ``si
 for a procedural world drawn with the env's ``np_random`` at every reset. ``fidelity``:
 ``"full"`` or ``"fast"`` (see :mod:`reflex_gym.robot_system`). ``map_size_cells``,
 ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
+``stop_on`` (default both conditions);
 ``render_mode``: ``"rgb_array"`` (:meth:`render` returns the picture) or ``"human"`` (a
 matplotlib window, updated at every reset and step; needs ``pip install "reflex-gym[plot]"``
 and a display).
@@ -66,7 +69,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..occupancy import FREE, UNKNOWN, CoverageEvaluator
+from ..occupancy import FREE, OCCUPIED, UNKNOWN, CoverageEvaluator
 from ..raster import rasterize_world
 from ..robot import RobotParameters
 from ..robot_system import RobotSystem
@@ -75,7 +78,10 @@ from ..world import World
 from ..world_generate import WORLD_KINDS, generate_world
 from ..worlds import DEFAULT_WORLD, load_world
 
-__all__ = ["ExploreEnv"]
+__all__ = ["STOP_CONDITIONS", "ExploreEnv"]
+
+#: what may end an episode (``stop_on``): the thesis's check, and no frontier left
+STOP_CONDITIONS = ("occupied_map_check", "no_frontier")
 
 
 class ExploreEnv(gym.Env):
@@ -96,6 +102,7 @@ class ExploreEnv(gym.Env):
         stop_s: float = 5.0,
         params: RobotParameters | None = None,
         render_mode: str | None = None,
+        stop_on: tuple[str, ...] = STOP_CONDITIONS,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -103,6 +110,12 @@ class ExploreEnv(gym.Env):
             )
         self.render_mode = render_mode
         self._window = None
+        stop_on = tuple(stop_on)
+        if not stop_on or any(c not in STOP_CONDITIONS for c in stop_on):
+            raise ValueError(
+                f"stop_on must be a non-empty subset of {STOP_CONDITIONS}, got {stop_on!r}"
+            )
+        self.stop_on = stop_on
         if render_mode == "human":
             try:
                 import matplotlib  # noqa: F401 - only checked here, used in render()
@@ -209,9 +222,9 @@ class ExploreEnv(gym.Env):
         reward = float(sum(terms.values()))
         check = stats["check"]
         termination = ""
-        if check.complete:
+        if check.complete and "occupied_map_check" in self.stop_on:
             termination = "occupied map check: " + check.reason
-        elif not stats["frontier_reachable"]:
+        elif not stats["frontier_reachable"] and "no_frontier" in self.stop_on:
             termination = "no reachable unsearched area left"
         info = self._info(report, new, terms, termination, check, stats["coverage"])
         if self.render_mode == "human":
@@ -236,16 +249,32 @@ class ExploreEnv(gym.Env):
         return float(np.count_nonzero(grid.cells[rows, cols] == FREE)) * self.map_resolution_m**2
 
     def _frontier_reachable(self) -> bool:
-        """Is any frontier cell (FREE next to UNKNOWN) within 1 m of the free space the robot
-        can reach? Computed on the known part of the map."""
+        """Is any frontier (FREE next to UNKNOWN, in clusters of at least 30 cm, unseen specks
+        inside free space ignored) within 1 m of the free space the robot can reach?
+        Computed on the known part of the map."""
         grid = self.system.grid
         rows, cols = grid.known_window(margin_cells=int(math.ceil(1.0 / self.map_resolution_m)) + 2)
         cells = grid.cells[rows, cols]
-        free = cells == FREE
-        near_unknown = (
-            cv2.dilate((cells == UNKNOWN).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-        )
+        # unseen specks inside free space (diverging beams leave them) are not frontiers:
+        # a 3x3 closing of the free cells fills them, as for the clearance map
+        free = (
+            cv2.morphologyEx(
+                (cells == FREE).astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)
+            )
+            > 0
+        ) & (cells != OCCUPIED)
+        unknown = (cells == UNKNOWN) & ~free
+        near_unknown = cv2.dilate(unknown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
         frontier = free & near_unknown
+        if not frontier.any():
+            return False
+        # clusters shorter than 30 cm (a corner's shadow, a gap between wall pixels) do not count
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(
+            frontier.astype(np.uint8), connectivity=8
+        )
+        min_cells = int(math.ceil(0.30 / self.map_resolution_m))
+        big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_cells) + 1
+        frontier = np.isin(labels, big)
         if not frontier.any():
             return False
         ok = (self.system.clearance()[rows, cols] >= self.params.width_m / 2).astype(np.uint8)
