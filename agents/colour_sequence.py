@@ -39,7 +39,7 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
 * *A point the robot cannot stand on*: the env takes targets only in known free space with
   room for the body. When the thesis's point is not such a target, the nearest one within
   ``nudge_m`` (0.5 m) of it is taken; when there is none, the next nearest unsearched point
-  is tried (up to ``max_candidates``).
+  more than ``nudge_m`` from the failed ones is tried (up to ``max_candidates``).
 * *The list is not mirror-symmetric*: Black-White-Gray is matched but Gray-White-Black is
   not, so with the scans running left to right and top to bottom, an unsearched area to the
   left of (or above) a white run that ends at a wall is never found: the thesis planner stops
@@ -155,7 +155,8 @@ class ColourSequenceAgent(MapAgent):
         r_in_max_m: the largest ``r_in`` (thesis: 20 cm).
         square_side_m: side of the squares whose white pixels are counted.
         nudge_m: how far from the thesis's point a valid target may be taken.
-        max_candidates: unsearched points tried per decision, nearest first.
+        max_candidates: unsearched points tried per decision, nearest first (points within
+            ``nudge_m`` of one that failed are skipped without counting).
         blacklist_radius_m: unsearched points this close to a skipped one are skipped too.
         min_white_run_px: shorter white runs do not count as white.
         sequences: the colour sequences (default: the thesis's four).
@@ -282,16 +283,22 @@ class ColourSequenceAgent(MapAgent):
                     <= self.blacklist_radius_m
                 ).any(axis=1)
                 d = np.where(near_bl, np.inf, d)
-            order = np.argsort(d, kind="stable")[: self.max_candidates]
+            order = np.argsort(d, kind="stable")
+            failed: list[tuple[float, float]] = []
+            tried = 0
             for i in order:
-                if not np.isfinite(d[i]):
+                if not np.isfinite(d[i]) or tried >= self.max_candidates:
                     break
                 b = (float(xy[i, 0]), float(xy[i, 1]))
+                if any(math.hypot(b[0] - f[0], b[1] - f[1]) <= self.nudge_m for f in failed):
+                    continue  # a neighbour of a point that just failed fails the same way
+                tried += 1
                 point, how = self.observation_point(reach, b)
                 target = (
                     point if reach.is_target(*point) else reach.nearest_target(*point, self.nudge_m)
                 )
                 if target is None:
+                    failed.append(b)
                     continue
                 if any(
                     math.hypot(b[0] - c[0], b[1] - c[1]) <= self.blacklist_radius_m

@@ -41,16 +41,22 @@ def clearance_from_cells(
     """:func:`clearance_map` of a bare (H, W) uint8 map in the three values (0 / 128 / 255),
     for code that sees only an observation. ``window`` limits the work to the known part
     (:func:`known_window`, computed when not given)."""
-    out = np.zeros(cells.shape, dtype=np.float32)
     rows, cols = known_window(cells, 3) if window is None else window
     sub = cells[rows, cols]
     free = (sub == FREE).astype(np.uint8)
     if not free.any():
-        return out
+        return np.zeros(cells.shape, dtype=np.float32)
     closed = cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-    passable = ((closed > 0) & (sub != OCCUPIED)).astype(np.uint8)
-    dist = cv2.distanceTransform(passable, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    out[rows, cols] = np.maximum(dist - 0.5, 0.0) * resolution_m
+    closed[sub == OCCUPIED] = 0  # passable: closed free space, never an occupied cell
+    dist = cv2.distanceTransform(closed, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    # centre-to-centre distance minus half a cell, in metres (in place: these are big arrays)
+    dist -= 0.5
+    np.maximum(dist, 0.0, out=dist)
+    dist *= resolution_m
+    if sub.shape == cells.shape:
+        return dist
+    out = np.zeros(cells.shape, dtype=np.float32)
+    out[rows, cols] = dist
     return out
 
 

@@ -84,6 +84,25 @@ __all__ = ["STOP_CONDITIONS", "ExploreEnv"]
 STOP_CONDITIONS = ("occupied_map_check", "no_frontier")
 
 
+def _without_obstacle_interiors(unknown: np.ndarray, occupied: np.ndarray) -> np.ndarray:
+    """``unknown`` without the enclosed unknown regions whose border is at least half black:
+    the inside of an obstacle, which no one can see, and whose faces grazing beams leave
+    with holes."""
+    n, labels = cv2.connectedComponents(unknown.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return unknown
+    # the label of the unknown region each known cell touches (the largest, if several)
+    touching = cv2.dilate(labels.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int64)
+    border = (~unknown) & (touching > 0)
+    total = np.bincount(touching[border], minlength=n)
+    black = np.bincount(touching[border & occupied], minlength=n)
+    edge_labels = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    interior = (black >= 0.5 * np.maximum(total, 1)) & (total > 0)
+    interior[0] = False
+    interior[edge_labels] = False  # regions reaching the window's edge lead outside
+    return unknown & ~interior[labels]
+
+
 class ExploreEnv(gym.Env):
     """See the module docstring (the env's spec)."""
 
@@ -263,7 +282,7 @@ class ExploreEnv(gym.Env):
             )
             > 0
         ) & (cells != OCCUPIED)
-        unknown = (cells == UNKNOWN) & ~free
+        unknown = _without_obstacle_interiors((cells == UNKNOWN) & ~free, cells == OCCUPIED)
         near_unknown = cv2.dilate(unknown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
         frontier = free & near_unknown
         if not frontier.any():
