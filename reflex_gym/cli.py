@@ -9,6 +9,7 @@ Subcommands (``reflex COMMAND --help`` for each):
 * ``reflex world place WORLD --out world.yaml``: place reflectors automatically.
 * ``reflex scan WORLD --pose X Y THETA --out scan.png``: one simulated S300 scan.
 * ``reflex explore [--world W] [--agent A]``: explore a world end to end (the main job).
+* ``reflex train`` / ``reflex evaluate``: learned explorers (:mod:`train`).
 * ``reflex map [WORLD] --out DIR``: scans at the world's reference poses into an occupancy map.
 * ``reflex localize [WORLD]``: the thesis's localization resolution experiment (Table 4.1).
 * ``reflex s300 record|decode|view``: bring-up tools for a real scanner.
@@ -446,6 +447,10 @@ def _parser() -> argparse.ArgumentParser:
     from hardware.s300.cli import add_parser as add_s300_parser
 
     add_s300_parser(sub)
+
+    from train.cli import add_parsers as add_train_parsers
+
+    add_train_parsers(sub)
 
     ex = sub.add_parser(
         "explore",

@@ -14,13 +14,31 @@ from reflex_gym.occupancy import OccupancyGrid
 def test_reflex_explore_writes_every_output_and_prints_the_step_table(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(
-        ["explore", "--world", "thesis-room", "--fidelity", "fast", "--out", str(out), "--max-steps", "4"]
+        [
+            "explore",
+            "--world",
+            "thesis-room",
+            "--fidelity",
+            "fast",
+            "--out",
+            str(out),
+            "--max-steps",
+            "4",
+        ]
     )
     assert code == 0
     printed = capsys.readouterr().out
     assert "step  pose x, y (m), heading (deg)" in printed and "stopped:" in printed
     summary = json.loads((out / "summary.json").read_text())
-    for name in ("steps.csv", "map.png", "map.pgm", "map.yaml", "trajectory.png", "map_vs_truth.png", "explore.mp4"):
+    for name in (
+        "steps.csv",
+        "map.png",
+        "map.pgm",
+        "map.yaml",
+        "trajectory.png",
+        "map_vs_truth.png",
+        "explore.mp4",
+    ):
         assert (out / name).stat().st_size > 100, name
     rows = list(csv.DictReader(open(out / "steps.csv")))
     assert len(rows) == summary["steps"] + 1 and rows[0]["step"] == "0"

@@ -45,12 +45,14 @@ the reachable free area searched, from the ground truth), ``total_path_m``, ``si
 ``termination``.
 
 ## Arguments
-``world``: a built-in name, a world file, a ROS map ``.yaml``, a :class:`World`, or
+``world``: a built-in name, a world file, a ROS map ``.yaml``, a :class:`World`, a list of
+:class:`World` (one after the other, an episode each: a fixed evaluation suite), or
 ``"generate:rooms"`` / ``"generate:corridor"`` / ``"generate:obstacles"`` / ``"generate:any"``
 for a procedural world drawn with the env's ``np_random`` at every reset. ``fidelity``:
 ``"full"`` or ``"fast"`` (see :mod:`reflex_gym.robot_system`). ``map_size_cells``,
 ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
-``stop_on`` (default both conditions);
+``stop_on`` (default both conditions); ``world_seeds``: the range ``[low, high)`` generated
+worlds' seeds are drawn from (keep training and held-out worlds apart);
 ``render_mode``: ``"rgb_array"`` (:meth:`render` returns the picture) or ``"human"`` (a
 matplotlib window, updated at every reset and step; needs ``pip install "reflex-gym[plot]"``
 and a display).
@@ -122,6 +124,7 @@ class ExploreEnv(gym.Env):
         params: RobotParameters | None = None,
         render_mode: str | None = None,
         stop_on: tuple[str, ...] = STOP_CONDITIONS,
+        world_seeds: tuple[int, int] = (0, 2**31 - 1),
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -135,6 +138,12 @@ class ExploreEnv(gym.Env):
                 f"stop_on must be a non-empty subset of {STOP_CONDITIONS}, got {stop_on!r}"
             )
         self.stop_on = stop_on
+        lo, hi = (int(v) for v in world_seeds)
+        if not 0 <= lo < hi:
+            raise ValueError(
+                f"world_seeds must be (low, high) with 0 <= low < high, got {world_seeds!r}"
+            )
+        self.world_seeds = (lo, hi)
         if render_mode == "human":
             try:
                 import matplotlib  # noqa: F401 - only checked here, used in render()
@@ -144,7 +153,13 @@ class ExploreEnv(gym.Env):
                 ) from exc
         self._world_spec = world
         self._fixed_world = None
-        if isinstance(world, World):
+        self._world_cycle: list[World] | None = None
+        if isinstance(world, (list, tuple)):
+            if not world or not all(isinstance(w, World) for w in world):
+                raise ValueError("a world list must hold World objects")
+            self._world_cycle = list(world)
+            self._cycle_index = -1
+        elif isinstance(world, World):
             self._fixed_world = world
         elif isinstance(world, str) and world.startswith("generate:"):
             kind = world.split(":", 1)[1]
@@ -179,12 +194,16 @@ class ExploreEnv(gym.Env):
     def _draw_world(self) -> World:
         if self._fixed_world is not None:
             return self._fixed_world
+        if self._world_cycle is not None:
+            self._cycle_index = (self._cycle_index + 1) % len(self._world_cycle)
+            return self._world_cycle[self._cycle_index]
         kind = self._world_spec.split(":", 1)[1]
         if kind == "any":
             kind = WORLD_KINDS[int(self.np_random.integers(len(WORLD_KINDS)))]
         # fast fidelity does not localize: the reflectors (costly to place) are not needed
+        lo, hi = self.world_seeds
         return generate_world(
-            kind, int(self.np_random.integers(0, 2**31 - 1)), place=self.fidelity == "full"
+            kind, int(self.np_random.integers(lo, hi)), place=self.fidelity == "full"
         )
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

@@ -1,0 +1,136 @@
+import csv
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("stable_baselines3")
+
+from agents import ColourSequenceAgent, RandomAgent
+from agents.learned import (
+    ModelLoadError,
+    PolicyInterface,
+    load_learned_agent,
+    shipped_model_dir,
+)
+from reflex_gym.cli import main
+from train.envs import HELD_OUT_SEED0, TRAIN_SEEDS, make_training_env, suite_worlds
+from train.evaluation import evaluate
+from train.training import TrainConfigError, load_hyperparams
+
+
+def test_hyperparams_come_from_yaml_with_overrides():
+    hp = load_hyperparams("ppo", overrides=["reward.path_weight=0.2", "n_steps=32"])
+    assert hp["reward"]["path_weight"] == 0.2 and hp["n_steps"] == 32
+    assert hp["interface"]["snap"] == "frontier"
+    with pytest.raises(TrainConfigError, match="no hyperparameter file"):
+        load_hyperparams("ddpg")
+    with pytest.raises(TrainConfigError, match="KEY=VALUE"):
+        load_hyperparams("ppo", overrides=["oops"])
+
+
+def test_training_and_held_out_worlds_never_meet():
+    assert TRAIN_SEEDS[1] <= HELD_OUT_SEED0
+    names = [w.name for w in suite_worlds("heldout")]
+    assert len(names) == 30 and len(set(names)) == 30
+    assert all(int(n.rsplit("-", 1)[1]) >= HELD_OUT_SEED0 for n in names)
+
+
+def test_policy_interface_observation_and_snapped_actions():
+    interface = PolicyInterface()
+    env = make_training_env({"world": "thesis-room", "fidelity": "fast"}, interface, {}, 5)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert obs["map"].shape == (2, 64, 64)
+    # the egocentric channel: the robot stands in free space at the centre
+    assert obs["map"][0, 30:34, 30:34].mean() > 200
+    _, reward, _, _, info = env.step(np.zeros(2, np.float32))
+    # action 0 names the robot's own position: snapped to the nearest frontier goal, a move
+    assert info["snap"] == "snapped to a frontier goal" and info["reached"]
+    assert reward > 0  # coverage gained outweighs the metres
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan, 0.0], np.float32))
+
+
+def test_train_smoke_saves_reloads_and_evaluates(tmp_path):
+    run = tmp_path / "run"
+    code = main(
+        [
+            "train", "--steps", "128", "--n-envs", "1", "--out", str(run), "--no-progress",
+            "--set", "n_steps=64", "--set", "batch_size=32", "--set", "n_epochs=1",
+            "--set", "eval.every_steps=64", "--set", "eval.episodes=1", "--set", "eval.suite=smoke",
+            "--set", "max_episode_steps=3",
+        ]
+    )  # fmt: skip
+    assert code == 0
+    for name in ("config.yaml", "model.zip", "best_model.zip", "evaluations.npz"):
+        assert (run / name).is_file(), name
+    assert list((run / "checkpoints").glob("ppo_*_steps.zip"))
+    assert list((run / "tb").iterdir())
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    assert config["algo"] == "ppo" and config["timesteps"] >= 128 and "train" in config["command"]
+    assert config["hyperparams"]["n_steps"] == 64 and config["interface"]["size"] == 64
+    agent = load_learned_agent(run)
+    # resume continues from the checkpoint
+    ckpt = sorted((run / "checkpoints").glob("*.zip"))[0]
+    assert main(["train", "--steps", "64", "--n-envs", "1", "--out", str(tmp_path / "r2"),
+                 "--no-progress", "--resume", str(ckpt), "--set", "n_steps=64",
+                 "--set", "eval.suite=smoke", "--set", "eval.episodes=1",
+                 "--set", "max_episode_steps=3"]) == 0  # fmt: skip
+    assert yaml.safe_load((tmp_path / "r2" / "config.yaml").read_text())["resumed_from"] == str(
+        ckpt
+    )
+    result = evaluate({"learned": agent}, "smoke", tmp_path / "eval", max_steps=2)
+    assert len(result["episodes"]["learned"]) == 2
+    assert (tmp_path / "eval" / "evaluation.md").exists()
+
+
+def test_evaluate_metrics_tables_and_plots(tmp_path):
+    agents = {"reference": ColourSequenceAgent(), "random": RandomAgent(seed=0)}
+    result = evaluate(agents, "smoke", tmp_path, max_steps=4)
+    for name in (
+        "evaluation.md",
+        "evaluation.csv",
+        "episodes.csv",
+        "coverage_vs_path.png",
+        "trajectories.png",
+    ):
+        assert (tmp_path / name).stat().st_size > 100, name
+    for eps in result["episodes"].values():
+        for e in eps:
+            t90, t95, t99 = e["T90_m"], e["T95_m"], e["T99_m"]
+            assert t90 <= t95 <= t99  # inf when never reached
+            assert 0.0 <= e["coverage"] <= 1.0 and e["collisions"] == 0
+            if math.isfinite(t95):
+                assert e["curve"][e["T95_steps"], 3] >= 0.95
+    rows = list(csv.DictReader(open(tmp_path / "episodes.csv")))
+    assert len(rows) == 4
+    assert "| reference |" in (tmp_path / "evaluation.md").read_text()
+
+
+def test_unreadable_models_name_the_file(tmp_path):
+    bad = tmp_path / "m.zip"
+    bad.write_bytes(b"junk")
+    with pytest.raises(ModelLoadError, match="not a zip"):
+        load_learned_agent(bad)
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "ok.zip", "w") as z:
+        z.writestr("data", "{}")
+    with pytest.raises(ModelLoadError, match=r"config\.yaml"):
+        load_learned_agent(tmp_path / "ok.zip")
+    (tmp_path / "config.yaml").write_text("algo: ppo\ninterface: {size: 10}\n")
+    with pytest.raises(ModelLoadError, match="size must be >= 36"):
+        load_learned_agent(tmp_path / "ok.zip")
+
+
+@pytest.mark.skipif(
+    not (shipped_model_dir() / "config.yaml").exists(), reason="no shipped policy yet"
+)
+def test_the_shipped_policy_loads_and_explores_one_episode(tmp_path):
+    code = main(["explore", "--agent", "learned", "--world", "thesis-room", "--fidelity", "fast",
+                 "--out", str(tmp_path), "--max-steps", "6"])  # fmt: skip
+    assert code == 0
+    summary = yaml.safe_load((tmp_path / "summary.json").read_text())
+    assert summary["coverage"] > 0.9 and summary["collisions"] == 0

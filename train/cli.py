@@ -1,0 +1,98 @@
+"""``reflex train`` and ``reflex evaluate`` (also ``python -m train train|evaluate``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["add_parsers", "main"]
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from .training import train
+
+    out = train(
+        args.algo,
+        out_dir=args.out,
+        env_id=args.env,
+        hyperparams=args.hyperparams,
+        overrides=args.set,
+        n_timesteps=args.steps,
+        n_envs=args.n_envs,
+        seed=args.seed,
+        resume=args.resume,
+        progress_bar=not args.no_progress,
+        command=["reflex", *sys.argv[1:]] if Path(sys.argv[0]).name == "reflex" else sys.argv,
+    )
+    print(
+        f"wrote {out}/: config.yaml, model.zip, best_model.zip, checkpoints/, tb/ (tensorboard --logdir {out}/tb)"
+    )
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from reflex_gym.cli import _make_agent
+
+    from .evaluation import evaluate, markdown_table
+
+    agents = {spec: _make_agent(spec, 0.05, args.seed) for spec in args.agents}
+    result = evaluate(
+        agents,
+        args.suite,
+        args.out,
+        fidelity=args.fidelity,
+        until=args.until,
+        max_steps=args.max_steps,
+        seed=args.seed,
+    )
+    print(markdown_table(result))
+    print(
+        f"\nwrote {args.out}/: evaluation.md, evaluation.csv, episodes.csv, coverage_vs_path.png, trajectories.png"
+    )
+    return 0
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    """Add ``train`` and ``evaluate`` to a subcommand parser."""
+    from .envs import SUITES
+    from .training import DEFAULT_ENV_ID
+
+    tr = sub.add_parser(
+        "train",
+        help="train a learned explorer with Stable-Baselines3 (needs the train extra)",
+        description="Hyperparameters come from train/hyperparams/ALGO.yml, keyed by env id.",
+    )
+    tr.add_argument("--algo", default="ppo", help="an SB3 algorithm by name (default ppo)")
+    tr.add_argument("--env", default=DEFAULT_ENV_ID, help=f"env id (default {DEFAULT_ENV_ID})")
+    tr.add_argument("--hyperparams", default=None, help="a hyperparameter YAML file")
+    tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a hyperparameter (YAML value, dotted keys), repeatable")  # fmt: skip
+    tr.add_argument("--steps", type=int, default=None, help="total env steps (default: the file's)")
+    tr.add_argument("--n-envs", type=int, default=None, help="env processes (default: the file's)")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--resume", default=None, help="continue from this checkpoint or model .zip")
+    tr.add_argument("--out", default="out/train/run", help="run folder (default out/train/run)")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.set_defaults(func=_cmd_train)
+
+    ev = sub.add_parser(
+        "evaluate",
+        help="score agents on a world suite: coverage, T90/T99, path, collisions; tables and plots",
+    )
+    ev.add_argument("agents", nargs="+",
+                    help="reference, frontier, random, learned, or model paths")  # fmt: skip
+    ev.add_argument("--suite", default="heldout", choices=sorted(SUITES))
+    ev.add_argument("--fidelity", choices=("full", "fast"), default="fast")
+    ev.add_argument("--until", choices=("closed", "explored"), default="closed")
+    ev.add_argument("--max-steps", type=int, default=60)
+    ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
+    ev.set_defaults(func=_cmd_evaluate)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m train train|evaluate ...``: the same as ``reflex train|evaluate``."""
+    from reflex_gym.cli import main as reflex_main
+
+    return reflex_main(argv)

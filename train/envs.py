@@ -1,0 +1,158 @@
+"""The envs learned explorers train and are evaluated on.
+
+* :class:`PolicyInterfaceWrapper`: the env as a policy sees it through a
+  :class:`agents.learned.PolicyInterface` (egocentric + global map images, normalised pose;
+  actions relative to the robot, snapped to a frontier goal).
+* :class:`CoverageReward`: the training reward, ``coverage_weight * (coverage gain) -
+  path_weight * metres - collision_penalty * collisions``, with the episode ending once
+  ``done_at`` of the reachable free area is searched. Coverage is the ground truth's share
+  (the reward may use what the policy cannot see); it aims at the evaluation's measure,
+  metres driven to 95 % coverage, and is independent of the world's size, unlike the env's
+  area reward.
+* World suites: ``TRAIN_SEEDS`` for training worlds and named held-out suites of generated
+  worlds (:func:`suite_worlds`) whose seeds training never draws.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from agents.learned import PolicyInterface
+from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.robot import RobotParameters
+from reflex_gym.world import World
+from reflex_gym.world_generate import WORLD_KINDS, generate_world
+from reflex_gym.worlds import load_world
+
+__all__ = [
+    "HELD_OUT_SEED0",
+    "SUITES",
+    "TRAIN_SEEDS",
+    "CoverageReward",
+    "PolicyInterfaceWrapper",
+    "make_training_env",
+    "suite_worlds",
+]
+
+#: generated worlds for training draw their seeds from this range
+TRAIN_SEEDS = (0, 900_000)
+#: held-out suites use seeds from here on (never drawn in training)
+HELD_OUT_SEED0 = 900_000
+
+#: named world suites: (kind or built-in name, number of worlds or None for a built-in)
+SUITES: dict[str, list[tuple[str, int | None]]] = {
+    "heldout": [(k, 10) for k in WORLD_KINDS],  # 30 generated worlds
+    "heldout-small": [(k, 3) for k in WORLD_KINDS],  # 9, for the evaluation during training
+    "smoke": [("rooms", 1), ("obstacles", 1)],
+    "thesis": [("thesis-corridor", None), ("thesis-room", None), ("thesis-obstacles", None)],
+}
+
+
+def suite_worlds(name: str, reflectors: bool = False) -> list[World]:
+    """The worlds of a named suite (:data:`SUITES`), always the same ones."""
+    if name not in SUITES:
+        raise ValueError(f"unknown world suite {name!r}; available: {', '.join(SUITES)}")
+    out = []
+    for kind, n in SUITES[name]:
+        if n is None:
+            out.append(load_world(kind))
+        else:
+            out += [generate_world(kind, HELD_OUT_SEED0 + i, place=reflectors) for i in range(n)]
+    return out
+
+
+class PolicyInterfaceWrapper(gym.Wrapper):
+    """The env seen through a :class:`PolicyInterface`; ``info["target_m"]`` is the snapped
+    target, ``info["policy_point_m"]`` the point the policy named."""
+
+    def __init__(
+        self, env: gym.Env, interface: PolicyInterface, params: RobotParameters | None = None
+    ) -> None:
+        super().__init__(env)
+        self.interface = interface
+        self.params = params or RobotParameters()
+        self.observation_space = interface.observation_space()
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self._raw: dict[str, np.ndarray] | None = None
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._raw = obs
+        return self.interface.observe(obs), info
+
+    def step(self, action):
+        if self._raw is None:
+            raise RuntimeError("call reset() before step()")
+        target, wanted, how = self.interface.target(self._raw, action, self.params)
+        obs, reward, terminated, truncated, info = self.env.step(
+            self.interface.env_action(self._raw, target)
+        )
+        self._raw = obs
+        info = {**info, "policy_point_m": wanted, "snap": how}
+        return self.interface.observe(obs), reward, terminated, truncated, info
+
+
+class CoverageReward(gym.Wrapper):
+    """The training reward and the end at ``done_at`` coverage (module docstring)."""
+
+    def __init__(
+        self,
+        env: gym.Env,
+        coverage_weight: float = 10.0,
+        path_weight: float = 0.05,
+        collision_penalty: float = 1.0,
+        done_at: float = 0.95,
+    ) -> None:
+        super().__init__(env)
+        self.coverage_weight = coverage_weight
+        self.path_weight = path_weight
+        self.collision_penalty = collision_penalty
+        self.done_at = done_at
+        self._coverage = 0.0
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._coverage = float(info["coverage"])
+        return obs, info
+
+    def step(self, action):
+        obs, _, terminated, truncated, info = self.env.step(action)
+        gain = float(info["coverage"]) - self._coverage
+        self._coverage = float(info["coverage"])
+        reward = (
+            self.coverage_weight * gain
+            - self.path_weight * float(info["path_length_m"])
+            - self.collision_penalty * float(info["collisions"])
+        )
+        if self._coverage >= self.done_at:
+            terminated = True
+            info = {
+                **info,
+                "termination": info["termination"] or f"{100 * self.done_at:.0f} % searched",
+            }
+        return obs, reward, terminated, truncated, info
+
+
+def make_training_env(
+    env_kwargs: dict[str, Any],
+    interface: PolicyInterface,
+    reward_kwargs: dict[str, Any] | None = None,
+    max_episode_steps: int = 30,
+    world: str | World | None = None,
+) -> gym.Env:
+    """One training (or evaluation) env: :class:`ExploreEnv` (``env_kwargs``; generated
+    worlds from :data:`TRAIN_SEEDS` unless ``world`` is given), the step limit, the reward,
+    and the policy interface."""
+    kwargs = dict(env_kwargs)
+    if world is not None:
+        kwargs["world"] = world
+    kwargs.setdefault("world_seeds", TRAIN_SEEDS)
+    if "stop_on" in kwargs:
+        kwargs["stop_on"] = tuple(kwargs["stop_on"])
+    env: gym.Env = ExploreEnv(**kwargs)
+    env = gym.wrappers.TimeLimit(env, max_episode_steps=max_episode_steps)
+    env = CoverageReward(env, **(reward_kwargs or {}))
+    return PolicyInterfaceWrapper(env, interface)

@@ -1,0 +1,248 @@
+"""Scoring agents on a world suite (``reflex evaluate``).
+
+Every agent runs one episode on every world of a named suite (:data:`train.envs.SUITES`),
+with fixed seeds, in the env an explorer meets at deployment: :class:`ExploreEnv` with the
+default ending (the thesis's occupied map check or no reachable unsearched area; ``until=
+"explored"``: only the latter) and a step limit. Measured per episode, from the ground truth:
+
+* coverage (share of the reachable free area searched) after each step, so coverage after
+  k steps and after d metres;
+* T_90 / T_99: steps, metres and simulated seconds until 90 % / 99 % coverage (``inf`` when
+  never reached), and the same for 95 % (the shipped policy's target measure);
+* final coverage, success of the occupied map check, path length, collisions, planner time
+  per decision (wall clock).
+
+Writes ``evaluation.md`` and ``evaluation.csv`` (a row per agent, medians over the worlds,
+with quartiles), ``episodes.csv`` (a row per agent and world), ``coverage_vs_path.png``
+(median coverage against metres driven per agent, with the interquartile band) and
+``trajectories.png`` (one world's paths, one panel per agent).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reflex_gym.envs.explore import STOP_CONDITIONS, ExploreEnv
+
+from .envs import suite_worlds
+
+__all__ = ["COVERAGE_LEVELS", "evaluate", "run_episode"]
+
+COVERAGE_LEVELS = (0.90, 0.95, 0.99)
+
+
+def run_episode(env: ExploreEnv, agent: Any, seed: int, max_steps: int) -> dict[str, Any]:
+    """One episode; the per-step curve and the totals."""
+    obs, info = env.reset(seed=seed)
+    curve = [(0, info["total_path_m"], info["sim_time_s"], info["coverage"])]
+    planner = []
+    collisions = int(info["collisions"])
+    end = "step limit"
+    closed = False
+    for k in range(max_steps):
+        t = time.perf_counter()
+        action, _ = agent.predict(obs, None, np.array([k == 0]), True)
+        planner.append(time.perf_counter() - t)
+        obs, _, terminated, truncated, info = env.step(action)
+        collisions += int(info["collisions"])
+        closed = closed or info["occupied_check"].startswith("closed")
+        curve.append((k + 1, info["total_path_m"], info["sim_time_s"], info["coverage"]))
+        if terminated or truncated:
+            end = info["termination"] or "truncated"
+            break
+    arr = np.array(curve, dtype=float)
+    out: dict[str, Any] = {
+        "world": env.world.name,
+        "steps": int(arr[-1, 0]),
+        "path_m": float(arr[-1, 1]),
+        "sim_s": float(arr[-1, 2]),
+        "coverage": float(arr[-1, 3]),
+        "map_closed": closed,
+        "end": end,
+        "collisions": collisions,
+        "planner_ms_p50": 1e3 * float(np.median(planner)) if planner else math.nan,
+        "planner_ms": [1e3 * p for p in planner],
+        "curve": arr,
+        "trajectory": list(env.trajectory),
+        "render": env.render_trajectory() if env.render_mode == "rgb_array" else None,
+    }
+    for level in COVERAGE_LEVELS:
+        hit = np.flatnonzero(arr[:, 3] >= level)
+        tag = f"T{int(round(100 * level))}"
+        if len(hit):
+            i = hit[0]
+            out[f"{tag}_steps"], out[f"{tag}_m"], out[f"{tag}_s"] = (
+                int(arr[i, 0]),
+                float(arr[i, 1]),
+                float(arr[i, 2]),
+            )
+        else:
+            out[f"{tag}_steps"] = out[f"{tag}_m"] = out[f"{tag}_s"] = math.inf
+    return out
+
+
+def _coverage_at(curve: np.ndarray, column: int, x: float) -> float:
+    """Coverage once ``column`` (0 steps, 1 metres) reached ``x`` (the last value before)."""
+    ok = np.flatnonzero(curve[:, column] <= x + 1e-9)
+    return float(curve[ok[-1], 3]) if len(ok) else 0.0
+
+
+def _quartiles(values: list[float]) -> tuple[float, float, float]:
+    """25th, 50th, 75th percentiles; with ``inf`` (never reached) among the values, taken
+    from the data without interpolating (so a median may be ``inf``, never NaN)."""
+    a = np.asarray(values, dtype=float)
+    method = "linear" if np.isfinite(a).all() else "inverted_cdf"
+    return tuple(float(np.percentile(a, q, method=method)) for q in (25, 50, 75))  # type: ignore[return-value]
+
+
+def evaluate(
+    agents: dict[str, Any],
+    suite: str,
+    out_dir: str | Path | None,
+    *,
+    fidelity: str = "fast",
+    until: str = "closed",
+    max_steps: int = 60,
+    seed: int = 0,
+    k_steps: tuple[int, ...] = (1, 3, 5, 10),
+    d_metres: tuple[float, ...] = (10.0, 25.0, 50.0),
+) -> dict[str, Any]:
+    """Run every agent on ``suite``; write the tables and plots to ``out_dir`` (if given)."""
+    worlds = suite_worlds(suite, reflectors=fidelity == "full")
+    stop_on = ("no_frontier",) if until == "explored" else STOP_CONDITIONS
+    episodes: dict[str, list[dict[str, Any]]] = {}
+    for name, agent in agents.items():
+        episodes[name] = []
+        for i, world in enumerate(worlds):
+            env = ExploreEnv(world, fidelity=fidelity, render_mode="rgb_array", stop_on=stop_on)
+            episodes[name].append(run_episode(env, agent, seed + i, max_steps))
+    summary = {}
+    for name, eps in episodes.items():
+        row: dict[str, Any] = {"agent": name, "worlds": len(eps)}
+        for k in k_steps:
+            row[f"coverage@{k} steps"] = _quartiles([_coverage_at(e["curve"], 0, k) for e in eps])
+        for d in d_metres:
+            row[f"coverage@{d:g} m"] = _quartiles([_coverage_at(e["curve"], 1, d) for e in eps])
+        for level in COVERAGE_LEVELS:
+            tag = f"T{int(round(100 * level))}"
+            for unit in ("steps", "m", "s"):
+                row[f"{tag}_{unit}"] = _quartiles([e[f"{tag}_{unit}"] for e in eps])
+            row[f"{tag}_reached"] = sum(math.isfinite(e[f"{tag}_m"]) for e in eps)
+        row["final coverage"] = _quartiles([e["coverage"] for e in eps])
+        row["map closed"] = sum(e["map_closed"] for e in eps)
+        row["path_m"] = _quartiles([e["path_m"] for e in eps])
+        row["collisions"] = sum(e["collisions"] for e in eps)
+        planner = np.concatenate([e["planner_ms"] for e in eps]) if eps else np.zeros(1)
+        row["planner ms p50"] = float(np.percentile(planner, 50))
+        row["planner ms p95"] = float(np.percentile(planner, 95))
+        summary[name] = row
+    result = {
+        "suite": suite,
+        "worlds": [w.name for w in worlds],
+        "summary": summary,
+        "episodes": episodes,
+    }
+    if out_dir is not None:
+        _write(result, Path(out_dir), fidelity, until, max_steps)
+    return result
+
+
+def _fmt(q: tuple[float, float, float], scale: float = 1.0, digits: int = 1) -> str:
+    lo, med, hi = (v * scale for v in q)
+    if not math.isfinite(med):
+        return "never"
+    hi_s = f"{hi:.{digits}f}" if math.isfinite(hi) else "inf"
+    return f"{med:.{digits}f} ({lo:.{digits}f}-{hi_s})"
+
+
+def markdown_table(result: dict[str, Any]) -> str:
+    """The summary as Markdown: medians with the interquartile range in brackets."""
+    rows = list(result["summary"].values())
+    n = len(result["worlds"])
+    lines = [
+        f"Suite `{result['suite']}`: {n} worlds; medians over the worlds (25th-75th percentile).",
+        "",
+        "| agent | final coverage % | T90 m | T95 m | T99 m | T95 steps | T95 sim s | reached 95 % | map closed | path m | collisions | planner ms p50 / p95 |",
+        "|---|---|---|---|---|---|---|---:|---:|---|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['agent']} | {_fmt(r['final coverage'], 100)} | {_fmt(r['T90_m'])} | {_fmt(r['T95_m'])} | "
+            f"{_fmt(r['T99_m'])} | {_fmt(r['T95_steps'], digits=0)} | {_fmt(r['T95_s'], digits=0)} | "
+            f"{r['T95_reached']}/{n} | {r['map closed']}/{n} | {_fmt(r['path_m'])} | {r['collisions']} | "
+            f"{r['planner ms p50']:.1f} / {r['planner ms p95']:.1f} |"
+        )
+    keys = [k for k in rows[0] if k.startswith("coverage@")] if rows else []
+    lines += ["", "| agent | " + " | ".join(keys) + " |", "|---|" + "---|" * len(keys)]
+    for r in rows:
+        lines.append(f"| {r['agent']} | " + " | ".join(_fmt(r[k], 100) for k in keys) + " |")
+    return "\n".join(lines)
+
+
+def _write(result: dict[str, Any], out: Path, fidelity: str, until: str, max_steps: int) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    md = markdown_table(result)
+    head = f"Fidelity `{fidelity}`, until `{until}`, at most {max_steps} steps.\n\n"
+    (out / "evaluation.md").write_text(head + md + "\n", encoding="utf-8")
+    rows = list(result["summary"].values())
+    with open(out / "evaluation.csv", "w", newline="", encoding="utf-8") as f:
+        fields = ["agent", "worlds"] + [k for k in rows[0] if k not in ("agent", "worlds")]
+        w = csv.writer(f)
+        w.writerow(fields)
+        for r in rows:
+            w.writerow([r[k][1] if isinstance(r[k], tuple) else r[k] for k in fields])
+    with open(out / "episodes.csv", "w", newline="", encoding="utf-8") as f:
+        cols = ["agent", "world", "steps", "path_m", "sim_s", "coverage", "map_closed", "end", "collisions",
+                "planner_ms_p50", "T90_steps", "T90_m", "T90_s", "T95_steps", "T95_m", "T95_s",
+                "T99_steps", "T99_m", "T99_s"]  # fmt: skip
+        w = csv.writer(f)
+        w.writerow(cols)
+        for name, eps in result["episodes"].items():
+            for e in eps:
+                w.writerow([name] + [e[c] for c in cols[1:]])
+    _plots(result, out)
+
+
+def _plots(result: dict[str, Any], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name, eps in result["episodes"].items():
+        top = max(e["curve"][-1, 1] for e in eps)
+        grid = np.linspace(0, max(top, 1.0), 200)
+        cov = np.array([[_coverage_at(e["curve"], 1, d) for d in grid] for e in eps])
+        med = np.median(cov, axis=0)
+        lo, hi = np.percentile(cov, 25, axis=0), np.percentile(cov, 75, axis=0)
+        (line,) = ax.plot(grid, 100 * med, label=name)
+        ax.fill_between(grid, 100 * lo, 100 * hi, color=line.get_color(), alpha=0.15)
+    ax.set_xlabel("path driven (m)")
+    ax.set_ylabel("reachable free area searched (%)")
+    ax.set_title(f"coverage against path length, suite {result['suite']} (median, 25-75 %)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out / "coverage_vs_path.png", dpi=120)
+    plt.close(fig)
+
+    names = list(result["episodes"])
+    fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 4), squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        e = result["episodes"][name][0]
+        if e["render"] is not None:
+            ax.imshow(e["render"])
+        ax.set_title(
+            f"{name}\n{e['world']}: {e['path_m']:.0f} m, {100 * e['coverage']:.0f} %", fontsize=9
+        )
+        ax.set_axis_off()
+    fig.tight_layout()
+    fig.savefig(out / "trajectories.png", dpi=110)
+    plt.close(fig)
