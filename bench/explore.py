@@ -28,7 +28,6 @@ import numpy as np
 from agents import ColourSequenceAgent, NearestFrontierAgent, RandomAgent
 from agents.colour_sequence import MIRRORED_SEQUENCES
 from reflex_gym.envs.explore import ExploreEnv
-from reflex_gym.geometry import thesis_to_pose
 from reflex_gym.rosmap import world_from_ros_map
 from reflex_gym.world_generate import WORLD_KINDS, generate_world
 from reflex_gym.worlds import load_world
