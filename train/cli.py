@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 __all__ = ["add_parsers", "main"]
 
@@ -23,7 +21,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         seed=args.seed,
         resume=args.resume,
         progress_bar=not args.no_progress,
-        command=["reflex", *sys.argv[1:]] if Path(sys.argv[0]).name == "reflex" else sys.argv,
+        command=["reflex", *args.argv],
     )
     print(
         f"wrote {out}/: config.yaml, model.zip, best_model.zip, checkpoints/, tb/ (tensorboard --logdir {out}/tb)"
