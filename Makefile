@@ -7,7 +7,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= out
 
-.PHONY: run test bench lint clean
+.PHONY: run test bench lint clean firmware
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +24,17 @@ $(VENV)/.dev: $(VENV)/.core
 run: $(VENV)/.core
 	$(BIN)/reflex explore --out $(OUT)/explore
 
-test: $(VENV)/.dev
+test: $(VENV)/.dev firmware
 	$(BIN)/python -m pytest -q
+
+# the Arduino firmware and its simavr harness (the firmware tests run against them); skipped
+# with a note when the AVR toolchain is missing (.ci/run installs it)
+firmware:
+	@if command -v avr-gcc >/dev/null 2>&1 && [ -f /usr/share/arduino/Arduino.mk ] && [ -f /usr/include/simavr/sim_avr.h ]; then \
+		$(MAKE) --no-print-directory -s -C hardware/firmware firmware harness >/dev/null; \
+	else \
+		echo "note: AVR toolchain or simavr missing, firmware tests will skip (apt-get install arduino-mk gcc-avr avr-libc arduino-core-avr libsimavr-dev libsimavrparts1 libelf-dev)"; \
+	fi
 
 bench: $(VENV)/.dev
 	$(BIN)/python -m bench
@@ -35,4 +44,4 @@ lint: $(VENV)/.dev
 	$(BIN)/ruff format --check .
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache hardware/firmware/build
