@@ -74,9 +74,10 @@ def format_step(r: StepRecord) -> str:
     target = "-" if math.isnan(r.target_x_m) else f"{r.target_x_m:6.2f},{r.target_y_m:6.2f}"
     planner = "-" if math.isnan(r.planner_ms) else f"{r.planner_ms:7.1f}"
     occupied = ("closed" if r.occupied.startswith("closed") else "open") if r.occupied else "-"
+    searched = "-" if math.isnan(r.coverage) else f"{100 * r.coverage:7.1f}%"  # no truth: robot
     return (
         f"{r.step:4d}  {r.x_m:8.2f},{r.y_m:8.2f},{r.heading_deg:8.1f}  {target:>14s}  "
-        f"{r.step_time_s:6.1f}  {planner:>7s}  {100 * r.coverage:7.1f}%  {occupied[:8]:>8s}  "
+        f"{r.step_time_s:6.1f}  {planner:>7s}  {searched:>8s}  {occupied[:8]:>8s}  "
         f"{r.reason}"
     )
 
@@ -104,6 +105,11 @@ def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray]) -> lis
     written = []
     save_image(env.render_trajectory()[..., ::-1], out / "trajectory.png")
     written.append("trajectory.png")
+    if env.ground_truth is None:  # on the robot: no ground truth to compare with
+        if frames:
+            write_video(frames, out / "explore.mp4", fps=1.0)
+            written.append("explore.mp4")
+        return written
     rows, cols = grid.known_window(margin_cells=10)
     truth = truth_in_map_cells(
         env.ground_truth,
@@ -212,6 +218,14 @@ def run_exploration(
                 break
     except KeyboardInterrupt:
         stopped = "interrupted (Ctrl-C)"
+    except Exception:
+        # a lost port, a failed scanner...: keep the map so far, then report the error
+        if csv_file is not None:
+            csv_file.close()
+            csv_file = None
+        if out is not None and env.system is not None:
+            _write_map(env, out)
+        raise
     finally:
         if csv_file is not None:
             csv_file.close()
@@ -230,7 +244,7 @@ def _summary(env: ExploreEnv, records: list[StepRecord], stopped: str, wall_s: f
     planner = [r.planner_ms for r in records if not math.isnan(r.planner_ms)]
     last = records[-1] if records else None
     return {
-        "world": env.world.name,
+        "world": env.world.name if env.world is not None else "the real world",
         "fidelity": env.fidelity,
         "steps": len(records) - 1,
         "stopped": stopped,

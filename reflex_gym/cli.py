@@ -10,6 +10,7 @@ Subcommands (``reflex COMMAND --help`` for each):
 * ``reflex scan WORLD --pose X Y THETA --out scan.png``: one simulated S300 scan.
 * ``reflex explore [--world W] [--agent A]``: explore a world end to end (the main job).
 * ``reflex train`` / ``reflex evaluate``: learned explorers (:mod:`train`).
+* ``reflex deploy`` / ``reflex rehearse`` / ``reflex emulate s300``: the robot (:mod:`hardware.cli`).
 * ``reflex map [WORLD] --out DIR``: scans at the world's reference poses into an occupancy map.
 * ``reflex localize [WORLD]``: the thesis's localization resolution experiment (Table 4.1).
 * ``reflex s300 record|decode|view``: bring-up tools for a real scanner.
@@ -451,6 +452,10 @@ def _parser() -> argparse.ArgumentParser:
     from train.cli import add_parsers as add_train_parsers
 
     add_train_parsers(sub)
+
+    from hardware.cli import add_parsers as add_hardware_parsers
+
+    add_hardware_parsers(sub)
 
     ex = sub.add_parser(
         "explore",

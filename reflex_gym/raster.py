@@ -18,7 +18,7 @@ import numpy as np
 
 from .world import World
 
-__all__ = ["DEFAULT_ROBOT_RADIUS_M", "GroundTruthRaster", "rasterize_world"]
+__all__ = ["DEFAULT_ROBOT_RADIUS_M", "GroundTruthRaster", "environment_area_m2", "rasterize_world"]
 
 #: Default radius of the circle the robot's body fits in, metres (robot parameters: issue 4).
 DEFAULT_ROBOT_RADIUS_M = 0.25
@@ -187,3 +187,12 @@ def rasterize_world(
         cv2.fillPoly(fill, polys, 1, lineType=cv2.LINE_8, shift=shift)
         grid |= fill.astype(bool)
     return GroundTruthRaster(world, resolution_m, ox, oy, grid, robot_radius_m)
+
+
+def environment_area_m2(world: World, raster: GroundTruthRaster | None = None) -> float:
+    """The area the occupied map check compares with: the world's own figure, or the free
+    area connected to the start plus the obstacles' area."""
+    if world.environment_area_m2 is not None:
+        return float(world.environment_area_m2)
+    raster = raster or rasterize_world(world)
+    return raster.free_connected_area_m2 + world.obstacle_area_m2()

@@ -85,6 +85,9 @@ class RobotSystem:
         stop_s: the thesis's 5 s stops.
         seed: seeds the scanner's noise.
         noise: the scanner's noise model.
+        base, sensor: a hardware backend (:mod:`hardware.backend`) instead of the simulated
+            base and scanner; ``world`` may then be ``None``. The same moves, stops and
+            localization run on the robot, in real time.
         map_while_moving: also map while driving (full fidelity: every scan; fast: a scan at
             the end of each stretch) and mark the swept footprint free. The thesis maps during
             its stops only; without this, the 270 degree scanner never sees the space behind
@@ -93,7 +96,7 @@ class RobotSystem:
 
     def __init__(
         self,
-        world: World,
+        world: World | None,
         *,
         fidelity: str = "full",
         params: RobotParameters | None = None,
@@ -103,6 +106,8 @@ class RobotSystem:
         seed: int | None = None,
         noise: S300NoiseModel | None = None,
         map_while_moving: bool = True,
+        base=None,
+        sensor=None,
     ) -> None:
         if fidelity not in FIDELITIES:
             raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
@@ -111,11 +116,22 @@ class RobotSystem:
         self.params = params or RobotParameters()
         self.stop_s = stop_s
         self.map_while_moving = map_while_moving
-        self.sensor = SimulatedS300(world, noise=noise, mount=self.params.sensor_mount, seed=seed)
-        self.base = SimulatedBase(
-            world, self.params, physics_dt_s=0.04 if fidelity == "full" else 0.1
-        )
-        overlaps = self.base.space.shape_query(self.base.shape)
+        if (base is None) != (sensor is None):
+            raise ValueError("give both base and sensor (a hardware backend), or neither")
+        if base is not None:
+            if fidelity != "full":
+                raise ValueError("a hardware backend needs fidelity='full' (it localizes)")
+            self.sensor, self.base = sensor, base
+        else:
+            if world is None:
+                raise ValueError("a simulated robot needs a world")
+            self.sensor = SimulatedS300(
+                world, noise=noise, mount=self.params.sensor_mount, seed=seed
+            )
+            self.base = SimulatedBase(
+                world, self.params, physics_dt_s=0.04 if fidelity == "full" else 0.1
+            )
+        overlaps = self.base.space.shape_query(self.base.shape) if base is None else []
         if overlaps:
             st = world.start_pose
             raise StartPoseError(

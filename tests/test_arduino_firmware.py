@@ -63,7 +63,7 @@ def rig():
 
 @needs_firmware
 def test_handshake_status_and_the_base_protocol(rig):
-    sim, base = rig
+    _sim, base = rig
     assert isinstance(base, Base) and base.version == "1.0"
     st = base.status()
     assert not st.left_limit and not st.right_limit and not st.centred and st.drive == 0.0

@@ -290,6 +290,11 @@ class ArduinoBase:
             f"{self._name()}: no reply to {data.decode().strip()!r} after {tries} tries"
         )
 
+    @property
+    def last_error(self) -> str:
+        """The last error the firmware reported ("" when none): "watchdog", "homing timeout"."""
+        return self._last_error
+
     # -- Base protocol ---------------------------------------------------------------------------
     def home_steering(self) -> None:
         """Start homing; ``status().homing`` until the firmware reports ``DONE H``."""

@@ -52,7 +52,10 @@ for a procedural world drawn with the env's ``np_random`` at every reset. ``fide
 ``"full"`` or ``"fast"`` (see :mod:`reflex_gym.robot_system`). ``map_size_cells``,
 ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
 ``stop_on`` (default both conditions); ``world_seeds``: the range ``[low, high)`` generated
-worlds' seeds are drawn from (keep training and held-out worlds apart);
+worlds' seeds are drawn from (keep training and held-out worlds apart); ``backend``: a
+callable returning ``(base, sensor)`` of the real robot (:mod:`hardware.backend`), with
+``environment_area_m2`` (the area the occupied map check compares with): no ground truth,
+so ``info["coverage"]`` is NaN; ``environment_area_m2`` also overrides a world's area;
 ``render_mode``: ``"rgb_array"`` (:meth:`render` returns the picture) or ``"human"`` (a
 matplotlib window, updated at every reset and step; needs ``pip install "reflex-gym[plot]"``
 and a display).
@@ -64,6 +67,7 @@ and a display).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import cv2
@@ -71,8 +75,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..occupancy import FREE, OCCUPIED, UNKNOWN, CoverageEvaluator
-from ..raster import rasterize_world
+from ..occupancy import FREE, OCCUPIED, UNKNOWN, CoverageEvaluator, CoverageReport
+from ..raster import environment_area_m2, rasterize_world
 from ..robot import RobotParameters
 from ..robot_system import RobotSystem
 from ..termination import occupied_map_check
@@ -125,6 +129,8 @@ class ExploreEnv(gym.Env):
         render_mode: str | None = None,
         stop_on: tuple[str, ...] = STOP_CONDITIONS,
         world_seeds: tuple[int, int] = (0, 2**31 - 1),
+        backend: Callable[[], tuple[Any, Any]] | None = None,
+        environment_area_m2: float | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -151,6 +157,19 @@ class ExploreEnv(gym.Env):
                 raise ImportError(
                     'render_mode="human" needs matplotlib: pip install "reflex-gym[plot]"'
                 ) from exc
+        if environment_area_m2 is not None and not (
+            math.isfinite(environment_area_m2) and environment_area_m2 > 0
+        ):
+            raise ValueError(f"environment_area_m2 must be > 0, got {environment_area_m2!r}")
+        self._environment_area_m2 = environment_area_m2
+        self._backend = backend
+        if backend is not None:
+            if environment_area_m2 is None:
+                raise ValueError(
+                    "a hardware backend needs environment_area_m2 (the occupied map check "
+                    "compares the map with the area held in memory)"
+                )
+            world = DEFAULT_WORLD  # not used: the robot explores the real world
         self._world_spec = world
         self._fixed_world = None
         self._world_cycle: list[World] | None = None
@@ -208,18 +227,26 @@ class ExploreEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        self.world = self._draw_world()
-        self._raster = rasterize_world(self.world, robot_radius_m=self.params.width_m / 2)
-        self.system = RobotSystem(
-            self.world,
-            fidelity=self.fidelity,
-            params=self.params,
-            map_size_cells=self.map_size_cells,
-            map_resolution_m=self.map_resolution_m,
-            stop_s=self.stop_s,
-            seed=int(self.np_random.integers(0, 2**31 - 1)),
-        )
-        self._coverage = CoverageEvaluator(self._raster, self.system.map_in_world, self.system.grid)
+        kwargs = {
+            "fidelity": self.fidelity,
+            "params": self.params,
+            "map_size_cells": self.map_size_cells,
+            "map_resolution_m": self.map_resolution_m,
+            "stop_s": self.stop_s,
+            "seed": int(self.np_random.integers(0, 2**31 - 1)),
+        }
+        if self._backend is not None:
+            # the real robot (or a rehearsal): no ground truth; it explores from where it is
+            base, sensor = self._backend()
+            self.world, self._raster, self._coverage = None, None, None
+            self.system = RobotSystem(None, base=base, sensor=sensor, **kwargs)
+        else:
+            self.world = self._draw_world()
+            self._raster = rasterize_world(self.world, robot_radius_m=self.params.width_m / 2)
+            self.system = RobotSystem(self.world, **kwargs)
+            self._coverage = CoverageEvaluator(
+                self._raster, self.system.map_in_world, self.system.grid
+            )
         self._stats_key = None
         self._stats: dict[str, Any] = {}
         report = self.system.initial_lookaround()
@@ -229,7 +256,7 @@ class ExploreEnv(gym.Env):
         self._total_path = report.path_length_m
         self._searched = self._searched_m2()
         zero = {"area": 0.0, "path": 0.0, "collision": 0.0}
-        info = self._info(report, 0.0, zero, "", None, self._coverage(self.system.grid))
+        info = self._info(report, 0.0, zero, "", None, self.coverage_report())
         if self.render_mode == "human":
             self.render()
         return self._obs(), info
@@ -271,10 +298,9 @@ class ExploreEnv(gym.Env):
 
     # -- helpers -----------------------------------------------------------------------------------
     def _environment_area(self) -> float:
-        w = self.world
-        if w.environment_area_m2 is not None:
-            return w.environment_area_m2
-        return self._raster.free_connected_area_m2 + w.obstacle_area_m2()
+        if self._environment_area_m2 is not None:
+            return self._environment_area_m2
+        return environment_area_m2(self.world, self._raster)
 
     @property
     def trajectory(self) -> list[tuple[float, float]]:
@@ -349,7 +375,7 @@ class ExploreEnv(gym.Env):
                 "searched_m2": self._searched_m2(),
                 "check": occupied_map_check(grid, self._environment_area()),
                 "frontier_reachable": self._frontier_reachable(),
-                "coverage": self._coverage(grid),
+                "coverage": self.coverage_report(),
             }
             self._stats_key = key
         return self._stats
@@ -416,6 +442,9 @@ class ExploreEnv(gym.Env):
         searched share of the reachable free area, occupied precision and recall)."""
         if self.system is None:
             raise RuntimeError("call reset() first")
+        if self._coverage is None:  # no ground truth on the robot
+            nan = math.nan
+            return CoverageReport(nan, nan, nan, nan, nan, nan)
         return self._coverage(self.system.grid)
 
     def render_trajectory(self) -> np.ndarray:

@@ -1,0 +1,163 @@
+"""``reflex deploy``, ``reflex rehearse`` and ``reflex emulate s300``.
+
+* ``reflex deploy --lidar PORT --base PORT --area M2 [--agent A]``: explore with the real
+  robot, with the same step table and outputs as ``reflex explore`` (map and trajectory
+  written after every step; no ground truth, so no coverage figures).
+* ``reflex rehearse [--world W]``: the same, against the real firmware in simavr moving a
+  simulated robot and an emulated S300 scanning from where it moved (no hardware needed).
+* ``reflex emulate s300 --world W``: serve S300 telegrams at 25 Hz on a pty (prints its path).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+__all__ = ["add_parsers"]
+
+
+def _deploy(
+    lidar: str, base_url: str, area_m2: float, args: argparse.Namespace, stop_s: float
+) -> int:
+    from agents.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
+    from reflex_gym.cli import _make_agent
+    from reflex_gym.envs.explore import ExploreEnv
+
+    from .backend import open_backend
+
+    base, lidar_dev = open_backend(lidar, base_url, protective_distance_m=args.protective_distance)
+    try:
+        env = ExploreEnv(
+            fidelity="full",
+            render_mode="rgb_array",
+            backend=lambda: (base, lidar_dev),
+            environment_area_m2=area_m2,
+            stop_s=stop_s,
+        )
+        agent = _make_agent(args.agent, 0.05, 0)
+        out = Path(args.out)
+        print(
+            f"deploying the {args.agent} agent: lidar {lidar}, base {base_url}; writing to {out}/"
+        )
+        print(STEP_TABLE_HEADER)
+        summary = run_exploration(
+            env,
+            agent,
+            out,
+            seed=0,
+            max_steps=args.max_steps,
+            on_step=lambda r: print(format_step(r), flush=True),
+        )
+    finally:
+        try:  # whatever happened: both motors off
+            base.arduino.close()
+        finally:
+            lidar_dev.s300.close()
+    s = summary
+    print(
+        f"\nstopped: {s['stopped']}\nsteps {s['steps']}, path {s['path_length_m']:.1f} m (odometry and "
+        f"localization), time {s['sim_time_s']:.1f} s, protective stops {s['collisions']}, "
+        f"S300 telegrams {lidar_dev.s300.stats.telegrams}, CRC failures {lidar_dev.s300.stats.crc_failures}"
+    )
+    print(f"wrote {args.out}/: " + ", ".join(s["files"]))
+    return 130 if s["stopped"].startswith("interrupted") else 0
+
+
+def _cmd_deploy(args: argparse.Namespace) -> int:
+    return _deploy(args.lidar, args.base, args.area, args, args.stop_s)
+
+
+def _cmd_rehearse(args: argparse.Namespace) -> int:
+    from reflex_gym.raster import environment_area_m2
+    from reflex_gym.worlds import load_world
+
+    from .rehearsal import RehearsalRig
+
+    world = load_world(args.world)
+    area = environment_area_m2(world)
+    with RehearsalRig(world) as rig:
+        print(
+            f"rehearsal in {world.name}: firmware in simavr on {rig.base_port}, emulated S300 on {rig.lidar_port}"
+        )
+        code = _deploy(rig.lidar_port, rig.base_port, area, args, args.stop_s)
+        p = rig.true_pose()
+        print(
+            f"the simulated robot ended at x {p.x_m:.2f} m, y {p.y_m:.2f} m; contacts in the physics: {rig.collisions}"
+        )
+    return code
+
+
+def _cmd_emulate_s300(args: argparse.Namespace) -> int:
+    from reflex_gym.s300_sim import SimulatedS300
+    from reflex_gym.worlds import load_world
+
+    from .rehearsal import open_pty
+    from .s300.emulator import S300Emulator
+
+    world = load_world(args.world)
+    port, path = open_pty()
+    emu = S300Emulator(SimulatedS300(world, seed=args.seed))
+    print(
+        f"S300 emulator for {world.name} on {path} (25 scans/s, protocol 1.03); Ctrl-C stops",
+        flush=True,
+    )
+    emu.start(port)
+    try:
+        end = None if args.seconds is None else time.monotonic() + args.seconds
+        while end is None or time.monotonic() < end:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emu.stop()
+        port.close()
+    print(f"sent {emu.telegram_number} telegrams")
+    return 0
+
+
+def _run_args(q: argparse.ArgumentParser, default_out: str, stop_s: float, max_steps: int) -> None:
+    q.add_argument(
+        "--agent", default="reference", help="reference, frontier, learned or a model path"
+    )
+    q.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
+    q.add_argument("--max-steps", type=int, default=max_steps)
+    q.add_argument(
+        "--stop-s", type=float, default=stop_s, help=f"the stops' length, s (default {stop_s:g})"
+    )
+    q.add_argument(
+        "--protective-distance",
+        type=float,
+        default=0.35,
+        help="stop when a beam ahead reads closer than this while driving forward, m (default 0.35)",
+    )
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    """Add ``deploy``, ``rehearse`` and ``emulate`` to the ``reflex`` command line."""
+    d = sub.add_parser("deploy", help="explore with the real robot (S300 + Arduino base)")
+    d.add_argument(
+        "--lidar", required=True, help="the S300's serial port or pyserial URL (500000 baud)"
+    )
+    d.add_argument("--base", required=True, help="the Arduino's serial port or URL (115200 baud)")
+    d.add_argument("--area", type=float, required=True,
+                   help="the environment's area, m^2 (the occupied map check compares with it)")  # fmt: skip
+    _run_args(d, "out/deploy", 5.0, 60)
+    d.set_defaults(func=_cmd_deploy)
+
+    r = sub.add_parser(
+        "rehearse", help="reflex deploy against the firmware in simavr and an emulated S300"
+    )
+    r.add_argument(
+        "--world", default="thesis-room", help="the simulated world (default thesis-room)"
+    )
+    _run_args(r, "out/rehearse", 5.0, 3)
+    r.set_defaults(func=_cmd_rehearse)
+
+    e = sub.add_parser("emulate", help="device emulators")
+    es = e.add_subparsers(dest="emulate_device", required=True, metavar="DEVICE")
+    s = es.add_parser("s300", help="serve S300 telegrams from a simulated world on a pty")
+    s.add_argument("--world", default="thesis-corridor")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    s.set_defaults(func=_cmd_emulate_s300)
