@@ -118,6 +118,7 @@ class RobotSystem:
         self.map_while_moving = map_while_moving
         if (base is None) != (sensor is None):
             raise ValueError("give both base and sensor (a hardware backend), or neither")
+        self._hardware = base is not None
         if base is not None:
             if fidelity != "full":
                 raise ValueError("a hardware backend needs fidelity='full' (it localizes)")
@@ -155,6 +156,7 @@ class RobotSystem:
         self._footprint_pose: Pose2D | None = None
         self._ticks_moving = 0
         #: the robot centre's true path in the map frame, a point per centimetre or more
+        #: (on the robot: the localized path)
         self.trajectory: list[tuple[float, float]] = [self._true_xy()]
         self._first_scan()
 
@@ -220,6 +222,9 @@ class RobotSystem:
             self.trajectory.append((x, y))
 
     def _true_xy(self) -> tuple[float, float]:
+        if self._hardware:  # no truth on the robot: the localized path
+            r = self.robot_pose_map()
+            return (r.x_m, r.y_m)
         p = self._to_map.compose(self.base.pose)
         return (p.x_m, p.y_m)
 
