@@ -163,6 +163,7 @@ class HardwareBase:
 
     def protective_stop(self, why: str) -> None:
         """Stop both motors for the protective field; counts as a collision."""
+        self._integrate()  # the odometry of the stretch driven up to here
         self.arduino.stop()
         self.drive_command, self.steer_direction, self.homing = 0.0, 0, False
         self.collisions += 1
