@@ -7,9 +7,9 @@ Written to ``out_dir`` (each file as soon as it exists, so Ctrl-C keeps everythi
   the look-around;
 * ``steps.csv``: the step table, a row per step as it happens;
 * ``map.png`` (800 x 800, the thesis's three colours), ``map.pgm`` + ``map.yaml`` (ROS
-  map_server), rewritten after every step;
-* at the end: ``trajectory.png`` (figure 4.2), ``map_vs_truth.png`` (figure 4.3: map, ground
-  truth, differences), ``explore.mp4`` and ``summary.json``.
+  map_server) and ``trajectory.png`` (figure 4.2), rewritten after every step;
+* at the end: ``map_vs_truth.png`` (figure 4.3: map, ground truth, differences; not on the
+  robot), ``explore.mp4`` and ``summary.json``.
 """
 
 from __future__ import annotations
@@ -193,6 +193,7 @@ def run_exploration(
                 writer.writerow(asdict(r))
                 csv_file.flush()
                 _write_map(env, out)
+                save_image(env.render_trajectory()[..., ::-1], out / "trajectory.png")
             if on_step is not None:
                 on_step(r)
 
