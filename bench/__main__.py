@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from . import env, explore, localization, mapping, raycast, s300
+from . import arduino, env, explore, localization, mapping, raycast, s300
 from .common import machine_line
 
 SUITES = {
@@ -17,6 +17,7 @@ SUITES = {
     "s300": s300,
     "env": env,
     "explore": explore,
+    "arduino": arduino,
 }
 
 

@@ -194,7 +194,9 @@ class ArduinoBase:
         buf = b""
         while not self._closing:
             try:
-                chunk = self.port.read(256)
+                # whatever is there, or block for the first byte: read(256) would wait for
+                # the port's timeout whenever a reply is shorter (50 ms per command)
+                chunk = self.port.read(max(1, getattr(self.port, "in_waiting", 0) or 0))
             except Exception as exc:  # any failure of the port ends the link
                 if not self._closing:
                     self._fail(exc)
