@@ -12,7 +12,8 @@ the observation alone (so the same policy runs in simulation and on the robot):
   goal of the frontier clusters (:class:`agents.NearestFrontierAgent`'s goals: reachable,
   with room for the body), so every action is a move the env accepts and the policy learns
   *which* frontier to visit; ``snap="reachable"``: the nearest reachable cell;
-  ``snap="none"``: the point as it is.
+  ``snap="none"``: the point as it is. A goal whose step did not move the robot is not
+  snapped to again in the episode (the frontier agent's blacklist).
 
 :func:`load_learned_agent` reads a model folder (``best_model.zip`` or ``model.zip`` with
 ``config.yaml``), a model ``.zip`` with ``config.yaml`` beside it, or ``"learned"`` (the
@@ -42,6 +43,22 @@ from .map_features import Reachability, fill_specks
 __all__ = ["LearnedAgent", "ModelLoadError", "PolicyInterface", "load_learned_agent"]
 
 SNAP_MODES = ("frontier", "reachable", "none")
+#: frontier goals this close to one that did not move the robot are skipped (as explore_lite)
+BLACKLIST_RADIUS_M = 0.5
+
+
+def update_blacklist(memory: dict[str, Any], here: tuple[float, float]) -> list:
+    """Blacklist the previous goal when the robot did not move 5 cm towards anything since;
+    returns the blacklist (``memory`` holds ``last_goal``, ``last_pose``, ``blacklist``)."""
+    bl = memory.setdefault("blacklist", [])
+    last, pose = memory.get("last_goal"), memory.get("last_pose")
+    if (
+        last is not None
+        and pose is not None
+        and math.hypot(here[0] - pose[0], here[1] - pose[1]) < 0.05
+    ):
+        bl.append(last)
+    return bl
 
 
 class ModelLoadError(ValueError):
@@ -116,9 +133,15 @@ class PolicyInterface:
         return {"map": np.concatenate(maps, axis=0), "pose": normalize_pose(obs["pose"], half)}
 
     def target(
-        self, obs: dict[str, np.ndarray], action: np.ndarray, params: RobotParameters
+        self,
+        obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        params: RobotParameters,
+        avoid: list[tuple[float, float]] | None = None,
     ) -> tuple[tuple[float, float], tuple[float, float], str]:
-        """Policy action -> ``(target_xy, wanted_xy, how)`` in the map frame."""
+        """Policy action -> ``(target_xy, wanted_xy, how)`` in the map frame. Frontier goals
+        within ``BLACKLIST_RADIUS_M`` of a point in ``avoid`` (goals that did not move the
+        robot) are not snapped to."""
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (2,) or not np.isfinite(a).all():
             raise ValueError(f"policy action must be 2 finite numbers, got {action!r}")
@@ -139,7 +162,12 @@ class PolicyInterface:
             goals = [
                 c["goal_xy"]
                 for c in NearestFrontierAgent(self.map_resolution_m, params).frontiers(reach)
-                if c["goal_xy"] is not None and math.isfinite(c["distance_m"])
+                if c["goal_xy"] is not None
+                and math.isfinite(c["distance_m"])
+                and not any(
+                    math.hypot(c["goal_xy"][0] - b[0], c["goal_xy"][1] - b[1]) <= BLACKLIST_RADIUS_M
+                    for b in avoid or ()
+                )
             ]
             if goals:
                 d = [math.hypot(g[0] - wanted[0], g[1] - wanted[1]) for g in goals]
@@ -184,7 +212,10 @@ class LearnedAgent(MapAgent):
             "pose": np.array([view.x_m, view.y_m, view.heading_rad], np.float32),
         }
         policy_action, _ = self.model.predict(self.interface.observe(obs), deterministic=True)
-        target, wanted, how = self.interface.target(obs, policy_action, self.params)
+        here = (view.x_m, view.y_m)
+        avoid = update_blacklist(memory, here)
+        target, wanted, how = self.interface.target(obs, policy_action, self.params, avoid)
+        memory["last_goal"], memory["last_pose"] = target, here
         return self.interface.env_action(obs, target), {
             "target_xy": target,
             "policy_point_xy": wanted,

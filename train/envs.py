@@ -20,7 +20,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agents.learned import PolicyInterface
+from agents.learned import PolicyInterface, update_blacklist
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.robot import RobotParameters
 from reflex_gym.world import World
@@ -81,12 +81,16 @@ class PolicyInterfaceWrapper(gym.Wrapper):
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         self._raw = obs
+        self._memory: dict[str, Any] = {}
         return self.interface.observe(obs), info
 
     def step(self, action):
         if self._raw is None:
             raise RuntimeError("call reset() before step()")
-        target, wanted, how = self.interface.target(self._raw, action, self.params)
+        x, y = (float(v) for v in self._raw["pose"][:2])
+        avoid = update_blacklist(self._memory, (x, y))
+        target, wanted, how = self.interface.target(self._raw, action, self.params, avoid)
+        self._memory["last_goal"], self._memory["last_pose"] = target, (x, y)
         obs, reward, terminated, truncated, info = self.env.step(
             self.interface.env_action(self._raw, target)
         )
