@@ -37,7 +37,7 @@ from reflex_gym.scan import S300_SCAN_PERIOD_S, Scan
 from .arduino.base import ArduinoBase
 from .s300.driver import S300
 
-__all__ = ["HardwareBase", "HardwareLidar", "open_backend"]
+__all__ = ["HardwareBackend", "HardwareBase", "HardwareLidar", "open_backend"]
 
 
 class HardwareBase:
@@ -212,6 +212,36 @@ class HardwareLidar:
         """What the robot system calls on the simulator: here the pose is where the robot
         is, so it is ignored."""
         return self.read_scan()
+
+
+class HardwareBackend:
+    """The S300 and the Arduino base as one backend: pass it as ``ExploreEnv(backend=...)``
+    (calling it gives ``(base, lidar)``); :meth:`close` stops the motors and closes both
+    ports. Context manager."""
+
+    def __init__(self, base: HardwareBase, lidar: HardwareLidar) -> None:
+        self.base = base
+        self.lidar = lidar
+
+    @classmethod
+    def open(cls, lidar_url: str, base_url: str, **kwargs) -> HardwareBackend:
+        """Open both ports (:func:`open_backend`)."""
+        return cls(*open_backend(lidar_url, base_url, **kwargs))
+
+    def __call__(self) -> tuple[HardwareBase, HardwareLidar]:
+        return self.base, self.lidar
+
+    def close(self) -> None:
+        try:
+            self.base.arduino.close()  # sends X when the port still works
+        finally:
+            self.lidar.s300.close()
+
+    def __enter__(self) -> HardwareBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def open_backend(

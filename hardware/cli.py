@@ -24,14 +24,15 @@ def _deploy(
     from reflex_gym.cli import _make_agent
     from reflex_gym.envs.explore import ExploreEnv
 
-    from .backend import open_backend
+    from .backend import HardwareBackend
 
-    base, lidar_dev = open_backend(lidar, base_url, protective_distance_m=args.protective_distance)
+    backend = HardwareBackend.open(lidar, base_url, protective_distance_m=args.protective_distance)
+    lidar_dev = backend.lidar
     try:
         env = ExploreEnv(
             fidelity="full",
             render_mode="rgb_array",
-            backend=lambda: (base, lidar_dev),
+            backend=backend,
             environment_area_m2=area_m2,
             stop_s=stop_s,
         )
@@ -50,10 +51,7 @@ def _deploy(
             on_step=lambda r: print(format_step(r), flush=True),
         )
     finally:
-        try:  # whatever happened: both motors off
-            base.arduino.close()
-        finally:
-            lidar_dev.s300.close()
+        backend.close()  # whatever happened: both motors off, both ports closed
     s = summary
     print(
         f"\nstopped: {s['stopped']}\nsteps {s['steps']}, path {s['path_length_m']:.1f} m (odometry and "
