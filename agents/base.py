@@ -17,7 +17,7 @@ import numpy as np
 
 from reflex_gym.robot import RobotParameters
 
-__all__ = ["MapAgent", "MapView"]
+__all__ = ["MapAgent", "MapView", "set_non_negative"]
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,15 @@ class MapView:
         """The env action (float32, [-1, 1]^2) for target ``(x_m, y_m)``."""
         a = np.array([x_m, y_m], dtype=np.float64) / self.half_extent_m
         return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
+def set_non_negative(obj: object, **values: float) -> None:
+    """Set each value as an attribute of ``obj`` after checking it is finite and >= 0
+    (``ValueError`` naming the argument otherwise)."""
+    for name, v in values.items():
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+        setattr(obj, name, float(v))
 
 
 class MapAgent:

@@ -68,7 +68,7 @@ import numpy as np
 from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN, known_window
 from reflex_gym.robot import RobotParameters
 
-from .base import MapAgent, MapView
+from .base import MapAgent, MapView, set_non_negative
 from .map_features import Reachability, fill_specks
 
 __all__ = [
@@ -177,21 +177,15 @@ class ColourSequenceAgent(MapAgent):
         sequences=THESIS_SEQUENCES,
     ) -> None:
         super().__init__(map_resolution_m, params)
-        for name, v in (
-            ("d1_m", d1_m),
-            ("r_in_max_m", r_in_max_m),
-            ("square_side_m", square_side_m),
-            ("nudge_m", nudge_m),
-            ("blacklist_radius_m", blacklist_radius_m),
-        ):
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
-        self.d1_m = d1_m
-        self.r_in_max_m = r_in_max_m
-        self.square_side_m = square_side_m
-        self.nudge_m = nudge_m
+        set_non_negative(
+            self,
+            d1_m=d1_m,
+            r_in_max_m=r_in_max_m,
+            square_side_m=square_side_m,
+            nudge_m=nudge_m,
+            blacklist_radius_m=blacklist_radius_m,
+        )
         self.max_candidates = int(max_candidates)
-        self.blacklist_radius_m = blacklist_radius_m
         self.sequences = tuple(sequences)
         self.min_white_run_px = int(min_white_run_px)
 

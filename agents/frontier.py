@@ -29,7 +29,7 @@ import numpy as np
 from reflex_gym.occupancy import known_window
 from reflex_gym.robot import RobotParameters
 
-from .base import MapAgent, MapView
+from .base import MapAgent, MapView, set_non_negative
 from .map_features import Reachability, fill_specks, frontier_mask
 
 __all__ = ["NearestFrontierAgent"]
@@ -59,20 +59,14 @@ class NearestFrontierAgent(MapAgent):
         blacklist_radius_m: float = 0.5,
     ) -> None:
         super().__init__(map_resolution_m, params)
-        for name, v in (
-            ("min_frontier_size_m", min_frontier_size_m),
-            ("distance_weight", distance_weight),
-            ("gain_weight", gain_weight),
-            ("approach_m", approach_m),
-            ("blacklist_radius_m", blacklist_radius_m),
-        ):
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
-        self.min_frontier_size_m = min_frontier_size_m
-        self.distance_weight = distance_weight
-        self.gain_weight = gain_weight
-        self.approach_m = approach_m
-        self.blacklist_radius_m = blacklist_radius_m
+        set_non_negative(
+            self,
+            min_frontier_size_m=min_frontier_size_m,
+            distance_weight=distance_weight,
+            gain_weight=gain_weight,
+            approach_m=approach_m,
+            blacklist_radius_m=blacklist_radius_m,
+        )
 
     def new_memory(self) -> dict[str, Any]:
         return {"blacklist": [], "last_goal": None, "last_pose": None}

@@ -57,7 +57,7 @@ def test_train_smoke_saves_reloads_and_evaluates(tmp_path):
     run = tmp_path / "run"
     code = main(
         [
-            "train", "--steps", "128", "--n-envs", "1", "--out", str(run), "--no-progress",
+            "train", "--steps", "256", "--n-envs", "1", "--out", str(run), "--no-progress",
             "--set", "n_steps=64", "--set", "batch_size=32", "--set", "n_epochs=1",
             "--set", "eval.every_steps=64", "--set", "eval.episodes=1", "--set", "eval.suite=smoke",
             "--set", "max_episode_steps=3",
@@ -69,7 +69,7 @@ def test_train_smoke_saves_reloads_and_evaluates(tmp_path):
     assert list((run / "checkpoints").glob("ppo_*_steps.zip"))
     assert list((run / "tb").iterdir())
     config = yaml.safe_load((run / "config.yaml").read_text())
-    assert config["algo"] == "ppo" and config["timesteps"] >= 128 and "train" in config["command"]
+    assert config["algo"] == "ppo" and config["timesteps"] >= 256 and "train" in config["command"]
     assert config["hyperparams"]["n_steps"] == 64 and config["interface"]["size"] == 64
     agent = load_learned_agent(run)
     # resume continues from the checkpoint
