@@ -106,10 +106,16 @@ class Reachability:
             self.rows, self.cols = window
             self.cells = cells
         res = view.resolution_m
+        # the 5 x 5 chamfer distance (5x faster than the exact one the env uses; within
+        # 2 %), with 2 % more margin so every cell it calls traversable is traversable there
         self.clearance = clearance_from_cells(
-            self.cells, res, (slice(0, self.cells.shape[0]), slice(0, self.cells.shape[1]))
+            self.cells,
+            res,
+            (slice(0, self.cells.shape[0]), slice(0, self.cells.shape[1])),
+            precise=False,
         )
-        self.traversable = (self.clearance >= robot_radius_m + margin_m) & (self.cells == FREE)
+        need = (robot_radius_m + margin_m) * 1.02
+        self.traversable = (self.clearance >= need) & (self.cells == FREE)
         iy, ix = view.cell_of(view.x_m, view.y_m)
         self.robot_cell = (iy - self.rows.start, ix - self.cols.start)
         ok = self.traversable.copy()

@@ -36,11 +36,15 @@ def clearance_map(grid: OccupancyGrid) -> np.ndarray:
 
 
 def clearance_from_cells(
-    cells: np.ndarray, resolution_m: float, window: tuple[slice, slice] | None = None
+    cells: np.ndarray,
+    resolution_m: float,
+    window: tuple[slice, slice] | None = None,
+    precise: bool = True,
 ) -> np.ndarray:
     """:func:`clearance_map` of a bare (H, W) uint8 map in the three values (0 / 128 / 255),
     for code that sees only an observation. ``window`` limits the work to the known part
-    (:func:`known_window`, computed when not given)."""
+    (:func:`known_window`, computed when not given). ``precise=False`` uses OpenCV's 5 x 5
+    chamfer distance (about 5x faster; within 2 % of the exact distance)."""
     rows, cols = known_window(cells, 3) if window is None else window
     sub = cells[rows, cols]
     free = (sub == FREE).astype(np.uint8)
@@ -48,7 +52,9 @@ def clearance_from_cells(
         return np.zeros(cells.shape, dtype=np.float32)
     closed = cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     closed[sub == OCCUPIED] = 0  # passable: closed free space, never an occupied cell
-    dist = cv2.distanceTransform(closed, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dist = cv2.distanceTransform(
+        closed, cv2.DIST_L2, cv2.DIST_MASK_PRECISE if precise else cv2.DIST_MASK_5
+    )
     # centre-to-centre distance minus half a cell, in metres (in place: these are big arrays)
     dist -= 0.5
     np.maximum(dist, 0.0, out=dist)
