@@ -134,3 +134,21 @@ def test_the_shipped_policy_loads_and_explores_one_episode(tmp_path):
     assert code == 0
     summary = yaml.safe_load((tmp_path / "summary.json").read_text())
     assert summary["coverage"] > 0.9 and summary["collisions"] == 0
+
+
+def test_snapping_skips_goals_that_did_not_move_the_robot():
+    from agents.learned import update_blacklist
+
+    interface = PolicyInterface()
+    env = make_training_env({"world": "thesis-corridor", "fidelity": "fast"}, interface, {}, 5)
+    env.reset(seed=0)
+    raw = env._raw
+    params = env.params
+    first, _, how = interface.target(raw, np.zeros(2), params)
+    assert how == "snapped to a frontier goal"
+    second, _, _ = interface.target(raw, np.zeros(2), params, avoid=[first])
+    assert np.hypot(second[0] - first[0], second[1] - first[1]) > 0.5
+    memory = {"last_goal": first, "last_pose": (0.0, 0.0)}
+    assert update_blacklist(memory, (0.01, 0.0)) == [first]  # did not move: blacklisted
+    memory = {"last_goal": first, "last_pose": (0.0, 0.0)}
+    assert update_blacklist(memory, (1.0, 0.0)) == []
