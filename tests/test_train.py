@@ -35,6 +35,8 @@ def test_training_and_held_out_worlds_never_meet():
     names = [w.name for w in suite_worlds("heldout")]
     assert len(names) == 30 and len(set(names)) == 30
     assert all(int(n.rsplit("-", 1)[1]) >= HELD_OUT_SEED0 for n in names)
+    # the test worlds are not the validation worlds the best model is picked on
+    assert not set(names) & {w.name for w in suite_worlds("heldout-small")}
 
 
 def test_policy_interface_observation_and_snapped_actions():

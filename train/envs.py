@@ -10,7 +10,9 @@
   metres driven to 95 % coverage, and is independent of the world's size, unlike the env's
   area reward.
 * World suites: ``TRAIN_SEEDS`` for training worlds and named held-out suites of generated
-  worlds (:func:`suite_worlds`) whose seeds training never draws.
+  worlds (:func:`suite_worlds`) whose seeds training never draws: ``heldout-small`` (9
+  validation worlds, for picking the best model during training) and ``heldout`` (30 test
+  worlds, disjoint from both).
 """
 
 from __future__ import annotations
@@ -42,12 +44,18 @@ TRAIN_SEEDS = (0, 900_000)
 #: held-out suites use seeds from here on (never drawn in training)
 HELD_OUT_SEED0 = 900_000
 
-#: named world suites: (kind or built-in name, number of worlds or None for a built-in)
-SUITES: dict[str, list[tuple[str, int | None]]] = {
-    "heldout": [(k, 10) for k in WORLD_KINDS],  # 30 generated worlds
-    "heldout-small": [(k, 3) for k in WORLD_KINDS],  # 9, for the evaluation during training
-    "smoke": [("rooms", 1), ("obstacles", 1)],
-    "thesis": [("thesis-corridor", None), ("thesis-room", None), ("thesis-obstacles", None)],
+#: named world suites: (kind or built-in name, number of worlds or None for a built-in,
+#: first seed). ``heldout-small`` is the validation set the training's evaluation picks the
+#: best model on; ``heldout`` is the test set, disjoint from it and from training.
+SUITES: dict[str, list[tuple[str, int | None, int]]] = {
+    "heldout": [(k, 10, HELD_OUT_SEED0 + 10_000) for k in WORLD_KINDS],  # 30 test worlds
+    "heldout-small": [(k, 3, HELD_OUT_SEED0) for k in WORLD_KINDS],  # 9 validation worlds
+    "smoke": [("rooms", 1, HELD_OUT_SEED0), ("obstacles", 1, HELD_OUT_SEED0)],
+    "thesis": [
+        ("thesis-corridor", None, 0),
+        ("thesis-room", None, 0),
+        ("thesis-obstacles", None, 0),
+    ],
 }
 
 
@@ -56,11 +64,11 @@ def suite_worlds(name: str, reflectors: bool = False) -> list[World]:
     if name not in SUITES:
         raise ValueError(f"unknown world suite {name!r}; available: {', '.join(SUITES)}")
     out = []
-    for kind, n in SUITES[name]:
+    for kind, n, seed0 in SUITES[name]:
         if n is None:
             out.append(load_world(kind))
         else:
-            out += [generate_world(kind, HELD_OUT_SEED0 + i, place=reflectors) for i in range(n)]
+            out += [generate_world(kind, seed0 + i, place=reflectors) for i in range(n)]
     return out
 
 
