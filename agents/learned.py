@@ -11,7 +11,9 @@ the observation alone (so the same policy runs in simulation and on the robot):
   ``a[1] * range_m`` to the left. With ``snap="frontier"`` the point is moved to the nearest
   goal of the frontier clusters (:class:`agents.NearestFrontierAgent`'s goals: reachable,
   with room for the body), so every action is a move the env accepts and the policy learns
-  *which* frontier to visit; ``snap="reachable"``: the nearest reachable cell;
+  *which* frontier to visit; ``snap="frontier-geodesic"``: the goal minimising the distance
+  to the point plus the ground distance from the robot (action 0 is then the nearest
+  frontier along the ground); ``snap="reachable"``: the nearest reachable cell;
   ``snap="none"``: the point as it is. A goal whose step did not move the robot is not
   snapped to again in the episode (the frontier agent's blacklist).
 
@@ -42,7 +44,7 @@ from .map_features import Reachability, fill_specks
 
 __all__ = ["LearnedAgent", "ModelLoadError", "PolicyInterface", "load_learned_agent"]
 
-SNAP_MODES = ("frontier", "reachable", "none")
+SNAP_MODES = ("frontier", "frontier-geodesic", "reachable", "none")
 #: frontier goals this close to one that did not move the robot are skipped (as explore_lite)
 BLACKLIST_RADIUS_M = 0.5
 
@@ -158,9 +160,9 @@ class PolicyInterface:
         rows, cols = known_window(view.cells, margin_cells=3)
         cells = fill_specks(view.cells[rows, cols])
         reach = Reachability(view, params.radius_m, cells=cells, window=(rows, cols))
-        if self.snap == "frontier":
-            goals = [
-                c["goal_xy"]
+        if self.snap in ("frontier", "frontier-geodesic"):
+            clusters = [
+                c
                 for c in NearestFrontierAgent(self.map_resolution_m, params).frontiers(reach)
                 if c["goal_xy"] is not None
                 and math.isfinite(c["distance_m"])
@@ -169,9 +171,16 @@ class PolicyInterface:
                     for b in avoid or ()
                 )
             ]
-            if goals:
-                d = [math.hypot(g[0] - wanted[0], g[1] - wanted[1]) for g in goals]
-                return goals[int(np.argmin(d))], wanted, "snapped to a frontier goal"
+            if clusters:
+                # "frontier": the goal nearest the named point; "frontier-geodesic": plus the
+                # ground distance from the robot, so action 0 is the nearest frontier by path
+                geodesic = self.snap == "frontier-geodesic"
+                d = [
+                    math.hypot(c["goal_xy"][0] - wanted[0], c["goal_xy"][1] - wanted[1])
+                    + (c["distance_m"] if geodesic else 0.0)
+                    for c in clusters
+                ]
+                return clusters[int(np.argmin(d))]["goal_xy"], wanted, "snapped to a frontier goal"
         t = reach.nearest_target(*wanted, within_m=math.inf)
         if t is None:
             return (x, y), wanted, "nowhere reachable: stay"
