@@ -505,6 +505,8 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``reflex`` console script; returns the exit code."""
+    from hardware.arduino.base import ArduinoError
+
     from .occupancy import MapFormatError
     from .rosmap import RosMapError
     from .world_format import WorldFormatError
@@ -522,6 +524,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         RosMapError,
         MapFormatError,
         ValueError,
+        ConnectionError,  # a serial port that cannot be opened or was lost (S300, Arduino)
+        TimeoutError,  # a device that does not answer
+        ArduinoError,
     ) as exc:
         print(f"reflex: error: {exc}", file=sys.stderr)
         return 2

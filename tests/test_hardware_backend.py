@@ -98,3 +98,10 @@ def test_rehearsal_of_deploy_explores_with_the_firmware_moving_the_robot(tmp_pat
     x_loc = float(rows[-1].split(",")[1])
     assert abs(x_true - x_loc) < 0.5  # robot centre (true) vs localized centre, m
     assert (out / "map.png").exists() and (out / "trajectory.png").exists()
+
+
+def test_deploy_with_a_missing_port_says_which(tmp_path, capsys):
+    code = main(["deploy", "--lidar", str(tmp_path / "s300"), "--base", str(tmp_path / "uno"),
+                 "--area", "30", "--out", str(tmp_path / "out")])  # fmt: skip
+    assert code == 2
+    assert "uno: cannot open" in capsys.readouterr().err
