@@ -216,14 +216,20 @@ def _plots(result: dict[str, Any], out: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    # the x range: up to 1.5 x the largest 75th percentile of the agents' path lengths, so a
+    # few very long random walks do not squash the curves that matter
+    top = 1.5 * max(
+        float(np.percentile([e["curve"][-1, 1] for e in eps], 75))
+        for eps in result["episodes"].values()
+    )
+    grid = np.linspace(0, max(top, 1.0), 200)
     for name, eps in result["episodes"].items():
-        top = max(e["curve"][-1, 1] for e in eps)
-        grid = np.linspace(0, max(top, 1.0), 200)
         cov = np.array([[_coverage_at(e["curve"], 1, d) for d in grid] for e in eps])
         med = np.median(cov, axis=0)
         lo, hi = np.percentile(cov, 25, axis=0), np.percentile(cov, 75, axis=0)
         (line,) = ax.plot(grid, 100 * med, label=name)
         ax.fill_between(grid, 100 * lo, 100 * hi, color=line.get_color(), alpha=0.15)
+    ax.set_xlim(0, grid[-1])
     ax.set_xlabel("path driven (m)")
     ax.set_ylabel("reachable free area searched (%)")
     ax.set_title(f"coverage against path length, suite {result['suite']} (median, 25-75 %)")
