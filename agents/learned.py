@@ -244,6 +244,10 @@ def _find_files(path: Path) -> tuple[Path, Path]:
                 return path / name, path / "config.yaml"
         raise ModelLoadError(f"model folder {path}: holds neither best_model.zip nor model.zip")
     if path.is_file():
+        # beside the model, or one folder up (a run's checkpoints/ folder)
+        for folder in (path.parent, path.parent.parent):
+            if (folder / "config.yaml").is_file():
+                return path, folder / "config.yaml"
         return path, path.parent / "config.yaml"
     raise ModelLoadError(f"model {path}: no such file or folder")
 

@@ -74,6 +74,8 @@ def test_train_smoke_saves_reloads_and_evaluates(tmp_path):
     assert config["algo"] == "ppo" and config["timesteps"] >= 256 and "train" in config["command"]
     assert config["hyperparams"]["n_steps"] == 64 and config["interface"]["size"] == 64
     agent = load_learned_agent(run)
+    # a checkpoint finds the run's config one folder up
+    load_learned_agent(sorted((run / "checkpoints").glob("*.zip"))[0])
     # resume continues from the checkpoint
     ckpt = sorted((run / "checkpoints").glob("*.zip"))[0]
     assert main(["train", "--steps", "64", "--n-envs", "1", "--out", str(tmp_path / "r2"),
