@@ -18,7 +18,8 @@ the observation alone (so the same policy runs in simulation and on the robot):
   snapped to again in the episode (the frontier agent's blacklist).
 
 :func:`load_learned_agent` reads a model folder (``best_model.zip`` or ``model.zip`` with
-``config.yaml``), a model ``.zip`` with ``config.yaml`` beside it, or ``"learned"`` (the
+``config.yaml``), a model ``.zip`` with ``config.yaml`` beside it or one folder up (a run's
+checkpoints), or ``"learned"`` (the
 policy shipped in ``agents/data/learned/``). Needs the ``train`` extra (SB3, CPU torch).
 """
 
