@@ -139,10 +139,11 @@ def unsearched_points(
     r, c = _line_points(img, sequences, min_white_run_px)  # horizontal: rows, left to right
     # vertical: columns, top down
     vc, vr = _line_points(np.ascontiguousarray(img.T), sequences, min_white_run_px)
-    mark = np.zeros(cells.shape, np.bool_)  # a mask removes duplicates faster than unique
-    mark[h - 1 - r, c] = True
-    mark[h - 1 - vr, vc] = True
-    return np.argwhere(mark)
+    # duplicates (a point found by both scans) removed on flat indices: 1-D unique of a few
+    # hundred numbers is cheap, a mask or a 2-D unique over the window is not
+    w = cells.shape[1]
+    flat = np.unique(np.concatenate([(h - 1 - r) * w + c, (h - 1 - vr) * w + vc]))
+    return np.stack([flat // w, flat % w], axis=1).reshape(-1, 2)
 
 
 class ColourSequenceAgent(MapAgent):
@@ -265,7 +266,9 @@ class ColourSequenceAgent(MapAgent):
         rows, cols = known_window(view.cells, margin_cells=3)
         cells = fill_specks(view.cells[rows, cols])
         pts = unsearched_points(seal_walls(cells), self.sequences, self.min_white_run_px)
-        reach = Reachability(view, self.params.radius_m, cells=cells, window=(rows, cols))
+        reach = Reachability(
+            view, self.params.radius_m, cells=cells, window=(rows, cols), specks_filled=True
+        )
         explanation: dict[str, Any] = {"unsearched_points": len(pts)}
         if len(pts):
             xy = np.column_stack(view.centre_of(pts[:, 0] + rows.start, pts[:, 1] + cols.start))

@@ -110,7 +110,9 @@ class NearestFrontierAgent(MapAgent):
                 memory["blacklist"].append(memory["last_goal"])
         rows, cols = known_window(view.cells, margin_cells=3)
         cells = fill_specks(view.cells[rows, cols])
-        reach = Reachability(view, self.params.radius_m, cells=cells, window=(rows, cols))
+        reach = Reachability(
+            view, self.params.radius_m, cells=cells, window=(rows, cols), specks_filled=True
+        )
         best, best_cost = None, math.inf
         clusters = self.frontiers(reach)
         for c in clusters:

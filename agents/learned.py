@@ -160,7 +160,9 @@ class PolicyInterface:
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
         rows, cols = known_window(view.cells, margin_cells=3)
         cells = fill_specks(view.cells[rows, cols])
-        reach = Reachability(view, params.radius_m, cells=cells, window=(rows, cols))
+        reach = Reachability(
+            view, params.radius_m, cells=cells, window=(rows, cols), specks_filled=True
+        )
         if self.snap in ("frontier", "frontier-geodesic"):
             clusters = [
                 c

@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN, known_window
-from reflex_gym.planning import clearance_from_cells
+from reflex_gym.planning import passable_distance_cells
 
 from .base import MapView
 
@@ -86,6 +86,7 @@ class Reachability:
         cells, window: the map to use instead of ``view.cells`` (e.g. with specks filled),
             already cropped to ``window`` (``(rows, cols)`` slices of the full map); by
             default the known part of ``view.cells``.
+        specks_filled: ``cells`` went through :func:`fill_specks` (saves a closing).
     """
 
     def __init__(
@@ -95,6 +96,7 @@ class Reachability:
         margin_m: float = 0.05,
         cells: np.ndarray | None = None,
         window: tuple[slice, slice] | None = None,
+        specks_filled: bool = False,
     ) -> None:
         self.view = view
         if cells is None:
@@ -107,15 +109,14 @@ class Reachability:
             self.cells = cells
         res = view.resolution_m
         # the 5 x 5 chamfer distance (5x faster than the exact one the env uses; within
-        # 2 %), with 2 % more margin so every cell it calls traversable is traversable there
-        self.clearance = clearance_from_cells(
-            self.cells,
-            res,
-            (slice(0, self.cells.shape[0]), slice(0, self.cells.shape[1])),
-            precise=False,
-        )
+        # 2 %), with 2 % more margin so every cell it calls traversable is traversable there;
+        # thresholded in cells: clearance (d - 0.5) * res >= need
+        dist = passable_distance_cells(self.cells, precise=False, specks_filled=specks_filled)
         need = (robot_radius_m + margin_m) * 1.02
-        self.traversable = (self.clearance >= need) & (self.cells == FREE)
+        if dist is None:
+            self.traversable = np.zeros(self.cells.shape, np.bool_)
+        else:
+            self.traversable = (dist >= need / res + 0.5) & (self.cells == FREE)
         iy, ix = view.cell_of(view.x_m, view.y_m)
         self.robot_cell = (iy - self.rows.start, ix - self.cols.start)
         ok = self.traversable.copy()

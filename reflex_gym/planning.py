@@ -20,6 +20,7 @@ __all__ = [
     "clearance_from_cells",
     "clearance_map",
     "known_window",
+    "passable_distance_cells",
     "plan_path",
     "segment_is_clear",
 ]
@@ -35,6 +36,27 @@ def clearance_map(grid: OccupancyGrid) -> np.ndarray:
     return clearance_from_cells(grid.cells, grid.resolution_m, grid.known_window(margin_cells=3))
 
 
+def passable_distance_cells(
+    cells: np.ndarray, precise: bool = True, specks_filled: bool = False
+) -> np.ndarray | None:
+    """(H, W) float32: distance in cells, centre to centre, from each cell to the nearest
+    non-passable one (:func:`clearance_map`'s rule); ``None`` when no cell is free. The
+    clearance in metres is ``(d - 0.5) * resolution``. ``specks_filled``: the map's specks
+    are filled already (the closing is idempotent, so it is skipped)."""
+    free = (cells == FREE).astype(np.uint8)
+    if not free.any():
+        return None
+    closed = (
+        free
+        if specks_filled
+        else cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    )
+    closed[cells == OCCUPIED] = 0  # passable: closed free space, never an occupied cell
+    return cv2.distanceTransform(
+        closed, cv2.DIST_L2, cv2.DIST_MASK_PRECISE if precise else cv2.DIST_MASK_5
+    )
+
+
 def clearance_from_cells(
     cells: np.ndarray,
     resolution_m: float,
@@ -47,14 +69,9 @@ def clearance_from_cells(
     chamfer distance (about 5x faster; within 2 % of the exact distance)."""
     rows, cols = known_window(cells, 3) if window is None else window
     sub = cells[rows, cols]
-    free = (sub == FREE).astype(np.uint8)
-    if not free.any():
+    dist = passable_distance_cells(sub, precise)
+    if dist is None:
         return np.zeros(cells.shape, dtype=np.float32)
-    closed = cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-    closed[sub == OCCUPIED] = 0  # passable: closed free space, never an occupied cell
-    dist = cv2.distanceTransform(
-        closed, cv2.DIST_L2, cv2.DIST_MASK_PRECISE if precise else cv2.DIST_MASK_5
-    )
     # centre-to-centre distance minus half a cell, in metres (in place: these are big arrays)
     dist -= 0.5
     np.maximum(dist, 0.0, out=dist)
