@@ -9,15 +9,13 @@ nearest a wanted point. Everything is computed on the known part of the map only
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import cv2
-import numba
 import numpy as np
 
 from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN, known_window
-from reflex_gym.planning import passable_distance_cells
+from reflex_gym.planning import ground_distance_cells, passable_distance_cells
 
 from .base import MapView
 
@@ -44,36 +42,6 @@ def frontier_mask(cells: np.ndarray) -> np.ndarray:
     near[:, 1:] |= unknown[:, :-1]
     near[:, :-1] |= unknown[:, 1:]
     return (cells == FREE) & near
-
-
-@numba.njit(cache=True, nogil=True)
-def _geodesic_kernel(ok: np.ndarray, sy: int, sx: int) -> np.ndarray:
-    """8-connected Dijkstra over ``ok`` from (sy, sx), no corner cutting; cells, inf where
-    unreachable."""
-    h, w = ok.shape
-    dist = np.full((h, w), np.inf)
-    dist[sy, sx] = 0.0
-    heap = [(0.0, sy * w + sx)]
-    diag = math.sqrt(2.0)
-    while len(heap) > 0:
-        d, i = heapq.heappop(heap)
-        y, x = i // w, i % w
-        if d > dist[y, x]:
-            continue
-        for dy in (-1, 0, 1):
-            for dx in (-1, 0, 1):
-                if dy == 0 and dx == 0:
-                    continue
-                ny, nx = y + dy, x + dx
-                if ny < 0 or nx < 0 or ny >= h or nx >= w or not ok[ny, nx]:
-                    continue
-                if dy != 0 and dx != 0 and not (ok[y, nx] and ok[ny, x]):
-                    continue
-                nd = d + (diag if dy != 0 and dx != 0 else 1.0)
-                if nd < dist[ny, nx]:
-                    dist[ny, nx] = nd
-                    heapq.heappush(heap, (nd, ny * w + nx))
-    return dist
 
 
 class Reachability:
@@ -210,7 +178,6 @@ class Reachability:
             else:
                 ry, rx = self.robot_cell
                 self._geodesic = (
-                    _geodesic_kernel(np.ascontiguousarray(self.passable), ry, rx)
-                    * self.view.resolution_m
+                    ground_distance_cells(self.passable, (ry, rx)) * self.view.resolution_m
                 )
         return self._geodesic

@@ -19,6 +19,7 @@ from .occupancy import FREE, OCCUPIED, OccupancyGrid, known_window
 __all__ = [
     "clearance_from_cells",
     "clearance_map",
+    "ground_distance_cells",
     "known_window",
     "passable_distance_cells",
     "plan_path",
@@ -112,9 +113,12 @@ def segment_is_clear(ok: np.ndarray, a_cell: tuple[int, int], b_cell: tuple[int,
 
 
 @numba.njit(cache=True)
-def _astar_kernel(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int) -> np.ndarray:
-    """8-connected A* (no corner cutting); the path's flat cell indices goal first, or empty."""
+def _grid_search(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int):
+    """8-connected search over ``ok`` from (sy, sx), no corner cutting, steps 1 and sqrt 2:
+    A* towards (gy, gx), or with ``gy < 0`` Dijkstra to every cell. Returns the flat arrays
+    ``(g, parent)`` (cost in cells, ``inf`` where not reached) and whether the goal was."""
     h, w = ok.shape
+    has_goal = gy >= 0
     g = np.full(h * w, np.inf)
     parent = np.full(h * w, -1, dtype=np.int64)
     closed = np.zeros(h * w, dtype=np.bool_)
@@ -122,9 +126,9 @@ def _astar_kernel(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int) -> np.ndar
     heap_f = np.empty(cap)
     heap_i = np.empty(cap, dtype=np.int64)
     start = sy * w + sx
-    goal = gy * w + gx
+    goal = gy * w + gx if has_goal else -1
     g[start] = 0.0
-    heap_f[0] = math.hypot(sy - gy, sx - gx)
+    heap_f[0] = math.hypot(sy - gy, sx - gx) if has_goal else 0.0
     heap_i[0] = start
     size = 1
     dys = np.array([1, -1, 0, 0, 1, 1, -1, -1])
@@ -172,7 +176,7 @@ def _astar_kernel(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int) -> np.ndar
             if nc < g[ni]:
                 g[ni] = nc
                 parent[ni] = cur
-                f = nc + math.hypot(ny - gy, nx - gx)
+                f = nc + math.hypot(ny - gy, nx - gx) if has_goal else nc
                 k = size
                 size += 1
                 while k > 0:  # sift up
@@ -184,8 +188,17 @@ def _astar_kernel(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int) -> np.ndar
                     k = pk
                 heap_f[k] = f
                 heap_i[k] = ni
+    return g, parent, found
+
+
+@numba.njit(cache=True)
+def _astar_kernel(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int) -> np.ndarray:
+    """8-connected A* (no corner cutting); the path's flat cell indices goal first, or empty."""
+    _, parent, found = _grid_search(ok, sy, sx, gy, gx)
     if not found:
         return np.empty(0, dtype=np.int64)
+    w = ok.shape[1]
+    goal = gy * w + gx
     n = 0
     i = goal
     while i >= 0:
@@ -199,6 +212,13 @@ def _astar_kernel(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int) -> np.ndar
         k += 1
         i = parent[i]
     return out
+
+
+def ground_distance_cells(ok: np.ndarray, start: tuple[int, int]) -> np.ndarray:
+    """(H, W) cost in cells of the shortest 8-connected path (no corner cutting) from
+    ``start`` (``(iy, ix)``) over the ``True`` cells of ``ok``; ``inf`` where unreachable."""
+    g, _, _ = _grid_search(np.ascontiguousarray(ok), start[0], start[1], -1, -1)
+    return g.reshape(ok.shape)
 
 
 def _astar(

@@ -191,3 +191,18 @@ def test_a_start_pose_inside_an_obstacle_is_refused_with_its_coordinates():
     )
     with pytest.raises(StartPoseError, match=r"x 2\.00 m, y 0\.00 m"):
         RobotSystem(world, fidelity="fast")
+
+
+def test_ground_distance_is_the_search_astar_uses():
+    from reflex_gym.planning import ground_distance_cells
+
+    ok = np.ones((5, 5), bool)
+    ok[1:4, 2] = False  # a wall in the middle column, open at the top and bottom rows
+    d = ground_distance_cells(ok, (2, 0))
+    assert d[2, 1] == 1.0 and d[2, 2] == np.inf
+    # around the wall: up 1, diagonal 1 (the corner at (1, 2) may not be cut), along the top
+    # row 2, down 2
+    assert d[0, 1] == pytest.approx(1 + math.sqrt(2))
+    assert d[2, 3] == pytest.approx(5 + math.sqrt(2))
+    ok[:, 2] = False
+    assert np.isinf(ground_distance_cells(ok, (2, 0))[:, 3:]).all()
