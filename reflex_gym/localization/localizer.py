@@ -111,6 +111,11 @@ class _Candidate:
     last_scan: int
 
 
+def _lost(obs: ObservationTable, t: float, message: str) -> LocalizationResult:
+    """A LOST result: no pose, with why."""
+    return LocalizationResult(_LOST, None, None, (), obs, message=message, timestamp_s=t)
+
+
 def _obs_arrays(obs: ObservationTable) -> tuple[np.ndarray, ...]:
     return obs.range_m, obs.bearing_rad, obs.range_sigma_m, obs.bearing_sigma_rad, obs.xy
 
@@ -349,15 +354,7 @@ class ReflectorLocalizer:
             self.map = ReflectorMap(pts, weights, np.array([len(g) for g in keep]))
         except ReflectorMapError as exc:
             self._init_scans.clear()
-            return LocalizationResult(
-                _LOST,
-                None,
-                None,
-                (),
-                obs,
-                message=f"initial map refused: {exc}",
-                timestamp_s=scan.timestamp_s,
-            )
+            return _lost(obs, scan.timestamp_s, f"initial map refused: {exc}")
         self._init_scans.clear()
         self.state = np.zeros(3)
         self.cov = np.diag([1e-8, 1e-8, 1e-10])
@@ -395,27 +392,13 @@ class ReflectorLocalizer:
         """The best constellation match of ``obs``, or the lost/ambiguous result saying why."""
         cfg = self.config
         if len(obs) < 3:
-            return None, LocalizationResult(
-                _LOST,
-                None,
-                None,
-                (),
-                obs,
-                timestamp_s=t,
-                message=f"lost: {len(obs)} reflector(s) seen, {needs} needs 3",
-            )
+            return None, _lost(obs, t, f"lost: {len(obs)} reflector(s) seen, {needs} needs 3")
         hyps = match_constellation(
             obs.xy, self.map.positions_m, distance_tolerance_m=cfg.distance_tolerance_m
         )
         if not hyps:
-            return None, LocalizationResult(
-                _LOST,
-                None,
-                None,
-                (),
-                obs,
-                timestamp_s=t,
-                message=f"lost: no 3 of the {len(obs)} reflectors seen match the map's distances",
+            return None, _lost(
+                obs, t, f"lost: no 3 of the {len(obs)} reflectors seen match the map's distances"
             )
         best = hyps[0]
         rivals = [
@@ -501,15 +484,7 @@ class ReflectorLocalizer:
         """Robust WLS / iterated-EKF fit of the matched ``pairs``; builds the result."""
         cfg = self.config
         if len(pairs) < 2 and prior_cov is None:
-            return LocalizationResult(
-                _LOST,
-                None,
-                None,
-                (),
-                obs,
-                message="lost: fewer than 2 consistent reflectors",
-                timestamp_s=t,
-            )
+            return _lost(obs, t, "lost: fewer than 2 consistent reflectors")
         pair_arr = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         if prior_cov is None:
             prior_info, has_prior = _ZERO3, False
@@ -575,7 +550,7 @@ class ReflectorLocalizer:
             return LocalizationResult(
                 _DEGRADED, self.pose, self.cov.copy(), (), obs, math.nan, why, t
             )
-        return LocalizationResult(_LOST, None, None, (), obs, message=f"lost: {why}", timestamp_s=t)
+        return _lost(obs, t, f"lost: {why}")
 
     # -- thesis method -----------------------------------------------------------------------------
     def _thesis_fix(self, obs: ObservationTable, t: float) -> LocalizationResult:
@@ -593,9 +568,7 @@ class ReflectorLocalizer:
                 self.map.positions_m[mi], rng[oi], brg[oi], s_r[oi], s_b[oi], pose, max_iterations=0
             ).covariance
         except SolverError as exc:
-            return LocalizationResult(
-                _LOST, None, None, (), obs, message=f"lost: {exc}", timestamp_s=t
-            )
+            return _lost(obs, t, f"lost: {exc}")
         self.state, self.cov = pose.as_array(), cov
         return LocalizationResult(
             _OK,
