@@ -31,7 +31,7 @@ import numpy as np
 
 from reflex_gym.geometry import Pose2D
 from reflex_gym.protocols import BaseStatus
-from reflex_gym.robot import RobotParameters
+from reflex_gym.robot import RobotParameters, body_displacement
 from reflex_gym.scan import S300_SCAN_PERIOD_S, Scan
 
 from .arduino.base import ArduinoBase
@@ -79,15 +79,8 @@ class HardwareBase:
 
     def commanded_motion(self, duration_s: float) -> Pose2D:
         """The robot-frame displacement the commands give in ``duration_s``."""
-        p = self.params
-        v = self.drive_command * p.max_speed_m_s
-        omega = v * math.tan(self.steer_angle_rad) / p.wheelbase_m
-        vx, vy = v, -omega * p.wheelbase_m / 2.0
-        dth = omega * duration_s
-        if abs(dth) < 1e-9:
-            return Pose2D(vx * duration_s, vy * duration_s, 0.0)
-        sx, cx = math.sin(dth) / omega, (1.0 - math.cos(dth)) / omega
-        return Pose2D(sx * vx - cx * vy, cx * vx + sx * vy, dth)
+        v = self.drive_command * self.params.max_speed_m_s
+        return Pose2D(*body_displacement(self.params, v, self.steer_angle_rad, duration_s))
 
     def _integrate(self) -> None:
         now = time.monotonic()

@@ -25,7 +25,7 @@ import pymunk
 
 from .geometry import Pose2D, wrap_angle
 from .protocols import BaseStatus
-from .robot import RobotParameters
+from .robot import RobotParameters, body_displacement
 from .world import World
 
 __all__ = ["SimulatedBase"]
@@ -205,7 +205,7 @@ class SimulatedBase:
                 if self.steer_direction == 0:  # nothing moves until the end: one step
                     dt = remaining
             else:
-                dx, dy, dth = self._twist_displacement(v, self.steer_angle_rad, dt)
+                dx, dy, dth = body_displacement(p, v, self.steer_angle_rad, dt)
                 th = body.angle
                 c, s = math.cos(th), math.sin(th)
                 body.velocity = ((c * dx - s * dy) / dt, (s * dx + c * dy) / dt)
@@ -237,19 +237,4 @@ class SimulatedBase:
         p = self.params
         v = (self.drive_command if drive is None else drive) * p.max_speed_m_s
         phi = self.steer_angle_rad if steer_rad is None else steer_rad
-        return Pose2D(*self._twist_displacement(v, phi, duration_s))
-
-    def _twist_displacement(
-        self, v: float, phi: float, duration_s: float
-    ) -> tuple[float, float, float]:
-        """Exact robot-frame ``(dx, dy, dheading)`` of front-axle speed ``v`` (m/s) at steering
-        angle ``phi`` (rad) held for ``duration_s``."""
-        L = self.params.wheelbase_m
-        omega = v * math.tan(phi) / L
-        vx, vy = v, -omega * L / 2.0
-        dth = omega * duration_s
-        if abs(dth) < 1e-9:
-            return (vx * duration_s, vy * duration_s, 0.0)
-        # exact integration of a constant body-frame twist
-        sx, cx = math.sin(dth) / omega, (1.0 - math.cos(dth)) / omega
-        return (sx * vx - cx * vy, cx * vx + sx * vy, dth)
+        return Pose2D(*body_displacement(p, v, phi, duration_s))

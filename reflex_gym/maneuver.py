@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from .geometry import Pose2D, wrap_angle
-from .robot import RobotParameters
+from .robot import RobotParameters, body_displacement
 
 __all__ = ["FacingGoal", "Move", "facing_error", "plan_turn"]
 
@@ -50,13 +50,7 @@ def _move_samples(params: RobotParameters, move: Move, n: int = 10) -> np.ndarra
     out = np.empty((n, 3))
     for k in range(1, n + 1):
         d = move.direction * move.length_m * k / n
-        omega = d * math.tan(phi) / params.wheelbase_m
-        vy = -omega * params.wheelbase_m / 2
-        if abs(omega) < 1e-12:
-            out[k - 1] = (d, vy, 0.0)
-        else:
-            sx, cx = math.sin(omega) / omega, (1 - math.cos(omega)) / omega
-            out[k - 1] = (sx * d - cx * vy, cx * d + sx * vy, omega)
+        out[k - 1] = body_displacement(params, d, phi, 1.0)  # d metres driven
     return out
 
 

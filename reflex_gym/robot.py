@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 from .geometry import Pose2D
 
-__all__ = ["RobotParameters"]
+__all__ = ["RobotParameters", "body_displacement"]
 
 
 @dataclass(frozen=True)
@@ -100,3 +100,21 @@ class RobotParameters:
     def lock_to_lock_s(self) -> float:
         """Time the steering motor takes from one limit switch to the other."""
         return 2.0 * self.max_steer_rad / self.steer_rate_rad_s
+
+
+def body_displacement(
+    params: RobotParameters, v_m_s: float, steer_rad: float, duration_s: float
+) -> tuple[float, float, float]:
+    """Exact robot-frame ``(dx_m, dy_m, dheading_rad)`` of the robot centre when the front
+    axle moves at ``v_m_s`` with the rear steering at ``steer_rad`` for ``duration_s``
+    (yaw rate ``v tan(phi) / L``; the centre moves at ``(v, -omega L / 2)``: the rear swings
+    out). A distance ``d`` driven is ``v_m_s=d, duration_s=1``."""
+    L = params.wheelbase_m
+    omega = v_m_s * math.tan(steer_rad) / L
+    vx, vy = v_m_s, -omega * L / 2.0
+    dth = omega * duration_s
+    if abs(dth) < 1e-9:
+        return (vx * duration_s, vy * duration_s, 0.0)
+    # exact integration of a constant body-frame twist
+    sx, cx = math.sin(dth) / omega, (1.0 - math.cos(dth)) / omega
+    return (sx * vx - cx * vy, cx * vx + sx * vy, dth)
