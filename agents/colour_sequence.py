@@ -65,11 +65,11 @@ from typing import Any
 import cv2
 import numpy as np
 
-from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN, known_window
+from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.robot import RobotParameters
 
 from .base import MapAgent, MapView, set_non_negative
-from .map_features import Reachability, fill_specks
+from .map_features import Reachability
 
 __all__ = [
     "MIRRORED_SEQUENCES",
@@ -262,13 +262,9 @@ class ColourSequenceAgent(MapAgent):
             lx, ly = memory["last_pose"]
             if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
                 memory["blacklist"].append(last)  # the target did not move the robot
-        # everything on the known part of the map (and a margin): the rest is all gray
-        rows, cols = known_window(view.cells, margin_cells=3)
-        cells = fill_specks(view.cells[rows, cols])
-        pts = unsearched_points(seal_walls(cells), self.sequences, self.min_white_run_px)
-        reach = Reachability(
-            view, self.params.radius_m, cells=cells, window=(rows, cols), specks_filled=True
-        )
+        reach = Reachability(view, self.params.radius_m, fill_specks=True)
+        rows, cols = reach.rows, reach.cols
+        pts = unsearched_points(seal_walls(reach.cells), self.sequences, self.min_white_run_px)
         explanation: dict[str, Any] = {"unsearched_points": len(pts)}
         if len(pts):
             xy = np.column_stack(view.centre_of(pts[:, 0] + rows.start, pts[:, 1] + cols.start))

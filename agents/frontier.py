@@ -26,11 +26,10 @@ from typing import Any
 import cv2
 import numpy as np
 
-from reflex_gym.occupancy import known_window
 from reflex_gym.robot import RobotParameters
 
 from .base import MapAgent, MapView, set_non_negative
-from .map_features import Reachability, fill_specks, frontier_mask
+from .map_features import Reachability, frontier_mask
 
 __all__ = ["NearestFrontierAgent"]
 
@@ -108,11 +107,7 @@ class NearestFrontierAgent(MapAgent):
             lx, ly = memory["last_pose"]
             if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
                 memory["blacklist"].append(memory["last_goal"])
-        rows, cols = known_window(view.cells, margin_cells=3)
-        cells = fill_specks(view.cells[rows, cols])
-        reach = Reachability(
-            view, self.params.radius_m, cells=cells, window=(rows, cols), specks_filled=True
-        )
+        reach = Reachability(view, self.params.radius_m, fill_specks=True)
         best, best_cost = None, math.inf
         clusters = self.frontiers(reach)
         for c in clusters:

@@ -36,12 +36,11 @@ import numpy as np
 import yaml
 
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map, normalize_pose
-from reflex_gym.occupancy import known_window
 from reflex_gym.robot import RobotParameters
 
 from .base import MapAgent, MapView
 from .frontier import NearestFrontierAgent
-from .map_features import Reachability, fill_specks
+from .map_features import Reachability
 
 __all__ = ["LearnedAgent", "ModelLoadError", "PolicyInterface", "load_learned_agent"]
 
@@ -158,11 +157,7 @@ class PolicyInterface:
         if self.snap == "none":
             return wanted, wanted, "as named"
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
-        rows, cols = known_window(view.cells, margin_cells=3)
-        cells = fill_specks(view.cells[rows, cols])
-        reach = Reachability(
-            view, params.radius_m, cells=cells, window=(rows, cols), specks_filled=True
-        )
+        reach = Reachability(view, params.radius_m, fill_specks=True)
         if self.snap in ("frontier", "frontier-geodesic"):
             clusters = [
                 c

@@ -44,6 +44,9 @@ def frontier_mask(cells: np.ndarray) -> np.ndarray:
     return (cells == FREE) & near
 
 
+_fill_specks = fill_specks  # the constructor's argument of the same name shadows it
+
+
 class Reachability:
     """Where the robot can go in one observed map.
 
@@ -51,10 +54,8 @@ class Reachability:
         view: the observation.
         robot_radius_m: the robot's radius (half its diagonal).
         margin_m: extra clearance a target needs (the env plans with 5 cm).
-        cells, window: the map to use instead of ``view.cells`` (e.g. with specks filled),
-            already cropped to ``window`` (``(rows, cols)`` slices of the full map); by
-            default the known part of ``view.cells``.
-        specks_filled: ``cells`` went through :func:`fill_specks` (saves a closing).
+        fill_specks: fill unseen specks inside free space first (:func:`fill_specks`); the
+            filled, cropped map is then :attr:`cells`, for the planners' own use.
     """
 
     def __init__(
@@ -62,24 +63,18 @@ class Reachability:
         view: MapView,
         robot_radius_m: float,
         margin_m: float = 0.05,
-        cells: np.ndarray | None = None,
-        window: tuple[slice, slice] | None = None,
-        specks_filled: bool = False,
+        fill_specks: bool = False,
     ) -> None:
         self.view = view
-        if cells is None:
-            self.rows, self.cols = known_window(view.cells, margin_cells=3)
-            self.cells = view.cells[self.rows, self.cols]
-        else:
-            if window is None:
-                raise ValueError("cells need the window they were cropped to")
-            self.rows, self.cols = window
-            self.cells = cells
+        # everything on the known part of the map and a margin: the rest is all unknown
+        self.rows, self.cols = known_window(view.cells, margin_cells=3)
+        crop = view.cells[self.rows, self.cols]
+        self.cells = _fill_specks(crop) if fill_specks else crop
         res = view.resolution_m
         # the 5 x 5 chamfer distance (5x faster than the exact one the env uses; within
         # 2 %), with 2 % more margin so every cell it calls traversable is traversable there;
         # thresholded in cells: clearance (d - 0.5) * res >= need
-        dist = passable_distance_cells(self.cells, precise=False, specks_filled=specks_filled)
+        dist = passable_distance_cells(self.cells, precise=False, specks_filled=fill_specks)
         need = (robot_radius_m + margin_m) * 1.02
         if dist is None:
             self.traversable = np.zeros(self.cells.shape, np.bool_)
