@@ -48,7 +48,7 @@ class PtyPort:
         return len(data)
 
     def flush(self) -> None:
-        pass
+        """Nothing to flush: ``os.write`` is unbuffered."""
 
     def close(self) -> None:
         os.close(self.fd)

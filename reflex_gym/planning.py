@@ -62,15 +62,13 @@ def clearance_from_cells(
     cells: np.ndarray,
     resolution_m: float,
     window: tuple[slice, slice] | None = None,
-    precise: bool = True,
 ) -> np.ndarray:
-    """:func:`clearance_map` of a bare (H, W) uint8 map in the three values (0 / 128 / 255),
-    for code that sees only an observation. ``window`` limits the work to the known part
-    (:func:`known_window`, computed when not given). ``precise=False`` uses OpenCV's 5 x 5
-    chamfer distance (about 5x faster; within 2 % of the exact distance)."""
+    """:func:`clearance_map` of a bare (H, W) uint8 map in the three values (0 / 128 / 255).
+    ``window`` limits the work to the known part (:func:`known_window`, computed when not
+    given)."""
     rows, cols = known_window(cells, 3) if window is None else window
     sub = cells[rows, cols]
-    dist = passable_distance_cells(sub, precise)
+    dist = passable_distance_cells(sub)
     if dist is None:
         return np.zeros(cells.shape, dtype=np.float32)
     # centre-to-centre distance minus half a cell, in metres (in place: these are big arrays)
