@@ -31,6 +31,7 @@ from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.rosmap import world_from_ros_map
 from reflex_gym.world_generate import WORLD_KINDS, generate_world
 from reflex_gym.worlds import load_world
+from train.evaluation import run_episode
 
 OUT = Path("out/bench/explore")
 
@@ -69,36 +70,23 @@ def _agents(include_random: bool = True) -> dict:
 
 
 def episode(env: ExploreEnv, agent, seed: int, max_steps: int = 60) -> dict:
-    """One episode; its numbers."""
-    obs, info = env.reset(seed=seed)
-    t0 = info["sim_time_s"]
-    collisions = info["collisions"]
-    planner = []
-    steps = []
-    end = "step limit"
-    for k in range(max_steps):
-        t = time.perf_counter()
-        a, _ = agent.predict(obs, None, np.array([k == 0]), True)
-        planner.append(time.perf_counter() - t)
-        obs, _, term, _, info = env.step(a)
-        collisions += info["collisions"]
-        steps.append(info)
-        if term:
-            end = info["termination"]
-            break
+    """One episode (:func:`train.evaluation.run_episode`); "closed" means the occupied map
+    check ended it."""
+    r = run_episode(env, agent, seed, max_steps)
     return {
-        "world": env.world.name,
-        "steps": len(steps),
-        "closed": end.startswith("occupied map check"),
-        "terminated": end != "step limit",
-        "end": end,
-        "coverage": env.coverage_report().searched_fraction,
-        "path_m": info["total_path_m"],
-        "sim_s": info["sim_time_s"],
-        "lookaround_s": t0,
-        "collisions": collisions,
-        "planner_s": planner,
-        "infos": steps,
+        "world": r["world"],
+        "steps": r["steps"],
+        "closed": r["end"].startswith("occupied map check"),
+        "terminated": r["end"] != "step limit",
+        "end": r["end"],
+        "coverage": r["coverage"],
+        "path_m": r["path_m"],
+        "sim_s": r["sim_s"],
+        "lookaround_s": float(r["curve"][0, 2]),
+        "collisions": r["collisions"],
+        "planner_s": [ms / 1e3 for ms in r["planner_ms"]],
+        "infos": r["infos"],
+        "render": r["render"],
     }
 
 
@@ -162,9 +150,9 @@ def suite(quick: bool = False) -> dict:
             env = ExploreEnv(world, fidelity="fast", render_mode="rgb_array", stop_on=stop_on)
             r = episode(env, make(i), seed=i)
             r.pop("infos")
+            img = r.pop("render")
             rows[name].append(r)
             if name == "reference" and (r["coverage"] < 0.98 or not r["terminated"]):
-                img = env.render_trajectory()
                 cv2.imwrite(str(OUT / f"reference-{world.name}.png"), img[..., ::-1])
     return {"worlds": [w.name for w in worlds], "rows": rows}
 
@@ -198,7 +186,7 @@ def thesis() -> list[dict]:
                 "planner_ms": [1e3 * p for p in r["planner_s"]],
             }
         )
-        cv2.imwrite(str(OUT / f"thesis-{name}.png"), env.render_trajectory()[..., ::-1])
+        cv2.imwrite(str(OUT / f"thesis-{name}.png"), r["render"][..., ::-1])
     return out
 
 

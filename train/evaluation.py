@@ -38,10 +38,12 @@ COVERAGE_LEVELS = (0.90, 0.95, 0.99)
 
 
 def run_episode(env: ExploreEnv, agent: Any, seed: int, max_steps: int) -> dict[str, Any]:
-    """One episode; the per-step curve and the totals."""
+    """One episode; the per-step curve (steps, metres, simulated s, coverage), the totals,
+    every step's ``info`` and, with ``render_mode="rgb_array"``, the trajectory picture."""
     obs, info = env.reset(seed=seed)
     curve = [(0, info["total_path_m"], info["sim_time_s"], info["coverage"])]
     planner = []
+    infos = []
     collisions = int(info["collisions"])
     end = "step limit"
     closed = False
@@ -50,6 +52,7 @@ def run_episode(env: ExploreEnv, agent: Any, seed: int, max_steps: int) -> dict[
         action, _ = agent.predict(obs, None, np.array([k == 0]), True)
         planner.append(time.perf_counter() - t)
         obs, _, terminated, truncated, info = env.step(action)
+        infos.append(info)
         collisions += int(info["collisions"])
         closed = closed or info["occupied_check"].startswith("closed")
         curve.append((k + 1, info["total_path_m"], info["sim_time_s"], info["coverage"]))
@@ -68,6 +71,7 @@ def run_episode(env: ExploreEnv, agent: Any, seed: int, max_steps: int) -> dict[
         "collisions": collisions,
         "planner_ms_p50": 1e3 * float(np.median(planner)) if planner else math.nan,
         "planner_ms": [1e3 * p for p in planner],
+        "infos": infos,
         "curve": arr,
         "trajectory": list(env.trajectory),
         "render": env.render_trajectory() if env.render_mode == "rgb_array" else None,
