@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN, known_window
-from reflex_gym.planning import ground_distance_cells, passable_distance_cells
+from reflex_gym.planning import ground_distance_cells, passable_distance_cells, with_free_disk
 
 from .base import MapView
 
@@ -82,22 +82,14 @@ class Reachability:
             self.traversable = (dist >= need / res + 0.5) & (self.cells == FREE)
         iy, ix = view.cell_of(view.x_m, view.y_m)
         self.robot_cell = (iy - self.rows.start, ix - self.cols.start)
-        ok = self.traversable.copy()
+        ok = self.traversable
         ry, rx = self.robot_cell
         h, w = ok.shape
         self._robot_inside = 0 <= ry < h and 0 <= rx < w
         if self._robot_inside:
             # the robot stands where it stands: the free cells under it are allowed
             rad = int(math.ceil(robot_radius_m / res))
-            y0, y1, x0, x1 = (
-                max(ry - rad, 0),
-                min(ry + rad + 1, h),
-                max(rx - rad, 0),
-                min(rx + rad + 1, w),
-            )
-            yy, xx = np.mgrid[y0:y1, x0:x1]
-            disk = (yy - ry) ** 2 + (xx - rx) ** 2 <= rad * rad
-            ok[y0:y1, x0:x1] |= disk & (self.cells[y0:y1, x0:x1] == FREE)
+            ok = with_free_disk(ok, self.cells, (ry, rx), rad)
             ok[ry, rx] = True
         self.passable = ok
         if self._robot_inside:

@@ -24,6 +24,7 @@ __all__ = [
     "passable_distance_cells",
     "plan_path",
     "segment_is_clear",
+    "with_free_disk",
 ]
 
 
@@ -209,6 +210,24 @@ def _astar_kernel(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int) -> np.ndar
         out[k] = i
         k += 1
         i = parent[i]
+    return out
+
+
+def with_free_disk(
+    ok: np.ndarray, cells: np.ndarray, centre: tuple[int, int], radius_cells: int
+) -> np.ndarray:
+    """A copy of the mask ``ok`` with the FREE cells of ``cells`` within ``radius_cells`` of
+    ``centre`` (``(iy, ix)``) allowed: where the robot stands it may start, even closer to a
+    wall than the margins (after a collision, say)."""
+    out = ok.copy()
+    cy, cx = centre
+    y0, y1 = max(cy - radius_cells, 0), min(cy + radius_cells + 1, out.shape[0])
+    x0, x1 = max(cx - radius_cells, 0), min(cx + radius_cells + 1, out.shape[1])
+    if y0 >= y1 or x0 >= x1:
+        return out
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    disk = (yy - cy) ** 2 + (xx - cx) ** 2 <= radius_cells * radius_cells
+    out[y0:y1, x0:x1] |= disk & (cells[y0:y1, x0:x1] == FREE)
     return out
 
 

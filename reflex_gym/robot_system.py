@@ -36,7 +36,7 @@ from .localization import LocalizationStatus, LocalizerConfig, ReflectorLocalize
 from .localization.matching import poses_differ
 from .maneuver import facing_error, plan_turn
 from .occupancy import FREE, OccupancyGrid
-from .planning import clearance_map, plan_path, segment_is_clear
+from .planning import clearance_map, plan_path, segment_is_clear, with_free_disk
 from .robot import RobotParameters
 from .s300_sim import S300NoiseModel, SimulatedS300
 from .scan import S300_SCAN_PERIOD_S
@@ -488,19 +488,9 @@ class RobotSystem:
     def _free_around_robot(self, ok: np.ndarray) -> np.ndarray:
         """``ok`` with the free cells under the robot allowed: it stands there already, so a
         move may start closer to a wall than the margins (after a collision, say)."""
-        out = ok.copy()
         r = self.robot_pose_map()
-        cy, cx = self.grid.cell_of(r.x_m, r.y_m)
         rad = int(math.ceil(self.params.radius_m / self.grid.resolution_m))
-        y0, y1 = max(cy - rad, 0), min(cy + rad + 1, out.shape[0])
-        x0, x1 = max(cx - rad, 0), min(cx + rad + 1, out.shape[1])
-        if y0 >= y1 or x0 >= x1:
-            return out
-        yy, xx = np.mgrid[y0:y1, x0:x1]
-        disk = (yy - cy) ** 2 + (xx - cx) ** 2 <= rad * rad
-        free = self.grid.cells[y0:y1, x0:x1] == FREE
-        out[y0:y1, x0:x1] |= disk & free
-        return out
+        return with_free_disk(ok, self.grid.cells, self.grid.cell_of(r.x_m, r.y_m), rad)
 
     def _plan_from_here(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
         """A path from the robot to ``target_xy`` over the inflated known free space."""
