@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
+import pytest
+
+from hardware.arduino.simavr import firmware_built
 
 from reflex_gym.geometry import Pose2D
 from reflex_gym.world import Reflector, World
@@ -31,3 +36,11 @@ def square_room_ranges(
         tx = np.where(c > 0, (half_m - x) / c, np.where(c < 0, (-half_m - x) / c, np.inf))
         ty = np.where(s > 0, (half_m - y) / s, np.where(s < 0, (-half_m - y) / s, np.inf))
     return np.minimum(tx, ty)
+
+
+#: marks tests that run the real firmware in simavr; CI builds the firmware and sets
+#: REFLEX_REQUIRE_FIRMWARE=1, so there they fail instead of skipping when the build is missing
+needs_firmware = pytest.mark.skipif(
+    not firmware_built() and not os.environ.get("REFLEX_REQUIRE_FIRMWARE"),
+    reason="firmware not built: make -C hardware/firmware firmware harness",
+)

@@ -4,7 +4,6 @@ CI builds the firmware and the harness (.ci/run) and sets REFLEX_REQUIRE_FIRMWAR
 tests fail there instead of skipping when the build is missing.
 """
 
-import os
 import time
 
 import pytest
@@ -18,13 +17,10 @@ from hardware.arduino.protocol import (
     parse_status,
     steer_command,
 )
-from hardware.arduino.simavr import SimulatedArduino, firmware_built
+from hardware.arduino.simavr import SimulatedArduino
 from reflex_gym.protocols import Base
 
-needs_firmware = pytest.mark.skipif(
-    not firmware_built() and not os.environ.get("REFLEX_REQUIRE_FIRMWARE"),
-    reason="firmware not built: make -C hardware/firmware firmware harness",
-)
+from .helpers import needs_firmware
 
 
 def test_protocol_lines_golden():

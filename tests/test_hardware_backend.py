@@ -2,22 +2,18 @@
 ``reflex deploy`` (firmware in simavr + emulated S300 + a simulated robot)."""
 
 import json
-import os
 import time
 
 import numpy as np
 import pytest
 
 from hardware.arduino.base import ArduinoBase
-from hardware.arduino.simavr import SimulatedArduino, firmware_built
+from hardware.arduino.simavr import SimulatedArduino
 from hardware.backend import HardwareBase, HardwareLidar
 from reflex_gym.cli import main
 from reflex_gym.scan import S300_ANGLES_RAD, Scan
 
-needs_firmware = pytest.mark.skipif(
-    not firmware_built() and not os.environ.get("REFLEX_REQUIRE_FIRMWARE"),
-    reason="firmware not built: make -C hardware/firmware firmware harness",
-)
+from .helpers import needs_firmware
 
 
 class FakeS300:
