@@ -169,23 +169,11 @@ class ExploreEnv(gym.Env):
                     "a hardware backend needs environment_area_m2 (the occupied map check "
                     "compares the map with the area held in memory)"
                 )
-            world = DEFAULT_WORLD  # not used: the robot explores the real world
         self._world_spec = world
-        self._fixed_world = None
+        self._fixed_world: World | None = None
         self._world_cycle: list[World] | None = None
-        if isinstance(world, (list, tuple)):
-            if not world or not all(isinstance(w, World) for w in world):
-                raise ValueError("a world list must hold World objects")
-            self._world_cycle = list(world)
-            self._cycle_index = -1
-        elif isinstance(world, World):
-            self._fixed_world = world
-        elif isinstance(world, str) and world.startswith("generate:"):
-            kind = world.split(":", 1)[1]
-            if kind not in (*WORLD_KINDS, "any"):
-                raise ValueError(f"world {world!r}: use generate:rooms|corridor|obstacles|any")
-        else:
-            self._fixed_world = load_world(world)
+        if backend is None:  # with a backend the robot explores the real world
+            self._parse_world(world)
         self.fidelity = fidelity
         self.map_size_cells = map_size_cells
         self.map_resolution_m = map_resolution_m
@@ -208,6 +196,22 @@ class ExploreEnv(gym.Env):
         self.world: World | None = None
         self._raster = None
         self.last_target: tuple[float, float] | None = None
+
+    def _parse_world(self, world: str | World | list[World]) -> None:
+        """A fixed world, a list played in turn, or a generator kind (checked here)."""
+        if isinstance(world, (list, tuple)):
+            if not world or not all(isinstance(w, World) for w in world):
+                raise ValueError("a world list must hold World objects")
+            self._world_cycle = list(world)
+            self._cycle_index = -1
+        elif isinstance(world, World):
+            self._fixed_world = world
+        elif isinstance(world, str) and world.startswith("generate:"):
+            kind = world.split(":", 1)[1]
+            if kind not in (*WORLD_KINDS, "any"):
+                raise ValueError(f"world {world!r}: use generate:rooms|corridor|obstacles|any")
+        else:
+            self._fixed_world = load_world(world)
 
     # -- episode ---------------------------------------------------------------------------------
     def _draw_world(self) -> World:
