@@ -101,27 +101,21 @@ def _write_map(env: ExploreEnv, out: Path) -> None:
 
 
 def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray]) -> list[str]:
-    grid = env.system.grid
-    written = []
-    save_image(env.render_trajectory()[..., ::-1], out / "trajectory.png")
-    written.append("trajectory.png")
-    if env.ground_truth is None:  # on the robot: no ground truth to compare with
-        if frames:
-            write_video(frames, out / "explore.mp4", fps=1.0)
-            written.append("explore.mp4")
-        return written
-    rows, cols = grid.known_window(margin_cells=10)
-    truth = truth_in_map_cells(
-        env.ground_truth,
-        env.system.map_in_world,
-        grid.shape,
-        grid.resolution_m,
-        (grid.origin_x_m, grid.origin_y_m),
-        rows,
-        cols,
-    )
-    save_image(map_vs_truth_image(grid.cells[rows, cols], truth), out / "map_vs_truth.png")
-    written.append("map_vs_truth.png")
+    """The end's pictures (``trajectory.png`` is already written after every step)."""
+    written = ["trajectory.png"]
+    if env.ground_truth is not None:  # on the robot there is no ground truth to compare with
+        grid = env.system.grid
+        rows, cols = grid.known_window(margin_cells=10)
+        truth = truth_in_map_cells(
+            env.ground_truth,
+            env.system.map_in_world,
+            grid.resolution_m,
+            (grid.origin_x_m, grid.origin_y_m),
+            rows,
+            cols,
+        )
+        save_image(map_vs_truth_image(grid.cells[rows, cols], truth), out / "map_vs_truth.png")
+        written.append("map_vs_truth.png")
     if frames:
         write_video(frames, out / "explore.mp4", fps=1.0)
         written.append("explore.mp4")

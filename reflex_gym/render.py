@@ -259,7 +259,6 @@ def write_video(frames_rgb: list[np.ndarray], path: str | Path, fps: float = 2.0
 def truth_in_map_cells(
     raster,
     map_in_world: Pose2D,
-    shape: tuple[int, int],
     resolution_m: float,
     origin_xy_m: tuple[float, float],
     rows: slice,
