@@ -61,6 +61,8 @@ class HardwareBase:
         self.distance_m = 0.0
         self._pose = Pose2D(0.0, 0.0, 0.0)
         self._protective_error = ""
+        #: why the last protective stop happened ("" when none yet)
+        self.protective_stop_reason = ""
 
     # -- what the robot system reads ----------------------------------------------------------
     @property
@@ -161,7 +163,7 @@ class HardwareBase:
         self.drive_command, self.steer_direction, self.homing = 0.0, 0, False
         self.collisions += 1
         self._protective_error = "collision"
-        self.reason = why
+        self.protective_stop_reason = why
 
 
 class HardwareLidar:

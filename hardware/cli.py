@@ -58,6 +58,8 @@ def _deploy(
         f"localization), time {s['sim_time_s']:.1f} s, protective stops {s['collisions']}, "
         f"S300 telegrams {lidar_dev.s300.stats.telegrams}, CRC failures {lidar_dev.s300.stats.crc_failures}"
     )
+    if backend.base.protective_stop_reason:
+        print(f"last {backend.base.protective_stop_reason}")
     print(f"wrote {args.out}/: " + ", ".join(s["files"]))
     return 130 if s["stopped"].startswith("interrupted") else 0
 

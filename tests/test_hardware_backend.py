@@ -46,6 +46,7 @@ def test_protective_field_stops_the_real_firmware_and_counts_a_collision():
         lidar.s300 = FakeS300(scan_with_obstacle_ahead(0.25))
         lidar.read_scan()
         assert base.collisions == 1 and base.last_error == "collision"
+        assert "nearest 0.25 m" in base.protective_stop_reason
         sim.wait_state(lambda s: s.drive == 0.0, timeout_s=1.0)
         # odometry advanced while driving, the clock is real time
         base.idle(0.0)  # time since the previous call counts: start a fresh interval
