@@ -232,7 +232,7 @@ class LearnedAgent(MapAgent):
 
 def shipped_model_dir() -> Path:
     """The folder of the policy shipped with the package (``--agent learned``)."""
-    return Path(str(resources.files("agents") / "data" / "learned"))
+    return Path(str(resources.files("reflex_gym.agents") / "data" / "learned"))
 
 
 def _find_files(path: Path) -> tuple[Path, Path]:

@@ -9,8 +9,8 @@ import numpy as np
 
 def run(quick: bool = False) -> dict:
     """Round-trip times of ``status()`` (Q, an 80-byte reply) and ``set_drive`` (D)."""
-    from hardware.arduino.base import ArduinoBase
-    from hardware.arduino.simavr import SimulatedArduino, firmware_built
+    from reflex_gym.hardware.arduino.base import ArduinoBase
+    from reflex_gym.hardware.arduino.simavr import SimulatedArduino, firmware_built
 
     if not firmware_built():
         return {"skipped": "firmware not built: make -C hardware/firmware firmware harness"}

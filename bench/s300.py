@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from hardware.s300 import TelegramStream, decode_telegram, encode_telegram
+from reflex_gym.hardware.s300 import TelegramStream, decode_telegram, encode_telegram
 
 
 def _throughput(n: int) -> list[dict]:

@@ -20,7 +20,7 @@ __all__ = ["add_parsers"]
 def _deploy(
     lidar: str, base_url: str, area_m2: float, args: argparse.Namespace, stop_s: float
 ) -> int:
-    from agents.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
+    from reflex_gym.agents.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
     from reflex_gym.cli import _make_agent
     from reflex_gym.envs.explore import ExploreEnv
 

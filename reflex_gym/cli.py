@@ -259,20 +259,20 @@ def _cmd_map(args: argparse.Namespace) -> int:
 
 def _make_agent(spec: str, resolution_m: float, seed: int):
     """An agent by name (reference, frontier, random, learned) or a saved model's path."""
-    from agents import AGENTS, make_agent
+    from reflex_gym.agents import AGENTS, make_agent
 
     if spec in AGENTS:
         kwargs = {"map_resolution_m": resolution_m}
         if spec == "random":
             kwargs["seed"] = seed
         return make_agent(spec, **kwargs)
-    from agents.learned import load_learned_agent
+    from reflex_gym.agents.learned import load_learned_agent
 
     return load_learned_agent(spec)
 
 
 def _cmd_explore(args: argparse.Namespace) -> int:
-    from agents.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
+    from reflex_gym.agents.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
 
     from .envs.explore import STOP_CONDITIONS, ExploreEnv
     from .worlds import DEFAULT_WORLD
@@ -445,15 +445,15 @@ def _parser() -> argparse.ArgumentParser:
     lo.add_argument("--seed", type=int, default=0)
     lo.set_defaults(func=_cmd_localize)
 
-    from hardware.s300.cli import add_parser as add_s300_parser
+    from reflex_gym.hardware.s300.cli import add_parser as add_s300_parser
 
     add_s300_parser(sub)
 
-    from train.cli import add_parsers as add_train_parsers
+    from reflex_gym.train.cli import add_parsers as add_train_parsers
 
     add_train_parsers(sub)
 
-    from hardware.cli import add_parsers as add_hardware_parsers
+    from reflex_gym.hardware.cli import add_parsers as add_hardware_parsers
 
     add_hardware_parsers(sub)
 
@@ -505,7 +505,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``reflex`` console script; returns the exit code."""
-    from hardware.arduino.base import ArduinoError
+    from reflex_gym.hardware.arduino.base import ArduinoError
 
     from .occupancy import MapFormatError
     from .rosmap import RosMapError

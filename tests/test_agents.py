@@ -3,9 +3,9 @@ import math
 import numpy as np
 import pytest
 
-from agents import ColourSequenceAgent, MapView, NearestFrontierAgent, RandomAgent, make_agent
-from agents.colour_sequence import seal_walls, unsearched_points
-from agents.map_features import Reachability, fill_specks, frontier_mask
+from reflex_gym.agents import ColourSequenceAgent, MapView, NearestFrontierAgent, RandomAgent, make_agent
+from reflex_gym.agents.colour_sequence import seal_walls, unsearched_points
+from reflex_gym.agents.map_features import Reachability, fill_specks, frontier_mask
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN
 

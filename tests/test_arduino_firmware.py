@@ -9,15 +9,15 @@ import time
 import pytest
 import serial
 
-from hardware.arduino.base import ArduinoBase, ArduinoConnectionError, ArduinoError
-from hardware.arduino.protocol import (
+from reflex_gym.hardware.arduino.base import ArduinoBase, ArduinoConnectionError, ArduinoError
+from reflex_gym.hardware.arduino.protocol import (
     ProtocolError,
     drive_command,
     parse_line,
     parse_status,
     steer_command,
 )
-from hardware.arduino.simavr import SimulatedArduino
+from reflex_gym.hardware.arduino.simavr import SimulatedArduino
 from reflex_gym.protocols import Base
 
 from .helpers import needs_firmware

@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from agents import ColourSequenceAgent
-from agents.explore_job import run_exploration
+from reflex_gym.agents import ColourSequenceAgent
+from reflex_gym.agents.explore_job import run_exploration
 from reflex_gym.cli import main
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.occupancy import OccupancyGrid

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import serial
 
-from hardware.s300 import encode_telegram
-from hardware.s300.driver import S300, S300ConnectionError, S300TimeoutError, check_baudrate
-from hardware.s300.emulator import S300Emulator
+from reflex_gym.hardware.s300 import encode_telegram
+from reflex_gym.hardware.s300.driver import S300, S300ConnectionError, S300TimeoutError, check_baudrate
+from reflex_gym.hardware.s300.emulator import S300Emulator
 from reflex_gym.cli import main
 from reflex_gym.protocols import Lidar
 from reflex_gym.s300_sim import S300NoiseModel, SimulatedS300

@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hardware.s300 import (
+from reflex_gym.hardware.s300 import (
     PROTOCOL_1_02,
     PROTOCOL_1_03,
     SIZE_FROM_BYTE_4,

@@ -7,17 +7,17 @@ import yaml
 
 pytest.importorskip("stable_baselines3")
 
-from agents import ColourSequenceAgent, RandomAgent
-from agents.learned import (
+from reflex_gym.agents import ColourSequenceAgent, RandomAgent
+from reflex_gym.agents.learned import (
     ModelLoadError,
     PolicyInterface,
     load_learned_agent,
     shipped_model_dir,
 )
 from reflex_gym.cli import main
-from train.envs import HELD_OUT_SEED0, TRAIN_SEEDS, make_training_env, suite_worlds
-from train.evaluation import evaluate
-from train.training import TrainConfigError, load_hyperparams
+from reflex_gym.train.envs import HELD_OUT_SEED0, TRAIN_SEEDS, make_training_env, suite_worlds
+from reflex_gym.train.evaluation import evaluate
+from reflex_gym.train.training import TrainConfigError, load_hyperparams
 
 
 def test_hyperparams_come_from_yaml_with_overrides():
@@ -141,7 +141,7 @@ def test_the_shipped_policy_loads_and_explores_one_episode(tmp_path):
 
 
 def test_snapping_skips_goals_that_did_not_move_the_robot():
-    from agents.learned import update_blacklist
+    from reflex_gym.agents.learned import update_blacklist
 
     interface = PolicyInterface()
     env = make_training_env({"world": "thesis-corridor", "fidelity": "fast"}, interface, {}, 5)

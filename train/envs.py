@@ -22,7 +22,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agents.learned import PolicyInterface, update_blacklist
+from reflex_gym.agents.learned import PolicyInterface, update_blacklist
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.robot import RobotParameters
 from reflex_gym.world import World

@@ -29,7 +29,7 @@ from typing import Any
 
 import yaml
 
-from agents.learned import PolicyInterface
+from reflex_gym.agents.learned import PolicyInterface
 
 from .envs import make_training_env, suite_worlds
 
