@@ -11,10 +11,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from .base import MapAgent, MapView
-from .colour_sequence import ColourSequenceAgent
-from .frontier import NearestFrontierAgent
-from .random_agent import RandomAgent
+from reflex_gym.agents.base import MapAgent, MapView
+from reflex_gym.agents.colour_sequence import ColourSequenceAgent
+from reflex_gym.agents.frontier import NearestFrontierAgent
+from reflex_gym.agents.random_agent import RandomAgent
 
 __all__ = [
     "AGENTS",

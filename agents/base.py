@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from reflex_gym.geometry import GridFrame
 from reflex_gym.robot import RobotParameters
 
 __all__ = ["MapAgent", "MapView", "set_non_negative"]
@@ -42,23 +43,23 @@ class MapView:
         return self.cells.shape[1] * self.resolution_m / 2.0
 
     @property
-    def origin_xy_m(self) -> tuple[float, float]:
-        """Map-frame corner of cell (0, 0): the map frame is at the grid's centre."""
+    def frame(self) -> GridFrame:
+        """Where the cells lie in the map frame: the map frame is at the grid's centre."""
         h, w = self.cells.shape
-        return (-w * self.resolution_m / 2.0, -h * self.resolution_m / 2.0)
+        return GridFrame.centred(h, w, self.resolution_m)
+
+    @property
+    def robot_xy(self) -> tuple[float, float]:
+        """The robot centre in the map frame, metres."""
+        return (self.x_m, self.y_m)
 
     def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
         """``(iy, ix)`` of the cell holding map-frame point ``(x_m, y_m)``."""
-        ox, oy = self.origin_xy_m
-        return (
-            int(math.floor((y_m - oy) / self.resolution_m)),
-            int(math.floor((x_m - ox) / self.resolution_m)),
-        )
+        return self.frame.cell_of(x_m, y_m)
 
     def centre_of(self, iy: float, ix: float) -> tuple[float, float]:
-        """Map-frame ``(x_m, y_m)`` of the centre of cell ``(iy, ix)``."""
-        ox, oy = self.origin_xy_m
-        return (ox + (ix + 0.5) * self.resolution_m, oy + (iy + 0.5) * self.resolution_m)
+        """Map-frame ``(x_m, y_m)`` of the centre of cell ``(iy, ix)`` (or of arrays of them)."""
+        return self.frame.centre_of(iy, ix)
 
     def action_for(self, x_m: float, y_m: float) -> np.ndarray:
         """The env action (float32, [-1, 1]^2) for target ``(x_m, y_m)``."""

@@ -64,12 +64,11 @@ from typing import Any
 
 import cv2
 import numpy as np
+from reflex_gym.agents.base import MapAgent, MapView, set_non_negative
 
-from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
+from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters
-
-from .base import MapAgent, MapView, set_non_negative
-from .map_features import Reachability
 
 __all__ = [
     "MIRRORED_SEQUENCES",
@@ -196,7 +195,7 @@ class ColourSequenceAgent(MapAgent):
     # -- the thesis's geometry ------------------------------------------------------------------
     def r_in(self, reach: Reachability, b_xy: tuple[float, float]) -> float:
         """``r_in``: ``r_in_max_m``, or less when an obstacle pixel lies inside the circle."""
-        res = reach.view.resolution_m
+        res = reach.frame.resolution_m
         ly, lx = reach.to_local(*b_xy)
         k = int(math.ceil(self.r_in_max_m / res)) + 1
         y0, y1 = max(ly - k, 0), min(ly + k + 1, reach.cells.shape[0])
@@ -226,7 +225,7 @@ class ColourSequenceAgent(MapAgent):
 
     def white_in_square(self, reach: Reachability, xy: tuple[float, float]) -> int:
         """White (searched) pixels in the square of ``square_side_m`` around ``xy``."""
-        half = int(round(self.square_side_m / reach.view.resolution_m / 2))
+        half = int(round(self.square_side_m / reach.frame.resolution_m / 2))
         ly, lx = reach.to_local(*xy)
         y0, y1 = max(ly - half, 0), max(min(ly + half, reach.cells.shape[0]), 0)
         x0, x1 = max(lx - half, 0), max(min(lx + half, reach.cells.shape[1]), 0)
@@ -237,7 +236,7 @@ class ColourSequenceAgent(MapAgent):
     ) -> tuple[tuple[float, float], str]:
         """The thesis's next observation point for unsearched point ``b_xy`` and how it was
         found (``"fewer white"``, ``"R_out = d1"`` or ``"other candidate"``)."""
-        robot = (reach.view.x_m, reach.view.y_m)
+        robot = reach.robot_xy
         r_in = self.r_in(reach, b_xy)
         p1, p2 = self.perpendicular_points(robot, b_xy, self.d1_m + r_in)
         if self.white_in_square(reach, p2) < self.white_in_square(reach, p1):
@@ -262,7 +261,9 @@ class ColourSequenceAgent(MapAgent):
             lx, ly = memory["last_pose"]
             if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
                 memory["blacklist"].append(last)  # the target did not move the robot
-        reach = Reachability(view, self.params.radius_m, fill_specks=True)
+        reach = Reachability(
+            view.cells, view.frame, view.robot_xy, self.params.radius_m, fill_specks=True
+        )
         rows, cols = reach.rows, reach.cols
         pts = unsearched_points(seal_walls(reach.cells), self.sequences, self.min_white_run_px)
         explanation: dict[str, Any] = {"unsearched_points": len(pts)}

@@ -25,11 +25,11 @@ from typing import Any
 
 import cv2
 import numpy as np
+from reflex_gym.agents.base import MapAgent, MapView, set_non_negative
 
+from reflex_gym.mapping.frontiers import frontier_mask
+from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters
-
-from .base import MapAgent, MapView, set_non_negative
-from .map_features import Reachability, frontier_mask
 
 __all__ = ["NearestFrontierAgent"]
 
@@ -74,7 +74,7 @@ class NearestFrontierAgent(MapAgent):
         """The clusters: ``size_m``, ``centroid_xy``, ``goal_xy`` (or None), ``distance_m``."""
         mask = frontier_mask(reach.cells).astype(np.uint8)
         n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        res = reach.view.resolution_m
+        res = reach.frame.resolution_m
         geo = reach.geodesic_m()
         out = []
         for k in range(1, n):
@@ -107,7 +107,9 @@ class NearestFrontierAgent(MapAgent):
             lx, ly = memory["last_pose"]
             if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
                 memory["blacklist"].append(memory["last_goal"])
-        reach = Reachability(view, self.params.radius_m, fill_specks=True)
+        reach = Reachability(
+            view.cells, view.frame, view.robot_xy, self.params.radius_m, fill_specks=True
+        )
         best, best_cost = None, math.inf
         clusters = self.frontiers(reach)
         for c in clusters:

@@ -34,13 +34,13 @@ from typing import Any
 
 import numpy as np
 import yaml
+from gymnasium import spaces
+from reflex_gym.agents.base import MapAgent, MapView
+from reflex_gym.agents.frontier import NearestFrontierAgent
 
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map, normalize_pose
+from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters
-
-from .base import MapAgent, MapView
-from .frontier import NearestFrontierAgent
-from .map_features import Reachability
 
 __all__ = ["LearnedAgent", "ModelLoadError", "PolicyInterface", "load_learned_agent"]
 
@@ -115,8 +115,6 @@ class PolicyInterface:
 
     def observation_space(self):
         """The policy's observation space (gymnasium)."""
-        from gymnasium import spaces
-
         return spaces.Dict(
             {
                 "map": spaces.Box(0, 255, (self.channels, self.size, self.size), np.uint8),
@@ -157,7 +155,9 @@ class PolicyInterface:
         if self.snap == "none":
             return wanted, wanted, "as named"
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
-        reach = Reachability(view, params.radius_m, fill_specks=True)
+        reach = Reachability(
+            view.cells, view.frame, view.robot_xy, params.radius_m, fill_specks=True
+        )
         if self.snap in ("frontier", "frontier-geodesic"):
             clusters = [
                 c

@@ -11,11 +11,10 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from reflex_gym.agents.base import MapAgent, MapView
 
+from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters
-
-from .base import MapAgent, MapView
-from .map_features import Reachability
 
 __all__ = ["RandomAgent"]
 
@@ -51,7 +50,7 @@ class RandomAgent(MapAgent):
                 "target_xy": tuple(float(v) for v in a * view.half_extent_m),
                 "how": "uniform",
             }
-        reach = Reachability(view, self.params.radius_m)
+        reach = Reachability(view.cells, view.frame, view.robot_xy, self.params.radius_m)
         ys, xs = np.nonzero(reach.reachable)
         if len(ys) == 0:
             here = (view.x_m, view.y_m)

@@ -9,10 +9,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from reflex_gym.raster import rasterize_world
-from reflex_gym.world import World
-from reflex_gym.world_generate import generate_world
-from reflex_gym.worlds import BUILTIN_WORLDS, load_world
+from reflex_gym.world.generate import generate_world
+from reflex_gym.world.load import BUILTIN_WORLDS, load_world
+from reflex_gym.world.model import World
+from reflex_gym.world.raster import rasterize_world
 
 
 def bench_worlds() -> list[World]:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from reflex_gym.localization.experiments import (
+from reflex_gym.apps.localization_experiment import (
     latency,
     random_pose_experiment,
     resolution_experiment,
     tracking_experiment,
 )
-from reflex_gym.worlds import BUILTIN_WORLDS, load_world
+from reflex_gym.world.load import BUILTIN_WORLDS, load_world
 
 CONDITIONS = (
     ("clean", {}),

@@ -7,9 +7,9 @@ import time
 import numpy as np
 
 from reflex_gym.geometry import Pose2D
-from reflex_gym.occupancy import OccupancyGrid
-from reflex_gym.s300_sim import SimulatedS300
+from reflex_gym.mapping.occupancy import OccupancyGrid
 from reflex_gym.scan import S300_MAX_RANGE_M, Scan
+from reflex_gym.sim.s300 import SimulatedS300
 
 from .common import bench_worlds, random_poses
 

@@ -12,13 +12,13 @@ import math
 import numba
 import numpy as np
 
-from reflex_gym.raycast import cast_fans
 from reflex_gym.scan import (
     S300_ANGLE_MIN_RAD,
     S300_ANGLE_STEP_RAD,
     S300_MAX_RANGE_M,
     S300_NUM_BEAMS,
 )
+from reflex_gym.world.raycast import cast_fans
 
 from .common import bench_worlds, best_of, random_poses
 

@@ -22,14 +22,14 @@ import os
 import threading
 import time
 
-from reflex_gym.base_sim import SimulatedBase
+from reflex_gym.hardware.arduino.simavr import SimulatedArduino
+from reflex_gym.hardware.s300.emulator import S300Emulator
+
 from reflex_gym.geometry import Pose2D
 from reflex_gym.robot import RobotParameters
-from reflex_gym.s300_sim import SimulatedS300
-from reflex_gym.world import World
-
-from .arduino.simavr import SimulatedArduino
-from .s300.emulator import S300Emulator
+from reflex_gym.sim.base import SimulatedBase
+from reflex_gym.sim.s300 import SimulatedS300
+from reflex_gym.world.model import World
 
 __all__ = ["PtyPort", "RehearsalRig", "open_pty"]
 

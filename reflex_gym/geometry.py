@@ -12,7 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "GridFrame",
     "Pose2D",
+    "gdop",
+    "gdop_from_information",
     "polygon_area_m2",
     "polygon_to_segments",
     "polyline_to_segments",
@@ -75,6 +78,71 @@ class Pose2D:
         return np.array([self.x_m, self.y_m, self.heading_rad], dtype=float)
 
 
+@dataclass(frozen=True)
+class GridFrame:
+    """Where a grid of square cells lies in a plane frame: the one conversion between metres
+    and cells that the occupancy grid, the ground-truth raster and the agents' view share.
+
+    Cell ``(iy, ix)`` covers ``[origin_x_m + ix * resolution_m, origin_x_m + (ix + 1) *
+    resolution_m)`` in x and likewise in y: rows grow with y (row 0 is the lowest y), columns
+    with x. Indices are ``(iy, ix)``, the order of ``cells[iy, ix]``.
+
+    Attributes:
+        height_cells, width_cells: the grid's size (rows, columns).
+        resolution_m: the side of a cell, metres.
+        origin_x_m, origin_y_m: the frame's coordinates of the lower-left corner of cell
+            ``(0, 0)``, metres.
+    """
+
+    height_cells: int
+    width_cells: int
+    resolution_m: float
+    origin_x_m: float
+    origin_y_m: float
+
+    @classmethod
+    def centred(cls, height_cells: int, width_cells: int, resolution_m: float) -> GridFrame:
+        """A grid with the frame's origin at its centre (the map frame's convention)."""
+        return cls(
+            height_cells,
+            width_cells,
+            resolution_m,
+            -width_cells * resolution_m / 2,
+            -height_cells * resolution_m / 2,
+        )
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(height_cells, width_cells)``."""
+        return (self.height_cells, self.width_cells)
+
+    def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
+        """``(iy, ix)`` of the cell holding the point ``(x_m, y_m)`` (may lie outside)."""
+        return (
+            int(math.floor((y_m - self.origin_y_m) / self.resolution_m)),
+            int(math.floor((x_m - self.origin_x_m) / self.resolution_m)),
+        )
+
+    def cells_of(self, points_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(iy, ix)`` int64 arrays of the cells holding (N, 2) points, metres."""
+        pts = np.asarray(points_xy, dtype=float)
+        return (
+            np.floor((pts[..., 1] - self.origin_y_m) / self.resolution_m).astype(np.int64),
+            np.floor((pts[..., 0] - self.origin_x_m) / self.resolution_m).astype(np.int64),
+        )
+
+    def centre_of(self, iy: float | np.ndarray, ix: float | np.ndarray) -> tuple:
+        """``(x_m, y_m)`` of the centre of cell ``(iy, ix)``; scalars or arrays of indices."""
+        return (
+            self.origin_x_m + (ix + 0.5) * self.resolution_m,
+            self.origin_y_m + (iy + 0.5) * self.resolution_m,
+        )
+
+    def contains(self, iy: int, ix: int) -> bool:
+        """Is cell ``(iy, ix)`` inside the grid?"""
+        return 0 <= iy < self.height_cells and 0 <= ix < self.width_cells
+
+
 def thesis_to_pose(x_cm: float, y_cm: float, heading_deg_cw: float) -> Pose2D:
     """Convert a thesis position (X right, Y forward, cm; heading clockwise, degrees).
 
@@ -100,3 +168,30 @@ def polygon_to_segments(vertices_xy: np.ndarray) -> np.ndarray:
     """(N, 2) closed polygon -> (N, 4) segments, the last one closing the ring."""
     v = np.asarray(vertices_xy, dtype=float)
     return np.hstack([v, np.roll(v, -1, axis=0)])
+
+
+def gdop(robot_xy: np.ndarray, reflectors_xy: np.ndarray) -> float:
+    """Geometric dilution of precision of a range-only 2-D fix at ``robot_xy`` (metres) from
+    (K, 2) ``reflectors_xy``: ``sqrt(trace((H^T H)^-1))`` with ``H`` the unit vectors reflector
+    -> robot; three reflectors 120 degrees apart give 1.15, fewer than two or collinear ones
+    ``inf``."""
+    d = np.asarray(robot_xy, float)[None, :] - np.asarray(reflectors_xy, float).reshape(-1, 2)
+    n = np.linalg.norm(d, axis=1)
+    if len(n) < 2 or np.any(n == 0):
+        return math.inf
+    u = d / n[:, None]
+    return gdop_from_information(
+        float((u[:, 0] ** 2).sum()), float((u[:, 0] * u[:, 1]).sum()), float((u[:, 1] ** 2).sum())
+    )
+
+
+def gdop_from_information(
+    a: float | np.ndarray, b: float | np.ndarray, c: float | np.ndarray
+) -> float | np.ndarray:
+    """GDOP from the entries of the 2 x 2 information matrix ``[[a, b], [b, c]]`` of unit
+    vectors (scalars or arrays of them); ``inf`` where it is singular."""
+    det = np.asarray(a) * c - np.asarray(b) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.sqrt((np.asarray(a) + c) / det)
+    out = np.where(det > 1e-9, out, np.inf)
+    return float(out) if np.ndim(out) == 0 else out

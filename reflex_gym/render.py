@@ -15,9 +15,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .geometry import Pose2D
-from .scan import S300_ANGLES_RAD, Scan
-from .world import World
+from reflex_gym.geometry import Pose2D
+from reflex_gym.scan import S300_ANGLES_RAD, Scan
+from reflex_gym.world.model import World
 
 __all__ = [
     "Canvas",

@@ -16,9 +16,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .geometry import Pose2D
+import numpy as np
 
-__all__ = ["RobotParameters", "body_displacement"]
+from reflex_gym.geometry import Pose2D
+
+__all__ = ["RobotParameters", "body_displacement", "body_outline"]
 
 
 @dataclass(frozen=True)
@@ -118,3 +120,15 @@ def body_displacement(
     # exact integration of a constant body-frame twist
     sx, cx = math.sin(dth) / omega, (1.0 - math.cos(dth)) / omega
     return (sx * vx - cx * vy, cx * vx + sx * vy, dth)
+
+
+def body_outline(params: RobotParameters) -> np.ndarray:
+    """(16, 2) points on the body's rectangle in the robot frame, metres: five along each
+    long side, two more on each short side (what the turn planner and the safety checks test
+    against the clearance map)."""
+    hl, hw = params.length_m / 2, params.width_m / 2
+    xs = np.linspace(-hl, hl, 5)
+    ys = np.linspace(-hw, hw, 4)
+    pts = [(x, -hw) for x in xs] + [(x, hw) for x in xs]
+    pts += [(-hl, y) for y in ys[1:-1]] + [(hl, y) for y in ys[1:-1]]
+    return np.array(pts)

@@ -23,6 +23,7 @@ possible word, so scans round-trip losslessly through the telegram encoding.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +38,7 @@ __all__ = [
     "STANDBY_WORD",
     "Scan",
     "ScanFormatError",
+    "reflector_detection_range_m",
 ]
 
 S300_NUM_BEAMS = 541
@@ -219,3 +221,14 @@ class Scan:
         )
 
     __hash__ = None  # type: ignore[assignment]
+
+
+def reflector_detection_range_m(
+    diameter_m: float, beam_step_rad: float = S300_ANGLE_STEP_RAD
+) -> float:
+    """Largest distance (m) at which a cylinder of ``diameter_m`` always catches >= 1 beam.
+
+    The cylinder subtends ``2*asin(r/D)``; it holds at least one beam while that is at least
+    the beam step, i.e. ``D <= r / sin(step/2)``.
+    """
+    return (diameter_m / 2.0) / math.sin(beam_step_rad / 2.0)

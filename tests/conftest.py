@@ -2,7 +2,7 @@
 
 import pytest
 
-from reflex_gym.world import World
+from reflex_gym.world.model import World
 
 from .helpers import square_room
 

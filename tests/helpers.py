@@ -6,10 +6,10 @@ import os
 
 import numpy as np
 import pytest
-
 from reflex_gym.hardware.arduino.simavr import firmware_built
+
 from reflex_gym.geometry import Pose2D
-from reflex_gym.world import Reflector, World
+from reflex_gym.world.model import Reflector, World
 
 
 def square_room(half_m: float = 2.0, reflectors: tuple[Reflector, ...] = ()) -> World:

@@ -2,12 +2,20 @@ import math
 
 import numpy as np
 import pytest
-
-from reflex_gym.agents import ColourSequenceAgent, MapView, NearestFrontierAgent, RandomAgent, make_agent
+from reflex_gym.agents import (
+    ColourSequenceAgent,
+    MapView,
+    NearestFrontierAgent,
+    RandomAgent,
+    make_agent,
+)
 from reflex_gym.agents.colour_sequence import seal_walls, unsearched_points
-from reflex_gym.agents.map_features import Reachability, fill_specks, frontier_mask
+
 from reflex_gym.envs.explore import ExploreEnv
-from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN
+from reflex_gym.mapping.clearance import fill_specks
+from reflex_gym.mapping.frontiers import frontier_mask
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
+from reflex_gym.mapping.reachability import Reachability
 
 W, G, B = FREE, UNKNOWN, OCCUPIED
 RES = 0.05
@@ -111,7 +119,7 @@ def test_perpendicular_points_and_r_in():
 
     agent = ColourSequenceAgent()
     view = open_room_view(known_half_m=2.0)
-    reach = Reachability(view, agent.params.radius_m)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params.radius_m)
     assert agent.r_in(reach, (0.0, 0.0)) == pytest.approx(0.20)  # nothing within 20 cm
     # the wall ring is at +-2.0..2.05 m: a point 10-15 cm from it gets a smaller r_in
     r = agent.r_in(reach, (1.875, 0.0))
@@ -126,7 +134,7 @@ def test_fewer_white_candidate_and_the_behind_an_obstacle_fallbacks():
     # the left half of the known square (x < 0) unknown: the candidate there has fewer white
     cells[c - 40 : c + 40, c - 40 : c - 2] = G
     view = MapView(cells, 0.0, -1.0, 0.0, RES)
-    reach = Reachability(view, agent.params.radius_m)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params.radius_m)
     b = (0.0, 0.5)  # straight ahead of the robot: candidates at x = -0.5 and x = +0.5
     point, how = agent.observation_point(reach, b)
     assert how == "fewer white" and point[0] < 0
@@ -136,7 +144,7 @@ def test_fewer_white_candidate_and_the_behind_an_obstacle_fallbacks():
     iy, ix = view.cell_of(-0.35, 0.4)
     cells2[iy - 2 : iy + 3, ix - 4 : ix + 1] = B  # blocks the line to (-0.5, 0.5) only
     view2 = MapView(cells2, 0.0, -1.0, 0.0, RES)
-    reach2 = Reachability(view2, agent.params.radius_m)
+    reach2 = Reachability(view2.cells, view2.frame, view2.robot_xy, agent.params.radius_m)
     assert reach2.occupied_between((0.0, -1.0), (-0.5, 0.5))
     point2, how2 = agent.observation_point(reach2, b)
     assert how2 == "R_out = d1" and point2 == pytest.approx((-0.30, 0.5))
@@ -146,13 +154,15 @@ def test_fewer_white_candidate_and_the_behind_an_obstacle_fallbacks():
     iy, ix = view.cell_of(-0.25, 0.3)
     cells3[iy - 2 : iy + 3, ix - 8 : ix + 1] = B
     view3 = MapView(cells3, 0.0, -1.0, 0.0, RES)
-    point3, how3 = agent.observation_point(Reachability(view3, agent.params.radius_m), b)
+    point3, how3 = agent.observation_point(
+        Reachability(view3.cells, view3.frame, view3.robot_xy, agent.params.radius_m), b
+    )
     assert how3 == "other candidate" and point3[0] > 0
 
 
 def test_reachability_targets_and_nearest_target():
     view = open_room_view(known_half_m=2.0)
-    reach = Reachability(view, 0.32)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, 0.32)
     assert reach.is_target(0.5, 0.5)
     assert not reach.is_target(1.9, 0.0)  # too close to the wall for the body
     assert not reach.is_target(3.0, 0.0)  # unknown
@@ -202,7 +212,7 @@ def test_frontier_agent_goals_are_reachable_and_small_frontiers_ignored():
     cells[c + 40, c - 2 : c + 3] = G  # a 5-pixel hole in the north wall: too small
     view = MapView(cells, 0.0, 0.0, 0.0, RES)
     agent = NearestFrontierAgent()
-    reach = Reachability(view, agent.params.radius_m)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params.radius_m)
     clusters = agent.frontiers(reach)
     assert len(clusters) == 1 and clusters[0]["size_m"] >= 0.5
     a, _ = agent.predict(
@@ -217,7 +227,7 @@ def test_frontier_agent_goals_are_reachable_and_small_frontiers_ignored():
 def test_random_agent_targets():
     view = open_room_view(known_half_m=2.0)
     obs = {"map": view.cells[None], "pose": np.zeros(3, np.float32)}
-    reach = Reachability(view, 0.32)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, 0.32)
     agent = RandomAgent(seed=0)
     for _ in range(20):
         a, _ = agent.predict(obs)

@@ -8,7 +8,6 @@ import time
 
 import pytest
 import serial
-
 from reflex_gym.hardware.arduino.base import ArduinoBase, ArduinoConnectionError, ArduinoError
 from reflex_gym.hardware.arduino.protocol import (
     ProtocolError,
@@ -18,7 +17,8 @@ from reflex_gym.hardware.arduino.protocol import (
     steer_command,
 )
 from reflex_gym.hardware.arduino.simavr import SimulatedArduino
-from reflex_gym.protocols import Base
+
+from reflex_gym.backend import Base
 
 from .helpers import needs_firmware
 

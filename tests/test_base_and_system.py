@@ -5,16 +5,17 @@ import math
 import numpy as np
 import pytest
 
-from reflex_gym.base_sim import SimulatedBase
+from reflex_gym.backend import Base
 from reflex_gym.geometry import Pose2D
-from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
-from reflex_gym.planning import plan_path
-from reflex_gym.protocols import Base
+from reflex_gym.mapping.grid_search import ground_distance_cells
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from reflex_gym.mapping.termination import occupied_map_check
+from reflex_gym.motion.paths import plan_path
+from reflex_gym.motion.robot_system import RobotSystem
 from reflex_gym.robot import RobotParameters
-from reflex_gym.robot_system import RobotSystem
-from reflex_gym.s300_sim import S300NoiseModel, SimulatedS300
-from reflex_gym.termination import occupied_map_check
-from reflex_gym.worlds import load_world
+from reflex_gym.sim.base import SimulatedBase
+from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
+from reflex_gym.world.load import load_world
 
 from .helpers import square_room
 
@@ -183,7 +184,7 @@ def test_sensor_mount_offset_is_honoured():
 
 
 def test_a_start_pose_inside_an_obstacle_is_refused_with_its_coordinates():
-    from reflex_gym.robot_system import StartPoseError
+    from reflex_gym.motion.robot_system import StartPoseError
 
     box = np.array([[1.5, -0.5], [2.5, -0.5], [2.5, 0.5], [1.5, 0.5]])
     world = dataclasses.replace(
@@ -194,8 +195,6 @@ def test_a_start_pose_inside_an_obstacle_is_refused_with_its_coordinates():
 
 
 def test_ground_distance_is_the_search_astar_uses():
-    from reflex_gym.planning import ground_distance_cells
-
     ok = np.ones((5, 5), bool)
     ok[1:4, 2] = False  # a wall in the middle column, open at the top and bottom rows
     d = ground_distance_cells(ok, (2, 0))

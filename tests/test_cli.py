@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from reflex_gym.cli import main
+from reflex_gym.apps.cli import main
 from reflex_gym.scan import Scan
 
 

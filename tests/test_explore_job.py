@@ -3,12 +3,12 @@ import json
 
 import numpy as np
 import pytest
-
 from reflex_gym.agents import ColourSequenceAgent
-from reflex_gym.agents.explore_job import run_exploration
-from reflex_gym.cli import main
+
+from reflex_gym.apps.cli import main
+from reflex_gym.apps.explore_job import run_exploration
 from reflex_gym.envs.explore import ExploreEnv
-from reflex_gym.occupancy import OccupancyGrid
+from reflex_gym.mapping.map_files import load_map_server
 
 
 def test_reflex_explore_writes_every_output_and_prints_the_step_table(tmp_path, capsys):
@@ -45,7 +45,7 @@ def test_reflex_explore_writes_every_output_and_prints_the_step_table(tmp_path, 
     assert len(list((out / "steps").glob("step-*.png"))) == len(rows)
     assert summary["map_closed"] and summary["coverage"] >= 0.95 and summary["collisions"] == 0
     # the written map is the explored one
-    grid = OccupancyGrid.load_ros(out / "map.yaml")
+    grid = load_map_server(out / "map.yaml")
     assert (grid.cells == 255).sum() * 0.05**2 == pytest.approx(summary["searched_m2"], rel=0.05)
     assert f"steps {summary['steps']}" in printed
 

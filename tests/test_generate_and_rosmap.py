@@ -5,12 +5,13 @@ import numpy as np
 import pytest
 
 from reflex_gym.geometry import Pose2D
-from reflex_gym.raster import rasterize_world
-from reflex_gym.reflector_placement import evaluate_placement, place_reflectors
-from reflex_gym.rosmap import RosMapError, read_map_server_yaml, world_from_ros_map
-from reflex_gym.s300_sim import S300NoiseModel, SimulatedS300
-from reflex_gym.world_generate import WORLD_KINDS, generate_world
-from reflex_gym.worlds import load_world
+from reflex_gym.mapping.map_files import MapFormatError, read_map_server_yaml
+from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
+from reflex_gym.world.generate import WORLD_KINDS, generate_world
+from reflex_gym.world.load import load_world
+from reflex_gym.world.placement import evaluate_placement, place_reflectors
+from reflex_gym.world.raster import rasterize_world
+from reflex_gym.world.rosmap import world_from_ros_map
 
 
 @pytest.mark.parametrize("kind", WORLD_KINDS)
@@ -113,7 +114,7 @@ def test_ros_map_without_reflectors_gets_them_placed(tmp_path):
 def test_bad_ros_maps(tmp_path, replace, message):
     y = write_ros_map(tmp_path)
     y.write_text(y.read_text().replace(*replace))
-    with pytest.raises(RosMapError, match=message):
+    with pytest.raises(MapFormatError, match=message):
         world_from_ros_map(y)
 
 
@@ -121,7 +122,7 @@ def test_truncated_pgm_names_the_byte(tmp_path):
     y = write_ros_map(tmp_path)
     pgm = tmp_path / "floor.pgm"
     pgm.write_bytes(pgm.read_bytes()[:-100])
-    with pytest.raises(RosMapError, match="expected 14000 bytes"):
+    with pytest.raises(MapFormatError, match="expected 14000 bytes"):
         read_map_server_yaml(y)
 
 

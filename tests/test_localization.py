@@ -3,6 +3,7 @@ import math
 import numpy as np
 import pytest
 
+from reflex_gym.apps.localization_experiment import add_spurious_clusters
 from reflex_gym.geometry import Pose2D
 from reflex_gym.localization import (
     ExtractionConfig,
@@ -17,11 +18,10 @@ from reflex_gym.localization import (
     match_constellation,
     thesis_trilateration,
 )
-from reflex_gym.localization.experiments import add_spurious_clusters
-from reflex_gym.s300_sim import S300NoiseModel, SimulatedS300
 from reflex_gym.scan import S300_ANGLES_RAD, Scan
-from reflex_gym.world import Reflector, World
-from reflex_gym.worlds import load_world
+from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
+from reflex_gym.world.load import load_world
+from reflex_gym.world.model import Reflector, World
 
 from .helpers import square_room
 
@@ -209,7 +209,7 @@ def test_pose_stays_available_degraded_while_fewer_than_three_are_seen():
 
 
 def test_map_grows_along_the_corridor():
-    from reflex_gym.localization.experiments import tracking_experiment
+    from reflex_gym.apps.localization_experiment import tracking_experiment
 
     report = tracking_experiment(load_world("thesis-corridor"), seed=0)
     assert report.reflectors_in_map_start < report.reflectors_in_world

@@ -3,11 +3,11 @@ import math
 import cv2
 import numpy as np
 
-from reflex_gym.base_sim import SimulatedBase
 from reflex_gym.geometry import Pose2D
-from reflex_gym.maneuver import facing_error, plan_turn
+from reflex_gym.motion.turns import facing_error, plan_turn
 from reflex_gym.robot import RobotParameters
-from reflex_gym.world import World
+from reflex_gym.sim.base import SimulatedBase
+from reflex_gym.world.model import World
 
 P = RobotParameters()
 

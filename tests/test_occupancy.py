@@ -5,18 +5,26 @@ import pytest
 import yaml
 
 from reflex_gym.geometry import Pose2D
-from reflex_gym.occupancy import (
+from reflex_gym.mapping.map_files import (
+    MapFormatError,
+    grid_from_image,
+    load_map_server,
+    load_png,
+    read_pgm,
+    save_map_server,
+    save_png,
+)
+from reflex_gym.mapping.occupancy import (
     FREE,
     OCCUPIED,
     UNKNOWN,
-    MapFormatError,
     OccupancyGrid,
     bresenham_cells,
 )
-from reflex_gym.raster import rasterize_world
-from reflex_gym.rosmap import read_pgm
-from reflex_gym.s300_sim import S300NoiseModel, SimulatedS300
 from reflex_gym.scan import Scan
+from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
+from reflex_gym.world.coverage import coverage_report
+from reflex_gym.world.raster import rasterize_world
 
 
 def small_grid(**kw):
@@ -112,7 +120,7 @@ def test_ros_map_server_files_round_trip(tmp_path):
     g.cells[:] = UNKNOWN
     g.cells[2:5, 3:9] = FREE
     g.cells[0, :] = OCCUPIED
-    pgm, yml = g.save_ros(tmp_path / "m")
+    pgm, yml = save_map_server(g, tmp_path / "m")
     raw = pgm.read_bytes()
     assert raw.startswith(b"P5\n")
     img = read_pgm(pgm)
@@ -128,7 +136,7 @@ def test_ros_map_server_files_round_trip(tmp_path):
         "free_thresh",
     }
     assert meta["image"] == "m.pgm" and meta["origin"] == [0.0, 0.0, 0.0] and meta["negate"] == 0
-    back = OccupancyGrid.load_ros(yml)
+    back = load_map_server(yml)
     assert np.array_equal(back.cells, g.cells)
     assert (back.origin_x_m, back.origin_y_m, back.resolution_m) == (0.0, 0.0, 0.1)
 
@@ -137,13 +145,13 @@ def test_png_round_trip_and_bad_png(tmp_path):
     g = small_grid()
     g.cells[3, 4] = OCCUPIED
     g.cells[5, 6] = FREE
-    g.save_png(tmp_path / "m.png")
-    back = OccupancyGrid.load_png(tmp_path / "m.png", resolution_m=0.1)
+    save_png(g, tmp_path / "m.png")
+    back = load_png(tmp_path / "m.png", resolution_m=0.1)
     assert np.array_equal(back.cells, g.cells)
     bad = np.full((4, 4), 128, np.uint8)
     bad[1, 2] = 77
     with pytest.raises(MapFormatError, match=r"row 1, column 2\) has value 77"):
-        OccupancyGrid.from_image(bad)
+        grid_from_image(bad)
 
 
 def test_coverage_of_a_full_noiseless_survey(room):
@@ -155,13 +163,13 @@ def test_coverage_of_a_full_noiseless_survey(room):
         g.update(
             sensor.scan_at(Pose2D(0.0, 0.0, th)), start.inverse().compose(Pose2D(0.0, 0.0, th))
         )
-    cov = g.coverage(raster, start)
+    cov = coverage_report(g, raster, start)
     assert cov.searched_fraction > 0.97
     assert cov.occupied_precision == 1.0
     assert cov.occupied_recall > 0.97
     assert cov.false_free_fraction < 0.01  # Bresenham steps into wall cells near corners
     assert cov.free_area_m2 == pytest.approx(16.0, rel=0.03)
-    empty = OccupancyGrid(200, 200, 0.05).coverage(raster, start)
+    empty = coverage_report(OccupancyGrid(200, 200, 0.05), raster, start)
     assert empty.searched_fraction == 0.0 and empty.occupied_recall == 0.0
 
 

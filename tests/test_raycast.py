@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from reflex_gym.geometry import polygon_to_segments
-from reflex_gym.raycast import (
+from reflex_gym.scan import S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, S300_ANGLES_RAD
+from reflex_gym.world.raycast import (
     HIT_NONE,
     HIT_REFLECTOR,
     HIT_SHINY,
@@ -13,7 +14,6 @@ from reflex_gym.raycast import (
     cast_fans,
     segments_block,
 )
-from reflex_gym.scan import S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, S300_ANGLES_RAD
 
 from .helpers import square_room_ranges
 

@@ -4,14 +4,19 @@ import warnings
 import numpy as np
 import pytest
 import serial
-
 from reflex_gym.hardware.s300 import encode_telegram
-from reflex_gym.hardware.s300.driver import S300, S300ConnectionError, S300TimeoutError, check_baudrate
+from reflex_gym.hardware.s300.driver import (
+    S300,
+    S300ConnectionError,
+    S300TimeoutError,
+    check_baudrate,
+)
 from reflex_gym.hardware.s300.emulator import S300Emulator
-from reflex_gym.cli import main
-from reflex_gym.protocols import Lidar
-from reflex_gym.s300_sim import S300NoiseModel, SimulatedS300
-from reflex_gym.worlds import load_world
+
+from reflex_gym.apps.cli import main
+from reflex_gym.backend import Lidar
+from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
+from reflex_gym.world.load import load_world
 
 
 def test_driver_reads_emulated_scans_over_loop_url():

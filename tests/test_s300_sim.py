@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from reflex_gym.geometry import Pose2D
-from reflex_gym.s300_sim import S300NoiseModel, SimulatedS300, reflector_detection_range_m
 from reflex_gym.scan import S300_ANGLES_RAD
-from reflex_gym.world import Reflector
+from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300, reflector_detection_range_m
+from reflex_gym.world.model import Reflector
 
 from .helpers import square_room, square_room_ranges
 

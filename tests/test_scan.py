@@ -89,7 +89,7 @@ def test_scan_is_immutable():
 
 def test_trusted_scans_equal_validated_ones():
     from reflex_gym.geometry import Pose2D
-    from reflex_gym.s300_sim import SimulatedS300
+    from reflex_gym.sim.s300 import SimulatedS300
 
     from .helpers import square_room
 

@@ -4,11 +4,11 @@ import textwrap
 import numpy as np
 import pytest
 
-from reflex_gym.geometry import thesis_to_pose
-from reflex_gym.raster import DEFAULT_ROBOT_RADIUS_M, rasterize_world
-from reflex_gym.reflector_placement import evaluate_placement, gdop
-from reflex_gym.world_format import WorldFormatError, dump_world, load_world_file, save_world
-from reflex_gym.worlds import BUILTIN_WORLDS, UnknownWorldError, load_world
+from reflex_gym.geometry import gdop, thesis_to_pose
+from reflex_gym.world.format import WorldFormatError, dump_world, load_world_file, save_world
+from reflex_gym.world.load import BUILTIN_WORLDS, UnknownWorldError, load_world
+from reflex_gym.world.placement import evaluate_placement
+from reflex_gym.world.raster import DEFAULT_ROBOT_RADIUS_M, rasterize_world
 
 EXPECTED_REFLECTORS = {"thesis-corridor": 11, "thesis-room": 9, "thesis-obstacles": 8}
 

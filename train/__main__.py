@@ -2,6 +2,6 @@
 
 import sys
 
-from .cli import main
+from reflex_gym.apps.train_commands import main
 
 sys.exit(main())

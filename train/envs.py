@@ -21,13 +21,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-
 from reflex_gym.agents.learned import PolicyInterface, update_blacklist
+
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.robot import RobotParameters
-from reflex_gym.world import World
-from reflex_gym.world_generate import WORLD_KINDS, generate_world
-from reflex_gym.worlds import load_world
+from reflex_gym.world.generate import WORLD_KINDS, generate_world
+from reflex_gym.world.load import load_world
+from reflex_gym.world.model import World
 
 __all__ = [
     "HELD_OUT_SEED0",

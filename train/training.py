@@ -28,10 +28,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-
 from reflex_gym.agents.learned import PolicyInterface
-
-from .envs import make_training_env, suite_worlds
+from reflex_gym.train.envs import make_training_env, suite_worlds
 
 __all__ = ["HYPERPARAMS_DIR", "TrainConfigError", "load_hyperparams", "train"]
 

@@ -1,5 +1,5 @@
 """``ArduinoBase``: the host driver of the reflex-base firmware; implements
-:class:`reflex_gym.protocols.Base`.
+:class:`reflex_gym.backend.Base`.
 
 The pyserial port is injected (``ArduinoBase(port)``) or opened once at the top with
 ``ArduinoBase.open(url)`` (``serial.serial_for_url``: ``/dev/ttyACM0``, a simavr pty,
@@ -18,10 +18,7 @@ import time
 from collections.abc import Callable
 
 import serial
-
-from reflex_gym.protocols import BaseStatus
-
-from .protocol import (
+from reflex_gym.hardware.arduino.protocol import (
     FIRMWARE_NAME,
     ProtocolError,
     Reply,
@@ -30,6 +27,8 @@ from .protocol import (
     parse_status,
     steer_command,
 )
+
+from reflex_gym.backend import BaseStatus
 
 __all__ = ["ArduinoBase", "ArduinoConnectionError", "ArduinoError", "ArduinoTimeoutError"]
 

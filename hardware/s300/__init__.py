@@ -2,11 +2,11 @@
 
 ``protocol`` decodes and encodes the continuous measured-data telegram (SPEC.md section 3);
 ``stream`` finds telegrams in an arbitrary byte stream; ``driver`` reads a pyserial port in a
-thread and implements :class:`reflex_gym.protocols.Lidar`; ``emulator`` produces the byte
+thread and implements :class:`reflex_gym.backend.Lidar`; ``emulator`` produces the byte
 stream of a simulated S300.
 """
 
-from .protocol import (
+from reflex_gym.hardware.s300.protocol import (
     PROTOCOL_1_02,
     PROTOCOL_1_03,
     SIZE_FROM_BYTE_4,
@@ -19,7 +19,7 @@ from .protocol import (
     decode_telegram,
     encode_telegram,
 )
-from .stream import StreamStats, TelegramStream
+from reflex_gym.hardware.s300.stream import StreamStats, TelegramStream
 
 __all__ = [
     "PROTOCOL_1_02",

@@ -3,7 +3,7 @@
 The port is injected (``S300(port)``), or opened once at the top with
 ``S300.open(url, baudrate)`` through ``serial.serial_for_url``, so ``/dev/ttyUSB0``,
 ``loop://``, ``socket://host:port`` and ``spy://`` URLs all work. Implements
-:class:`reflex_gym.protocols.Lidar`.
+:class:`reflex_gym.backend.Lidar`.
 """
 
 from __future__ import annotations
@@ -14,11 +14,10 @@ import warnings
 from collections.abc import Callable
 
 import serial
+from reflex_gym.hardware.s300.protocol import TELEGRAM_BYTES_541, MeasuredDataTelegram
+from reflex_gym.hardware.s300.stream import StreamStats, TelegramStream
 
 from reflex_gym.scan import S300_SCAN_PERIOD_S, Scan
-
-from .protocol import TELEGRAM_BYTES_541, MeasuredDataTelegram
-from .stream import StreamStats, TelegramStream
 
 __all__ = ["DEFAULT_BAUDRATE", "S300", "S300ConnectionError", "S300TimeoutError", "check_baudrate"]
 

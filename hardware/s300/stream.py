@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .protocol import (
+from reflex_gym.hardware.s300.protocol import (
     BLOCK_IO,
     BLOCK_MEASURED,
     BLOCK_REFLECTOR,

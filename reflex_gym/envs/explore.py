@@ -49,7 +49,7 @@ the reachable free area searched, from the ground truth), ``total_path_m``, ``si
 :class:`World` (one after the other, an episode each: a fixed evaluation suite), or
 ``"generate:rooms"`` / ``"generate:corridor"`` / ``"generate:obstacles"`` / ``"generate:any"``
 for a procedural world drawn with the env's ``np_random`` at every reset. ``fidelity``:
-``"full"`` or ``"fast"`` (see :mod:`reflex_gym.robot_system`). ``map_size_cells``,
+``"full"`` or ``"fast"`` (see :mod:`reflex_gym.motion.robot_system`). ``map_size_cells``,
 ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
 ``stop_on`` (default both conditions); ``world_seeds``: the range ``[low, high)`` generated
 worlds' seeds are drawn from (keep training and held-out worlds apart); ``backend``: a
@@ -75,38 +75,21 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..occupancy import FREE, OCCUPIED, UNKNOWN, CoverageEvaluator, CoverageReport
-from ..raster import environment_area_m2, rasterize_world
-from ..robot import RobotParameters
-from ..robot_system import RobotSystem
-from ..termination import occupied_map_check
-from ..world import World
-from ..world_generate import WORLD_KINDS, generate_world
-from ..worlds import DEFAULT_WORLD, load_world
+from reflex_gym.mapping.frontiers import reachable_frontier_exists
+from reflex_gym.mapping.occupancy import FREE
+from reflex_gym.mapping.termination import occupied_map_check
+from reflex_gym.motion.robot_system import RobotSystem
+from reflex_gym.robot import RobotParameters
+from reflex_gym.world.coverage import CoverageEvaluator, CoverageReport
+from reflex_gym.world.generate import WORLD_KINDS, generate_world
+from reflex_gym.world.load import DEFAULT_WORLD, load_world
+from reflex_gym.world.model import World
+from reflex_gym.world.raster import environment_area_m2, rasterize_world
 
 __all__ = ["STOP_CONDITIONS", "ExploreEnv"]
 
 #: what may end an episode (``stop_on``): the thesis's check, and no frontier left
 STOP_CONDITIONS = ("occupied_map_check", "no_frontier")
-
-
-def _without_obstacle_interiors(unknown: np.ndarray, occupied: np.ndarray) -> np.ndarray:
-    """``unknown`` without the enclosed unknown regions whose border is at least half black:
-    the inside of an obstacle, which no one can see, and whose faces grazing beams leave
-    with holes."""
-    n, labels = cv2.connectedComponents(unknown.astype(np.uint8), connectivity=8)
-    if n <= 1:
-        return unknown
-    # the label of the unknown region each known cell touches (the largest, if several)
-    touching = cv2.dilate(labels.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int64)
-    border = (~unknown) & (touching > 0)
-    total = np.bincount(touching[border], minlength=n)
-    black = np.bincount(touching[border & occupied], minlength=n)
-    edge_labels = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-    interior = (black >= 0.5 * np.maximum(total, 1)) & (total > 0)
-    interior[0] = False
-    interior[edge_labels] = False  # regions reaching the window's edge lead outside
-    return unknown & ~interior[labels]
 
 
 class ExploreEnv(gym.Env):
@@ -316,48 +299,6 @@ class ExploreEnv(gym.Env):
         rows, cols = grid.known_window(margin_cells=0)
         return float(np.count_nonzero(grid.cells[rows, cols] == FREE)) * self.map_resolution_m**2
 
-    def _frontier_reachable(self) -> bool:
-        """Is any frontier (FREE next to UNKNOWN, in clusters of at least 30 cm, unseen specks
-        inside free space ignored) within 1 m of the free space the robot can reach?
-        Computed on the known part of the map."""
-        grid = self.system.grid
-        rows, cols = grid.known_window(margin_cells=int(math.ceil(1.0 / self.map_resolution_m)) + 2)
-        cells = grid.cells[rows, cols]
-        # unseen specks inside free space (diverging beams leave them) are not frontiers:
-        # a 3x3 closing of the free cells fills them, as for the clearance map
-        free = (
-            cv2.morphologyEx(
-                (cells == FREE).astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)
-            )
-            > 0
-        ) & (cells != OCCUPIED)
-        unknown = _without_obstacle_interiors((cells == UNKNOWN) & ~free, cells == OCCUPIED)
-        near_unknown = cv2.dilate(unknown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-        frontier = free & near_unknown
-        if not frontier.any():
-            return False
-        # clusters shorter than 30 cm (a corner's shadow, a gap between wall pixels) do not count
-        _, labels, stats, _ = cv2.connectedComponentsWithStats(
-            frontier.astype(np.uint8), connectivity=8
-        )
-        min_cells = int(math.ceil(0.30 / self.map_resolution_m))
-        big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_cells) + 1
-        frontier = np.isin(labels, big)
-        if not frontier.any():
-            return False
-        ok = (self.system.clearance()[rows, cols] >= self.params.width_m / 2).astype(np.uint8)
-        r = self.system.robot_pose_map()
-        iy, ix = grid.cell_of(r.x_m, r.y_m)
-        iy, ix = iy - rows.start, ix - cols.start
-        if not (0 <= iy < ok.shape[0] and 0 <= ix < ok.shape[1]):
-            return False
-        ok[iy, ix] = 1
-        _, labels = cv2.connectedComponents(ok, connectivity=8)
-        reach = labels == labels[iy, ix]
-        # distance from every cell to the reachable set, in metres
-        dist = cv2.distanceTransform((~reach).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        return bool((frontier & (dist * self.map_resolution_m <= 1.0)).any())
-
     def _obs(self) -> dict[str, np.ndarray]:
         r = self.system.robot_pose_map()
         pose = np.array([r.x_m, r.y_m, r.heading_rad], dtype=np.float32)
@@ -378,7 +319,12 @@ class ExploreEnv(gym.Env):
             self._stats = {
                 "searched_m2": self._searched_m2(),
                 "check": occupied_map_check(grid, self._environment_area()),
-                "frontier_reachable": self._frontier_reachable(),
+                "frontier_reachable": reachable_frontier_exists(
+                    grid,
+                    self.system.clearance(),
+                    (r.x_m, r.y_m),
+                    self.params.width_m / 2,
+                ),
                 "coverage": self.coverage_report(),
             }
             self._stats_key = key
@@ -437,12 +383,12 @@ class ExploreEnv(gym.Env):
 
     @property
     def ground_truth(self):
-        """The current world's ground-truth raster (:class:`reflex_gym.raster.GroundTruthRaster`),
+        """The current world's ground-truth raster (:class:`reflex_gym.world.raster.GroundTruthRaster`),
         for evaluation; agents must not use it."""
         return self._raster
 
     def coverage_report(self):
-        """The map against the ground truth now (:class:`reflex_gym.occupancy.CoverageReport`:
+        """The map against the ground truth now (:class:`reflex_gym.mapping.occupancy.CoverageReport`:
         searched share of the reachable free area, occupied precision and recall)."""
         if self.system is None:
             raise RuntimeError("call reset() first")

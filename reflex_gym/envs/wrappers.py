@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..render import write_video
+from reflex_gym.render import write_video
 
 __all__ = [
     "DownsampledMap",

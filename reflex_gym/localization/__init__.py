@@ -5,12 +5,26 @@ Pure functions of scans: nothing here simulates or imports gymnasium. Entry poin
 :func:`match_constellation`, :func:`fit_pose_wls`, :func:`thesis_trilateration`.
 """
 
-from .extraction import ExtractionConfig, ExtractionResult, extract_reflectors
-from .localizer import LocalizerConfig, ReflectorLocalizer
-from .matching import MatchHypothesis, match_constellation, rigid_fit
-from .reflector_map import ReflectorMap, ReflectorMapError
-from .solvers import FitResult, SolverError, fit_pose_wls, thesis_trilateration
-from .types import LocalizationResult, LocalizationStatus, ObservationTable, ReflectorObservation
+from reflex_gym.localization.extraction import (
+    ExtractionConfig,
+    ExtractionResult,
+    extract_reflectors,
+)
+from reflex_gym.localization.localizer import LocalizerConfig, ReflectorLocalizer
+from reflex_gym.localization.matching import MatchHypothesis, match_constellation, rigid_fit
+from reflex_gym.localization.reflector_map import ReflectorMap, ReflectorMapError
+from reflex_gym.localization.solvers import (
+    FitResult,
+    SolverError,
+    fit_pose_wls,
+    thesis_trilateration,
+)
+from reflex_gym.localization.types import (
+    LocalizationResult,
+    LocalizationStatus,
+    ObservationTable,
+    ReflectorObservation,
+)
 
 __all__ = [
     "ExtractionConfig",

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ..scan import S300_ANGLE_STEP_RAD, S300_ANGLES_RAD, S300_MAX_RANGE_M, Scan
-from ..world import DEFAULT_REFLECTOR_DIAMETER_M
-from .types import ObservationTable
+from reflex_gym.localization.types import ObservationTable
+from reflex_gym.scan import S300_ANGLE_STEP_RAD, S300_ANGLES_RAD, S300_MAX_RANGE_M, Scan
+from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M
 
 __all__ = ["ExtractionConfig", "ExtractionResult", "extract_reflectors"]
 

@@ -33,13 +33,24 @@ from dataclasses import dataclass, field, replace
 import numba
 import numpy as np
 
-from ..geometry import Pose2D
-from ..scan import Scan
-from .extraction import ExtractionConfig, extract_reflectors
-from .matching import match_constellation, poses_differ
-from .reflector_map import ReflectorMap, ReflectorMapError
-from .solvers import SolverError, fit_pose_wls, inv3, robust_fit_kernel, thesis_trilateration
-from .types import LocalizationResult, LocalizationStatus, ObservationTable, ReflectorObservation
+from reflex_gym.geometry import Pose2D, gdop
+from reflex_gym.localization.extraction import ExtractionConfig, extract_reflectors
+from reflex_gym.localization.matching import match_constellation, poses_differ
+from reflex_gym.localization.reflector_map import ReflectorMap, ReflectorMapError
+from reflex_gym.localization.solvers import (
+    SolverError,
+    fit_pose_wls,
+    inv3,
+    robust_fit_kernel,
+    thesis_trilateration,
+)
+from reflex_gym.localization.types import (
+    LocalizationResult,
+    LocalizationStatus,
+    ObservationTable,
+    ReflectorObservation,
+)
+from reflex_gym.scan import Scan
 
 __all__ = ["LocalizerConfig", "ReflectorLocalizer"]
 
@@ -215,8 +226,6 @@ def _gate_kernel(rng, brg, s_r, s_b, map_xy, map_var, state, cov, gate):
 
 def _best_trio(pairs: Sequence[tuple[int, int]], obs_xy: np.ndarray) -> list[tuple[int, int]]:
     """The three matched reflectors whose range-only fix has the smallest GDOP."""
-    from ..reflector_placement import gdop
-
     best, best_g = list(pairs[:3]), math.inf
     for trio in itertools.combinations(pairs, 3):
         g = gdop(np.zeros(2), obs_xy[[p[0] for p in trio]])

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import Pose2D, wrap_angle
+from reflex_gym.geometry import Pose2D, wrap_angle
 
 _SIN_COLLINEAR = math.sin(math.radians(10.0))
 

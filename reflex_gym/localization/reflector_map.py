@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..world import World
+from reflex_gym.world.model import World
 
 __all__ = ["ReflectorMap", "ReflectorMapError"]
 

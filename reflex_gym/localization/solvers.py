@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ..geometry import Pose2D, wrap_angle
+from reflex_gym.geometry import Pose2D, wrap_angle
 
 __all__ = [
     "FitResult",

@@ -10,7 +10,7 @@ from typing import overload
 
 import numpy as np
 
-from ..geometry import Pose2D
+from reflex_gym.geometry import Pose2D
 
 __all__ = ["LocalizationResult", "LocalizationStatus", "ObservationTable", "ReflectorObservation"]
 

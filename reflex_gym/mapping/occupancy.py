@@ -5,9 +5,9 @@ Cells hold one of three ``uint8`` values, the thesis's colours in grey levels: `
 The default map is 800 x 800 cells of 5 cm (40 m x 40 m) with the map frame's origin, the
 sensor pose of the first scan (SPEC.md section 2), at its centre.
 
-Indexing: ``cells[iy, ix]``, rows growing with y (map frame x right, y up on screen). Cell
-``(iy, ix)`` covers ``[origin_x + ix*res, origin_x + (ix+1)*res)`` in x, likewise in y.
-Images (PNG, PGM) are written top row first, i.e. flipped, as ROS map_server expects.
+Indexing: ``cells[iy, ix]``, rows growing with y (map frame x right, y up on screen); the
+grid's :class:`~reflex_gym.geometry.GridFrame` converts between metres and cells. Files (PNG,
+map_server PGM/YAML) are read and written by :mod:`reflex_gym.mapping.map_files`.
 
 Update rule, per scan, from the sensor pose in the map frame (eqs. 3.11-3.13): every beam's
 hit point is transformed to the map frame; the cells of the Bresenham line from the sensor
@@ -22,25 +22,17 @@ in walls that the occupied map check (85 % black along the boundary) needs close
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from pathlib import Path
 
-import cv2
 import numba
 import numpy as np
-import yaml
 
-from .geometry import Pose2D
-from .raster import GroundTruthRaster
-from .scan import S300_ANGLES_RAD, S300_MAX_RANGE_M, Scan
+from reflex_gym.geometry import GridFrame, Pose2D
+from reflex_gym.scan import S300_ANGLES_RAD, S300_MAX_RANGE_M, Scan
 
 __all__ = [
     "FREE",
     "OCCUPIED",
     "UNKNOWN",
-    "CoverageEvaluator",
-    "CoverageReport",
-    "MapFormatError",
     "OccupancyGrid",
     "bresenham_cells",
     "known_window",
@@ -49,12 +41,6 @@ __all__ = [
 OCCUPIED = np.uint8(0)
 UNKNOWN = np.uint8(128)
 FREE = np.uint8(255)
-
-# ROS map_server trinary values for PGM files (negate: 0)
-_PGM_FREE = 254
-_PGM_OCCUPIED = 0
-_PGM_UNKNOWN = 205
-
 
 # what a FREE write turns each cell value into
 _LUT_STICKY = np.full(256, 255, dtype=np.uint8)
@@ -69,10 +55,6 @@ def _beam_directions(angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _S300_COS, _S300_SIN
     a = np.ascontiguousarray(angles_rad, dtype=np.float64)
     return np.cos(a), np.sin(a)
-
-
-class MapFormatError(ValueError):
-    """A map file (PNG, PGM or map_server YAML) was refused; the message names it."""
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -186,114 +168,6 @@ def bresenham_cells(x0: int, y0: int, x1: int, y1: int) -> list[tuple[int, int]]
     return out
 
 
-@dataclass(frozen=True)
-class CoverageReport:
-    """How a map compares with a world's ground truth.
-
-    Attributes:
-        searched_fraction: share of the reachable free area (free cells connected to the
-            start) that the map shows as seen: FREE, or OCCUPIED (a wall's edge drawn into
-            the free cell beside it, or a reflector's post).
-        occupied_precision: share of the map's OCCUPIED cells within one cell of a true
-            wall or obstacle cell.
-        occupied_recall: share of the true boundary cells (occupied cells next to the
-            reachable free area) within one cell of an OCCUPIED map cell.
-        free_area_m2, searched_area_m2: the two areas behind ``searched_fraction``.
-        false_free_fraction: share of the map's FREE cells that lie on true occupied cells.
-    """
-
-    searched_fraction: float
-    occupied_precision: float
-    occupied_recall: float
-    free_area_m2: float
-    searched_area_m2: float
-    false_free_fraction: float
-
-
-class CoverageEvaluator:
-    """Compares maps of one geometry with one ground truth; the cell lookup is computed once.
-
-    Args:
-        truth: the world's ground-truth raster.
-        map_pose_in_world: the map frame in the world frame (the first sensor pose).
-        like: a grid with the geometry (size, resolution, origin) of the maps to evaluate.
-    """
-
-    def __init__(
-        self, truth: GroundTruthRaster, map_pose_in_world: Pose2D, like: OccupancyGrid
-    ) -> None:
-        self.truth = truth
-        self.map_pose_in_world = map_pose_in_world
-        self.geometry = (like.shape, like.resolution_m, like.origin_x_m, like.origin_y_m)
-        h, w = truth.shape
-        iy, ix = np.mgrid[0:h, 0:w]
-        map_xy = map_pose_in_world.inverse().transform_points(
-            truth.cell_centres_xy(iy.ravel(), ix.ravel())
-        )
-        mc = np.floor((map_xy[:, 0] - like.origin_x_m) / like.resolution_m).astype(np.int64)
-        mr = np.floor((map_xy[:, 1] - like.origin_y_m) / like.resolution_m).astype(np.int64)
-        inside = (mc >= 0) & (mc < like.shape[1]) & (mr >= 0) & (mr < like.shape[0])
-        self._inside = inside
-        self._flat = (mr * like.shape[1] + mc)[inside]
-        kernel = np.ones((3, 3), np.uint8)
-        self._occ_truth_dil = cv2.dilate(truth.occupied.astype(np.uint8), kernel) > 0
-        self._free_truth = truth.free_connected
-        self._boundary = truth.boundary_occupied
-
-    def __call__(self, grid: OccupancyGrid) -> CoverageReport:
-        """The :class:`CoverageReport` of ``grid``."""
-        if (grid.shape, grid.resolution_m, grid.origin_x_m, grid.origin_y_m) != self.geometry:
-            raise ValueError("the grid's geometry differs from the evaluator's")
-        truth = self.truth
-        h, w = truth.shape
-        sampled = np.full(h * w, UNKNOWN, dtype=np.uint8)
-        sampled[self._inside] = grid.cells.ravel()[self._flat]
-        sampled = sampled.reshape(h, w)
-        free_truth = self._free_truth
-        # searched = seen: white, or black where a wall's edge falls into a true-free cell
-        # (a wall is drawn in whichever cell its hit lands, so a row of free cells along
-        # every wall reads black; counting only white would cap coverage near 98 %)
-        searched = (sampled != UNKNOWN) & free_truth
-        free_cells = int(free_truth.sum())
-        map_occ_dil = (
-            cv2.dilate((sampled == OCCUPIED).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-        )
-        # precision over the map's own occupied cells (not the resampled ones)
-        rows, cols = grid.known_window(margin_cells=0)
-        occ_r, occ_c = np.nonzero(grid.cells[rows, cols] == OCCUPIED)
-        occ_r, occ_c = occ_r + rows.start, occ_c + cols.start
-        if len(occ_r):
-            mxy = np.column_stack(
-                [
-                    grid.origin_x_m + (occ_c + 0.5) * grid.resolution_m,
-                    grid.origin_y_m + (occ_r + 0.5) * grid.resolution_m,
-                ]
-            )
-            wxy = self.map_pose_in_world.transform_points(mxy)
-            ty = np.floor((wxy[:, 1] - truth.origin_y_m) / truth.resolution_m).astype(np.int64)
-            tx = np.floor((wxy[:, 0] - truth.origin_x_m) / truth.resolution_m).astype(np.int64)
-            ok = (tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)
-            good = np.zeros(len(ty), dtype=bool)
-            good[ok] = self._occ_truth_dil[ty[ok], tx[ok]]
-            precision = float(good.mean())
-        else:
-            precision = 1.0
-        n_boundary = int(self._boundary.sum())
-        recall = float((self._boundary & map_occ_dil).sum() / n_boundary) if n_boundary else 1.0
-        map_free = sampled == FREE
-        n_map_free = int(map_free.sum())
-        false_free = float((map_free & truth.occupied).sum() / n_map_free) if n_map_free else 0.0
-        area = truth.resolution_m**2
-        return CoverageReport(
-            searched_fraction=float(searched.sum() / free_cells) if free_cells else 0.0,
-            occupied_precision=precision,
-            occupied_recall=recall,
-            free_area_m2=free_cells * area,
-            searched_area_m2=float(searched.sum()) * area,
-            false_free_fraction=false_free,
-        )
-
-
 def known_window(cells: np.ndarray, margin_cells: int = 20) -> tuple[slice, slice]:
     """``(rows, cols)`` slices around every known (non-UNKNOWN) cell of a (H, W) map in the
     three values, plus a margin; the whole array when nothing is known."""
@@ -364,6 +238,10 @@ class OccupancyGrid:
             -height_cells * resolution_m / 2 if origin_y_m is None else float(origin_y_m)
         )
         self.sticky_occupied = sticky_occupied
+        #: where the cells lie in the map frame (the metres <-> cells conversion)
+        self.frame = GridFrame(
+            height_cells, width_cells, self.resolution_m, self.origin_x_m, self.origin_y_m
+        )
         self.cells = np.full((height_cells, width_cells), UNKNOWN, dtype=np.uint8)
         #: incremented by every update through this class (for caching what depends on the map)
         self.version = 0
@@ -378,17 +256,11 @@ class OccupancyGrid:
 
     def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
         """``(iy, ix)`` of the cell holding map-frame point ``(x_m, y_m)``."""
-        return (
-            int(math.floor((y_m - self.origin_y_m) / self.resolution_m)),
-            int(math.floor((x_m - self.origin_x_m) / self.resolution_m)),
-        )
+        return self.frame.cell_of(x_m, y_m)
 
     def cell_centre(self, iy: int, ix: int) -> tuple[float, float]:
         """Map-frame ``(x_m, y_m)`` of the centre of cell ``(iy, ix)``."""
-        return (
-            self.origin_x_m + (ix + 0.5) * self.resolution_m,
-            self.origin_y_m + (iy + 0.5) * self.resolution_m,
-        )
+        return self.frame.centre_of(iy, ix)
 
     # -- update ----------------------------------------------------------------------------
     def update(
@@ -479,16 +351,6 @@ class OccupancyGrid:
         other._hit_iy = self._hit_iy.copy()
         return other
 
-    def coverage(self, truth: GroundTruthRaster, map_pose_in_world: Pose2D) -> CoverageReport:
-        """Compare with ground truth; ``map_pose_in_world`` is the map frame in the world frame.
-
-        Each ground-truth cell centre is transformed into the map frame and looked up
-        (nearest cell); cells falling outside the map count as unknown. For repeated
-        comparisons in one episode use a :class:`CoverageEvaluator`.
-        """
-        return CoverageEvaluator(truth, map_pose_in_world, self)(self)
-
-    # -- files -----------------------------------------------------------------------------
     def to_image(self) -> np.ndarray:
         """(H, W) uint8 grey image, top row = largest y (the thesis's colours)."""
         return np.ascontiguousarray(self.cells[::-1])
@@ -496,105 +358,3 @@ class OccupancyGrid:
     def known_window(self, margin_cells: int = 20) -> tuple[slice, slice]:
         """``(rows, cols)`` slices around every known (non-UNKNOWN) cell, plus a margin."""
         return known_window(self.cells, margin_cells)
-
-    def save_preview_png(self, path: str | Path, scale: int = 2, margin_cells: int = 20) -> Path:
-        """Write the known part of the map, enlarged ``scale`` times (for looking at it)."""
-        rows, cols = self.known_window(margin_cells)
-        crop = self.cells[rows, cols][::-1]
-        img = np.repeat(np.repeat(crop, scale, axis=0), scale, axis=1)
-        path = Path(path)
-        if not cv2.imwrite(str(path), img):
-            raise MapFormatError(f"{path}: could not write PNG")
-        return path
-
-    def save_png(self, path: str | Path) -> Path:
-        """Write the map as an 8-bit grey PNG (black / grey / white)."""
-        path = Path(path)
-        if not cv2.imwrite(str(path), self.to_image()):
-            raise MapFormatError(f"{path}: could not write PNG")
-        return path
-
-    @classmethod
-    def from_image(
-        cls,
-        image: np.ndarray,
-        resolution_m: float = 0.05,
-        origin_x_m: float | None = None,
-        origin_y_m: float | None = None,
-        source: str = "<image>",
-    ) -> OccupancyGrid:
-        """Build a map from a grey image in the thesis's colours (0 / 128 / 255 only)."""
-        img = np.asarray(image)
-        if img.ndim != 2 or img.dtype != np.uint8:
-            raise MapFormatError(
-                f"{source}: expected an 8-bit single-channel image, got "
-                f"{img.dtype} with shape {img.shape}"
-            )
-        bad = ~np.isin(img, (OCCUPIED, UNKNOWN, FREE))
-        if bad.any():
-            r, c = np.argwhere(bad)[0]
-            raise MapFormatError(
-                f"{source}: pixel (row {r}, column {c}) has value {img[r, c]}, "
-                "expected 0, 128 or 255"
-            )
-        grid = cls(img.shape[1], img.shape[0], resolution_m, origin_x_m, origin_y_m)
-        grid.cells[:] = img[::-1]
-        return grid
-
-    @classmethod
-    def load_png(cls, path: str | Path, resolution_m: float = 0.05) -> OccupancyGrid:
-        """Read a map PNG written by :meth:`save_png` (origin: centre of the image)."""
-        path = Path(path)
-        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            raise MapFormatError(f"{path}: not a readable image")
-        return cls.from_image(img, resolution_m, source=str(path))
-
-    def save_ros(self, path_stem: str | Path) -> tuple[Path, Path]:
-        """Write ROS map_server files ``STEM.pgm`` (binary P5) and ``STEM.yaml``.
-
-        Trinary encoding with ``negate: 0``: free 254, occupied 0, unknown 205; thresholds
-        0.65 / 0.196 classify them back exactly. ``origin`` is the lower-left cell corner.
-        """
-        stem = Path(path_stem)
-        pgm, yml = stem.with_suffix(".pgm"), stem.with_suffix(".yaml")
-        img = np.full(self.shape, _PGM_UNKNOWN, dtype=np.uint8)
-        img[self.cells == FREE] = _PGM_FREE
-        img[self.cells == OCCUPIED] = _PGM_OCCUPIED
-        img = img[::-1]
-        header = f"P5\n# reflex-gym occupancy grid, {self.resolution_m} m/cell\n{img.shape[1]} {img.shape[0]}\n255\n"
-        pgm.write_bytes(header.encode("ascii") + img.tobytes())
-        meta = {
-            "image": pgm.name,
-            "mode": "trinary",
-            "resolution": self.resolution_m,
-            "origin": [self.origin_x_m, self.origin_y_m, 0.0],
-            "negate": 0,
-            "occupied_thresh": 0.65,
-            "free_thresh": 0.196,
-        }
-        yml.write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
-        return pgm, yml
-
-    @classmethod
-    def load_ros(cls, yaml_path: str | Path) -> OccupancyGrid:
-        """Read a ROS map_server map (``.yaml`` + image) into three states.
-
-        Applies map_server's rule: ``p = (255 - v) / 255`` (or ``v / 255`` with ``negate``);
-        ``p > occupied_thresh`` -> OCCUPIED, ``p < free_thresh`` -> FREE, else UNKNOWN.
-        The map's origin yaw must be 0 (rotated maps are refused).
-        """
-        from .rosmap import read_map_server_yaml
-
-        meta = read_map_server_yaml(yaml_path)
-        grid = cls(
-            meta.occupied.shape[1],
-            meta.occupied.shape[0],
-            meta.resolution_m,
-            meta.origin_x_m,
-            meta.origin_y_m,
-        )
-        grid.cells[:] = UNKNOWN
-        grid.cells[meta.free] = FREE
-        grid.cells[meta.occupied] = OCCUPIED
-        return grid

@@ -20,11 +20,10 @@ __all__ = ["add_parsers"]
 def _deploy(
     lidar: str, base_url: str, area_m2: float, args: argparse.Namespace, stop_s: float
 ) -> int:
-    from reflex_gym.agents.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
-    from reflex_gym.cli import _make_agent
+    from reflex_gym.apps.cli import _make_agent
+    from reflex_gym.apps.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
     from reflex_gym.envs.explore import ExploreEnv
-
-    from .backend import HardwareBackend
+    from reflex_gym.hardware.backend import HardwareBackend
 
     backend = HardwareBackend.open(lidar, base_url, protective_distance_m=args.protective_distance)
     lidar_dev = backend.lidar
@@ -69,10 +68,9 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
 
 
 def _cmd_rehearse(args: argparse.Namespace) -> int:
-    from reflex_gym.raster import environment_area_m2
-    from reflex_gym.worlds import load_world
-
-    from .rehearsal import RehearsalRig
+    from reflex_gym.hardware.rehearsal import RehearsalRig
+    from reflex_gym.world.load import load_world
+    from reflex_gym.world.raster import environment_area_m2
 
     world = load_world(args.world)
     area = environment_area_m2(world)
@@ -89,11 +87,10 @@ def _cmd_rehearse(args: argparse.Namespace) -> int:
 
 
 def _cmd_emulate_s300(args: argparse.Namespace) -> int:
-    from reflex_gym.s300_sim import SimulatedS300
-    from reflex_gym.worlds import load_world
-
-    from .rehearsal import open_pty
-    from .s300.emulator import S300Emulator
+    from reflex_gym.hardware.rehearsal import open_pty
+    from reflex_gym.hardware.s300.emulator import S300Emulator
+    from reflex_gym.sim.s300 import SimulatedS300
+    from reflex_gym.world.load import load_world
 
     world = load_world(args.world)
     port, path = open_pty()

@@ -15,10 +15,10 @@ and, depending on the fidelity, the scanner scans and localization runs.
 
 Moving to a target, the thesis's way: turn to face it (the car cannot turn on the spot: a
 K-turn of short full-lock moves found by a search whose swept body outline stays in the known
-free space, :mod:`reflex_gym.maneuver`), home the steering, stop 5 s while the map updates,
+free space, :mod:`reflex_gym.motion.turns`), home the steering, stop 5 s while the map updates,
 drive straight, stop 5 s while the map updates. Targets a straight drive cannot reach safely
 (occupied or unknown space within the robot's half width of the segment) get a path over the
-known free space inflated by the robot's radius (:mod:`reflex_gym.planning`); with none the
+known free space inflated by the robot's radius (:mod:`reflex_gym.motion.paths`); with none the
 step ends without moving, with the reason.
 """
 
@@ -30,17 +30,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .base_sim import SimulatedBase
-from .geometry import Pose2D
-from .localization import LocalizationStatus, LocalizerConfig, ReflectorLocalizer
-from .localization.matching import poses_differ
-from .maneuver import facing_error, plan_turn
-from .occupancy import FREE, OccupancyGrid
-from .planning import clearance_map, plan_path, segment_is_clear, with_free_disk
-from .robot import RobotParameters
-from .s300_sim import S300NoiseModel, SimulatedS300
-from .scan import S300_SCAN_PERIOD_S
-from .world import World
+from reflex_gym.geometry import Pose2D
+from reflex_gym.localization import LocalizationStatus, LocalizerConfig, ReflectorLocalizer
+from reflex_gym.localization.matching import poses_differ
+from reflex_gym.mapping.clearance import clearance_map, with_free_disk
+from reflex_gym.mapping.grid_search import segment_is_clear
+from reflex_gym.mapping.occupancy import FREE, OccupancyGrid
+from reflex_gym.motion.paths import plan_path
+from reflex_gym.motion.turns import facing_error, plan_turn
+from reflex_gym.robot import RobotParameters, body_outline
+from reflex_gym.scan import S300_SCAN_PERIOD_S
+from reflex_gym.sim.base import SimulatedBase
+from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
+from reflex_gym.world.model import World
 
 __all__ = ["FIDELITIES", "MoveReport", "RobotSystem", "StartPoseError"]
 
@@ -345,9 +347,7 @@ class RobotSystem:
     # -- manoeuvres ------------------------------------------------------------------------------
     def _outline_clearance(self, pose: Pose2D) -> float:
         """Smallest clearance at the body's outline at ``pose`` (map frame), metres."""
-        from .maneuver import _outline
-
-        pts = pose.transform_points(_outline(self.params))
+        pts = pose.transform_points(body_outline(self.params))
         clr = self.clearance()
         ix = np.floor((pts[:, 0] - self.grid.origin_x_m) / self.grid.resolution_m).astype(int)
         iy = np.floor((pts[:, 1] - self.grid.origin_y_m) / self.grid.resolution_m).astype(int)
@@ -364,7 +364,7 @@ class RobotSystem:
         """Turn until the heading is within 2 degrees of ``heading_rad``, or of the direction
         to the point ``face``.
 
-        The car cannot turn on the spot: :func:`reflex_gym.maneuver.plan_turn` finds a K-turn
+        The car cannot turn on the spot: :func:`reflex_gym.motion.turns.plan_turn` finds a K-turn
         of short full-lock or straight moves whose swept body outline stays in the known free
         space; the moves are driven (the steering set by its limit switches or homed), and the
         turn is re-planned from the reached pose up to ``max_plans`` times. Returns a reason.

@@ -32,17 +32,18 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .geometry import Pose2D
-from .raycast import HIT_REFLECTOR, HIT_SHINY, cast_fan
-from .scan import (
+from reflex_gym.geometry import Pose2D
+from reflex_gym.scan import (
     S300_ANGLE_MIN_RAD,
     S300_ANGLE_STEP_RAD,
     S300_MAX_RANGE_M,
     S300_NUM_BEAMS,
     S300_SCAN_PERIOD_S,
     Scan,
+    reflector_detection_range_m,
 )
-from .world import World
+from reflex_gym.world.model import World
+from reflex_gym.world.raycast import HIT_REFLECTOR, HIT_SHINY, cast_fan
 
 __all__ = ["S300NoiseModel", "SimulatedS300", "reflector_detection_range_m"]
 
@@ -72,17 +73,6 @@ class S300NoiseModel:
         return cls(range_sigma_m=0.0, dropout_probability=0.0)
 
 
-def reflector_detection_range_m(
-    diameter_m: float, beam_step_rad: float = S300_ANGLE_STEP_RAD
-) -> float:
-    """Largest distance (m) at which a cylinder of ``diameter_m`` always catches >= 1 beam.
-
-    The cylinder subtends ``2*asin(r/D)``; it holds at least one beam while that is at least
-    the beam step, i.e. ``D <= r / sin(step/2)``.
-    """
-    return (diameter_m / 2.0) / math.sin(beam_step_rad / 2.0)
-
-
 _ZEROS = np.zeros(S300_NUM_BEAMS)
 _ONES = np.ones(S300_NUM_BEAMS)
 
@@ -105,7 +95,7 @@ def _apply_noise(exact, kind, gauss, miss, drop, sigma, max_range, miss_p, drop_
 
 
 class SimulatedS300:
-    """A simulated S300 looking at ``world``; implements :class:`reflex_gym.protocols.Lidar`.
+    """A simulated S300 looking at ``world``; implements :class:`reflex_gym.backend.Lidar`.
 
     Args:
         world: ground truth.

@@ -8,7 +8,7 @@ __all__ = ["add_parsers", "main"]
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from .training import train
+    from reflex_gym.train.training import train
 
     out = train(
         args.algo,
@@ -30,9 +30,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from reflex_gym.cli import _make_agent
-
-    from .evaluation import evaluate, markdown_table
+    from reflex_gym.apps.cli import _make_agent
+    from reflex_gym.train.evaluation import evaluate, markdown_table
 
     agents = {spec: _make_agent(spec, 0.05, args.seed) for spec in args.agents}
     result = evaluate(
@@ -53,8 +52,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Add ``train`` and ``evaluate`` to a subcommand parser."""
-    from .envs import SUITES
-    from .training import DEFAULT_ENV_ID
+    from reflex_gym.train.envs import SUITES
+    from reflex_gym.train.training import DEFAULT_ENV_ID
 
     tr = sub.add_parser(
         "train",
@@ -91,6 +90,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m train train|evaluate ...``: the same as ``reflex train|evaluate``."""
-    from reflex_gym.cli import main as reflex_main
+    from reflex_gym.apps.cli import main as reflex_main
 
     return reflex_main(argv)

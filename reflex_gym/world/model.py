@@ -14,8 +14,8 @@ from functools import cached_property
 
 import numpy as np
 
-from .geometry import Pose2D, polygon_area_m2, polygon_to_segments, polyline_to_segments
-from .raycast import HIT_SHINY, HIT_SURFACE
+from reflex_gym.geometry import Pose2D, polygon_area_m2, polygon_to_segments, polyline_to_segments
+from reflex_gym.world.raycast import HIT_SHINY, HIT_SURFACE
 
 __all__ = ["DEFAULT_REFLECTOR_DIAMETER_M", "ReferencePose", "Reflector", "World"]
 

@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
+from reflex_gym.agents.base import MapAgent
 from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.mapping.map_files import save_map_server, save_png
 from reflex_gym.render import map_vs_truth_image, save_image, truth_in_map_cells, write_video
-
-from .base import MapAgent
 
 __all__ = ["STEP_TABLE_HEADER", "StepRecord", "format_step", "run_exploration"]
 
@@ -96,8 +96,8 @@ def _pose_fields(obs: dict[str, np.ndarray]) -> dict[str, float]:
 
 def _write_map(env: ExploreEnv, out: Path) -> None:
     grid = env.system.grid
-    grid.save_png(out / "map.png")
-    grid.save_ros(out / "map")
+    save_png(grid, out / "map.png")
+    save_map_server(grid, out / "map")
 
 
 def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray]) -> list[str]:

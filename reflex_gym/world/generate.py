@@ -1,7 +1,7 @@
 """Seeded procedural worlds for training and evaluation sets.
 
 Three kinds, each a closed enclosure with the robot's start inside and reflectors placed by
-:func:`reflex_gym.reflector_placement.place_reflectors` (same seed, same reflectors):
+:func:`reflex_gym.world.placement.place_reflectors` (same seed, same reflectors):
 
 * ``rooms``: a grid of 2-4 x 2-3 rooms of 3-6 m joined by 0.9-1.3 m doors; the doors form a
   spanning tree of the rooms plus a few extra, so every room is reachable.
@@ -22,10 +22,11 @@ import math
 
 import numpy as np
 
-from .geometry import Pose2D
-from .reflector_placement import place_reflectors
-from .rosmap import _boundary_segments
-from .world import World
+from reflex_gym.geometry import Pose2D
+from reflex_gym.world.model import World
+from reflex_gym.world.placement import place_reflectors
+from reflex_gym.world.raster import rasterize_world
+from reflex_gym.world.rosmap import boundary_segments
 
 __all__ = ["WORLD_KINDS", "generate_world"]
 
@@ -132,7 +133,7 @@ def _corridor(rng: np.random.Generator) -> tuple[list[np.ndarray], list[np.ndarr
             int(round((y0 - oy) / lattice)) : int(round((y1 - oy) / lattice)),
             int(round((x0 - ox) / lattice)) : int(round((x1 - ox) / lattice)),
         ] = True
-    segs = _boundary_segments(~free, ox, oy, lattice)
+    segs = boundary_segments(~free, ox, oy, lattice)
     walls = [s.reshape(2, 2) for s in np.round(segs, 6)]
     start = Pose2D(round(float(rng.uniform(0.8, 2.5)), 2), width / 2, 0.0)
     return walls, [], start
@@ -187,8 +188,6 @@ def _look_around_heading(world: World, ahead_m: float = 1.6, half_width_m: float
     free space straight ahead (1 m of driving plus the body) with ``half_width_m`` of
     clearance. The drawn heading is kept when it fits; otherwise the nearest of 36 headings
     that does (and the drawn one when none does)."""
-    from .raster import rasterize_world
-
     raster = rasterize_world(world)
     start = world.start_pose
 

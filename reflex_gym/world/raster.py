@@ -16,7 +16,8 @@ import cv2
 import numba
 import numpy as np
 
-from .world import World
+from reflex_gym.geometry import GridFrame
+from reflex_gym.world.model import World
 
 __all__ = ["DEFAULT_ROBOT_RADIUS_M", "GroundTruthRaster", "environment_area_m2", "rasterize_world"]
 
@@ -90,21 +91,19 @@ class GroundTruthRaster:
         """``(H, W)`` cells."""
         return self.occupied.shape  # type: ignore[return-value]
 
+    @cached_property
+    def frame(self) -> GridFrame:
+        """Where the raster's cells lie in the world frame."""
+        h, w = self.occupied.shape
+        return GridFrame(h, w, self.resolution_m, self.origin_x_m, self.origin_y_m)
+
     def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
         """``(iy, ix)`` of the cell holding world point ``(x_m, y_m)``."""
-        return (
-            int(math.floor((y_m - self.origin_y_m) / self.resolution_m)),
-            int(math.floor((x_m - self.origin_x_m) / self.resolution_m)),
-        )
+        return self.frame.cell_of(x_m, y_m)
 
     def cell_centres_xy(self, iy: np.ndarray, ix: np.ndarray) -> np.ndarray:
         """(K, 2) world coordinates of the centres of cells ``(iy, ix)``."""
-        return np.column_stack(
-            [
-                self.origin_x_m + (np.asarray(ix) + 0.5) * self.resolution_m,
-                self.origin_y_m + (np.asarray(iy) + 0.5) * self.resolution_m,
-            ]
-        )
+        return np.column_stack(self.frame.centre_of(np.asarray(iy), np.asarray(ix)))
 
     @property
     def start_cell(self) -> tuple[int, int]:

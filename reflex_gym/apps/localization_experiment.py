@@ -12,14 +12,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..geometry import Pose2D, wrap_angle
-from ..raster import rasterize_world
-from ..s300_sim import S300NoiseModel, SimulatedS300
-from ..scan import S300_ANGLE_STEP_RAD, Scan
-from ..world import World
-from .localizer import LocalizerConfig, ReflectorLocalizer
-from .matching import poses_differ
-from .reflector_map import ReflectorMap
+from reflex_gym.geometry import Pose2D, wrap_angle
+from reflex_gym.localization.localizer import LocalizerConfig, ReflectorLocalizer
+from reflex_gym.localization.matching import poses_differ
+from reflex_gym.localization.reflector_map import ReflectorMap
+from reflex_gym.scan import S300_ANGLE_STEP_RAD, Scan
+from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
+from reflex_gym.world.model import World
+from reflex_gym.world.raster import rasterize_world
 
 __all__ = [
     "ErrorStats",

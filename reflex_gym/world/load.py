@@ -6,9 +6,10 @@ import dataclasses
 from importlib import resources
 from pathlib import Path
 
-from .world import World
-from .world_format import WorldFormatError, load_world_file
-from .yaml_lines import LineDict, YamlError, load_yaml_with_lines
+from reflex_gym.world.format import WorldFormatError, load_world_file
+from reflex_gym.world.model import World
+from reflex_gym.world.rosmap import world_from_ros_map
+from reflex_gym.yaml_lines import LineDict, YamlError, load_yaml_with_lines
 
 __all__ = [
     "BUILTIN_WORLDS",
@@ -35,15 +36,15 @@ def builtin_world_path(name: str) -> Path:
             f"unknown world {name!r}: built-in worlds are {', '.join(BUILTIN_WORLDS)}; "
             "or give a world file (.yaml) or a ROS map_server .yaml"
         )
-    return Path(str(resources.files("reflex_gym") / "data" / "worlds" / f"{name}.yaml"))
+    return Path(str(resources.files("reflex_gym.world") / "data" / "worlds" / f"{name}.yaml"))
 
 
 def load_world(name_or_path: str | Path, seed: int = 0) -> World:
     """Load a built-in world by name, a world file, or a ROS map_server ``.yaml``.
 
     A ``.yaml`` with an ``image`` key is read as a map_server map
-    (:func:`reflex_gym.rosmap.world_from_ros_map`, reflectors placed with ``seed`` when the
-    file does not list them); otherwise as a world file (:mod:`reflex_gym.world_format`).
+    (:func:`reflex_gym.world.rosmap.world_from_ros_map`, reflectors placed with ``seed`` when the
+    file does not list them); otherwise as a world file (:mod:`reflex_gym.world.format`).
     """
     text = str(name_or_path)
     if text in BUILTIN_WORLDS:
@@ -59,8 +60,6 @@ def load_world(name_or_path: str | Path, seed: int = 0) -> World:
     except YamlError as exc:
         raise WorldFormatError(path, exc.line, "yaml", exc.problem) from exc
     if isinstance(doc, LineDict) and "image" in doc and "reflex_world" not in doc:
-        from .rosmap import world_from_ros_map
-
         return world_from_ros_map(path, seed=seed)
     return load_world_file(path)
 

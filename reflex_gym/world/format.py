@@ -36,9 +36,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .geometry import Pose2D, thesis_to_pose
-from .world import DEFAULT_REFLECTOR_DIAMETER_M, ReferencePose, Reflector, World
-from .yaml_lines import LineDict, LineList, YamlError, load_yaml_with_lines
+from reflex_gym.geometry import Pose2D, thesis_to_pose, wrap_angle
+from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M, ReferencePose, Reflector, World
+from reflex_gym.yaml_lines import LineDict, LineList, YamlError, load_yaml_with_lines
 
 __all__ = ["FORMAT_VERSION", "WorldFormatError", "dump_world", "load_world_file", "save_world"]
 
@@ -162,8 +162,6 @@ def _pose(ctx: _Ctx, value: Any, field: str, line: int | None) -> tuple[Pose2D, 
     h = _number(
         ctx, m.get("heading_deg", 0.0), f"{field}.heading_deg", _line_in(m, "heading_deg", line)
     )
-    from .geometry import wrap_angle
-
     return Pose2D(x, y, float(wrap_angle(math.radians(h)))), label
 
 

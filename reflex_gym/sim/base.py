@@ -23,10 +23,10 @@ import math
 
 import pymunk
 
-from .geometry import Pose2D, wrap_angle
-from .protocols import BaseStatus
-from .robot import RobotParameters, body_displacement
-from .world import World
+from reflex_gym.backend import BaseStatus
+from reflex_gym.geometry import Pose2D, wrap_angle
+from reflex_gym.robot import RobotParameters, body_displacement
+from reflex_gym.world.model import World
 
 __all__ = ["SimulatedBase"]
 
@@ -35,7 +35,7 @@ _WORLD = 2
 
 
 class SimulatedBase:
-    """The robot in a world; implements :class:`reflex_gym.protocols.Base`.
+    """The robot in a world; implements :class:`reflex_gym.backend.Base`.
 
     Args:
         world: walls and obstacles become static pymunk shapes.

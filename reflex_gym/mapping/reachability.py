@@ -1,10 +1,10 @@
-"""Map analysis the agents share, computed from the observation alone.
+"""Where the robot can go in one map: the questions every planner asks of it.
 
-:class:`Reachability` answers the questions every planner asks of an observed map: which
-cells can the robot's centre stand on (known free, at least its radius plus a margin from
-any occupied or unknown cell, the rule the env applies to targets), which of them it can
-reach from where it stands, how far they are along the ground, and which valid target lies
-nearest a wanted point. Everything is computed on the known part of the map only.
+:class:`Reachability` answers, from the map alone (the agents' observation): which cells the
+robot's centre can stand on (known free, at least its radius plus a margin from any occupied
+or unknown cell, the rule the robot system applies to targets), which of them it can reach
+from where it stands, how far they are along the ground, and which valid target lies nearest
+a wanted point. Everything is computed on the known part of the map only.
 """
 
 from __future__ import annotations
@@ -14,63 +14,54 @@ import math
 import cv2
 import numpy as np
 
-from reflex_gym.occupancy import FREE, OCCUPIED, UNKNOWN, known_window
-from reflex_gym.planning import ground_distance_cells, passable_distance_cells, with_free_disk
+from reflex_gym.geometry import GridFrame
+from reflex_gym.mapping.clearance import fill_specks, passable_distance_cells, with_free_disk
+from reflex_gym.mapping.grid_search import ground_distance_cells
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED, known_window
 
-from .base import MapView
-
-__all__ = ["Reachability", "fill_specks", "frontier_mask"]
-
-
-def fill_specks(cells: np.ndarray) -> np.ndarray:
-    """A copy of ``cells`` with isolated unknown specks inside free space made free: a 3x3
-    closing of the free cells fills the single unseen cells that diverging beams leave far
-    from the scanner (the same rule as :func:`reflex_gym.planning.clearance_map`)."""
-    free = (cells == FREE).astype(np.uint8)
-    closed = cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)) > 0
-    out = cells.copy()
-    out[closed & (cells == UNKNOWN)] = FREE
-    return out
-
-
-def frontier_mask(cells: np.ndarray) -> np.ndarray:
-    """Free cells with an unknown 4-neighbour (cells outside the array count as known)."""
-    unknown = cells == UNKNOWN
-    near = np.zeros_like(unknown)
-    near[1:, :] |= unknown[:-1, :]
-    near[:-1, :] |= unknown[1:, :]
-    near[:, 1:] |= unknown[:, :-1]
-    near[:, :-1] |= unknown[:, 1:]
-    return (cells == FREE) & near
+__all__ = ["Reachability"]
 
 
 _fill_specks = fill_specks  # the constructor's argument of the same name shadows it
 
 
 class Reachability:
-    """Where the robot can go in one observed map.
+    """Where the robot can go in one map.
 
     Args:
-        view: the observation.
+        cells: (H, W) uint8 map in the three values (0 / 128 / 255), row 0 the lowest y.
+        frame: where those cells lie in the map frame.
+        robot_xy: the robot centre in the map frame, metres.
         robot_radius_m: the robot's radius (half its diagonal).
-        margin_m: extra clearance a target needs (the env plans with 5 cm).
-        fill_specks: fill unseen specks inside free space first (:func:`fill_specks`); the
-            filled, cropped map is then :attr:`cells`, for the planners' own use.
+        margin_m: extra clearance a target needs (the robot system plans with 5 cm).
+        fill_specks: fill unseen specks inside free space first
+            (:func:`~reflex_gym.mapping.clearance.fill_specks`); the filled, cropped map is
+            then :attr:`cells`, for the planners' own use.
+
+    Attributes:
+        rows, cols: the known window of ``cells`` everything is computed on; "local" cells
+            are indices into it.
+        traversable, passable, reachable: (h, w) bool over the window: where the centre may
+            stand; that plus the free cells under the robot; the traversable cells connected
+            to the robot.
     """
 
     def __init__(
         self,
-        view: MapView,
+        cells: np.ndarray,
+        frame: GridFrame,
+        robot_xy: tuple[float, float],
         robot_radius_m: float,
         margin_m: float = 0.05,
         fill_specks: bool = False,
     ) -> None:
-        self.view = view
+        self.frame = frame
+        self.robot_xy = (float(robot_xy[0]), float(robot_xy[1]))
         # everything on the known part of the map and a margin: the rest is all unknown
-        self.rows, self.cols = known_window(view.cells, margin_cells=3)
-        crop = view.cells[self.rows, self.cols]
+        self.rows, self.cols = known_window(cells, margin_cells=3)
+        crop = cells[self.rows, self.cols]
         self.cells = _fill_specks(crop) if fill_specks else crop
-        res = view.resolution_m
+        res = frame.resolution_m
         # the 5 x 5 chamfer distance (5x faster than the exact one the env uses; within
         # 2 %), with 2 % more margin so every cell it calls traversable is traversable there;
         # thresholded in cells: clearance (d - 0.5) * res >= need
@@ -80,7 +71,7 @@ class Reachability:
             self.traversable = np.zeros(self.cells.shape, np.bool_)
         else:
             self.traversable = (dist >= need / res + 0.5) & (self.cells == FREE)
-        iy, ix = view.cell_of(view.x_m, view.y_m)
+        iy, ix = frame.cell_of(*self.robot_xy)
         self.robot_cell = (iy - self.rows.start, ix - self.cols.start)
         ok = self.traversable
         ry, rx = self.robot_cell
@@ -103,14 +94,15 @@ class Reachability:
     # -- cells of the cropped window <-> map frame ---------------------------------------------
     def to_local(self, x_m: float, y_m: float) -> tuple[int, int]:
         """Cell of a map-frame point in the cropped window (may lie outside it)."""
-        iy, ix = self.view.cell_of(x_m, y_m)
+        iy, ix = self.frame.cell_of(x_m, y_m)
         return iy - self.rows.start, ix - self.cols.start
 
     def to_map(self, ly: float, lx: float) -> tuple[float, float]:
         """Map-frame centre of a cropped-window cell."""
-        return self.view.centre_of(ly + self.rows.start, lx + self.cols.start)
+        return self.frame.centre_of(ly + self.rows.start, lx + self.cols.start)
 
     def inside(self, ly: int, lx: int) -> bool:
+        """Is local cell ``(ly, lx)`` inside the window?"""
         return 0 <= ly < self.cells.shape[0] and 0 <= lx < self.cells.shape[1]
 
     # -- questions ---------------------------------------------------------------------------
@@ -133,7 +125,7 @@ class Reachability:
     def nearest_target(self, x_m: float, y_m: float, within_m: float) -> tuple[float, float] | None:
         """The reachable target cell nearest ``(x_m, y_m)`` (Euclidean, cell centres), if
         within ``within_m`` (may be ``inf``); ``None`` otherwise."""
-        res = self.view.resolution_m
+        res = self.frame.resolution_m
         ly, lx = self.to_local(x_m, y_m)
         h, w = self.cells.shape
         if math.isfinite(within_m):
@@ -165,6 +157,6 @@ class Reachability:
             else:
                 ry, rx = self.robot_cell
                 self._geodesic = (
-                    ground_distance_cells(self.passable, (ry, rx)) * self.view.resolution_m
+                    ground_distance_cells(self.passable, (ry, rx)) * self.frame.resolution_m
                 )
         return self._geodesic

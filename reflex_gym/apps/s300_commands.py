@@ -19,7 +19,7 @@ __all__ = ["add_parser"]
 def _open_port(args: argparse.Namespace):
     import serial
 
-    from .driver import S300ConnectionError, check_baudrate
+    from reflex_gym.hardware.s300.driver import S300ConnectionError, check_baudrate
 
     check_baudrate(args.baud)
     try:
@@ -28,10 +28,9 @@ def _open_port(args: argparse.Namespace):
         raise S300ConnectionError(f"cannot open {args.port}: {exc}") from exc
     emulator = None
     if args.emulate:
-        from reflex_gym.s300_sim import SimulatedS300
-        from reflex_gym.worlds import load_world
-
-        from .emulator import S300Emulator
+        from reflex_gym.hardware.s300.emulator import S300Emulator
+        from reflex_gym.sim.s300 import SimulatedS300
+        from reflex_gym.world.load import load_world
 
         world = load_world(args.emulate)
         emulator = S300Emulator(SimulatedS300(world, seed=0))
@@ -40,7 +39,7 @@ def _open_port(args: argparse.Namespace):
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
-    from .stream import TelegramStream
+    from reflex_gym.hardware.s300.stream import TelegramStream
 
     port, emulator = _open_port(args)
     stream = TelegramStream()
@@ -69,7 +68,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_decode(args: argparse.Namespace) -> int:
-    from .stream import TelegramStream
+    from reflex_gym.hardware.s300.stream import TelegramStream
 
     path = Path(args.file)
     try:
@@ -125,9 +124,8 @@ def _cmd_decode(args: argparse.Namespace) -> int:
 
 def _cmd_view(args: argparse.Namespace) -> int:
     from reflex_gym.geometry import Pose2D
+    from reflex_gym.hardware.s300.driver import S300
     from reflex_gym.localization import extract_reflectors
-
-    from .driver import S300
 
     port, emulator = _open_port(args)
     dev = S300(port, timeout_s=args.timeout)

@@ -28,7 +28,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import __version__
+from reflex_gym import __version__
 
 __all__ = ["main"]
 
@@ -38,13 +38,13 @@ class CliError(Exception):
 
 
 def _load(name: str, seed: int = 0):
-    from .worlds import load_world
+    from reflex_gym.world.load import load_world
 
     return load_world(name, seed=seed)
 
 
 def _cmd_world_list(args: argparse.Namespace) -> int:
-    from .worlds import BUILTIN_WORLDS, DEFAULT_WORLD
+    from reflex_gym.world.load import BUILTIN_WORLDS, DEFAULT_WORLD
 
     print(f"{'name':22s} {'size (m)':>12s} {'segments':>8s} {'reflectors':>10s}  description")
     for name in BUILTIN_WORLDS:
@@ -61,7 +61,7 @@ def _cmd_world_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_world_show(args: argparse.Namespace) -> int:
-    from .render import draw_world, save_image
+    from reflex_gym.render import draw_world, save_image
 
     world = _load(args.world, args.seed)
     canvas = draw_world(world)
@@ -72,8 +72,8 @@ def _cmd_world_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_world_generate(args: argparse.Namespace) -> int:
-    from .world_format import save_world
-    from .world_generate import generate_world
+    from reflex_gym.world.format import save_world
+    from reflex_gym.world.generate import generate_world
 
     world = generate_world(args.kind, args.seed, num_obstacles=args.num_obstacles)
     out = Path(args.out) if args.out else Path(f"{world.name}.yaml")
@@ -81,15 +81,15 @@ def _cmd_world_generate(args: argparse.Namespace) -> int:
     print(world.summary())
     print(f"wrote {out}")
     if args.png:
-        from .render import draw_world, save_image
+        from reflex_gym.render import draw_world, save_image
 
         print(f"wrote {save_image(draw_world(world).image, args.png)}")
     return 0
 
 
 def _cmd_world_check(args: argparse.Namespace) -> int:
-    from .raster import rasterize_world
-    from .reflector_placement import evaluate_placement
+    from reflex_gym.world.placement import evaluate_placement
+    from reflex_gym.world.raster import rasterize_world
 
     world = _load(args.world, args.seed)
     raster = rasterize_world(world, robot_radius_m=args.robot_radius)
@@ -117,8 +117,8 @@ def _cmd_world_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_world_place(args: argparse.Namespace) -> int:
-    from .reflector_placement import place_reflectors
-    from .world_format import save_world
+    from reflex_gym.world.format import save_world
+    from reflex_gym.world.placement import place_reflectors
 
     world = _load(args.world, args.seed)
     report = place_reflectors(
@@ -134,14 +134,14 @@ def _cmd_world_place(args: argparse.Namespace) -> int:
     print(report.summary())
     print(f"wrote {args.out}")
     if args.png:
-        from .render import draw_world, save_image
+        from reflex_gym.render import draw_world, save_image
 
         print(f"wrote {save_image(draw_world(placed).image, args.png)}")
     return 0 if report.ok else 1
 
 
 def _pose_from_args(values: Sequence[float]):
-    from .geometry import Pose2D, wrap_angle
+    from reflex_gym.geometry import Pose2D, wrap_angle
 
     x, y, theta_deg = (float(v) for v in values)
     if not all(math.isfinite(v) for v in (x, y, theta_deg)):
@@ -150,7 +150,7 @@ def _pose_from_args(values: Sequence[float]):
 
 
 def _noise(args: argparse.Namespace):
-    from .s300_sim import S300NoiseModel
+    from reflex_gym.sim.s300 import S300NoiseModel
 
     return S300NoiseModel.noiseless() if args.noiseless else S300NoiseModel()
 
@@ -158,8 +158,8 @@ def _noise(args: argparse.Namespace):
 def _cmd_scan(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .render import draw_scan, draw_world, save_image
-    from .s300_sim import SimulatedS300
+    from reflex_gym.render import draw_scan, draw_world, save_image
+    from reflex_gym.sim.s300 import SimulatedS300
 
     world = _load(args.world, args.seed)
     pose = _pose_from_args(args.pose)
@@ -191,11 +191,13 @@ def _cmd_scan(args: argparse.Namespace) -> int:
 
 
 def _cmd_map(args: argparse.Namespace) -> int:
-    from .occupancy import OccupancyGrid
-    from .raster import rasterize_world
-    from .render import draw_poses, draw_scan, draw_world, save_image
-    from .s300_sim import SimulatedS300
-    from .worlds import DEFAULT_WORLD
+    from reflex_gym.mapping.map_files import save_map_server, save_png, save_preview_png
+    from reflex_gym.mapping.occupancy import OccupancyGrid
+    from reflex_gym.render import draw_poses, draw_scan, draw_world, save_image
+    from reflex_gym.sim.s300 import SimulatedS300
+    from reflex_gym.world.coverage import coverage_report
+    from reflex_gym.world.load import DEFAULT_WORLD
+    from reflex_gym.world.raster import rasterize_world
 
     world = _load(args.world or DEFAULT_WORLD, args.seed)
     out = Path(args.out)
@@ -222,16 +224,16 @@ def _cmd_map(args: argparse.Namespace) -> int:
         spose = sensor.sensor_pose(pose)
         grid.update(scan, to_map.compose(spose))
         draw_scan(canvas, scan, spose, label=False)
-        cov = grid.coverage(raster, map_frame)
+        cov = coverage_report(grid, raster, map_frame)
         print(
             f"{label:10s} {pose.x_m:7.2f} {pose.y_m:7.2f} {math.degrees(pose.heading_rad):11.1f} "
             f"{int(scan.valid().sum()):7d} {100 * cov.searched_fraction:8.1f}%"
         )
-    cov = grid.coverage(raster, map_frame)
+    cov = coverage_report(grid, raster, map_frame)
     draw_poses(canvas, [sensor.sensor_pose(p) for _, p in poses])
-    grid.save_png(out / "map.png")
-    grid.save_preview_png(out / "map_preview.png")
-    grid.save_ros(out / "map")
+    save_png(grid, out / "map.png")
+    save_preview_png(grid, out / "map_preview.png")
+    save_map_server(grid, out / "map")
     save_image(canvas.image, out / "scans.png")
     save_image(draw_world(world).image, out / "world.png")
     summary = {
@@ -272,10 +274,9 @@ def _make_agent(spec: str, resolution_m: float, seed: int):
 
 
 def _cmd_explore(args: argparse.Namespace) -> int:
-    from reflex_gym.agents.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
-
-    from .envs.explore import STOP_CONDITIONS, ExploreEnv
-    from .worlds import DEFAULT_WORLD
+    from reflex_gym.apps.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
+    from reflex_gym.envs.explore import STOP_CONDITIONS, ExploreEnv
+    from reflex_gym.world.load import DEFAULT_WORLD
 
     world = args.world or DEFAULT_WORLD
     env = ExploreEnv(
@@ -319,7 +320,7 @@ def _thesis_frame(pose) -> tuple[float, float, float]:
 
 
 def _cmd_localize(args: argparse.Namespace) -> int:
-    from .localization.experiments import resolution_experiment
+    from reflex_gym.apps.localization_experiment import resolution_experiment
 
     world = _load(args.world, args.seed)
     rep = resolution_experiment(world, repetitions=args.repetitions, seed=args.seed)
@@ -445,15 +446,15 @@ def _parser() -> argparse.ArgumentParser:
     lo.add_argument("--seed", type=int, default=0)
     lo.set_defaults(func=_cmd_localize)
 
-    from reflex_gym.hardware.s300.cli import add_parser as add_s300_parser
+    from reflex_gym.apps.s300_commands import add_parser as add_s300_parser
 
     add_s300_parser(sub)
 
-    from reflex_gym.train.cli import add_parsers as add_train_parsers
+    from reflex_gym.apps.train_commands import add_parsers as add_train_parsers
 
     add_train_parsers(sub)
 
-    from reflex_gym.hardware.cli import add_parsers as add_hardware_parsers
+    from reflex_gym.apps.robot_commands import add_parsers as add_hardware_parsers
 
     add_hardware_parsers(sub)
 
@@ -506,11 +507,9 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``reflex`` console script; returns the exit code."""
     from reflex_gym.hardware.arduino.base import ArduinoError
-
-    from .occupancy import MapFormatError
-    from .rosmap import RosMapError
-    from .world_format import WorldFormatError
-    from .worlds import UnknownWorldError
+    from reflex_gym.mapping.map_files import MapFormatError
+    from reflex_gym.world.format import WorldFormatError
+    from reflex_gym.world.load import UnknownWorldError
 
     parser = _parser()
     args = parser.parse_args(argv)
@@ -521,7 +520,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         CliError,
         WorldFormatError,
         UnknownWorldError,
-        RosMapError,
         MapFormatError,
         ValueError,
         ConnectionError,  # a serial port that cannot be opened or was lost (S300, Arduino)

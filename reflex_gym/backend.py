@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-from .scan import Scan
+from reflex_gym.scan import Scan
 
 __all__ = ["Base", "BaseStatus", "Lidar"]
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .occupancy import FREE, OCCUPIED, OccupancyGrid
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED, OccupancyGrid
 
 __all__ = ["OccupiedMapCheck", "occupied_map_check"]
 

@@ -10,7 +10,7 @@ geometry?" (:func:`evaluate_placement`), and proposes a set that satisfies it
 * Visible: the straight line from a sample to the reflector centre crosses no wall or
   obstacle edge (exact test), and the distance is at most ``max_range_m``, by default the
   distance out to which the S300's 0.5 degree beams always hit a reflector of that diameter
-  (9.17 m for 8 cm, :func:`~reflex_gym.s300_sim.reflector_detection_range_m`).
+  (9.17 m for 8 cm, :func:`~reflex_gym.scan.reflector_detection_range_m`).
 * GDOP: the geometric dilution of precision of a range fix from the visible reflectors,
   ``sqrt(trace((H^T H)^-1))`` with ``H`` the unit vectors reflector -> robot. Three reflectors
   120 degrees apart give 1.15; near-collinear ones give large values; fewer than two, inf.
@@ -29,15 +29,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .raster import DEFAULT_ROBOT_RADIUS_M, GroundTruthRaster, rasterize_world
-from .raycast import segments_block
-from .s300_sim import reflector_detection_range_m
-from .world import DEFAULT_REFLECTOR_DIAMETER_M, Reflector, World
+from reflex_gym.geometry import gdop_from_information
+from reflex_gym.scan import reflector_detection_range_m
+from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M, Reflector, World
+from reflex_gym.world.raster import DEFAULT_ROBOT_RADIUS_M, GroundTruthRaster, rasterize_world
+from reflex_gym.world.raycast import segments_block
 
 _DEFICIT_WEIGHT = 40.0
 _GDOP_CAP = 20.0
 
-__all__ = ["PlacementReport", "evaluate_placement", "gdop", "place_reflectors"]
+__all__ = ["PlacementReport", "evaluate_placement", "place_reflectors"]
 
 
 @dataclass(frozen=True)
@@ -83,26 +84,6 @@ class PlacementReport:
             f"GDOP median {self.median_gdop:.2f}, p95 {self.p95_gdop:.2f}, worst "
             f"{self.worst_gdop:.2f} at ({self.worst_sample_xy[0]:.2f}, {self.worst_sample_xy[1]:.2f}) m"
         )
-
-
-def gdop(robot_xy: np.ndarray, reflectors_xy: np.ndarray) -> float:
-    """GDOP of a range-only 2-D fix at ``robot_xy`` from (K, 2) ``reflectors_xy``."""
-    d = np.asarray(robot_xy, float)[None, :] - np.asarray(reflectors_xy, float).reshape(-1, 2)
-    n = np.linalg.norm(d, axis=1)
-    if len(n) < 2 or np.any(n == 0):
-        return math.inf
-    u = d / n[:, None]
-    return _gdop_from_info(
-        float((u[:, 0] ** 2).sum()), float((u[:, 0] * u[:, 1]).sum()), float((u[:, 1] ** 2).sum())
-    )
-
-
-def _gdop_from_info(a: float | np.ndarray, b: float | np.ndarray, c: float | np.ndarray):
-    det = np.asarray(a) * c - np.asarray(b) ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = np.sqrt((np.asarray(a) + c) / det)
-    out = np.where(det > 1e-9, out, np.inf)
-    return float(out) if np.ndim(out) == 0 else out
 
 
 def _samples(raster: GroundTruthRaster, spacing_m: float) -> tuple[np.ndarray, float]:
@@ -164,7 +145,7 @@ def _report(refl, samples, spacing, max_range_m, vis, pts, required_visible) -> 
     counts = vis.sum(axis=1) if len(samples) else np.zeros(0, int)
     if len(pts) and len(samples):
         a, b, c = _info_terms(samples, pts)
-        g = _gdop_from_info((a * vis).sum(1), (b * vis).sum(1), (c * vis).sum(1))
+        g = gdop_from_information((a * vis).sum(1), (b * vis).sum(1), (c * vis).sum(1))
     else:
         g = np.full(len(samples), np.inf)
     g = np.atleast_1d(g)
@@ -283,12 +264,12 @@ def place_reflectors(
         return _DEFICIT_WEIGHT * deficit + 0.5 * spare + np.minimum(g, _GDOP_CAP)
 
     while len(chosen) < limit and available.any():
-        g_now = np.atleast_1d(_gdop_from_info(ia, ib, ic))
+        g_now = np.atleast_1d(gdop_from_information(ia, ib, ic))
         done = (cnt >= required_visible).all() and (g_now <= max_gdop).all()
         if done and count is None:
             break
         cost_now = cost(cnt, g_now).sum()
-        g_new = _gdop_from_info(ia[:, None] + a, ib[:, None] + b, ic[:, None] + c)
+        g_new = gdop_from_information(ia[:, None] + a, ib[:, None] + b, ic[:, None] + c)
         g_new = np.where(vis, g_new, g_now[:, None])
         cost_new = cost(cnt[:, None] + vis, g_new).sum(axis=0)
         score = cost_now - cost_new

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .geometry import Pose2D, wrap_angle
-from .robot import RobotParameters, body_displacement
+from reflex_gym.geometry import Pose2D, wrap_angle
+from reflex_gym.robot import RobotParameters, body_displacement, body_outline
 
 __all__ = ["FacingGoal", "Move", "facing_error", "plan_turn"]
 
@@ -33,15 +33,6 @@ class Move:
     steer: int
     direction: int
     length_m: float
-
-
-def _outline(params: RobotParameters) -> np.ndarray:
-    hl, hw = params.length_m / 2, params.width_m / 2
-    xs = np.linspace(-hl, hl, 5)
-    ys = np.linspace(-hw, hw, 4)
-    pts = [(x, -hw) for x in xs] + [(x, hw) for x in xs]
-    pts += [(-hl, y) for y in ys[1:-1]] + [(hl, y) for y in ys[1:-1]]
-    return np.array(pts)
 
 
 def _move_samples(params: RobotParameters, move: Move, n: int = 10) -> np.ndarray:
@@ -268,7 +259,7 @@ def plan_turn(
         float(origin_xy[0]),
         float(origin_xy[1]),
         float(resolution_m),
-        _outline(params),
+        body_outline(params),
         samples,
         steers,
         dirs,

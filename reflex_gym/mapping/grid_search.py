@@ -1,0 +1,130 @@
+"""Searches and line checks over a boolean mask of cells (``True`` = the robot may pass).
+
+8-connected moves of cost 1 and sqrt 2, no corner cutting (a diagonal step needs both cells
+beside it passable). :func:`ground_distance_cells` (Dijkstra from one cell to every cell) is
+the agents' ground distance; the A* of :mod:`reflex_gym.motion.paths` uses the same search
+with a goal. Cells are ``(iy, ix)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["grid_search", "ground_distance_cells", "segment_is_clear"]
+
+
+@numba.njit(cache=True)
+def _segment_clear(ok: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> bool:
+    h, w = ok.shape
+    dx = abs(x1 - x0)
+    dy = abs(y1 - y0)
+    sx = 1 if x1 >= x0 else -1
+    sy = 1 if y1 >= y0 else -1
+    err = dx - dy
+    x, y = x0, y0
+    while True:
+        if not (0 <= x < w and 0 <= y < h) or not ok[y, x]:
+            return False
+        if x == x1 and y == y1:
+            return True
+        e2 = 2 * err
+        if e2 > -dy:
+            err -= dy
+            x += sx
+        if e2 < dx:
+            err += dx
+            y += sy
+
+
+def segment_is_clear(ok: np.ndarray, a_cell: tuple[int, int], b_cell: tuple[int, int]) -> bool:
+    """True when every cell on the line ``a -> b`` (``(iy, ix)``) is traversable in ``ok``."""
+    return bool(_segment_clear(ok, a_cell[1], a_cell[0], b_cell[1], b_cell[0]))
+
+
+@numba.njit(cache=True)
+def grid_search(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int):
+    """8-connected search over ``ok`` from (sy, sx), no corner cutting, steps 1 and sqrt 2:
+    A* towards (gy, gx), or with ``gy < 0`` Dijkstra to every cell. Returns the flat arrays
+    ``(g, parent)`` (cost in cells, ``inf`` where not reached) and whether the goal was."""
+    h, w = ok.shape
+    has_goal = gy >= 0
+    g = np.full(h * w, np.inf)
+    parent = np.full(h * w, -1, dtype=np.int64)
+    closed = np.zeros(h * w, dtype=np.bool_)
+    cap = 8 * h * w + 16
+    heap_f = np.empty(cap)
+    heap_i = np.empty(cap, dtype=np.int64)
+    start = sy * w + sx
+    goal = gy * w + gx if has_goal else -1
+    g[start] = 0.0
+    heap_f[0] = math.hypot(sy - gy, sx - gx) if has_goal else 0.0
+    heap_i[0] = start
+    size = 1
+    dys = np.array([1, -1, 0, 0, 1, 1, -1, -1])
+    dxs = np.array([0, 0, 1, -1, 1, -1, 1, -1])
+    r2 = math.sqrt(2.0)
+    steps = np.array([1.0, 1.0, 1.0, 1.0, r2, r2, r2, r2])
+    found = False
+    while size > 0:
+        cur = heap_i[0]
+        size -= 1
+        if size > 0:  # sift the last element down from the root
+            lf = heap_f[size]
+            li = heap_i[size]
+            k = 0
+            while True:
+                c = 2 * k + 1
+                if c >= size:
+                    break
+                if c + 1 < size and heap_f[c + 1] < heap_f[c]:
+                    c += 1
+                if heap_f[c] >= lf:
+                    break
+                heap_f[k] = heap_f[c]
+                heap_i[k] = heap_i[c]
+                k = c
+            heap_f[k] = lf
+            heap_i[k] = li
+        if closed[cur]:
+            continue
+        closed[cur] = True
+        if cur == goal:
+            found = True
+            break
+        y = cur // w
+        x = cur % w
+        for m in range(8):
+            ny = y + dys[m]
+            nx = x + dxs[m]
+            if ny < 0 or ny >= h or nx < 0 or nx >= w or not ok[ny, nx]:
+                continue
+            if dys[m] != 0 and dxs[m] != 0 and not (ok[y, nx] and ok[ny, x]):
+                continue
+            ni = ny * w + nx
+            nc = g[cur] + steps[m]
+            if nc < g[ni]:
+                g[ni] = nc
+                parent[ni] = cur
+                f = nc + math.hypot(ny - gy, nx - gx) if has_goal else nc
+                k = size
+                size += 1
+                while k > 0:  # sift up
+                    pk = (k - 1) // 2
+                    if heap_f[pk] <= f:
+                        break
+                    heap_f[k] = heap_f[pk]
+                    heap_i[k] = heap_i[pk]
+                    k = pk
+                heap_f[k] = f
+                heap_i[k] = ni
+    return g, parent, found
+
+
+def ground_distance_cells(ok: np.ndarray, start: tuple[int, int]) -> np.ndarray:
+    """(H, W) cost in cells of the shortest 8-connected path (no corner cutting) from
+    ``start`` (``(iy, ix)``) over the ``True`` cells of ``ok``; ``inf`` where unreachable."""
+    g, _, _ = grid_search(np.ascontiguousarray(ok), start[0], start[1], -1, -1)
+    return g.reshape(ok.shape)

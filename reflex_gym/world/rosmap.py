@@ -1,0 +1,116 @@
+"""ROS map_server maps (``.yaml`` + ``.pgm``/``.png``) as worlds.
+
+The file format (keys, thresholds, ``negate``) is read by
+:func:`reflex_gym.mapping.map_files.read_map_server_yaml`. An optional extra key turns the map into a reflex-gym world::
+
+    reflex:
+      name: my-floor            # default: the YAML file's stem
+      start: {x_m: 1.0, y_m: 2.0, heading_deg: 90}
+      reflector_diameter_m: 0.08
+      reflectors: [[1.2, 0.3], [4.0, 5.5], ...]     # omitted -> automatic placement
+
+As a world, occupied *and* unknown pixels are solid (unknown space in a floor plan is the
+outside of the building); the walls are the exact pixel-square boundaries between solid and
+free pixels, merged into maximal horizontal and vertical segments. Without ``start`` the robot
+starts at the free pixel farthest from any wall in the largest free region, facing +x.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from reflex_gym.geometry import Pose2D
+from reflex_gym.mapping.map_files import MapFormatError, read_map_server_yaml
+from reflex_gym.world.format import _Ctx, _pose
+from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M, Reflector, World
+from reflex_gym.world.placement import place_reflectors as _place
+
+__all__ = ["boundary_segments", "world_from_ros_map"]
+
+
+def boundary_segments(solid: np.ndarray, x0: float, y0: float, res: float) -> np.ndarray:
+    """Exact solid/free pixel boundaries, merged into maximal axis-aligned runs."""
+    h, w = solid.shape
+    padded = np.ones((h + 2, w + 2), dtype=bool)
+    padded[1:-1, 1:-1] = solid
+    segs = []
+    # horizontal edges: between padded rows r and r+1 -> y = y0 + r*res
+    hdiff = padded[1:, 1:-1] != padded[:-1, 1:-1]  # (h+1, w)
+    for r in np.flatnonzero(hdiff.any(axis=1)):
+        row = np.concatenate([[False], hdiff[r], [False]]).astype(np.int8)
+        d = np.diff(row)
+        for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+            y = y0 + r * res
+            segs.append((x0 + a * res, y, x0 + b * res, y))
+    vdiff = padded[1:-1, 1:] != padded[1:-1, :-1]  # (h, w+1)
+    for c in np.flatnonzero(vdiff.any(axis=0)):
+        col = np.concatenate([[False], vdiff[:, c], [False]]).astype(np.int8)
+        d = np.diff(col)
+        for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+            x = x0 + c * res
+            segs.append((x, y0 + a * res, x, y0 + b * res))
+    return np.array(segs, dtype=float).reshape(-1, 4)
+
+
+def world_from_ros_map(
+    yaml_path: str | Path, place_reflectors: bool = True, seed: int = 0
+) -> World:
+    """Turn a map_server map into a :class:`World` (see the module docstring)."""
+    m = read_map_server_yaml(yaml_path)
+    solid = ~m.free
+    if not m.free.any():
+        raise MapFormatError(f"{m.yaml_path}: the map has no free pixel")
+    segs = boundary_segments(solid, m.origin_x_m, m.origin_y_m, m.resolution_m)
+    extra = m.extra
+    ctx = _Ctx(m.yaml_path)
+    if "start" in extra:
+        start, _ = _pose(
+            ctx, extra["start"], "reflex.start", getattr(extra, "key_lines", {}).get("start")
+        )
+        iy, ix = m.frame.cell_of(start.x_m, start.y_m)
+        if not m.frame.contains(iy, ix) or not m.free[iy, ix]:
+            raise MapFormatError(
+                f"{m.yaml_path}: reflex.start: ({start.x_m}, {start.y_m}) is not on a free pixel"
+            )
+    else:
+        _, labels = cv2.connectedComponents(m.free.astype(np.uint8), connectivity=4)
+        sizes = np.bincount(labels.ravel())
+        sizes[0] = 0 if not m.free[labels == 0].any() else sizes[0]
+        largest = int(np.argmax(sizes))
+        region = labels == largest
+        dist = cv2.distanceTransform(region.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        iy, ix = np.unravel_index(int(np.argmax(dist)), dist.shape)
+        start = Pose2D(*m.frame.centre_of(int(iy), int(ix)), 0.0)
+    name = extra.get("name", m.yaml_path.stem)
+    if not isinstance(name, str):
+        raise MapFormatError(f"{m.yaml_path}: reflex.name: must be text")
+    diameter = float(extra.get("reflector_diameter_m", DEFAULT_REFLECTOR_DIAMETER_M))
+    walls = tuple(s.reshape(2, 2) for s in segs)
+    world = World(
+        name=name,
+        description=f"ROS map_server map {m.yaml_path.name} ({m.free.shape[1]}x{m.free.shape[0]} px at {m.resolution_m} m)",
+        walls=walls,
+        start_pose=start,
+        source=str(m.yaml_path),
+    )
+    refl = extra.get("reflectors")
+    if refl is not None:
+        if not isinstance(refl, list):
+            raise MapFormatError(f"{m.yaml_path}: reflex.reflectors: expected a list of [x, y]")
+        out = []
+        for i, r in enumerate(refl):
+            if not (
+                isinstance(r, list) and len(r) == 2 and all(isinstance(v, (int, float)) for v in r)
+            ):
+                raise MapFormatError(
+                    f"{m.yaml_path}: reflex.reflectors[{i}]: expected [x, y], got {r!r}"
+                )
+            out.append(Reflector(float(r[0]), float(r[1]), diameter))
+        return world.with_reflectors(out)
+    if place_reflectors:
+        plan = _place(world, diameter_m=diameter, seed=seed)
+        return world.with_reflectors(plan.reflectors)
+    return world
