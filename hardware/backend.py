@@ -1,14 +1,17 @@
-"""The hardware backend: the real S300 and the Arduino base behind what the robot system
-drives, so the env, the robot system and every agent run unchanged on the robot.
+"""The hardware backend: the real S300 and the Arduino base behind the backend contract
+(:mod:`reflex_gym.backend`), so the env, the robot system and every agent run unchanged on the
+robot.
 
-* :class:`HardwareBase` wraps :class:`hardware.arduino.base.ArduinoBase` (the ``Base``
-  protocol) with what the robot system also reads from the simulated base: a clock
-  (``time_s``, real seconds), the commands, an estimate of the steering angle (the motor has
-  no position feedback: the angle is integrated from the motor's running time at the
-  documented rate and reset by the limit switches and the centre mark), odometry from the
-  commands (the robot has no wheel encoders; localization corrects it), and protective
-  stops, which count as collisions so a move ends there.
-* :class:`HardwareLidar` wraps :class:`hardware.s300.driver.S300`: each call returns the
+* :class:`HardwareBase` wraps :class:`reflex_gym.hardware.arduino.base.ArduinoBase` (the
+  :class:`~reflex_gym.backend.Base` commands) and is the backend's
+  :class:`~reflex_gym.backend.Clock` (real, monotonic seconds) and
+  :class:`~reflex_gym.backend.Odometry`: the commands in effect, an estimate of the steering
+  angle (the motor has no position feedback: the angle is integrated from the motor's running
+  time at the documented rate and reset by the limit switches and the centre mark), dead
+  reckoning from the commands (the robot has no wheel encoders; localization corrects it;
+  ``exact`` is ``False``), and protective stops, which count as collisions so a move ends
+  there.
+* :class:`HardwareLidar` wraps :class:`reflex_gym.hardware.s300.driver.S300`: each call returns the
   next scan; before handing it out it checks the protective field: while driving forward, a
   beam within +-``field_half_angle_deg`` of straight ahead closer than
   ``protective_distance_m`` stops both motors. (Driving backwards, the 270 degree scanner
@@ -40,12 +43,16 @@ __all__ = ["HardwareBackend", "HardwareBase", "HardwareLidar", "open_backend"]
 
 
 class HardwareBase:
-    """The Arduino base as the robot system drives it (module docstring).
+    """The Arduino base as the robot system drives it: commands, clock and odometry (module
+    docstring).
 
     Args:
         arduino: the connected base.
         params: the robot (speeds, steering rate and lock, wheelbase).
     """
+
+    #: dead reckoning from the commands, not the truth (:class:`~reflex_gym.backend.Odometry`)
+    exact = False
 
     def __init__(self, arduino: ArduinoBase, params: RobotParameters | None = None) -> None:
         self.arduino = arduino
@@ -76,6 +83,7 @@ class HardwareBase:
 
     @property
     def last_error(self) -> str:
+        """ "collision" after a protective stop (until the next drive), else the firmware's."""
         return self._protective_error or self.arduino.last_error
 
     def commanded_motion(self, duration_s: float) -> Pose2D:
@@ -97,8 +105,9 @@ class HardwareBase:
             a = self.steer_angle_rad + self.steer_direction * p.steer_rate_rad_s * dt
             self.steer_angle_rad = max(-p.max_steer_rad, min(p.max_steer_rad, a))
 
-    def idle(self, duration_s: float) -> None:
-        """Let ``duration_s`` of real time pass (measured from the previous call's end)."""
+    def wait(self, duration_s: float) -> None:
+        """Let ``duration_s`` of real time pass (measured from the previous call's end),
+        integrating the odometry."""
         if not (math.isfinite(duration_s) and duration_s >= 0):
             raise ValueError(f"duration_s must be finite and >= 0, got {duration_s!r}")
         target = self._last + duration_s
@@ -108,8 +117,6 @@ class HardwareBase:
             if left <= 0:
                 return
             time.sleep(min(left, 0.01))
-
-    advance = idle
 
     # -- Base protocol, forwarded ----------------------------------------------------------------
     def set_drive(self, command: float) -> None:
@@ -202,28 +209,29 @@ class HardwareLidar:
                 )
         return scan
 
-    def scan_at(self, pose: Pose2D, time_s: float | None = None) -> Scan:
-        """What the robot system calls on the simulator: here the pose is where the robot
-        is, so it is ignored."""
-        return self.read_scan()
-
 
 class HardwareBackend:
-    """The S300 and the Arduino base as one backend: pass it as ``ExploreEnv(backend=...)``
-    (calling it gives ``(base, lidar)``); :meth:`close` stops the motors and closes both
-    ports. Context manager."""
+    """The S300 and the Arduino base as one :class:`reflex_gym.backend.Backend`: pass it as
+    ``ExploreEnv(backend=...)``; :meth:`close` stops the motors and closes both ports.
+    Context manager.
+
+    Attributes:
+        params: the robot (the base's).
+        base, clock, odometry: the :class:`HardwareBase`.
+        lidar: the :class:`HardwareLidar`.
+    """
 
     def __init__(self, base: HardwareBase, lidar: HardwareLidar) -> None:
+        self.params = base.params
         self.base = base
+        self.clock = base
+        self.odometry = base
         self.lidar = lidar
 
     @classmethod
     def open(cls, lidar_url: str, base_url: str, **kwargs) -> HardwareBackend:
         """Open both ports (:func:`open_backend`)."""
         return cls(*open_backend(lidar_url, base_url, **kwargs))
-
-    def __call__(self) -> tuple[HardwareBase, HardwareLidar]:
-        return self.base, self.lidar
 
     def close(self) -> None:
         try:

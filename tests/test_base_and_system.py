@@ -12,6 +12,7 @@ from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from reflex_gym.mapping.termination import occupied_map_check
 from reflex_gym.motion.paths import plan_path
 from reflex_gym.motion.robot_system import RobotSystem
+from reflex_gym.sim.backend import SimBackend, StartPoseError
 from reflex_gym.robot import RobotParameters
 from reflex_gym.sim.base import SimulatedBase
 from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
@@ -135,7 +136,15 @@ def test_plan_path_goes_around_a_wall():
 def test_robot_system_lookaround_and_move_in_full_and_fast_fidelity():
     world = load_world("thesis-room")
     for fidelity in ("full", "fast"):
-        rs = RobotSystem(world, fidelity=fidelity, seed=0, noise=S300NoiseModel())
+        rs = RobotSystem(
+            SimBackend(
+                world,
+                physics_dt_s=0.04 if fidelity == "full" else 0.1,
+                seed=0,
+                noise=S300NoiseModel(),
+            ),
+            fidelity=fidelity,
+        )
         r = rs.initial_lookaround()
         assert r.reached and r.collisions == 0
         pose = rs.robot_pose_map()
@@ -146,36 +155,38 @@ def test_robot_system_lookaround_and_move_in_full_and_fast_fidelity():
         target = (3.0, -1.0)
         m = rs.move_to(target)
         assert m.reached, m.reason
-        end = rs.base.pose
+        end = rs.backend.odometry.pose
         assert math.hypot(end.x_m - 3.0, end.y_m + 1.0) < 0.2  # world frame = map frame here
         assert m.collisions == 0 and m.duration_s > 2 * rs.stop_s
         if fidelity == "full":
             assert rs.localization_status in ("ok", "degraded")
-            truth = rs.true_sensor_pose_map()
+            truth = rs.odometry_sensor_pose_map()
             est = rs.sensor_pose_map()
             assert math.hypot(truth.x_m - est.x_m, truth.y_m - est.y_m) < 0.03
 
 
 def test_bad_targets_end_the_move_without_moving():
-    rs = RobotSystem(load_world("thesis-room"), fidelity="fast", seed=0)
-    before = rs.base.pose
+    rs = RobotSystem(
+        SimBackend(load_world("thesis-room"), physics_dt_s=0.1, seed=0), fidelity="fast"
+    )
+    before = rs.backend.odometry.pose
     for target, why in (
         ((100.0, 0.0), "outside the map"),
         ((-0.98, 0.0), "not in known free space"),
     ):
         r = rs.move_to(target)
         assert not r.reached and why in r.reason and r.path_length_m == 0.0
-    assert rs.base.pose == before
+    assert rs.backend.odometry.pose == before
 
 
 def test_sensor_mount_offset_is_honoured():
     params = RobotParameters(sensor_mount=Pose2D(0.15, 0.0, 0.0))
     world = load_world("thesis-room")
-    rs = RobotSystem(world, fidelity="full", params=params, seed=0)
-    assert rs.true_sensor_pose_map() == Pose2D(
+    rs = RobotSystem(SimBackend(world, params, seed=0), fidelity="full")
+    assert rs.odometry_sensor_pose_map() == Pose2D(
         0.0, 0.0, 0.0
     )  # the map frame is the first sensor pose
-    robot = rs.base.pose
+    robot = rs.backend.odometry.pose
     assert (robot.x_m, robot.y_m) == pytest.approx(
         (world.start_pose.x_m - 0.15, world.start_pose.y_m)
     )
@@ -184,14 +195,12 @@ def test_sensor_mount_offset_is_honoured():
 
 
 def test_a_start_pose_inside_an_obstacle_is_refused_with_its_coordinates():
-    from reflex_gym.motion.robot_system import StartPoseError
-
     box = np.array([[1.5, -0.5], [2.5, -0.5], [2.5, 0.5], [1.5, 0.5]])
     world = dataclasses.replace(
         square_room(half_m=4.0), obstacles=(box,), start_pose=Pose2D(2.0, 0.0, 0.0)
     )
     with pytest.raises(StartPoseError, match=r"x 2\.00 m, y 0\.00 m"):
-        RobotSystem(world, fidelity="fast")
+        SimBackend(world)
 
 
 def test_ground_distance_is_the_search_astar_uses():

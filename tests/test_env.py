@@ -64,10 +64,12 @@ def test_bad_actions_are_rejected():
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(3, np.float32))
     # an unreachable target ends the step without moving, with the reason
-    before = env.system.base.pose
+    before = env.system.backend.odometry.pose
     _, _, _, _, info = env.step(np.array([0.95, 0.95], np.float32))
     assert (
-        not info["reached"] and "target" in info["step_reason"] and env.system.base.pose == before
+        not info["reached"]
+        and "target" in info["step_reason"]
+        and env.system.backend.odometry.pose == before
     )
 
 

@@ -49,9 +49,9 @@ def test_protective_field_stops_the_real_firmware_and_counts_a_collision():
         assert "nearest 0.25 m" in base.protective_stop_reason
         sim.wait_state(lambda s: s.drive == 0.0, timeout_s=1.0)
         # odometry advanced while driving, the clock is real time
-        base.idle(0.0)  # time since the previous call counts: start a fresh interval
+        base.wait(0.0)  # time since the previous call counts: start a fresh interval
         t0 = base.time_s
-        base.idle(0.1)
+        base.wait(0.1)
         assert base.time_s - t0 >= 0.099 and base.distance_m > 0.0
 
 

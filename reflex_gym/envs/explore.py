@@ -53,7 +53,9 @@ for a procedural world drawn with the env's ``np_random`` at every reset. ``fide
 ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
 ``stop_on`` (default both conditions); ``world_seeds``: the range ``[low, high)`` generated
 worlds' seeds are drawn from (keep training and held-out worlds apart); ``backend``: a
-callable returning ``(base, sensor)`` of the real robot (:mod:`hardware.backend`), with
+:class:`~reflex_gym.backend.Backend` of the real robot
+(:class:`~reflex_gym.hardware.backend.HardwareBackend`; by default each reset builds a
+:class:`~reflex_gym.sim.backend.SimBackend` in the episode's world), with
 ``environment_area_m2`` (the area the occupied map check compares with): no ground truth,
 so ``info["coverage"]`` is NaN; ``environment_area_m2`` also overrides a world's area;
 ``render_mode``: ``"rgb_array"`` (:meth:`render` returns the picture) or ``"human"`` (a
@@ -67,7 +69,6 @@ and a display).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import Any, ClassVar
 
 import cv2
@@ -75,11 +76,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from reflex_gym.backend import Backend
 from reflex_gym.mapping.frontiers import reachable_frontier_exists
 from reflex_gym.mapping.occupancy import FREE
 from reflex_gym.mapping.termination import occupied_map_check
 from reflex_gym.motion.robot_system import RobotSystem
 from reflex_gym.robot import RobotParameters
+from reflex_gym.sim.backend import SimBackend
 from reflex_gym.world.coverage import CoverageEvaluator, CoverageReport
 from reflex_gym.world.generate import WORLD_KINDS, generate_world
 from reflex_gym.world.load import DEFAULT_WORLD, load_world
@@ -112,7 +115,7 @@ class ExploreEnv(gym.Env):
         render_mode: str | None = None,
         stop_on: tuple[str, ...] = STOP_CONDITIONS,
         world_seeds: tuple[int, int] = (0, 2**31 - 1),
-        backend: Callable[[], tuple[Any, Any]] | None = None,
+        backend: Backend | None = None,
         environment_area_m2: float | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -147,6 +150,13 @@ class ExploreEnv(gym.Env):
         self._environment_area_m2 = environment_area_m2
         self._backend = backend
         if backend is not None:
+            if not isinstance(backend, Backend):
+                raise TypeError(
+                    f"backend must implement reflex_gym.backend.Backend, got {type(backend).__name__}"
+                )
+            if params is not None and params != backend.params:
+                raise ValueError("params differ from the backend's; give them to the backend")
+            params = backend.params
             if environment_area_m2 is None:
                 raise ValueError(
                     "a hardware backend needs environment_area_m2 (the occupied map check "
@@ -216,21 +226,25 @@ class ExploreEnv(gym.Env):
         super().reset(seed=seed)
         kwargs = {
             "fidelity": self.fidelity,
-            "params": self.params,
             "map_size_cells": self.map_size_cells,
             "map_resolution_m": self.map_resolution_m,
             "stop_s": self.stop_s,
-            "seed": int(self.np_random.integers(0, 2**31 - 1)),
         }
+        scanner_seed = int(self.np_random.integers(0, 2**31 - 1))
         if self._backend is not None:
             # the real robot (or a rehearsal): no ground truth; it explores from where it is
-            base, sensor = self._backend()
             self.world, self._raster, self._coverage = None, None, None
-            self.system = RobotSystem(None, base=base, sensor=sensor, **kwargs)
+            self.system = RobotSystem(self._backend, **kwargs)
         else:
             self.world = self._draw_world()
             self._raster = rasterize_world(self.world, robot_radius_m=self.params.width_m / 2)
-            self.system = RobotSystem(self.world, **kwargs)
+            backend = SimBackend(
+                self.world,
+                self.params,
+                physics_dt_s=0.04 if self.fidelity == "full" else 0.1,
+                seed=scanner_seed,
+            )
+            self.system = RobotSystem(backend, **kwargs)
             self._coverage = CoverageEvaluator(
                 self._raster, self.system.map_in_world, self.system.grid
             )

@@ -13,7 +13,7 @@ physics step sets the body's velocity from this and lets pymunk resolve contacts
 world's walls and obstacles; a contact counts as a collision and stops the drive, like a
 bumper.
 
-Time advances only through :meth:`SimulatedBase.advance`.
+Time advances only through :meth:`SimulatedBase.advance` and :meth:`SimulatedBase.wait`.
 """
 
 from __future__ import annotations
@@ -35,7 +35,9 @@ _WORLD = 2
 
 
 class SimulatedBase:
-    """The robot in a world; implements :class:`reflex_gym.backend.Base`.
+    """The robot in a world: the :class:`~reflex_gym.backend.Base` commands, and the
+    :class:`~reflex_gym.backend.Clock` and the (exact) :class:`~reflex_gym.backend.Odometry`
+    of :class:`~reflex_gym.sim.backend.SimBackend`.
 
     Args:
         world: walls and obstacles become static pymunk shapes.
@@ -44,6 +46,9 @@ class SimulatedBase:
             the sensor's: the mount offset is removed).
         physics_dt_s: the physics step.
     """
+
+    #: the odometry is the truth (:class:`~reflex_gym.backend.Odometry`)
+    exact = True
 
     def __init__(
         self,
@@ -219,9 +224,10 @@ class SimulatedBase:
         body.velocity = (0.0, 0.0)
         body.angular_velocity = 0.0
 
-    def idle(self, duration_s: float) -> None:
-        """Let ``duration_s`` pass; with both motors stopped nothing moves, so no physics
-        runs (the fast fidelity's stops). Falls back to :meth:`advance` otherwise."""
+    def wait(self, duration_s: float) -> None:
+        """Let ``duration_s`` pass (the :class:`~reflex_gym.backend.Clock`); with both motors
+        stopped nothing moves, so no physics runs (the fast fidelity's stops). Falls back to
+        :meth:`advance` otherwise."""
         if self.drive_command == 0.0 and self.steer_direction == 0:
             if not (math.isfinite(duration_s) and duration_s >= 0):
                 raise ValueError(f"duration_s must be finite and >= 0, got {duration_s!r}")

@@ -1,0 +1,427 @@
+"""The mover: how the robot goes to a point the thesis's way (thesis 3.5.2.1, 3.5.2.4).
+
+Moving to a target: turn to face it (the car cannot turn on the spot: a K-turn of short
+full-lock moves found by a search whose swept body outline stays in the known free space,
+:mod:`reflex_gym.motion.turns`), home the steering, stop 5 s while the map updates, drive
+straight, stop 5 s while the map updates. Targets a straight drive cannot reach safely
+(occupied or unknown space within the robot's half width of the segment, plus the drift the
+heading tolerance and the homing residual allow) get a path over the known free space
+inflated by the robot's radius (:mod:`reflex_gym.motion.paths`), driven leg by leg; with none
+the move ends without moving, with the reason. The look-around at the start: home, drive 1 m
+ahead, turn 90 degrees clockwise, stop.
+
+The mover commands the backend's base and reads its odometry; time passes, and scans are
+taken, localized and mapped, through the :class:`~reflex_gym.motion.sensing.SensingClock`:
+
+* full fidelity: every 40 ms tick is scanned and localized; while driving every second scan
+  is mapped;
+* fast fidelity: the clock advances a whole stretch at once (in chunks of 0.4 s, so the swept
+  footprint is marked free), and one scan is mapped at the end of each stretch driven.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from reflex_gym.backend import Base, Odometry
+from reflex_gym.geometry import Pose2D
+from reflex_gym.mapping.clearance import with_free_disk
+from reflex_gym.mapping.grid_search import segment_is_clear
+from reflex_gym.mapping.occupancy import FREE
+from reflex_gym.motion.paths import plan_path
+from reflex_gym.motion.sensing import SensingClock
+from reflex_gym.motion.turns import facing_error, plan_turn
+from reflex_gym.robot import body_outline
+from reflex_gym.scan import S300_SCAN_PERIOD_S
+
+__all__ = ["MoveReport", "Mover"]
+
+_HEADING_TOLERANCE_RAD = math.radians(2.0)
+_SAFETY_MARGIN_M = 0.05
+
+
+@dataclass
+class MoveReport:
+    """What one move did.
+
+    Attributes:
+        reached: the robot ended within ``goal_tolerance_m`` of the target.
+        reason: why the move ended ("reached", "no path ...", "collision", ...).
+        path_length_m: distance the robot centre travelled (truth).
+        duration_s: simulated time the move took.
+        collisions: contacts with walls or obstacles during the move.
+        waypoints: the legs driven (map frame).
+    """
+
+    reached: bool
+    reason: str
+    path_length_m: float = 0.0
+    duration_s: float = 0.0
+    collisions: int = 0
+    waypoints: list[tuple[float, float]] = field(default_factory=list)
+
+
+class Mover:
+    """Turns, homes, drives and plans the robot's moves (module docstring).
+
+    Args:
+        sensing: the sensing clock (time, pose estimate, map).
+        base: the base commands.
+        odometry: the base's odometry (contacts, commands in effect, distance).
+        stop_s: the thesis's stops, seconds.
+        map_while_moving: also map while driving and mark the swept footprint free. The
+            thesis maps during its stops only; without this, the 270 degree scanner never
+            sees the space behind the robot, and K-turns, which reverse, find no room.
+    """
+
+    def __init__(
+        self,
+        sensing: SensingClock,
+        base: Base,
+        odometry: Odometry,
+        *,
+        stop_s: float = 5.0,
+        map_while_moving: bool = True,
+    ) -> None:
+        self.sensing = sensing
+        self.base = base
+        self.odometry = odometry
+        self.params = sensing.params
+        self.stop_s = stop_s
+        self.map_while_moving = map_while_moving
+        self._ticks_moving = 0
+
+    def stop_and_map(self, duration_s: float, map_update: bool = True) -> None:
+        """Stop the drive and stand for ``duration_s`` (the thesis's stops) while the map
+        updates (:meth:`SensingClock.hold`)."""
+        self.base.set_drive(0.0)
+        self.sensing.hold(duration_s, map_update)
+
+    def _run(self, until, max_s: float, remaining=None) -> bool:
+        """Tick while moving until ``until()`` is true; False on timeout or collision.
+
+        In fast fidelity, ``remaining()`` (seconds left, from the kinematics) lets the base
+        advance in one call per stretch instead of tick by tick; the result is the same
+        motion to within a scanner period.
+        """
+        start_c = self.odometry.collisions
+        t_end = self.sensing.time_s + max_s
+        fast = self.sensing.fidelity == "fast" and remaining is not None
+        moved = False
+        while not until():
+            if self.sensing.time_s >= t_end or self.odometry.collisions > start_c:
+                return False
+            if fast:
+                left = min(remaining(), t_end - self.sensing.time_s)
+                n = max(1, math.ceil(left / S300_SCAN_PERIOD_S - 1e-9))
+                # in chunks of at most 0.4 s (12 cm at cruising speed, a quarter of the body's
+                # length), so the swept footprint can be marked free
+                for k in range(0, n, 10):
+                    self.sensing.advance(min(10, n - k) * S300_SCAN_PERIOD_S)
+                    if self.map_while_moving and self.odometry.drive_command != 0.0:
+                        self.sensing.clear_footprint()
+                moved = moved or self.odometry.drive_command != 0.0
+            else:
+                # full fidelity: every scan is localized; while driving every second one is
+                # mapped (12.5 Hz, 2.4 cm apart at cruising speed, finer than a cell)
+                driving = self.odometry.drive_command != 0.0
+                self._ticks_moving += driving
+                self.sensing.tick(
+                    scan=self.sensing.fidelity == "full",
+                    map_update=self.map_while_moving and driving and self._ticks_moving % 2 == 1,
+                )
+        if fast and moved and self.map_while_moving:
+            self.sensing.map(
+                self.sensing.scan()
+            )  # fast fidelity: one scan at the end of each stretch
+        return True
+
+    # -- steering -------------------------------------------------------------------------------
+    def home(self) -> None:
+        """Home the steering to the centre mark (time passes while the motor runs)."""
+        self.base.set_drive(0.0)
+        self.base.home_steering()
+        rate = self.params.steer_rate_rad_s
+        self._run(
+            lambda: not self.base.status().homing,
+            5.0,
+            remaining=lambda: abs(self.odometry.steer_angle_rad) / rate,
+        )
+
+    def steer_to_lock(self, direction: int) -> None:
+        self.base.set_drive(0.0)
+        self.base.set_steer(direction)
+        st = (
+            (lambda: self.base.status().left_limit)
+            if direction > 0
+            else (lambda: self.base.status().right_limit)
+        )
+        p = self.params
+        self._run(
+            st,
+            5.0,
+            remaining=lambda: (
+                abs(direction * p.max_steer_rad - self.odometry.steer_angle_rad)
+                / p.steer_rate_rad_s
+            ),
+        )
+
+    # -- safety -----------------------------------------------------------------------------------
+    def outline_clearance(self, pose: Pose2D) -> float:
+        """Smallest clearance at the body's outline at ``pose`` (map frame), metres."""
+        pts = pose.transform_points(body_outline(self.params))
+        clr = self.sensing.clearance()
+        ix = np.floor(
+            (pts[:, 0] - self.sensing.grid.origin_x_m) / self.sensing.grid.resolution_m
+        ).astype(int)
+        iy = np.floor(
+            (pts[:, 1] - self.sensing.grid.origin_y_m) / self.sensing.grid.resolution_m
+        ).astype(int)
+        ok = (ix >= 0) & (ix < clr.shape[1]) & (iy >= 0) & (iy < clr.shape[0])
+        return float(clr[iy[ok], ix[ok]].min()) if ok.all() else 0.0
+
+    def turn_to(
+        self,
+        heading_rad: float | None = None,
+        *,
+        face: tuple[float, float] | None = None,
+        max_plans: int = 3,
+    ) -> str:
+        """Turn until the heading is within 2 degrees of ``heading_rad``, or of the direction
+        to the point ``face``.
+
+        The car cannot turn on the spot: :func:`reflex_gym.motion.turns.plan_turn` finds a K-turn
+        of short full-lock or straight moves whose swept body outline stays in the known free
+        space; the moves are driven (the steering set by its limit switches or homed), and the
+        turn is re-planned from the reached pose up to ``max_plans`` times. Returns a reason.
+        """
+        p = self.params
+        err = facing_error(heading_rad, face)
+        for _ in range(max_plans):
+            here = self.sensing.robot_pose_map()
+            if err(here) <= _HEADING_TOLERANCE_RAD:
+                return "turned"
+            margin = min(0.03, max(self.outline_clearance(here) - 0.01, 0.0))
+            st = self.base.status()
+            steer = 1 if st.left_limit else (-1 if st.right_limit else 0)
+            plan = plan_turn(
+                self.sensing.clearance(),
+                (self.sensing.grid.origin_x_m, self.sensing.grid.origin_y_m),
+                self.sensing.grid.resolution_m,
+                p,
+                here,
+                err,
+                tolerance_rad=_HEADING_TOLERANCE_RAD,
+                margin_m=margin,
+                current_steer=steer,
+            )
+            if plan is None:
+                return "no room to turn"
+            for move in plan:
+                if move.steer == 0:
+                    self.home()
+                else:
+                    self.steer_to_lock(move.steer)
+                v = p.drive_speed_m_s if move.direction > 0 else p.reverse_speed_m_s
+                self.base.set_drive(move.direction * v / p.max_speed_m_s)
+                t_end = self.sensing.time_s + move.length_m / v
+                ok = self._run(
+                    lambda t=t_end: (
+                        self.sensing.time_s >= t - 1e-9
+                        or err(self.sensing.robot_pose_map()) <= _HEADING_TOLERANCE_RAD / 2
+                    ),
+                    move.length_m / v + 1.0,
+                    remaining=lambda t=t_end: t - self.sensing.time_s,
+                )
+                self.base.set_drive(0.0)
+                if not ok:
+                    return (
+                        "collision while turning"
+                        if self.odometry.last_error == "collision"
+                        else "turn timed out"
+                    )
+                if err(self.sensing.robot_pose_map()) <= _HEADING_TOLERANCE_RAD:
+                    return "turned"
+        return (
+            "turned"
+            if err(self.sensing.robot_pose_map()) <= _HEADING_TOLERANCE_RAD
+            else "turn did not converge"
+        )
+
+    def drive_to(self, xy: tuple[float, float], tolerance_m: float = 0.03) -> str:
+        """Drive straight (steering homed) until the target is abeam; returns a reason."""
+        p = self.params
+        self.base.set_drive(p.drive_speed_m_s / p.max_speed_m_s)
+
+        half_tick_m = p.drive_speed_m_s * S300_SCAN_PERIOD_S / 2
+
+        def along(r: Pose2D) -> float:
+            """Distance still to go along the heading to the target's abeam point."""
+            return (xy[0] - r.x_m) * math.cos(r.heading_rad) + (xy[1] - r.y_m) * math.sin(
+                r.heading_rad
+            )
+
+        def arrived() -> bool:
+            r = self.sensing.robot_pose_map()
+            return (
+                along(r) <= half_tick_m or math.hypot(xy[0] - r.x_m, xy[1] - r.y_m) <= tolerance_m
+            )
+
+        def remaining() -> float:
+            return (along(self.sensing.robot_pose_map()) - half_tick_m) / p.drive_speed_m_s
+
+        r = self.sensing.robot_pose_map()
+        dist = math.hypot(xy[0] - r.x_m, xy[1] - r.y_m)
+        ok = self._run(
+            lambda: arrived() or self.sensing.lost(),
+            max_s=dist / p.drive_speed_m_s * 1.5 + 2.0,
+            remaining=remaining,
+        )
+        self.base.set_drive(0.0)
+        if self.sensing.lost():
+            return "localization lost"
+        if not ok:
+            return (
+                "collision while driving"
+                if self.odometry.last_error == "collision"
+                else "drive timed out"
+            )
+        return "reached"
+
+    def segment_is_safe(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """No occupied or unknown cell near the straight drive ``a -> b``: within the robot's
+        half width, a 5 cm margin, and the lateral drift that the 2 degree heading tolerance
+        and the homing residual allow over the segment's length."""
+        p = self.params
+        length = math.hypot(b[0] - a[0], b[1] - a[1])
+        drift = length * (
+            math.tan(_HEADING_TOLERANCE_RAD)
+            + length * math.tan(p.home_tolerance_rad / 2) / p.wheelbase_m / 2
+        )
+        ok = self.sensing.clearance() >= p.width_m / 2 + _SAFETY_MARGIN_M + drift
+        ca, cb = self.sensing.grid.cell_of(*a), self.sensing.grid.cell_of(*b)
+        ok = self.free_around_robot(ok)
+        return segment_is_clear(ok, ca, cb)
+
+    def free_around_robot(self, ok: np.ndarray) -> np.ndarray:
+        """``ok`` with the free cells under the robot allowed: it stands there already, so a
+        move may start closer to a wall than the margins (after a collision, say)."""
+        r = self.sensing.robot_pose_map()
+        rad = int(math.ceil(self.params.radius_m / self.sensing.grid.resolution_m))
+        return with_free_disk(
+            ok, self.sensing.grid.cells, self.sensing.grid.cell_of(r.x_m, r.y_m), rad
+        )
+
+    def plan_from_here(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
+        """A path from the robot to ``target_xy`` over the inflated known free space."""
+        p = self.params
+        here = self.sensing.robot_pose_map()
+        allowed = self.free_around_robot(self.sensing.clearance() >= p.radius_m + _SAFETY_MARGIN_M)
+        return plan_path(
+            self.sensing.grid,
+            (here.x_m, here.y_m),
+            target_xy,
+            p.radius_m,
+            clearance=self.sensing.clearance(),
+            allowed=allowed,
+        )
+
+    def initial_lookaround(self) -> MoveReport:
+        """Thesis 3.5.2.1: home, forward 1 m, turn 90 degrees clockwise, update the map."""
+        t0, d0, c0 = self.sensing.time_s, self.odometry.distance_m, self.odometry.collisions
+        self.home()
+        start = self.sensing.robot_pose_map()
+        ahead = (start.x_m + math.cos(start.heading_rad), start.y_m + math.sin(start.heading_rad))
+        reason = "look-around done"
+        if self.segment_is_safe((start.x_m, start.y_m), ahead):
+            r = self.drive_to(ahead)
+            if r != "reached":
+                reason = r
+        else:
+            reason = "no room to drive 1 m ahead"
+        if not reason.startswith("collision"):
+            # the turn still shows what lies beside and behind, even without the drive
+            r = self.turn_to(start.heading_rad - math.pi / 2)
+            if r != "turned":
+                reason = r if reason == "look-around done" else f"{reason}; {r}"
+            self.home()
+        self.stop_and_map(self.stop_s)
+        return MoveReport(
+            reason == "look-around done",
+            reason,
+            self.odometry.distance_m - d0,
+            self.sensing.time_s - t0,
+            self.odometry.collisions - c0,
+        )
+
+    def move_to(self, target_xy: tuple[float, float], goal_tolerance_m: float = 0.15) -> MoveReport:
+        """Go to ``target_xy`` (map frame) the thesis's way; never raises for bad targets."""
+        t0, d0, c0 = self.sensing.time_s, self.odometry.distance_m, self.odometry.collisions
+        p = self.params
+        here = self.sensing.robot_pose_map()
+        h, w = self.sensing.grid.shape
+        tc = self.sensing.grid.cell_of(*target_xy)
+        if not (0 <= tc[0] < h and 0 <= tc[1] < w):
+            return MoveReport(False, "target outside the map")
+        if self.sensing.grid.cells[tc] != FREE:
+            return MoveReport(False, "target not in known free space")
+        if self.sensing.clearance()[tc] < p.radius_m:
+            return MoveReport(False, "target too close to obstacles or unknown space for the robot")
+        if self.segment_is_safe((here.x_m, here.y_m), target_xy):
+            legs = [tuple(target_xy)]
+        else:
+            path = self.plan_from_here(target_xy)
+            if path is None:
+                return MoveReport(False, "no path over known free space")
+            legs = [tuple(q) for q in path[1:]]
+        reason = "reached"
+        k = 0
+        replans = 0
+        driven = list(legs)
+        while legs:
+            leg = legs[0]
+            r = self.sensing.robot_pose_map()
+            if math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) < 0.05:
+                legs.pop(0)
+                continue
+            t = self.turn_to(face=leg)
+            if t != "turned":
+                reason = t
+                break
+            self.home()
+            if k == 0:
+                self.stop_and_map(self.stop_s)  # the thesis's stop after turning and homing
+            k += 1
+            here = self.sensing.robot_pose_map()
+            if not self.segment_is_safe((here.x_m, here.y_m), leg):
+                # the turn moved the robot: the straight drive from here was never checked
+                path = self.plan_from_here(target_xy)
+                replans += 1
+                if path is None or replans > 3:
+                    reason = "no safe straight drive after turning"
+                    break
+                legs = [tuple(q) for q in path[1:]]
+                driven += legs
+                continue
+            d = self.drive_to(leg)
+            if d != "reached":
+                reason = d
+                break
+            legs.pop(0)
+        self.base.set_drive(0.0)
+        self.stop_and_map(self.stop_s)  # the thesis's stop at the point
+        end = self.sensing.robot_pose_map()
+        reached = math.hypot(target_xy[0] - end.x_m, target_xy[1] - end.y_m) <= goal_tolerance_m
+        if reason == "reached" and not reached:
+            reason = "stopped short of the target"
+        return MoveReport(
+            reached,
+            reason,
+            self.odometry.distance_m - d0,
+            self.sensing.time_s - t0,
+            self.odometry.collisions - c0,
+            [tuple(map(float, q)) for q in legs],
+        )

@@ -1,0 +1,225 @@
+"""The sensing clock: scan, localize and map on the scanner's 40 ms tick.
+
+:class:`SensingClock` owns what the robot knows: the occupancy grid, the reflector localizer,
+the map frame (the sensor pose of the first scan) and the path driven. It advances the
+backend's clock and, per tick and depending on the fidelity, reads a scan, localizes it and
+integrates it into the map:
+
+* ``fidelity="full"``: every scan goes through the reflector localizer (the commanded motion
+  is the prediction), and the pose estimate used for control and mapping is the localized
+  one;
+* ``fidelity="fast"``: no localization; the pose is the backend's exact odometry (the
+  simulator's truth), and the mover asks for scans only at the stops and at the end of each
+  stretch driven.
+
+While the robot moves, the cells under its body are marked free (the 270 degree scanner never
+sees behind itself, and a K-turn reverses into that space). The clock never commands a
+motor: the :class:`~reflex_gym.motion.mover.Mover` does.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from reflex_gym.backend import Backend
+from reflex_gym.geometry import Pose2D
+from reflex_gym.localization import LocalizationStatus, LocalizerConfig, ReflectorLocalizer
+from reflex_gym.localization.matching import poses_differ
+from reflex_gym.mapping.clearance import clearance_map
+from reflex_gym.mapping.occupancy import OccupancyGrid
+from reflex_gym.scan import S300_SCAN_PERIOD_S, Scan
+
+__all__ = ["FIDELITIES", "SensingClock"]
+
+FIDELITIES = ("full", "fast")
+
+
+class SensingClock:
+    """Scans, localization and the map on the backend's clock (module docstring).
+
+    Args:
+        backend: the robot (simulated or real).
+        fidelity: ``"full"`` or ``"fast"``; fast needs exact odometry (the simulator).
+        map_size_cells, map_resolution_m: the occupancy grid (the map frame at its centre).
+
+    Attributes:
+        grid: the occupancy grid (map frame).
+        localizer: the reflector localizer (full fidelity).
+        map_in_world: the map frame in the odometry frame (the world frame in simulation).
+        trajectory: the robot centre's path in the map frame, a point per centimetre or more
+            (the truth in simulation, the localized path on the robot).
+        timings: wall-clock seconds spent per stage (motion, scans, localization, map).
+    """
+
+    def __init__(
+        self,
+        backend: Backend,
+        *,
+        fidelity: str = "full",
+        map_size_cells: int = 800,
+        map_resolution_m: float = 0.05,
+    ) -> None:
+        if fidelity not in FIDELITIES:
+            raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
+        if fidelity == "fast" and not backend.odometry.exact:
+            raise ValueError(
+                "fidelity='fast' controls on exact odometry, which only a simulator has; "
+                "a robot needs fidelity='full' (it localizes)"
+            )
+        self.backend = backend
+        self.fidelity = fidelity
+        self.params = backend.params
+        self.clock = backend.clock
+        self.odometry = backend.odometry
+        self.lidar = backend.lidar
+        self.localizer = ReflectorLocalizer(config=LocalizerConfig(init_scans=1))
+        self.grid = OccupancyGrid(map_size_cells, map_size_cells, map_resolution_m)
+        # the map frame: the sensor pose of the first scan, in the odometry (world) frame
+        self.map_in_world = self.odometry.pose.compose(self.params.sensor_mount)
+        self._to_map = self.map_in_world.inverse()
+        self.last_localization = None
+        self.scans_taken = 0
+        self.timings: dict[str, float] = dict.fromkeys(
+            ("motion", "scans", "localization", "map"), 0.0
+        )
+        self._clearance: tuple[int, np.ndarray] | None = None  # (grid version, map)
+        self._footprint_pose: Pose2D | None = None
+        self.trajectory: list[tuple[float, float]] = [self._path_xy()]
+
+    # -- frames and estimates -----------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """The backend's time, seconds."""
+        return self.clock.time_s
+
+    def odometry_sensor_pose_map(self) -> Pose2D:
+        """The sensor's pose in the map frame from the odometry (the truth in simulation)."""
+        return self._to_map.compose(self.odometry.pose.compose(self.params.sensor_mount))
+
+    def sensor_pose_map(self) -> Pose2D:
+        """The sensor pose the robot believes (localized in full fidelity)."""
+        if self.fidelity == "full" and self.localizer.pose is not None:
+            return self.localizer.pose
+        return self.odometry_sensor_pose_map()
+
+    def robot_pose_map(self) -> Pose2D:
+        """The robot centre's believed pose in the map frame."""
+        return self.sensor_pose_map().compose(self.params.sensor_mount.inverse())
+
+    @property
+    def localization_status(self) -> str:
+        """The last localization status ("ok", "degraded", ...; "truth" in fast fidelity)."""
+        if self.fidelity == "fast":
+            return "truth"
+        return self.last_localization.status.value if self.last_localization else "none"
+
+    def lost(self) -> bool:
+        """Full fidelity and the last localization is lost or ambiguous."""
+        return (
+            self.fidelity == "full"
+            and self.last_localization is not None
+            and self.last_localization.status
+            in (LocalizationStatus.LOST, LocalizationStatus.AMBIGUOUS)
+        )
+
+    def clearance(self) -> np.ndarray:
+        """Clearance map of the current grid (:func:`~reflex_gym.mapping.clearance.
+        clearance_map`), cached until the map changes."""
+        if self._clearance is None or self._clearance[0] != self.grid.version:
+            self._clearance = (self.grid.version, clearance_map(self.grid))
+        return self._clearance[1]
+
+    # -- the clock ------------------------------------------------------------------------------
+    def first_scan(self) -> None:
+        """The first scan: it fixes the localizer's map frame and starts the map."""
+        scan = self.scan()
+        if self.fidelity == "full":
+            t = time.perf_counter()
+            self.last_localization = self.localizer.update(scan)
+            self.timings["localization"] += time.perf_counter() - t
+        self.map(scan)
+
+    def scan(self) -> Scan:
+        """Read the lidar's next scan."""
+        t = time.perf_counter()
+        s = self.lidar.read_scan()
+        self.scans_taken += 1
+        self.timings["scans"] += time.perf_counter() - t
+        return s
+
+    def map(self, scan: Scan) -> None:
+        """Integrate ``scan`` at the believed sensor pose and mark the body's cells free."""
+        t = time.perf_counter()
+        self.grid.update(scan, self.sensor_pose_map())
+        self.clear_footprint()
+        self.timings["map"] += time.perf_counter() - t
+
+    def advance(self, duration_s: float) -> None:
+        """Let ``duration_s`` pass on the backend (the robot moves as commanded) and extend
+        the trajectory."""
+        t = time.perf_counter()
+        moved0 = self.odometry.distance_m
+        self.clock.wait(duration_s)  # the simulator runs physics only while a motor runs
+        self.timings["motion"] += time.perf_counter() - t
+        if self.odometry.distance_m == moved0:
+            return
+        x, y = self._path_xy()
+        lx, ly = self.trajectory[-1]
+        if (x - lx) ** 2 + (y - ly) ** 2 >= 1e-4:  # a point every centimetre or more
+            self.trajectory.append((x, y))
+
+    def idle(self, duration_s: float) -> None:
+        """Let ``duration_s`` pass without scanning (the fast fidelity's stops)."""
+        self.clock.wait(duration_s)
+
+    def _path_xy(self) -> tuple[float, float]:
+        if not self.odometry.exact:  # no truth on the robot: the localized path
+            r = self.robot_pose_map()
+            return (r.x_m, r.y_m)
+        p = self._to_map.compose(self.odometry.pose)
+        return (p.x_m, p.y_m)
+
+    def clear_footprint(self) -> None:
+        """The cells under the robot are free (the scanner cannot see behind itself). Skipped
+        while the robot has not moved 2 cm or turned 2 degrees since the last time."""
+        p = self.params
+        pose = self.robot_pose_map()
+        last = self._footprint_pose
+        if last is not None and not poses_differ(pose, last, 0.02, math.radians(2.0)):
+            return
+        self._footprint_pose = pose
+        self.grid.mark_free_rectangle(pose.x_m, pose.y_m, pose.heading_rad, p.length_m, p.width_m)
+
+    def tick(self, scan: bool, map_update: bool) -> None:
+        """Advance one scanner period; scan, localize and map as asked."""
+        commanded = self.odometry.commanded_motion(S300_SCAN_PERIOD_S)
+        self.advance(S300_SCAN_PERIOD_S)
+        if not scan:
+            return
+        s = self.scan()
+        if self.fidelity == "full":
+            t = time.perf_counter()
+            mount = self.params.sensor_mount
+            motion = mount.inverse().compose(commanded).compose(mount)
+            self.last_localization = self.localizer.update(s, motion)
+            self.timings["localization"] += time.perf_counter() - t
+        if map_update:
+            self.map(s)
+
+    def hold(self, duration_s: float, map_update: bool = True) -> None:
+        """Stand still for ``duration_s`` (the thesis's stops; the motors must be stopped),
+        updating the map.
+
+        Full fidelity localizes every scan and maps every fifth (5 Hz: scans from one pose
+        differ only by noise, and the thesis's map thread runs beside localization); fast
+        fidelity lets the time pass and takes one scan at the end."""
+        n = max(1, int(round(duration_s / S300_SCAN_PERIOD_S)))
+        if self.fidelity == "full":
+            for k in range(n):
+                self.tick(scan=True, map_update=map_update and k % 5 == 0)
+        else:
+            self.idle(S300_SCAN_PERIOD_S * (n - 1))
+            self.tick(scan=True, map_update=map_update)
