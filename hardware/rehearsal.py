@@ -21,6 +21,7 @@ import math
 import os
 import threading
 import time
+import tty
 
 from reflex_gym.hardware.arduino.simavr import SimulatedArduino
 from reflex_gym.hardware.s300.emulator import S300Emulator
@@ -56,8 +57,6 @@ class PtyPort:
 
 def open_pty() -> tuple[PtyPort, str]:
     """A new pty: the master as a port, and the slave's device path (for pyserial)."""
-    import tty
-
     master, slave = os.openpty()
     tty.setraw(slave)
     path = os.ttyname(slave)

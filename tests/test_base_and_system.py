@@ -12,8 +12,8 @@ from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from reflex_gym.mapping.termination import occupied_map_check
 from reflex_gym.motion.paths import plan_path
 from reflex_gym.motion.robot_system import RobotSystem
-from reflex_gym.sim.backend import SimBackend, StartPoseError
 from reflex_gym.robot import RobotParameters
+from reflex_gym.sim.backend import SimBackend, StartPoseError
 from reflex_gym.sim.base import SimulatedBase
 from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
 from reflex_gym.world.load import load_world

@@ -14,16 +14,22 @@ import argparse
 import time
 from pathlib import Path
 
+from reflex_gym.agents import make_agent
+from reflex_gym.apps.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
+from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.hardware.backend import HardwareBackend
+from reflex_gym.hardware.rehearsal import RehearsalRig, open_pty
+from reflex_gym.hardware.s300.emulator import S300Emulator
+from reflex_gym.sim.s300 import SimulatedS300
+from reflex_gym.world.load import load_world
+from reflex_gym.world.raster import environment_area_m2
+
 __all__ = ["add_parsers"]
 
 
 def _deploy(
     lidar: str, base_url: str, area_m2: float, args: argparse.Namespace, stop_s: float
 ) -> int:
-    from reflex_gym.apps.cli import _make_agent
-    from reflex_gym.apps.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
-    from reflex_gym.envs.explore import ExploreEnv
-    from reflex_gym.hardware.backend import HardwareBackend
 
     backend = HardwareBackend.open(lidar, base_url, protective_distance_m=args.protective_distance)
     lidar_dev = backend.lidar
@@ -35,7 +41,7 @@ def _deploy(
             environment_area_m2=area_m2,
             stop_s=stop_s,
         )
-        agent = _make_agent(args.agent, 0.05, 0)
+        agent = make_agent(args.agent, seed=0)
         out = Path(args.out)
         print(
             f"deploying the {args.agent} agent: lidar {lidar}, base {base_url}; writing to {out}/"
@@ -68,9 +74,6 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
 
 
 def _cmd_rehearse(args: argparse.Namespace) -> int:
-    from reflex_gym.hardware.rehearsal import RehearsalRig
-    from reflex_gym.world.load import load_world
-    from reflex_gym.world.raster import environment_area_m2
 
     world = load_world(args.world)
     area = environment_area_m2(world)
@@ -87,10 +90,6 @@ def _cmd_rehearse(args: argparse.Namespace) -> int:
 
 
 def _cmd_emulate_s300(args: argparse.Namespace) -> int:
-    from reflex_gym.hardware.rehearsal import open_pty
-    from reflex_gym.hardware.s300.emulator import S300Emulator
-    from reflex_gym.sim.s300 import SimulatedS300
-    from reflex_gym.world.load import load_world
 
     world = load_world(args.world)
     port, path = open_pty()

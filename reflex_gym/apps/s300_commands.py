@@ -13,13 +13,21 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["add_parser"]
+import serial
+
+from reflex_gym.geometry import Pose2D
+from reflex_gym.hardware.s300.driver import S300, S300ConnectionError, check_baudrate
+from reflex_gym.hardware.s300.emulator import S300Emulator
+from reflex_gym.hardware.s300.stream import TelegramStream
+from reflex_gym.localization import extract_reflectors
+from reflex_gym.render import Canvas, draw_scan, save_image
+from reflex_gym.sim.s300 import SimulatedS300
+from reflex_gym.world.load import load_world
+
+__all__ = ["add_parsers"]
 
 
 def _open_port(args: argparse.Namespace):
-    import serial
-
-    from reflex_gym.hardware.s300.driver import S300ConnectionError, check_baudrate
 
     check_baudrate(args.baud)
     try:
@@ -28,10 +36,6 @@ def _open_port(args: argparse.Namespace):
         raise S300ConnectionError(f"cannot open {args.port}: {exc}") from exc
     emulator = None
     if args.emulate:
-        from reflex_gym.hardware.s300.emulator import S300Emulator
-        from reflex_gym.sim.s300 import SimulatedS300
-        from reflex_gym.world.load import load_world
-
         world = load_world(args.emulate)
         emulator = S300Emulator(SimulatedS300(world, seed=0))
         emulator.start(port)
@@ -39,8 +43,6 @@ def _open_port(args: argparse.Namespace):
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
-    from reflex_gym.hardware.s300.stream import TelegramStream
-
     port, emulator = _open_port(args)
     stream = TelegramStream()
     out = Path(args.out)
@@ -68,8 +70,6 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_decode(args: argparse.Namespace) -> int:
-    from reflex_gym.hardware.s300.stream import TelegramStream
-
     path = Path(args.file)
     try:
         data = path.read_bytes()
@@ -123,9 +123,6 @@ def _cmd_decode(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from reflex_gym.geometry import Pose2D
-    from reflex_gym.hardware.s300.driver import S300
-    from reflex_gym.localization import extract_reflectors
 
     port, emulator = _open_port(args)
     dev = S300(port, timeout_s=args.timeout)
@@ -143,8 +140,6 @@ def _cmd_view(args: argparse.Namespace) -> int:
                     + (f": {desc}" if desc else "")
                 )
                 if args.png:
-                    from reflex_gym.render import Canvas, draw_scan, save_image
-
                     canvas = Canvas(-10, -10, 10, 10, 40.0)
                     draw_scan(canvas, scan, Pose2D(0.0, 0.0, 0.0))
                     save_image(canvas.image, args.png)
@@ -161,7 +156,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Add ``reflex s300 record|decode|view`` to the ``reflex`` command line."""
     p = sub.add_parser("s300", help="S300 bring-up: record, decode and view telegrams")
     s = p.add_subparsers(dest="s300_command", required=True, metavar="ACTION")

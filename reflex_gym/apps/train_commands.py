@@ -1,15 +1,18 @@
-"""``reflex train`` and ``reflex evaluate`` (also ``python -m train train|evaluate``)."""
+"""``reflex train`` and ``reflex evaluate``: learned explorers (:mod:`reflex_gym.train`)."""
 
 from __future__ import annotations
 
 import argparse
 
-__all__ = ["add_parsers", "main"]
+from reflex_gym.agents import make_agent
+from reflex_gym.train.envs import SUITES
+from reflex_gym.train.evaluation import evaluate, markdown_table
+from reflex_gym.train.training import DEFAULT_ENV_ID, train
+
+__all__ = ["add_parsers"]
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from reflex_gym.train.training import train
-
     out = train(
         args.algo,
         out_dir=args.out,
@@ -30,10 +33,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from reflex_gym.apps.cli import _make_agent
-    from reflex_gym.train.evaluation import evaluate, markdown_table
 
-    agents = {spec: _make_agent(spec, 0.05, args.seed) for spec in args.agents}
+    agents = {spec: make_agent(spec, seed=args.seed) for spec in args.agents}
     result = evaluate(
         agents,
         args.suite,
@@ -52,8 +53,6 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Add ``train`` and ``evaluate`` to a subcommand parser."""
-    from reflex_gym.train.envs import SUITES
-    from reflex_gym.train.training import DEFAULT_ENV_ID
 
     tr = sub.add_parser(
         "train",
@@ -86,10 +85,3 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
     ev.set_defaults(func=_cmd_evaluate)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m train train|evaluate ...``: the same as ``reflex train|evaluate``."""
-    from reflex_gym.apps.cli import main as reflex_main
-
-    return reflex_main(argv)

@@ -1,0 +1,81 @@
+"""``reflex explore``: the main job on the command line (:mod:`reflex_gym.apps.explore_job`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from reflex_gym.agents import make_agent
+from reflex_gym.apps.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
+from reflex_gym.envs.explore import STOP_CONDITIONS, ExploreEnv
+from reflex_gym.world.load import DEFAULT_WORLD
+
+__all__ = ["add_parsers"]
+
+
+def _cmd_explore(args: argparse.Namespace) -> int:
+
+    world = args.world or DEFAULT_WORLD
+    env = ExploreEnv(
+        world,
+        fidelity=args.fidelity,
+        map_size_cells=args.size,
+        map_resolution_m=args.resolution,
+        render_mode="rgb_array",
+        stop_on=("no_frontier",) if args.until == "explored" else STOP_CONDITIONS,
+    )
+    agent = make_agent(args.agent, map_resolution_m=args.resolution, seed=args.seed)
+    out = Path(args.out)
+    print(
+        f"exploring {world} with the {args.agent} agent ({args.fidelity} fidelity, seed {args.seed}); "
+        f"writing to {out}/"
+    )
+    print(STEP_TABLE_HEADER)
+
+    def show(r) -> None:
+        print(format_step(r), flush=True)
+
+    summary = run_exploration(
+        env, agent, out, seed=args.seed, max_steps=args.max_steps, on_step=show
+    )
+    s = summary
+    print(
+        f"\nstopped: {s['stopped']}\n"
+        f"steps {s['steps']}, path {s['path_length_m']:.1f} m, simulated time {s['sim_time_s']:.1f} s "
+        f"(wall {s['wall_time_s']:.1f} s), collisions {s['collisions']}\n"
+        f"searched {100 * s['coverage']:.1f} % of the {s['reachable_free_m2']:.1f} m^2 reachable free area; "
+        f"occupied precision {100 * s['occupied_precision']:.1f} %, recall {100 * s['occupied_recall']:.1f} %\n"
+        f"planner time per decision p50 {s['planner_ms_p50'] or 0:.1f} ms, p95 {s['planner_ms_p95'] or 0:.1f} ms"
+    )
+    print(f"wrote {out}/: " + ", ".join(s["files"]))
+    return 130 if s["stopped"].startswith("interrupted") else 0
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    """Add ``explore`` to the ``reflex`` command line."""
+    ex = sub.add_parser(
+        "explore",
+        help="explore a world with an agent: step table, map, trajectory (the main job)",
+        description="Explore a world end to end the thesis's way and write the map, the step "
+        "table and the pictures. With no arguments: the default world and the reference agent.",
+    )
+    ex.add_argument("--world", default=None, help="built-in name, world file or ROS map .yaml")
+    ex.add_argument(
+        "--agent",
+        default="reference",
+        help="reference (the thesis planner), frontier, random, learned, or a saved model's path",
+    )
+    ex.add_argument("--seed", type=int, default=0, help="seeds the scanner noise and the world")
+    ex.add_argument("--fidelity", choices=("full", "fast"), default="full")
+    ex.add_argument("--out", default="out/explore", help="output folder (default out/explore)")
+    ex.add_argument("--max-steps", type=int, default=60, help="step limit (default 60)")
+    ex.add_argument(
+        "--until",
+        choices=("closed", "explored"),
+        default="closed",
+        help="closed: stop when the thesis's occupied map check closes the map (or nothing "
+        "reachable is left); explored: only when nothing reachable is left to search",
+    )
+    ex.add_argument("--size", type=int, default=800, help="map size in cells (square)")
+    ex.add_argument("--resolution", type=float, default=0.05, help="cell size, m")
+    ex.set_defaults(func=_cmd_explore)
