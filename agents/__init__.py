@@ -20,7 +20,6 @@ from reflex_gym.agents.colour_sequence import ColourSequenceAgent
 from reflex_gym.agents.frontier import NearestFrontierAgent
 from reflex_gym.agents.learned import LearnedAgent, ModelLoadError, load_learned_agent
 from reflex_gym.agents.random_agent import RandomAgent
-
 from reflex_gym.robot import RobotParameters
 
 __all__ = [

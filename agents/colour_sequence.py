@@ -64,8 +64,8 @@ from typing import Any
 
 import cv2
 import numpy as np
-from reflex_gym.agents.base import MapAgent, MapView, set_non_negative
 
+from reflex_gym.agents.base import MapAgent, MapView, set_non_negative
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters

@@ -25,8 +25,8 @@ from typing import Any
 
 import cv2
 import numpy as np
-from reflex_gym.agents.base import MapAgent, MapView, set_non_negative
 
+from reflex_gym.agents.base import MapAgent, MapView, set_non_negative
 from reflex_gym.mapping.frontiers import frontier_mask
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters

@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 import yaml
 from gymnasium import spaces
+
 from reflex_gym.agents.base import MapAgent, MapView
 from reflex_gym.agents.frontier import NearestFrontierAgent
-
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map, normalize_pose
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters

@@ -11,8 +11,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from reflex_gym.agents.base import MapAgent, MapView
 
+from reflex_gym.agents.base import MapAgent, MapView
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters
 

@@ -24,11 +24,11 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
 from reflex_gym.agents import ColourSequenceAgent, NearestFrontierAgent, RandomAgent
 from reflex_gym.agents.colour_sequence import MIRRORED_SEQUENCES
-from reflex_gym.train.evaluation import run_episode
-
 from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.train.evaluation import run_episode
 from reflex_gym.world.generate import WORLD_KINDS, generate_world
 from reflex_gym.world.load import load_world
 from reflex_gym.world.rosmap import world_from_ros_map

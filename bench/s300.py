@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+
 from reflex_gym.hardware.s300 import TelegramStream, decode_telegram, encode_telegram
 
 

@@ -31,11 +31,11 @@ import math
 import time
 
 import numpy as np
-from reflex_gym.hardware.arduino.base import ArduinoBase
-from reflex_gym.hardware.s300.driver import S300
 
 from reflex_gym.backend import BaseStatus
 from reflex_gym.geometry import Pose2D
+from reflex_gym.hardware.arduino.base import ArduinoBase
+from reflex_gym.hardware.s300.driver import S300
 from reflex_gym.robot import RobotParameters, body_displacement
 from reflex_gym.scan import S300_SCAN_PERIOD_S, Scan
 

@@ -23,10 +23,9 @@ import threading
 import time
 import tty
 
+from reflex_gym.geometry import Pose2D
 from reflex_gym.hardware.arduino.simavr import SimulatedArduino
 from reflex_gym.hardware.s300.emulator import S300Emulator
-
-from reflex_gym.geometry import Pose2D
 from reflex_gym.robot import RobotParameters
 from reflex_gym.sim.base import SimulatedBase
 from reflex_gym.sim.s300 import SimulatedS300

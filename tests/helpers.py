@@ -6,9 +6,9 @@ import os
 
 import numpy as np
 import pytest
-from reflex_gym.hardware.arduino.simavr import firmware_built
 
 from reflex_gym.geometry import Pose2D
+from reflex_gym.hardware.arduino.simavr import firmware_built
 from reflex_gym.world.model import Reflector, World
 
 

@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+
 from reflex_gym.agents import (
     ColourSequenceAgent,
     MapView,
@@ -10,7 +11,6 @@ from reflex_gym.agents import (
     make_agent,
 )
 from reflex_gym.agents.colour_sequence import seal_walls, unsearched_points
-
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.mapping.clearance import fill_specks
 from reflex_gym.mapping.frontiers import frontier_mask

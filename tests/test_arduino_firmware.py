@@ -8,6 +8,8 @@ import time
 
 import pytest
 import serial
+
+from reflex_gym.backend import Base
 from reflex_gym.hardware.arduino.base import ArduinoBase, ArduinoConnectionError, ArduinoError
 from reflex_gym.hardware.arduino.protocol import (
     ProtocolError,
@@ -17,8 +19,6 @@ from reflex_gym.hardware.arduino.protocol import (
     steer_command,
 )
 from reflex_gym.hardware.arduino.simavr import SimulatedArduino
-
-from reflex_gym.backend import Base
 
 from .helpers import needs_firmware
 

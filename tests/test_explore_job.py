@@ -3,8 +3,8 @@ import json
 
 import numpy as np
 import pytest
-from reflex_gym.agents import ColourSequenceAgent
 
+from reflex_gym.agents import ColourSequenceAgent
 from reflex_gym.apps.cli import main
 from reflex_gym.apps.explore_job import run_exploration
 from reflex_gym.envs.explore import ExploreEnv

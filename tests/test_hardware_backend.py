@@ -6,11 +6,11 @@ import time
 
 import numpy as np
 import pytest
+
+from reflex_gym.apps.cli import main
 from reflex_gym.hardware.arduino.base import ArduinoBase
 from reflex_gym.hardware.arduino.simavr import SimulatedArduino
 from reflex_gym.hardware.backend import HardwareBase, HardwareLidar
-
-from reflex_gym.apps.cli import main
 from reflex_gym.scan import S300_ANGLES_RAD, Scan
 
 from .helpers import needs_firmware

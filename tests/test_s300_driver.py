@@ -4,6 +4,9 @@ import warnings
 import numpy as np
 import pytest
 import serial
+
+from reflex_gym.apps.cli import main
+from reflex_gym.backend import Lidar
 from reflex_gym.hardware.s300 import encode_telegram
 from reflex_gym.hardware.s300.driver import (
     S300,
@@ -12,9 +15,6 @@ from reflex_gym.hardware.s300.driver import (
     check_baudrate,
 )
 from reflex_gym.hardware.s300.emulator import S300Emulator
-
-from reflex_gym.apps.cli import main
-from reflex_gym.backend import Lidar
 from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
 from reflex_gym.world.load import load_world
 

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from reflex_gym.hardware.s300 import (
     PROTOCOL_1_02,
     PROTOCOL_1_03,
@@ -15,7 +16,6 @@ from reflex_gym.hardware.s300 import (
     decode_telegram,
     encode_telegram,
 )
-
 from reflex_gym.scan import Scan
 
 

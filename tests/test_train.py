@@ -14,11 +14,10 @@ from reflex_gym.agents.learned import (
     load_learned_agent,
     shipped_model_dir,
 )
+from reflex_gym.apps.cli import main
 from reflex_gym.train.envs import HELD_OUT_SEED0, TRAIN_SEEDS, make_training_env, suite_worlds
 from reflex_gym.train.evaluation import evaluate
 from reflex_gym.train.training import TrainConfigError, load_hyperparams
-
-from reflex_gym.apps.cli import main
 
 
 def test_hyperparams_come_from_yaml_with_overrides():

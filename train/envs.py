@@ -21,8 +21,8 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from reflex_gym.agents.learned import PolicyInterface, update_blacklist
 
+from reflex_gym.agents.learned import PolicyInterface, update_blacklist
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.robot import RobotParameters
 from reflex_gym.world.generate import WORLD_KINDS, generate_world

@@ -27,9 +27,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from reflex_gym.train.envs import suite_worlds
 
 from reflex_gym.envs.explore import STOP_CONDITIONS, ExploreEnv
+from reflex_gym.train.envs import suite_worlds
 
 __all__ = ["COVERAGE_LEVELS", "evaluate", "run_episode"]
 

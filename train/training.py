@@ -27,7 +27,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium
+import numpy
 import yaml
+
+import reflex_gym
 from reflex_gym.agents.learned import PolicyInterface
 from reflex_gym.train.envs import make_training_env, suite_worlds
 
@@ -112,12 +116,8 @@ def _git_commit() -> str:
 
 
 def _versions() -> dict[str, str]:
-    import gymnasium
-    import numpy
-    import stable_baselines3
+    import stable_baselines3  # the train extra: imported when training runs
     import torch
-
-    import reflex_gym
 
     return {  # str(): torch's version is a str subclass that YAML cannot represent
         "python": platform.python_version(),

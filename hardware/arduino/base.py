@@ -18,6 +18,8 @@ import time
 from collections.abc import Callable
 
 import serial
+
+from reflex_gym.backend import BaseStatus
 from reflex_gym.hardware.arduino.protocol import (
     FIRMWARE_NAME,
     ProtocolError,
@@ -27,8 +29,6 @@ from reflex_gym.hardware.arduino.protocol import (
     parse_status,
     steer_command,
 )
-
-from reflex_gym.backend import BaseStatus
 
 __all__ = ["ArduinoBase", "ArduinoConnectionError", "ArduinoError", "ArduinoTimeoutError"]
 

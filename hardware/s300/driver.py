@@ -14,9 +14,9 @@ import warnings
 from collections.abc import Callable
 
 import serial
+
 from reflex_gym.hardware.s300.protocol import TELEGRAM_BYTES_541, MeasuredDataTelegram
 from reflex_gym.hardware.s300.stream import StreamStats, TelegramStream
-
 from reflex_gym.scan import S300_SCAN_PERIOD_S, Scan
 
 __all__ = ["DEFAULT_BAUDRATE", "S300", "S300ConnectionError", "S300TimeoutError", "check_baudrate"]

@@ -7,9 +7,9 @@ import time
 from collections.abc import Callable
 
 import serial
-from reflex_gym.hardware.s300.protocol import PROTOCOL_1_03, encode_telegram
 
 from reflex_gym.geometry import Pose2D
+from reflex_gym.hardware.s300.protocol import PROTOCOL_1_03, encode_telegram
 from reflex_gym.scan import S300_SCAN_PERIOD_S
 from reflex_gym.sim.s300 import SimulatedS300
 
