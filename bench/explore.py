@@ -70,7 +70,7 @@ def _agents(include_random: bool = True) -> dict:
 
 
 def episode(env: ExploreEnv, agent, seed: int, max_steps: int = 60) -> dict:
-    """One episode (:func:`train.evaluation.run_episode`); "closed" means the occupied map
+    """One episode (:func:`reflex_gym.train.evaluation.run_episode`); "closed" means the occupied map
     check ended it."""
     r = run_episode(env, agent, seed, max_steps)
     return {

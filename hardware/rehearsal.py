@@ -3,12 +3,12 @@ simulated robot, and an emulated S300 serves real telegrams from where it moved.
 
 :class:`RehearsalRig` runs three things:
 
-* the reflex-base firmware in simavr (:class:`hardware.arduino.simavr.SimulatedArduino`),
+* the reflex-base firmware in simavr (:class:`reflex_gym.hardware.arduino.simavr.SimulatedArduino`),
   whose UART is a pty: the ``--base`` port;
 * a physics thread (100 Hz, real time): the harness reports the drive duty and the steering
   angle the firmware's motor outputs produced, and the pymunk base of the simulator moves by
   them (walls and obstacles collide);
-* an S300 emulator (:class:`hardware.s300.emulator.S300Emulator`) writing protocol 1.03
+* an S300 emulator (:class:`reflex_gym.hardware.s300.emulator.S300Emulator`) writing protocol 1.03
   telegrams at 25 Hz into a second pty, scanned from the simulated robot's pose: the
   ``--lidar`` port.
 

@@ -1,6 +1,6 @@
 """Planar geometry helpers shared by worlds, sensors and maps.
 
-Conventions (SPEC.md section 2): SI units, ROS REP-103 frames (x forward, y left, heading
+Conventions (docs/architecture.md, "Frames and units"): SI units, ROS REP-103 frames (x forward, y left, heading
 counter-clockwise positive), angles wrapped to (-pi, pi].
 """
 
@@ -146,7 +146,7 @@ class GridFrame:
 def thesis_to_pose(x_cm: float, y_cm: float, heading_deg_cw: float) -> Pose2D:
     """Convert a thesis position (X right, Y forward, cm; heading clockwise, degrees).
 
-    SPEC.md section 2: ``x = Y_t/100``, ``y = -X_t/100``, ``theta = -radians(theta_t)``.
+    (docs/architecture.md, "Frames and units"): ``x = Y_t/100``, ``y = -X_t/100``, ``theta = -radians(theta_t)``.
     """
     return Pose2D(y_cm / 100.0, -x_cm / 100.0, float(wrap_angle(-math.radians(heading_deg_cw))))
 

@@ -1,4 +1,4 @@
-"""The thesis robot's parameters (thesis 3.2; SPEC.md section 7).
+"""The thesis robot's parameters (thesis 3.2; docs/architecture.md, section 6).
 
 Four wheels: the two front wheels are driven by one 12 V gear motor (TS-40CZ495D-49, 160 rpm
 at the 49:1 output), the two rear wheels steer, turned by a second DC motor between two limit

@@ -2,7 +2,7 @@
 
 A scan holds 541 beams, beam 0 at -135 degrees and beam 540 at +135 degrees in the sensor
 frame (x forward, y left, counter-clockwise positive), 0.5 degree apart: the thesis's
-"-45 .. 225 degrees" numbering shifted by 90 degrees (SPEC.md section 3).
+"-45 .. 225 degrees" numbering shifted by 90 degrees (docs/architecture.md, "Frames and units").
 
 Ranges are metres in whole centimetres. A beam with no return has range ``inf``. The S300
 measurement word (16 bit, little-endian on the wire) packs each beam:
@@ -46,7 +46,7 @@ S300_ANGLE_STEP_RAD = float(np.deg2rad(0.5))
 S300_ANGLE_MIN_RAD = float(np.deg2rad(-135.0))
 S300_ANGLES_RAD = S300_ANGLE_MIN_RAD + S300_ANGLE_STEP_RAD * np.arange(S300_NUM_BEAMS)
 S300_ANGLES_RAD.setflags(write=False)
-#: Largest range the S300 reports (SPEC.md section 3); longer or missing echoes are "no return".
+#: Largest range the S300 reports (docs/architecture.md, section 5); longer or missing echoes are "no return".
 S300_MAX_RANGE_M = 29.96
 #: One scan every 40 ms (25 Hz).
 S300_SCAN_PERIOD_S = 0.040

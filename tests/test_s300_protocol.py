@@ -40,7 +40,7 @@ WORDS[540] = 0x1FFF  # no return
 
 
 def golden_102() -> bytes:
-    """A 1.02 telegram spelled out byte by byte from SPEC.md's table."""
+    """A 1.02 telegram spelled out byte by byte from the table in docs/architecture.md, section 5."""
     body = bytes.fromhex("0000000000000228FF07020100002A0000000500BBBB1111")
     body += WORDS.astype("<u2").tobytes()
     return body + crc_bitwise(body[4:]).to_bytes(2, "little")

@@ -1,7 +1,7 @@
 """The envs learned explorers train and are evaluated on.
 
 * :class:`PolicyInterfaceWrapper`: the env as a policy sees it through a
-  :class:`agents.learned.PolicyInterface` (egocentric + global map images, normalised pose;
+  :class:`reflex_gym.agents.learned.PolicyInterface` (egocentric + global map images, normalised pose;
   actions relative to the robot, snapped to a frontier goal).
 * :class:`CoverageReward`: the training reward, ``coverage_weight * (coverage gain) -
   path_weight * metres - collision_penalty * collisions``, with the episode ending once

@@ -1,6 +1,6 @@
 """Scoring agents on a world suite (``reflex evaluate``).
 
-Every agent runs one episode on every world of a named suite (:data:`train.envs.SUITES`),
+Every agent runs one episode on every world of a named suite (:data:`reflex_gym.train.envs.SUITES`),
 with fixed seeds, in the env an explorer meets at deployment: :class:`ExploreEnv` with the
 default ending (the thesis's occupied map check or no reachable unsearched area; ``until=
 "explored"``: only the latter) and a step limit. Measured per episode, from the ground truth:

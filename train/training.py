@@ -1,4 +1,4 @@
-"""Training a learned explorer with Stable-Baselines3 (``reflex train`` / ``python -m train``).
+"""Training a learned explorer with Stable-Baselines3 (``reflex train``).
 
 Hyperparameters live in ``train/hyperparams/<algo>.yml``, keyed by env id (the
 rl-baselines3-zoo layout); ``--set key=value`` overrides one (YAML value syntax, dotted keys
@@ -6,7 +6,7 @@ for nested ones, e.g. ``--set reward.path_weight=0.1``). A run writes to its fol
 
 * ``config.yaml``: the algorithm, env id, every hyperparameter, the policy interface, the
   reward, the command line, the seed, package versions, the git commit, steps and wall time
-  (what :func:`agents.learned.load_learned_agent` reads to run the model);
+  (what :func:`reflex_gym.agents.learned.load_learned_agent` reads to run the model);
 * ``model.zip`` (the last), ``best_model.zip`` (the best mean evaluation reward on the
   held-out suite), ``checkpoints/`` (every evaluation period), ``evaluations.npz``;
 * ``tb/``: TensorBoard logs (``tensorboard --logdir DIR/tb``).

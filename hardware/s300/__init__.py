@@ -1,6 +1,6 @@
 """The SICK S300 over RS-422: telegram codec (pure functions on bytes), stream reader, driver.
 
-``protocol`` decodes and encodes the continuous measured-data telegram (SPEC.md section 3);
+``protocol`` decodes and encodes the continuous measured-data telegram (docs/architecture.md, section 5);
 ``stream`` finds telegrams in an arbitrary byte stream; ``driver`` reads a pyserial port in a
 thread and implements :class:`reflex_gym.backend.Lidar`; ``emulator`` produces the byte
 stream of a simulated S300.

@@ -1,6 +1,6 @@
 """The S300 continuous data output telegram, measured-data block, as pure functions on bytes.
 
-Layout (SPEC.md section 3, as public drivers implement it; 541 words = 1108 bytes):
+Layout (docs/architecture.md, section 5, as public drivers implement it; 541 words = 1108 bytes):
 
 ======  =====  ===============================  =========================================
 offset  bytes  field                            encoding

@@ -4,7 +4,7 @@ Bytes arrive split anywhere, with garbage before and between telegrams and corru
 among them. :class:`TelegramStream` keeps a buffer, looks for the start of a telegram (six
 zero bytes, the coordination flag ``FF`` two bytes later), reads the size field, and accepts
 the telegram when the CRC matches one of the size conventions; on a CRC failure it drops one
-byte and searches again (SPEC.md section 3). Nothing that arrives is lost silently: every
+byte and searches again (docs/architecture.md, section 5). Nothing that arrives is lost silently: every
 byte ends up in a telegram or in ``skipped_bytes``, and every refused telegram in a counter.
 """
 

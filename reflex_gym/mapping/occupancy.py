@@ -3,7 +3,7 @@
 Cells hold one of three ``uint8`` values, the thesis's colours in grey levels: ``OCCUPIED = 0``
 (black, obstacle), ``UNKNOWN = 128`` (grey, unsearched), ``FREE = 255`` (white, searched).
 The default map is 800 x 800 cells of 5 cm (40 m x 40 m) with the map frame's origin, the
-sensor pose of the first scan (SPEC.md section 2), at its centre.
+sensor pose of the first scan (docs/architecture.md, "Frames and units"), at its centre.
 
 Indexing: ``cells[iy, ix]``, rows growing with y (map frame x right, y up on screen); the
 grid's :class:`~reflex_gym.geometry.GridFrame` converts between metres and cells. Files (PNG,

@@ -1,4 +1,4 @@
-"""The thesis's occupied map check (3.5.2.5; SPEC.md 6.5): is the map closed?
+"""The thesis's occupied map check (3.5.2.5; docs/architecture.md, section 6): is the map closed?
 
 1. Contours of the binary map of searched (FREE) cells, Suzuki's algorithm
    (``cv2.findContours``, outer contours only).
