@@ -162,6 +162,15 @@ class HardwareBase:
             return dataclasses.replace(st, last_error=self._protective_error)
         return st
 
+    def close(self) -> None:
+        """Stop both motors (``X`` when the port still works; otherwise the firmware's 500 ms
+        watchdog does) and close the port; the commands in effect are then none."""
+        try:
+            self._integrate()
+            self.arduino.close()
+        finally:
+            self.drive_command, self.steer_direction, self.homing = 0.0, 0, False
+
     def protective_stop(self, why: str) -> None:
         """Stop both motors for the protective field; counts as a collision."""
         self._integrate()  # the odometry of the stretch driven up to here
@@ -234,8 +243,9 @@ class HardwareBackend:
         return cls(*open_backend(lidar_url, base_url, **kwargs))
 
     def close(self) -> None:
+        """Stop both motors and close both ports, whatever state they are in."""
         try:
-            self.base.arduino.close()  # sends X when the port still works
+            self.base.close()
         finally:
             self.lidar.s300.close()
 

@@ -197,7 +197,9 @@ def train(
             max(every // n_envs, 1), str(out / "checkpoints"), name_prefix=algo.lower()
         ),
     ]
-    algo_kwargs = {k: v for k, v in hp.items() if k not in _OWN_KEYS}
+    # a copy: SB3 adds objects to policy_kwargs (A2C its RMSprop class), which config.yaml
+    # could not hold
+    algo_kwargs = copy.deepcopy({k: v for k, v in hp.items() if k not in _OWN_KEYS})
     if resume is not None:
         model = algo_cls.load(str(resume), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
     else:

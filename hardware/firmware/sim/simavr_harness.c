@@ -146,6 +146,8 @@ int main(int argc, char **argv) {
 		double ahead = t - (wall_now() - t0_wall);
 		if (ahead > 0.002) usleep((useconds_t)(ahead * 1e6));
 	}
-	uart_pty_stop(&pty);
-	return state == cpu_Crashed ? 1 : 0;
+	/* no uart_pty_stop(): joining the pty thread blocks while a client holds the pty open;
+	 * the kernel releases the pty when the process exits */
+	fflush(stdout);
+	_exit(state == cpu_Crashed ? 1 : 0);
 }

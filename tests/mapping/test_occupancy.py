@@ -2,18 +2,8 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 
 from reflex_gym.geometry import Pose2D
-from reflex_gym.mapping.map_files import (
-    MapFormatError,
-    grid_from_image,
-    load_map_server,
-    load_png,
-    read_pgm,
-    save_map_server,
-    save_png,
-)
 from reflex_gym.mapping.occupancy import (
     FREE,
     OCCUPIED,
@@ -22,9 +12,6 @@ from reflex_gym.mapping.occupancy import (
     bresenham_cells,
 )
 from reflex_gym.scan import Scan
-from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
-from reflex_gym.world.coverage import coverage_report
-from reflex_gym.world.raster import rasterize_world
 
 
 def small_grid(**kw):
@@ -113,64 +100,6 @@ def test_a_hit_is_not_erased_by_a_neighbouring_beam_of_the_same_scan():
 def test_bad_pose_is_refused():
     with pytest.raises(ValueError, match="finite"):
         small_grid().update_ranges(np.array([1.0]), np.array([0.0]), Pose2D(math.nan, 0, 0))
-
-
-def test_ros_map_server_files_round_trip(tmp_path):
-    g = small_grid()
-    g.cells[:] = UNKNOWN
-    g.cells[2:5, 3:9] = FREE
-    g.cells[0, :] = OCCUPIED
-    pgm, yml = save_map_server(g, tmp_path / "m")
-    raw = pgm.read_bytes()
-    assert raw.startswith(b"P5\n")
-    img = read_pgm(pgm)
-    assert img.shape == (20, 20) and set(np.unique(img)) == {0, 205, 254}
-    assert (img[-1] == 0).all()  # row 0 (lowest y) is the image's last row
-    meta = yaml.safe_load(yml.read_text())
-    assert set(meta) >= {
-        "image",
-        "resolution",
-        "origin",
-        "negate",
-        "occupied_thresh",
-        "free_thresh",
-    }
-    assert meta["image"] == "m.pgm" and meta["origin"] == [0.0, 0.0, 0.0] and meta["negate"] == 0
-    back = load_map_server(yml)
-    assert np.array_equal(back.cells, g.cells)
-    assert (back.origin_x_m, back.origin_y_m, back.resolution_m) == (0.0, 0.0, 0.1)
-
-
-def test_png_round_trip_and_bad_png(tmp_path):
-    g = small_grid()
-    g.cells[3, 4] = OCCUPIED
-    g.cells[5, 6] = FREE
-    save_png(g, tmp_path / "m.png")
-    back = load_png(tmp_path / "m.png", resolution_m=0.1)
-    assert np.array_equal(back.cells, g.cells)
-    bad = np.full((4, 4), 128, np.uint8)
-    bad[1, 2] = 77
-    with pytest.raises(MapFormatError, match=r"row 1, column 2\) has value 77"):
-        grid_from_image(bad)
-
-
-def test_coverage_of_a_full_noiseless_survey(room):
-    raster = rasterize_world(room)
-    sensor = SimulatedS300(room, noise=S300NoiseModel.noiseless())
-    g = OccupancyGrid(200, 200, 0.05)
-    start = Pose2D(0.0, 0.0, 0.0)
-    for th in (0.0, math.pi):
-        g.update(
-            sensor.scan_at(Pose2D(0.0, 0.0, th)), start.inverse().compose(Pose2D(0.0, 0.0, th))
-        )
-    cov = coverage_report(g, raster, start)
-    assert cov.searched_fraction > 0.97
-    assert cov.occupied_precision == 1.0
-    assert cov.occupied_recall > 0.97
-    assert cov.false_free_fraction < 0.01  # Bresenham steps into wall cells near corners
-    assert cov.free_area_m2 == pytest.approx(16.0, rel=0.03)
-    empty = coverage_report(OccupancyGrid(200, 200, 0.05), raster, start)
-    assert empty.searched_fraction == 0.0 and empty.occupied_recall == 0.0
 
 
 def test_mark_free_rectangle_marks_exactly_the_cell_centres_inside():

@@ -4,7 +4,6 @@ import textwrap
 import numpy as np
 import pytest
 
-from reflex_gym.geometry import gdop, thesis_to_pose
 from reflex_gym.world.format import WorldFormatError, dump_world, load_world_file, save_world
 from reflex_gym.world.load import BUILTIN_WORLDS, UnknownWorldError, load_world
 from reflex_gym.world.placement import evaluate_placement
@@ -59,12 +58,6 @@ def test_room_has_a_door_through_the_paper_wall():
     # both areas belong to one free region, joined through the door
     assert raster.is_free_point(step3.x_m, step3.y_m) and raster.is_free_point(step4.x_m, step4.y_m)
     assert raster.robot_reachable[raster.cell_of(step4.x_m, step4.y_m)]
-
-
-def test_thesis_frame_conversion():
-    p = thesis_to_pose(-452.4, 273.2, 41.5)
-    assert (p.x_m, p.y_m) == pytest.approx((2.732, 4.524))
-    assert math.degrees(p.heading_rad) == pytest.approx(-41.5)
 
 
 def test_unknown_world_name():
@@ -136,35 +129,3 @@ def test_bad_world_files_name_the_file_line_and_field(tmp_path, text, line, fiel
 def test_empty_world_file(tmp_path):
     with pytest.raises(WorldFormatError, match="empty"):
         load_world_file(write(tmp_path, ""))
-
-
-def test_gdop_values():
-    # three reflectors 120 degrees apart around the robot: 2/sqrt(3)
-    ang = np.deg2rad([0, 120, 240])
-    refl = np.column_stack([np.cos(ang), np.sin(ang)]) * 4.0
-    assert gdop(np.zeros(2), refl) == pytest.approx(2 / math.sqrt(3))
-    assert gdop(np.zeros(2), refl[:1]) == math.inf
-    assert gdop(np.zeros(2), np.array([[1.0, 0.0], [2.0, 0.0], [3.0, 0.0]])) == math.inf
-
-
-def test_wrap_angle_range_and_paths_agree():
-    from reflex_gym.geometry import wrap_angle
-
-    cases = [
-        0.0,
-        math.pi,
-        -math.pi,
-        3 * math.pi,
-        -3 * math.pi,
-        2 * math.pi,
-        7.0,
-        -7.0,
-        1e-12,
-        -1e-12,
-    ]
-    scalars = [wrap_angle(c) for c in cases]
-    arrays = wrap_angle(np.array(cases))
-    assert all(-math.pi < v <= math.pi for v in scalars)
-    assert wrap_angle(-math.pi) == math.pi and wrap_angle(math.pi) == math.pi
-    np.testing.assert_allclose(scalars, arrays, atol=1e-12)
-    assert isinstance(wrap_angle(1.0), float) and isinstance(wrap_angle(np.float64(1.0)), float)

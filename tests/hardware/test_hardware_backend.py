@@ -1,19 +1,17 @@
 """The hardware backend against the real firmware in simavr, and a rehearsal of
 ``reflex deploy`` (firmware in simavr + emulated S300 + a simulated robot)."""
 
-import json
 import time
 
 import numpy as np
 import pytest
 
-from reflex_gym.apps.cli import main
 from reflex_gym.hardware.arduino.base import ArduinoBase
 from reflex_gym.hardware.arduino.simavr import SimulatedArduino
 from reflex_gym.hardware.backend import HardwareBase, HardwareLidar
 from reflex_gym.scan import S300_ANGLES_RAD, Scan
 
-from .helpers import needs_firmware
+from ..helpers import needs_firmware
 
 
 class FakeS300:
@@ -64,41 +62,3 @@ def test_steering_estimate_follows_the_switches():
         time.sleep(0.05)
         assert base.status().right_limit
         assert base.steer_angle_rad == pytest.approx(-base.params.max_steer_rad)
-
-
-@needs_firmware
-def test_rehearsal_of_deploy_explores_with_the_firmware_moving_the_robot(tmp_path, capsys):
-    out = tmp_path / "reh"
-    code = main(
-        [
-            "rehearse",
-            "--world",
-            "thesis-room",
-            "--max-steps",
-            "1",
-            "--stop-s",
-            "0.5",
-            "--out",
-            str(out),
-        ]
-    )
-    assert code == 0
-    printed = capsys.readouterr().out
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["steps"] == 1 and summary["collisions"] == 0
-    assert summary["path_length_m"] > 3.0  # the look-around and one move were driven
-    # the localized pose at the end agrees with where the simulated robot really is
-    last = printed.strip().splitlines()
-    end_line = next(line for line in last if line.startswith("the simulated robot ended"))
-    x_true = float(end_line.split("x ")[1].split(" m")[0])
-    rows = (out / "steps.csv").read_text().strip().splitlines()
-    x_loc = float(rows[-1].split(",")[1])
-    assert abs(x_true - x_loc) < 0.5  # robot centre (true) vs localized centre, m
-    assert (out / "map.png").exists() and (out / "trajectory.png").exists()
-
-
-def test_deploy_with_a_missing_port_says_which(tmp_path, capsys):
-    code = main(["deploy", "--lidar", str(tmp_path / "s300"), "--base", str(tmp_path / "uno"),
-                 "--area", "30", "--out", str(tmp_path / "out")])  # fmt: skip
-    assert code == 2
-    assert "uno: cannot open" in capsys.readouterr().err

@@ -17,7 +17,7 @@ from reflex_gym.agents.learned import (
 from reflex_gym.apps.cli import main
 from reflex_gym.train.envs import HELD_OUT_SEED0, TRAIN_SEEDS, make_training_env, suite_worlds
 from reflex_gym.train.evaluation import evaluate
-from reflex_gym.train.training import TrainConfigError, load_hyperparams
+from reflex_gym.train.training import HYPERPARAMS_DIR, TrainConfigError, load_hyperparams, train
 
 
 def test_hyperparams_come_from_yaml_with_overrides():
@@ -156,3 +156,38 @@ def test_snapping_skips_goals_that_did_not_move_the_robot():
     assert update_blacklist(memory, (0.01, 0.0)) == [first]  # did not move: blacklisted
     memory = {"last_goal": first, "last_pose": (0.0, 0.0)}
     assert update_blacklist(memory, (1.0, 0.0)) == []
+
+
+HYPERPARAMETER_FILES = sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.yml"))
+
+
+def test_both_algorithms_have_a_hyperparameter_file():
+    assert HYPERPARAMETER_FILES == ["a2c", "ppo"]
+
+
+@pytest.mark.parametrize("algo", HYPERPARAMETER_FILES)
+def test_every_hyperparameter_file_loads_for_every_env_it_names(algo):
+    doc = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text())
+    for env_id in doc:
+        hp = load_hyperparams(algo, env_id)
+        PolicyInterface.from_dict(hp["interface"])  # the interface it names is valid
+        assert hp["n_timesteps"] > 0 and hp["env_kwargs"]["fidelity"] in ("full", "fast")
+
+
+def test_a2c_trains_from_its_file_and_the_model_loads_as_an_agent(tmp_path):
+    hp = load_hyperparams("a2c")
+    run = train(
+        "a2c",
+        out_dir=tmp_path / "a2c",
+        n_timesteps=hp["n_steps"],  # one rollout of one env
+        n_envs=1,
+        eval_every_steps=10**9,
+        progress_bar=False,
+    )
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    assert config["algo"] == "a2c" and config["timesteps"] == hp["n_steps"]
+    for key in ("learning_rate", "gamma", "gae_lambda", "ent_coef", "policy_kwargs"):
+        assert config["hyperparams"][key] == hp[key]
+    agent = load_learned_agent(run)
+    assert type(agent.model).__name__ == "A2C"
+    assert agent.model.gamma == hp["gamma"] and agent.model.n_steps == hp["n_steps"]

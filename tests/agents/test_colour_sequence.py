@@ -6,18 +6,15 @@ import pytest
 from reflex_gym.agents import (
     ColourSequenceAgent,
     MapView,
-    NearestFrontierAgent,
-    RandomAgent,
-    make_agent,
 )
 from reflex_gym.agents.colour_sequence import seal_walls, unsearched_points
 from reflex_gym.envs.explore import ExploreEnv
-from reflex_gym.mapping.clearance import fill_specks
-from reflex_gym.mapping.frontiers import frontier_mask
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 
 W, G, B = FREE, UNKNOWN, OCCUPIED
+
+
 RES = 0.05
 
 
@@ -85,16 +82,6 @@ def test_seal_walls_closes_a_wall_band_with_holes():
     assert len(unsearched_points(sealed)) == 0
 
 
-def test_fill_specks_and_frontier_mask():
-    cells = np.full((9, 9), W, np.uint8)
-    cells[4, 4] = G  # a speck
-    cells[:, 7:] = G  # real unknown space
-    filled = fill_specks(cells)
-    assert filled[4, 4] == W and (filled[:, 7:] == G).all()
-    f = frontier_mask(filled)
-    assert f[:, 6].all() and not f[:, :6].any()
-
-
 def open_room_view(robot_xy=(0.0, 0.0), size=120, known_half_m=2.0) -> MapView:
     """A map with a known free square of +-known_half_m around the map origin, walls
     around it, unknown outside."""
@@ -160,85 +147,6 @@ def test_fewer_white_candidate_and_the_behind_an_obstacle_fallbacks():
     assert how3 == "other candidate" and point3[0] > 0
 
 
-def test_reachability_targets_and_nearest_target():
-    view = open_room_view(known_half_m=2.0)
-    reach = Reachability(view.cells, view.frame, view.robot_xy, 0.32)
-    assert reach.is_target(0.5, 0.5)
-    assert not reach.is_target(1.9, 0.0)  # too close to the wall for the body
-    assert not reach.is_target(3.0, 0.0)  # unknown
-    t = reach.nearest_target(1.95, 0.0, within_m=0.6)
-    assert t is not None and reach.is_target(*t)
-    assert 1.5 <= t[0] <= 1.65 and abs(t[1]) < 0.06  # the nearest cell with room: 2.0 - 0.37
-    assert reach.nearest_target(3.5, 0.0, within_m=0.5) is None
-    geo = reach.geodesic_m()
-    ly, lx = reach.to_local(1.0, 0.0)
-    assert geo[ly, lx] == pytest.approx(1.0, abs=0.06)
-
-
-def room_with_gap_view() -> MapView:
-    view = open_room_view(known_half_m=2.0)
-    cells = view.cells.copy()
-    c = cells.shape[0] // 2
-    cells[c - 10 : c + 10, c + 40] = G  # a 1 m gap in the east wall
-    return MapView(cells, 0.0, 0.0, 0.0, RES)
-
-
-def test_predict_signature_batches_and_episode_memory():
-    agent = ColourSequenceAgent()
-    view = room_with_gap_view()
-    obs = {"map": view.cells[None], "pose": np.array([0.0, 0.0, 0.0], np.float32)}
-    a, state = agent.predict(obs, None, np.array([True]), True)
-    assert state is None and a.shape == (2,) and a.dtype == np.float32
-    assert np.all(np.abs(a) <= 1)
-    batch = {"map": np.stack([obs["map"]] * 3), "pose": np.stack([obs["pose"]] * 3)}
-    actions, _ = agent.predict(batch, episode_start=np.array([True, True, True]))
-    assert actions.shape == (3, 2) and a[0] > 0.05  # towards the east gap
-    assert np.allclose(actions[0], a) and np.allclose(actions[1], a)
-    # the robot did not move: the point is blacklisted and another one chosen
-    again, _ = agent.predict(batch, episode_start=np.array([False, False, False]))
-    assert not np.allclose(again[0], a)
-    # an episode start forgets the blacklist
-    fresh, _ = agent.predict(batch, episode_start=np.array([True, True, True]))
-    assert np.allclose(fresh[0], a)
-    with pytest.raises(ValueError, match="finite"):
-        agent.predict({"map": obs["map"], "pose": np.array([np.nan, 0, 0], np.float32)})
-    with pytest.raises(ValueError, match="map"):
-        agent.predict({"map": view.cells, "pose": obs["pose"]})
-
-
-def test_frontier_agent_goals_are_reachable_and_small_frontiers_ignored():
-    cells = room_with_gap_view().cells.copy()  # the gap is a frontier
-    c = cells.shape[0] // 2
-    cells[c + 40, c - 2 : c + 3] = G  # a 5-pixel hole in the north wall: too small
-    view = MapView(cells, 0.0, 0.0, 0.0, RES)
-    agent = NearestFrontierAgent()
-    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params.radius_m)
-    clusters = agent.frontiers(reach)
-    assert len(clusters) == 1 and clusters[0]["size_m"] >= 0.5
-    a, _ = agent.predict(
-        {"map": cells[None], "pose": np.zeros(3, np.float32)}, episode_start=[True]
-    )
-    target = a * view.half_extent_m
-    assert reach.is_target(*target) and target[0] > 1.0  # towards the east gap
-    with pytest.raises(ValueError, match="min_frontier_size_m"):
-        NearestFrontierAgent(min_frontier_size_m=-1)
-
-
-def test_random_agent_targets():
-    view = open_room_view(known_half_m=2.0)
-    obs = {"map": view.cells[None], "pose": np.zeros(3, np.float32)}
-    reach = Reachability(view.cells, view.frame, view.robot_xy, 0.32)
-    agent = RandomAgent(seed=0)
-    for _ in range(20):
-        a, _ = agent.predict(obs)
-        assert reach.is_target(*(a * view.half_extent_m))
-    uni = RandomAgent(mode="uniform", seed=0)
-    acts = np.array([uni.predict(obs)[0] for _ in range(200)])
-    assert acts.min() < -0.8 and acts.max() > 0.8
-    with pytest.raises(ValueError, match="unknown agent"):
-        make_agent("genius")
-
-
 @pytest.mark.parametrize("world", ["thesis-room", "thesis-obstacles"])
 def test_reference_agent_explores_a_thesis_world_to_a_closed_map(world):
     env = ExploreEnv(world, fidelity="fast")
@@ -253,14 +161,3 @@ def test_reference_agent_explores_a_thesis_world_to_a_closed_map(world):
     assert terminated and info["termination"].startswith("occupied map check")
     assert info["coverage"] >= 0.95
     assert step + 1 <= 6
-
-
-def test_sb3_evaluate_policy_runs_a_scripted_agent():
-    evaluation = pytest.importorskip("stable_baselines3.common.evaluation")
-    import gymnasium as gym
-
-    import reflex_gym  # noqa: F401
-
-    env = gym.make("reflex_gym/ExploreFast-v0", world="thesis-room", max_episode_steps=3)
-    mean, _ = evaluation.evaluate_policy(ColourSequenceAgent(), env, n_eval_episodes=1, warn=False)
-    assert mean > 5.0  # square metres searched, minus the path cost

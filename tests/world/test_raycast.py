@@ -15,7 +15,7 @@ from reflex_gym.world.raycast import (
     segments_block,
 )
 
-from .helpers import square_room_ranges
+from ..helpers import square_room_ranges
 
 SQUARE = polygon_to_segments(np.array([[-2, -2], [2, -2], [2, 2], [-2, 2]], float))
 

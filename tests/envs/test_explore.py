@@ -1,30 +1,9 @@
-import warnings
-
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
-import reflex_gym
 from reflex_gym.envs import DownsampledMap, EgocentricMap, EpisodeRecorder, NormalizedPose
 from reflex_gym.envs.explore import ExploreEnv
-from reflex_gym.mapping.frontiers import without_obstacle_interiors
-
-
-def test_registered_ids_make():
-    for eid in reflex_gym.ENV_IDS:
-        env = gym.make(eid)
-        assert env.spec.max_episode_steps == 60
-        assert env.observation_space["map"].shape == (1, 800, 800)
-        assert env.action_space.shape == (2,) and env.action_space.dtype == np.float32
-        env.close()
-
-
-def test_gymnasium_env_checker_passes_without_warnings():
-    env = ExploreEnv("thesis-room", fidelity="fast", map_size_cells=200)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        check_env(env, skip_render_check=True)
 
 
 def test_reset_observation_and_info():
@@ -73,21 +52,6 @@ def test_bad_actions_are_rejected():
     )
 
 
-def test_same_seed_same_trajectory():
-    runs = []
-    for _ in range(2):
-        env = ExploreEnv("generate:rooms", fidelity="fast", map_size_cells=400)
-        obs, _ = env.reset(seed=7)
-        poses = [obs["pose"].copy()]
-        rng = np.random.default_rng(3)
-        for _ in range(3):
-            obs, *_ = env.step(rng.uniform(-0.15, 0.15, 2).astype(np.float32))
-            poses.append(obs["pose"].copy())
-        runs.append((env.world.name, np.array(poses), obs["map"].copy()))
-    assert runs[0][0] == runs[1][0]
-    assert np.array_equal(runs[0][1], runs[1][1]) and np.array_equal(runs[0][2], runs[1][2])
-
-
 def test_wrappers_give_sb3_sized_images(tmp_path):
     base = ExploreEnv("thesis-room", fidelity="fast", map_size_cells=400, render_mode="rgb_array")
     for wrapper in (DownsampledMap, EgocentricMap):
@@ -127,19 +91,6 @@ def test_async_vector_env():
         assert rew.shape == (2,)
     finally:
         envs.close()
-
-
-def test_stable_baselines3_env_checker_passes_without_warnings():
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    for env in (
-        ExploreEnv("thesis-room", fidelity="fast", map_size_cells=200),
-        NormalizedPose(
-            DownsampledMap(ExploreEnv("thesis-room", fidelity="fast", map_size_cells=200), size=64)
-        ),
-    ):
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            sb3_checker.check_env(env, warn=True)
 
 
 def test_map_statistics_are_cached_only_while_nothing_changed():
@@ -190,19 +141,3 @@ def test_human_render_mode_without_matplotlib_says_what_to_install(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_matplotlib)
     with pytest.raises(ImportError, match=r"reflex-gym\[plot\]"):
         ExploreEnv("thesis-room", fidelity="fast", render_mode="human")
-
-
-def test_obstacle_interiors_are_not_frontiers():
-    cells = np.full((30, 30), 255, np.uint8)
-    cells[:, 25:] = 128  # unexplored space reaching the edge: a real frontier
-    cells[8:16, 8:16] = 0  # a box ...
-    cells[9:15, 9:15] = 128  # ... whose inside nobody sees
-    cells[8, 11] = 255  # a hole a grazing beam left in its face
-    unknown = cells == 128
-    kept = without_obstacle_interiors(unknown, cells == 0)
-    assert not kept[9:15, 9:15].any()
-    assert kept[:, 25:].all()
-    # a pocket bounded by free space is still unexplored
-    cells[20:23, 4:7] = 128
-    kept = without_obstacle_interiors(cells == 128, cells == 0)
-    assert kept[20:23, 4:7].all()

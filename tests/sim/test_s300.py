@@ -8,7 +8,7 @@ from reflex_gym.scan import S300_ANGLES_RAD
 from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300, reflector_detection_range_m
 from reflex_gym.world.model import Reflector
 
-from .helpers import square_room, square_room_ranges
+from ..helpers import square_room, square_room_ranges
 
 
 def test_noiseless_scan_is_closed_form_rounded_to_cm(room):

@@ -20,7 +20,7 @@ from reflex_gym.hardware.arduino.protocol import (
 )
 from reflex_gym.hardware.arduino.simavr import SimulatedArduino
 
-from .helpers import needs_firmware
+from ..helpers import needs_firmware
 
 
 def test_protocol_lines_golden():

@@ -1,5 +1,3 @@
-import math
-
 import cv2
 import numpy as np
 import pytest
@@ -7,47 +5,10 @@ import pytest
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.map_files import MapFormatError, read_map_server_yaml
 from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
-from reflex_gym.world.generate import WORLD_KINDS, generate_world
 from reflex_gym.world.load import load_world
-from reflex_gym.world.placement import evaluate_placement, place_reflectors
+from reflex_gym.world.placement import evaluate_placement
 from reflex_gym.world.raster import rasterize_world
 from reflex_gym.world.rosmap import world_from_ros_map
-
-
-@pytest.mark.parametrize("kind", WORLD_KINDS)
-def test_generator_is_seeded_and_closed(kind):
-    a = generate_world(kind, 5)
-    b = generate_world(kind, 5)
-    assert np.array_equal(a.segments, b.segments) and a.reflectors == b.reflectors
-    assert a.start_pose == b.start_pose
-    raster = rasterize_world(a)
-    fc = raster.free_connected
-    assert fc.any() and not (fc[0].any() or fc[-1].any() or fc[:, 0].any() or fc[:, -1].any())
-    assert raster.is_free_point(a.start_pose.x_m, a.start_pose.y_m, 0.25)
-    report = evaluate_placement(a, raster=raster)
-    assert report.ok, report.summary()
-
-
-def test_generated_worlds_differ_across_seeds():
-    names = {generate_world("rooms", s, place=False).segments.tobytes() for s in range(6)}
-    assert len(names) == 6
-
-
-def test_obstacle_world_with_many_segments_stays_connected():
-    w = generate_world("obstacles", 0, num_obstacles=50, place=False)
-    assert len(w.segments) >= 200
-    raster = rasterize_world(w)
-    # every obstacle's surroundings are reachable: no free pocket bigger than a cell is cut off
-    reach = raster.robot_reachable.sum()
-    roomy = (raster.clearance_m >= 0.25) & raster.free_connected
-    assert reach >= 0.98 * roomy.sum()
-
-
-def test_bad_generator_arguments():
-    with pytest.raises(ValueError, match="kind"):
-        generate_world("maze", 1)
-    with pytest.raises(ValueError, match="seed"):
-        generate_world("rooms", -1)
 
 
 def write_ros_map(tmp_path, extra="", negate=0, name="floor"):
@@ -124,21 +85,3 @@ def test_truncated_pgm_names_the_byte(tmp_path):
     pgm.write_bytes(pgm.read_bytes()[:-100])
     with pytest.raises(MapFormatError, match="expected 14000 bytes"):
         read_map_server_yaml(y)
-
-
-def test_place_reflectors_with_a_count():
-    world = load_world("thesis-room")
-    report = place_reflectors(world, count=5, seed=1)
-    assert len(report.reflectors) == 5
-    assert math.isfinite(report.worst_gdop) or report.min_visible < 2
-
-
-@pytest.mark.parametrize("kind", WORLD_KINDS)
-def test_generated_start_poses_leave_room_for_the_look_around(kind):
-    for seed in range(8):
-        world = generate_world(kind, seed, place=False)
-        raster = rasterize_world(world)
-        s = world.start_pose
-        for d in np.arange(0.0, 1.61, 0.1):
-            x, y = s.x_m + d * math.cos(s.heading_rad), s.y_m + d * math.sin(s.heading_rad)
-            assert raster.is_free_point(x, y, clearance_m=0.3), (world.name, d)

@@ -23,7 +23,7 @@ from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
 from reflex_gym.world.load import load_world
 from reflex_gym.world.model import Reflector, World
 
-from .helpers import square_room
+from ..helpers import square_room
 
 OK = LocalizationStatus.OK
 

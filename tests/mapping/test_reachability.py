@@ -1,0 +1,51 @@
+import numpy as np
+import pytest
+
+from reflex_gym.agents import (
+    MapView,
+)
+from reflex_gym.mapping.clearance import fill_specks
+from reflex_gym.mapping.frontiers import frontier_mask
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
+from reflex_gym.mapping.reachability import Reachability
+
+W, G, B = FREE, UNKNOWN, OCCUPIED
+
+
+RES = 0.05
+
+
+def test_fill_specks_and_frontier_mask():
+    cells = np.full((9, 9), W, np.uint8)
+    cells[4, 4] = G  # a speck
+    cells[:, 7:] = G  # real unknown space
+    filled = fill_specks(cells)
+    assert filled[4, 4] == W and (filled[:, 7:] == G).all()
+    f = frontier_mask(filled)
+    assert f[:, 6].all() and not f[:, :6].any()
+
+
+def open_room_view(robot_xy=(0.0, 0.0), size=120, known_half_m=2.0) -> MapView:
+    """A map with a known free square of +-known_half_m around the map origin, walls
+    around it, unknown outside."""
+    cells = np.full((size, size), G, np.uint8)
+    c = size // 2
+    k = int(known_half_m / RES)
+    cells[c - k - 1 : c + k + 1, c - k - 1 : c + k + 1] = B
+    cells[c - k : c + k, c - k : c + k] = W
+    return MapView(cells, robot_xy[0], robot_xy[1], 0.0, RES)
+
+
+def test_reachability_targets_and_nearest_target():
+    view = open_room_view(known_half_m=2.0)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, 0.32)
+    assert reach.is_target(0.5, 0.5)
+    assert not reach.is_target(1.9, 0.0)  # too close to the wall for the body
+    assert not reach.is_target(3.0, 0.0)  # unknown
+    t = reach.nearest_target(1.95, 0.0, within_m=0.6)
+    assert t is not None and reach.is_target(*t)
+    assert 1.5 <= t[0] <= 1.65 and abs(t[1]) < 0.06  # the nearest cell with room: 2.0 - 0.37
+    assert reach.nearest_target(3.5, 0.0, within_m=0.5) is None
+    geo = reach.geodesic_m()
+    ly, lx = reach.to_local(1.0, 0.0)
+    assert geo[ly, lx] == pytest.approx(1.0, abs=0.06)

@@ -1,0 +1,71 @@
+import math
+
+import pytest
+
+from reflex_gym.geometry import Pose2D
+from reflex_gym.motion.robot_system import RobotSystem
+from reflex_gym.robot import RobotParameters
+from reflex_gym.sim.backend import SimBackend
+from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
+from reflex_gym.world.load import load_world
+
+
+def test_robot_system_lookaround_and_move_in_full_and_fast_fidelity():
+    world = load_world("thesis-room")
+    for fidelity in ("full", "fast"):
+        rs = RobotSystem(
+            SimBackend(
+                world,
+                physics_dt_s=0.04 if fidelity == "full" else 0.1,
+                seed=0,
+                noise=S300NoiseModel(),
+            ),
+            fidelity=fidelity,
+        )
+        r = rs.initial_lookaround()
+        assert r.reached and r.collisions == 0
+        pose = rs.robot_pose_map()
+        # forward 1 m and a clockwise quarter turn
+        assert pose.heading_rad == pytest.approx(-math.pi / 2, abs=math.radians(5))
+        assert 1.6 < r.path_length_m < 2.6
+        assert r.duration_s == pytest.approx(rs.time_s)
+        target = (3.0, -1.0)
+        m = rs.move_to(target)
+        assert m.reached, m.reason
+        end = rs.backend.odometry.pose
+        assert math.hypot(end.x_m - 3.0, end.y_m + 1.0) < 0.2  # world frame = map frame here
+        assert m.collisions == 0 and m.duration_s > 2 * rs.stop_s
+        if fidelity == "full":
+            assert rs.localization_status in ("ok", "degraded")
+            truth = rs.odometry_sensor_pose_map()
+            est = rs.sensor_pose_map()
+            assert math.hypot(truth.x_m - est.x_m, truth.y_m - est.y_m) < 0.03
+
+
+def test_bad_targets_end_the_move_without_moving():
+    rs = RobotSystem(
+        SimBackend(load_world("thesis-room"), physics_dt_s=0.1, seed=0), fidelity="fast"
+    )
+    before = rs.backend.odometry.pose
+    for target, why in (
+        ((100.0, 0.0), "outside the map"),
+        ((-0.98, 0.0), "not in known free space"),
+    ):
+        r = rs.move_to(target)
+        assert not r.reached and why in r.reason and r.path_length_m == 0.0
+    assert rs.backend.odometry.pose == before
+
+
+def test_sensor_mount_offset_is_honoured():
+    params = RobotParameters(sensor_mount=Pose2D(0.15, 0.0, 0.0))
+    world = load_world("thesis-room")
+    rs = RobotSystem(SimBackend(world, params, seed=0), fidelity="full")
+    assert rs.odometry_sensor_pose_map() == Pose2D(
+        0.0, 0.0, 0.0
+    )  # the map frame is the first sensor pose
+    robot = rs.backend.odometry.pose
+    assert (robot.x_m, robot.y_m) == pytest.approx(
+        (world.start_pose.x_m - 0.15, world.start_pose.y_m)
+    )
+    sensor = SimulatedS300(world)
+    assert sensor.sensor_pose(world.start_pose) == world.start_pose
