@@ -162,10 +162,10 @@ class PolicyInterface:
             clusters = [
                 c
                 for c in NearestFrontierAgent(self.map_resolution_m, params).frontiers(reach)
-                if c["goal_xy"] is not None
-                and math.isfinite(c["distance_m"])
+                if c.goal_xy is not None
+                and math.isfinite(c.distance_m)
                 and not any(
-                    math.hypot(c["goal_xy"][0] - b[0], c["goal_xy"][1] - b[1]) <= BLACKLIST_RADIUS_M
+                    math.hypot(c.goal_xy[0] - b[0], c.goal_xy[1] - b[1]) <= BLACKLIST_RADIUS_M
                     for b in avoid or ()
                 )
             ]
@@ -174,11 +174,11 @@ class PolicyInterface:
                 # ground distance from the robot, so action 0 is the nearest frontier by path
                 geodesic = self.snap == "frontier-geodesic"
                 d = [
-                    math.hypot(c["goal_xy"][0] - wanted[0], c["goal_xy"][1] - wanted[1])
-                    + (c["distance_m"] if geodesic else 0.0)
+                    math.hypot(c.goal_xy[0] - wanted[0], c.goal_xy[1] - wanted[1])
+                    + (c.distance_m if geodesic else 0.0)
                     for c in clusters
                 ]
-                return clusters[int(np.argmin(d))]["goal_xy"], wanted, "snapped to a frontier goal"
+                return clusters[int(np.argmin(d))].goal_xy, wanted, "snapped to a frontier goal"
         t = reach.nearest_target(*wanted, within_m=math.inf)
         if t is None:
             return (x, y), wanted, "nowhere reachable: stay"

@@ -31,9 +31,10 @@ per step (defaults 1.0 per m^2, 0.1 per m, 5.0 per collision); the terms are in
 
 ## Episode end
 * Terminated: the occupied map check (thesis 3.5.2.5) says the map is closed, or no
-  unsearched area is reachable (no frontier cell within 1 m of the free space the robot can
-  reach). ``info["termination"]`` says which. ``stop_on=("no_frontier",)`` explores on
-  after the thesis's check closes (the check passes with up to 15 % of the outline open,
+  unsearched area is reachable: no frontier cluster has a goal the robot can reach
+  (:mod:`reflex_gym.mapping.frontiers`, the definition every agent uses).
+  ``info["termination"]`` says which. ``stop_on=("no_frontier",)`` explores on after the
+  thesis's check closes (the check passes with up to 15 % of the outline open,
   e.g. a door to an unseen room); ``info["occupied_check"]`` still reports it.
 * Truncated: the step limit (``max_episode_steps``, 60 for the registered ids).
 
@@ -79,6 +80,7 @@ from gymnasium import spaces
 from reflex_gym.backend import Backend
 from reflex_gym.mapping.frontiers import reachable_frontier_exists
 from reflex_gym.mapping.occupancy import FREE
+from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.mapping.termination import occupied_map_check
 from reflex_gym.motion.robot_system import RobotSystem
 from reflex_gym.robot import RobotParameters
@@ -334,10 +336,13 @@ class ExploreEnv(gym.Env):
                 "searched_m2": self._searched_m2(),
                 "check": occupied_map_check(grid, self._environment_area()),
                 "frontier_reachable": reachable_frontier_exists(
-                    grid,
-                    self.system.clearance(),
-                    (r.x_m, r.y_m),
-                    self.params.width_m / 2,
+                    Reachability(
+                        grid.cells,
+                        grid.frame,
+                        (r.x_m, r.y_m),
+                        self.params.radius_m,
+                        fill_specks=True,
+                    )
                 ),
                 "coverage": self.coverage_report(),
             }

@@ -13,7 +13,12 @@ Nothing here knows the world's ground truth (:mod:`reflex_gym.world.coverage` co
 """
 
 from reflex_gym.mapping.clearance import clearance_map, fill_specks
-from reflex_gym.mapping.frontiers import frontier_mask, reachable_frontier_exists
+from reflex_gym.mapping.frontiers import (
+    FrontierCluster,
+    frontier_clusters,
+    frontier_mask,
+    reachable_frontier_exists,
+)
 from reflex_gym.mapping.map_files import (
     MapFormatError,
     load_map_server,
@@ -29,12 +34,14 @@ __all__ = [
     "FREE",
     "OCCUPIED",
     "UNKNOWN",
+    "FrontierCluster",
     "MapFormatError",
     "OccupancyGrid",
     "OccupiedMapCheck",
     "Reachability",
     "clearance_map",
     "fill_specks",
+    "frontier_clusters",
     "frontier_mask",
     "known_window",
     "load_map_server",

@@ -1,42 +1,52 @@
-"""Frontiers: where searched space meets unsearched space.
+"""Frontiers: where searched space meets unsearched space. One definition, used by the env's
+"nothing reachable left" ending and by every agent.
 
-Two questions, answered here for everyone:
-
-* :func:`frontier_mask`: the frontier cells of a map as the agents cluster them (free cells
-  with an unknown 4-neighbour);
-* :func:`reachable_frontier_exists`: is any unsearched area left that the robot can reach
-  (the env's "nothing reachable left" ending): a frontier cluster of at least
-  ``min_cluster_m`` within ``within_m`` of the free space the robot's half width fits
-  through, with unseen specks inside free space and the insides of obstacles not counted.
+* **Frontier cell**: a known-free cell with an unknown 4-neighbour. Unseen specks inside free
+  space (diverging beams leave them far from the scanner) are filled first, and the inside of
+  an obstacle (an enclosed unknown region whose border is at least half black, which nobody
+  can see) does not count as unknown.
+* **Cluster**: 8-connected frontier cells; clusters shorter than ``min_cluster_m`` (cells x
+  resolution: a corner's shadow, a gap between wall pixels) are ignored.
+* **Goal** of a cluster: where the robot goes to look at it. The frontier cell nearest the
+  cluster's centroid, moved to the nearest cell the robot can reach and stand on
+  (:class:`~reflex_gym.mapping.reachability.Reachability`) within ``approach_m``; when there
+  is none near that cell, the reachable cell nearest any of the cluster's cells within
+  ``approach_m``. A cluster without a goal cannot be searched from where the robot can go.
+* **Nothing reachable left**: no cluster has a goal (:func:`reachable_frontier_exists`).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from reflex_gym.mapping.clearance import fill_specks
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
+from reflex_gym.mapping.reachability import Reachability
 
-__all__ = ["frontier_mask", "reachable_frontier_exists", "without_obstacle_interiors"]
+__all__ = [
+    "DEFAULT_APPROACH_M",
+    "DEFAULT_MIN_CLUSTER_M",
+    "FrontierCluster",
+    "frontier_clusters",
+    "frontier_mask",
+    "reachable_frontier_exists",
+    "without_obstacle_interiors",
+]
 
-
-def frontier_mask(cells: np.ndarray) -> np.ndarray:
-    """Free cells with an unknown 4-neighbour (cells outside the array count as known)."""
-    unknown = cells == UNKNOWN
-    near = np.zeros_like(unknown)
-    near[1:, :] |= unknown[:-1, :]
-    near[:-1, :] |= unknown[1:, :]
-    near[:, 1:] |= unknown[:, :-1]
-    near[:, :-1] |= unknown[:, 1:]
-    return (cells == FREE) & near
+#: clusters shorter than this are ignored (explore_lite's ``min_frontier_size``), metres
+DEFAULT_MIN_CLUSTER_M = 0.5
+#: how far from its frontier a cluster's goal may lie, metres
+DEFAULT_APPROACH_M = 1.0
 
 
 def without_obstacle_interiors(unknown: np.ndarray, occupied: np.ndarray) -> np.ndarray:
     """``unknown`` without the enclosed unknown regions whose border is at least half black:
     the inside of an obstacle, which no one can see, and whose faces grazing beams leave
-    with holes."""
+    with holes. Regions reaching the array's edge lead outside and are kept."""
     n, labels = cv2.connectedComponents(unknown.astype(np.uint8), connectivity=8)
     if n <= 1:
         return unknown
@@ -52,54 +62,94 @@ def without_obstacle_interiors(unknown: np.ndarray, occupied: np.ndarray) -> np.
     return unknown & ~interior[labels]
 
 
-def reachable_frontier_exists(
-    grid: OccupancyGrid,
-    clearance_m: np.ndarray,
-    robot_xy: tuple[float, float],
-    robot_half_width_m: float,
+def frontier_mask(cells: np.ndarray, specks_filled: bool = False) -> np.ndarray:
+    """(H, W) bool: the frontier cells of a map in the three values (module docstring).
+    ``specks_filled``: the map's specks are filled already. Cells outside the array count as
+    known."""
+    filled = cells if specks_filled else fill_specks(cells)
+    unknown = without_obstacle_interiors(filled == UNKNOWN, filled == OCCUPIED)
+    near = np.zeros_like(unknown)
+    near[1:, :] |= unknown[:-1, :]
+    near[:-1, :] |= unknown[1:, :]
+    near[:, 1:] |= unknown[:, :-1]
+    near[:, :-1] |= unknown[:, 1:]
+    return (filled == FREE) & near
+
+
+@dataclass(frozen=True)
+class FrontierCluster:
+    """One frontier cluster (module docstring); points in the map frame, metres.
+
+    Attributes:
+        size_m: its length, cells x resolution.
+        centroid_xy: the centroid of its cells.
+        frontier_xy: its cell nearest the centroid.
+        goal_xy: where the robot looks at it from, or ``None`` when it cannot.
+        distance_m: the ground distance from the robot to the goal (``inf`` without a goal,
+            or when not computed).
+    """
+
+    size_m: float
+    centroid_xy: tuple[float, float]
+    frontier_xy: tuple[float, float]
+    goal_xy: tuple[float, float] | None
+    distance_m: float
+
+
+def frontier_clusters(
+    reach: Reachability,
     *,
-    min_cluster_m: float = 0.30,
-    within_m: float = 1.0,
+    min_cluster_m: float = DEFAULT_MIN_CLUSTER_M,
+    approach_m: float = DEFAULT_APPROACH_M,
+    ground_distance: bool = True,
+) -> list[FrontierCluster]:
+    """The frontier clusters of ``reach``'s map with their goals (module docstring).
+    ``ground_distance``: also compute each goal's ground distance from the robot (a search
+    over the whole window; skip it when only the goals matter)."""
+    res = reach.frame.resolution_m
+    mask = frontier_mask(reach.cells, specks_filled=reach.specks_filled).astype(np.uint8)
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    geo = reach.geodesic_m() if ground_distance else None
+    near_reachable = None  # distance of every cell to the nearest reachable one, metres
+    out = []
+    for k in range(1, n):
+        size_m = float(stats[k, cv2.CC_STAT_AREA]) * res
+        if size_m < min_cluster_m:
+            continue
+        ys, xs = np.nonzero(labels == k)
+        cx, cy = centroids[k]
+        j = int(np.argmin((xs - cx) ** 2 + (ys - cy) ** 2))
+        fx, fy = reach.to_map(ys[j], xs[j])
+        goal = reach.nearest_target(fx, fy, approach_m)
+        if goal is None:
+            # not near the cluster's middle: from anywhere along it
+            if near_reachable is None:
+                free_of_reach = (~reach.reachable).astype(np.uint8)
+                near_reachable = (
+                    cv2.distanceTransform(free_of_reach, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * res
+                )
+            d = near_reachable[ys, xs]
+            i = int(np.argmin(d))
+            if d[i] <= approach_m:
+                goal = reach.nearest_target(*reach.to_map(ys[i], xs[i]), approach_m)
+        dist = math.inf
+        if goal is not None and geo is not None:
+            gy, gx = reach.to_local(*goal)
+            dist = float(geo[gy, gx])
+        out.append(FrontierCluster(size_m, reach.to_map(cy, cx), (fx, fy), goal, dist))
+    return out
+
+
+def reachable_frontier_exists(
+    reach: Reachability,
+    *,
+    min_cluster_m: float = DEFAULT_MIN_CLUSTER_M,
+    approach_m: float = DEFAULT_APPROACH_M,
 ) -> bool:
-    """Is any frontier (FREE next to UNKNOWN, in 8-connected clusters of at least
-    ``min_cluster_m``, unseen specks inside free space and obstacle interiors ignored) within
-    ``within_m`` of the free space the robot can reach (clearance at least
-    ``robot_half_width_m``, connected to ``robot_xy``, map frame)? ``clearance_m`` is the
-    grid's :func:`~reflex_gym.mapping.clearance.clearance_map`. Computed on the known part of
-    the map."""
-    res = grid.resolution_m
-    rows, cols = grid.known_window(margin_cells=int(math.ceil(within_m / res)) + 2)
-    cells = grid.cells[rows, cols]
-    # unseen specks inside free space (diverging beams leave them) are not frontiers:
-    # a 3x3 closing of the free cells fills them, as for the clearance map
-    free = (
-        cv2.morphologyEx(
-            (cells == FREE).astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)
-        )
-        > 0
-    ) & (cells != OCCUPIED)
-    unknown = without_obstacle_interiors((cells == UNKNOWN) & ~free, cells == OCCUPIED)
-    near_unknown = cv2.dilate(unknown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-    frontier = free & near_unknown
-    if not frontier.any():
-        return False
-    # clusters shorter than 30 cm (a corner's shadow, a gap between wall pixels) do not count
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(
-        frontier.astype(np.uint8), connectivity=8
+    """Is any unsearched area left that the robot can search: a frontier cluster with a goal
+    (module docstring)? The env ends an episode with "no reachable unsearched area left"
+    when not."""
+    clusters = frontier_clusters(
+        reach, min_cluster_m=min_cluster_m, approach_m=approach_m, ground_distance=False
     )
-    min_cells = int(math.ceil(min_cluster_m / res))
-    big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_cells) + 1
-    frontier = np.isin(labels, big)
-    if not frontier.any():
-        return False
-    ok = (clearance_m[rows, cols] >= robot_half_width_m).astype(np.uint8)
-    iy, ix = grid.cell_of(*robot_xy)
-    iy, ix = iy - rows.start, ix - cols.start
-    if not (0 <= iy < ok.shape[0] and 0 <= ix < ok.shape[1]):
-        return False
-    ok[iy, ix] = 1
-    _, labels = cv2.connectedComponents(ok, connectivity=8)
-    reach = labels == labels[iy, ix]
-    # distance from every cell to the reachable set, in metres
-    dist = cv2.distanceTransform((~reach).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    return bool((frontier & (dist * res <= within_m)).any())
+    return any(c.goal_xy is not None for c in clusters)

@@ -61,6 +61,8 @@ class Reachability:
         self.rows, self.cols = known_window(cells, margin_cells=3)
         crop = cells[self.rows, self.cols]
         self.cells = _fill_specks(crop) if fill_specks else crop
+        #: the window's unseen specks are filled (:attr:`cells`)
+        self.specks_filled = fill_specks
         res = frame.resolution_m
         # the 5 x 5 chamfer distance (5x faster than the exact one the env uses; within
         # 2 %), with 2 % more margin so every cell it calls traversable is traversable there;

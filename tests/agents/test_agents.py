@@ -67,7 +67,7 @@ def test_frontier_agent_goals_are_reachable_and_small_frontiers_ignored():
     agent = NearestFrontierAgent()
     reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params.radius_m)
     clusters = agent.frontiers(reach)
-    assert len(clusters) == 1 and clusters[0]["size_m"] >= 0.5
+    assert len(clusters) == 1 and clusters[0].size_m >= 0.5
     a, _ = agent.predict(
         {"map": cells[None], "pose": np.zeros(3, np.float32)}, episode_start=[True]
     )

@@ -1,6 +1,15 @@
 import numpy as np
+import pytest
 
-from reflex_gym.mapping.frontiers import without_obstacle_interiors
+from reflex_gym.agents import NearestFrontierAgent
+from reflex_gym.geometry import GridFrame
+from reflex_gym.mapping.frontiers import (
+    frontier_clusters,
+    reachable_frontier_exists,
+    without_obstacle_interiors,
+)
+from reflex_gym.mapping.reachability import Reachability
+from reflex_gym.robot import RobotParameters
 
 
 def test_obstacle_interiors_are_not_frontiers():
@@ -17,3 +26,74 @@ def test_obstacle_interiors_are_not_frontiers():
     cells[20:23, 4:7] = 128
     kept = without_obstacle_interiors(cells == 128, cells == 0)
     assert kept[20:23, 4:7].all()
+
+
+RES = 0.05
+W, G, B = 255, 128, 0
+RADIUS_M = RobotParameters().radius_m
+
+
+def room_with_opening(opening_m: float, beyond: str = "unknown") -> tuple[np.ndarray, GridFrame]:
+    """A known free 4 x 4 m room around the map origin, walled, with an opening of
+    ``opening_m`` in its east wall; unknown space beyond."""
+    n = 140
+    cells = np.full((n, n), G, np.uint8)
+    c, k = n // 2, 40  # the room spans cells c-k .. c+k-1 (+-2 m)
+    cells[c - k - 1 : c + k + 1, c - k - 1 : c + k + 1] = B
+    cells[c - k : c + k, c - k : c + k] = W
+    half = int(round(opening_m / RES / 2))
+    cells[c - half : c + half, c + k] = W  # the opening, one wall cell thick
+    return cells, GridFrame.centred(n, n, RES)
+
+
+def clusters(cells, frame, robot_xy=(0.0, 0.0)):
+    reach = Reachability(cells, frame, robot_xy, RADIUS_M, fill_specks=True)
+    return reach, frontier_clusters(reach)
+
+
+def test_a_wide_opening_is_a_frontier_with_a_reachable_goal():
+    cells, frame = room_with_opening(1.2)
+    reach, found = clusters(cells, frame)
+    assert len(found) == 1
+    (c,) = found
+    assert c.size_m == pytest.approx(1.2, abs=0.1)  # the opening's cells
+    assert c.frontier_xy[0] == pytest.approx(2.0, abs=0.06)  # in the east wall
+    assert c.goal_xy is not None and reach.is_target(*c.goal_xy)
+    assert np.hypot(c.goal_xy[0] - c.frontier_xy[0], c.goal_xy[1] - c.frontier_xy[1]) <= 1.0
+    assert 1.0 < c.distance_m < 2.5  # along the ground from the origin
+    assert reachable_frontier_exists(reach)
+
+
+def test_a_frontier_too_small_or_with_no_goal_leaves_nothing_reachable():
+    cells, frame = room_with_opening(0.3)  # a crack: shorter than the 0.5 m clusters
+    reach, found = clusters(cells, frame)
+    assert found == [] and not reachable_frontier_exists(reach)
+    # an opening seen across a gap the robot cannot pass: its goal is out of reach
+    cells, frame = room_with_opening(1.2)
+    c = cells.shape[0] // 2
+    cells[c - 40 : c + 40, c + 10] = B  # a wall across the room ...
+    cells[c - 5 : c + 5, c + 10] = W  # ... with a 0.5 m gap: the robot (0.64 m) does not fit
+    reach, found = clusters(cells, frame)
+    assert found and all(f.goal_xy is None for f in found)
+    assert not reachable_frontier_exists(reach)
+
+
+def test_a_long_frontier_gets_a_goal_from_its_end_when_its_middle_is_out_of_reach():
+    cells, frame = room_with_opening(0.0)
+    c = cells.shape[0] // 2
+    cells[c - 40 : c + 40, c + 40] = W  # the whole east wall open: a 4 m frontier
+    cells[c - 40 : c + 15, c + 10 : c + 40] = B  # furniture fills the east part but the north
+    reach, found = clusters(cells, frame)
+    (long,) = [f for f in found if f.size_m > 0.7]
+    assert long.goal_xy is not None and reach.is_target(*long.goal_xy)
+    assert long.goal_xy[1] > 0.75  # north of the furniture, by the open end
+
+
+def test_the_env_and_the_frontier_agent_agree_on_what_is_left():
+    for opening_m, expect in ((1.2, True), (0.3, False)):
+        cells, frame = room_with_opening(opening_m)
+        reach, _ = clusters(cells, frame)
+        agent = NearestFrontierAgent()
+        agent.predict({"map": cells[None], "pose": np.zeros(3, np.float32)})
+        stays = agent.last_explanations[0]["how"] == "no reachable frontier: stay"
+        assert reachable_frontier_exists(reach) is expect and stays is (not expect)
