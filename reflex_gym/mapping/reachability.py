@@ -86,7 +86,9 @@ class Reachability:
             ok[ry, rx] = True
         self.passable = ok
         if self._robot_inside:
-            _, labels = cv2.connectedComponents(ok.astype(np.uint8), connectivity=8)
+            # 4-connected: the ground-distance search moves diagonally only where both cells
+            # beside the step are passable, which connects exactly the 4-connected components
+            _, labels = cv2.connectedComponents(ok.astype(np.uint8), connectivity=4)
             self.reachable = (labels == labels[ry, rx]) & self.traversable
         else:
             self.reachable = np.zeros_like(ok)

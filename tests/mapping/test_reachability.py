@@ -49,3 +49,17 @@ def test_reachability_targets_and_nearest_target():
     geo = reach.geodesic_m()
     ly, lx = reach.to_local(1.0, 0.0)
     assert geo[ly, lx] == pytest.approx(1.0, abs=0.06)
+
+
+def test_reachable_cells_are_exactly_those_with_a_finite_ground_distance():
+    """The robot does not squeeze between two cells touching at a corner: the reachable set
+    and the ground-distance search agree (a cluster's goal is never at infinite distance)."""
+    cells = np.full((20, 20), B, np.uint8)
+    cells[:10, :10] = W  # where the robot stands ...
+    cells[10:, 10:] = W  # ... and a room touching it at one corner only
+    view = MapView(cells, -0.25, -0.25, 0.0, RES)  # the map frame at the grid's centre
+    reach = Reachability(cells, view.frame, view.robot_xy, 0.0, margin_m=0.0)
+    assert reach.traversable[15, 15] and reach.traversable[2, 2]
+    finite = np.isfinite(reach.geodesic_m()) & reach.traversable
+    assert np.array_equal(reach.reachable, finite)
+    assert not reach.reachable[15, 15] and reach.reachable[2, 2]
