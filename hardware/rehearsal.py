@@ -80,6 +80,9 @@ class RehearsalRig:
         self.base_port = self.arduino.pty
         self.sim_base = SimulatedBase(world, self.params, physics_dt_s=0.01)
         self.sensor = SimulatedS300(world, mount=self.params.sensor_mount, seed=seed)
+        # the first scan compiles the ray caster (seconds on a fresh installation): before the
+        # clock starts, not while the host waits for its first telegram
+        self.sensor.scan_at(self.sim_base.pose)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._pty, self.lidar_port = open_pty()

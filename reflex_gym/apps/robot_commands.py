@@ -14,7 +14,9 @@ import argparse
 import time
 from pathlib import Path
 
-from reflex_gym.agents import make_agent
+import numpy as np
+
+from reflex_gym.agents import MapAgent, make_agent
 from reflex_gym.apps.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.hardware.backend import HardwareBackend
@@ -27,10 +29,27 @@ from reflex_gym.world.raster import environment_area_m2
 __all__ = ["add_parsers"]
 
 
+def warm_up(agent: MapAgent) -> float:
+    """Run what the robot's loop runs once, in simulation, before any port is opened: numba
+    compiles its kernels on first use (seconds on a fresh installation, then cached), and a
+    compile in the middle of a drive would stall the host while the motors run. A full
+    fidelity look-around and one decision and move in ``thesis-room``; returns the seconds
+    it took."""
+    t0 = time.perf_counter()
+    env = ExploreEnv("thesis-room", fidelity="full", stop_s=0.2)
+    obs, _ = env.reset(seed=0)
+    action, _ = agent.predict(obs, None, np.array([True]), True)
+    env.step(action)
+    env.close()
+    agent.reset()
+    return time.perf_counter() - t0
+
+
 def _deploy(
     lidar: str, base_url: str, area_m2: float, args: argparse.Namespace, stop_s: float
 ) -> int:
-
+    agent = make_agent(args.agent, seed=0)
+    print(f"warming up (the first run compiles): {warm_up(agent):.1f} s", flush=True)
     backend = HardwareBackend.open(lidar, base_url, protective_distance_m=args.protective_distance)
     lidar_dev = backend.lidar
     try:
@@ -41,7 +60,6 @@ def _deploy(
             environment_area_m2=area_m2,
             stop_s=stop_s,
         )
-        agent = make_agent(args.agent, seed=0)
         out = Path(args.out)
         print(
             f"deploying the {args.agent} agent: lidar {lidar}, base {base_url}; writing to {out}/"
