@@ -15,9 +15,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from reflex_gym.geometry import Pose2D
+from reflex_gym.geometry import GridFrame, Pose2D
 from reflex_gym.scan import S300_ANGLES_RAD, Scan
 from reflex_gym.world.model import World
+from reflex_gym.world.raster import GroundTruthRaster
 
 __all__ = [
     "Canvas",
@@ -257,22 +258,19 @@ def write_video(frames_rgb: list[np.ndarray], path: str | Path, fps: float = 2.0
 
 
 def truth_in_map_cells(
-    raster,
+    raster: GroundTruthRaster,
     map_in_world: Pose2D,
-    resolution_m: float,
-    origin_xy_m: tuple[float, float],
+    map_frame: GridFrame,
     rows: slice,
     cols: slice,
 ) -> np.ndarray:
-    """The ground truth sampled at the centres of map cells ``[rows, cols]`` (map frame with
-    the given geometry), in the map's three values: 0 occupied, 255 reachable free, 128
-    elsewhere (outside the explorable area)."""
+    """The ground truth sampled at the centres of map cells ``[rows, cols]`` (the map's cells
+    lie at ``map_frame`` in the map frame, which lies at ``map_in_world``), in the map's three
+    values: 0 occupied, 255 reachable free, 128 elsewhere (outside the explorable area)."""
     iy, ix = np.mgrid[rows, cols]
-    mx = origin_xy_m[0] + (ix.ravel() + 0.5) * resolution_m
-    my = origin_xy_m[1] + (iy.ravel() + 0.5) * resolution_m
+    mx, my = map_frame.centre_of(iy.ravel(), ix.ravel())
     wxy = map_in_world.transform_points(np.column_stack([mx, my]))
-    ty = np.floor((wxy[:, 1] - raster.origin_y_m) / raster.resolution_m).astype(np.int64)
-    tx = np.floor((wxy[:, 0] - raster.origin_x_m) / raster.resolution_m).astype(np.int64)
+    ty, tx = raster.frame.cells_of(wxy)
     h, w = raster.shape
     inside = (tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)
     out = np.full(len(mx), 128, np.uint8)

@@ -109,8 +109,7 @@ def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray]) -> lis
         truth = truth_in_map_cells(
             env.ground_truth,
             env.system.map_in_world,
-            grid.resolution_m,
-            (grid.origin_x_m, grid.origin_y_m),
+            grid.frame,
             rows,
             cols,
         )

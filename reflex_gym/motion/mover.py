@@ -174,12 +174,7 @@ class Mover:
         """Smallest clearance at the body's outline at ``pose`` (map frame), metres."""
         pts = pose.transform_points(body_outline(self.params))
         clr = self.sensing.clearance()
-        ix = np.floor(
-            (pts[:, 0] - self.sensing.grid.origin_x_m) / self.sensing.grid.resolution_m
-        ).astype(int)
-        iy = np.floor(
-            (pts[:, 1] - self.sensing.grid.origin_y_m) / self.sensing.grid.resolution_m
-        ).astype(int)
+        iy, ix = self.sensing.grid.frame.cells_of(pts)
         ok = (ix >= 0) & (ix < clr.shape[1]) & (iy >= 0) & (iy < clr.shape[0])
         return float(clr[iy[ok], ix[ok]].min()) if ok.all() else 0.0
 

@@ -192,8 +192,7 @@ def _candidates(
     if len(pts) == 0:
         return pts
     # inside the explored free region and clear of every surface
-    iy = np.floor((pts[:, 1] - raster.origin_y_m) / raster.resolution_m).astype(int)
-    ix = np.floor((pts[:, 0] - raster.origin_x_m) / raster.resolution_m).astype(int)
+    iy, ix = raster.frame.cells_of(pts)
     h, w = raster.shape
     ok = (iy >= 0) & (iy < h) & (ix >= 0) & (ix < w)
     ok[ok] = raster.free_connected[iy[ok], ix[ok]]
