@@ -261,9 +261,7 @@ class ColourSequenceAgent(MapAgent):
             lx, ly = memory["last_pose"]
             if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
                 memory["blacklist"].append(last)  # the target did not move the robot
-        reach = Reachability(
-            view.cells, view.frame, view.robot_xy, self.params.radius_m, fill_specks=True
-        )
+        reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
         rows, cols = reach.rows, reach.cols
         pts = unsearched_points(seal_walls(reach.cells), self.sequences, self.min_white_run_px)
         explanation: dict[str, Any] = {"unsearched_points": len(pts)}

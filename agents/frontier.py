@@ -85,9 +85,7 @@ class NearestFrontierAgent(MapAgent):
             lx, ly = memory["last_pose"]
             if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
                 memory["blacklist"].append(memory["last_goal"])
-        reach = Reachability(
-            view.cells, view.frame, view.robot_xy, self.params.radius_m, fill_specks=True
-        )
+        reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
         best, best_cost = None, math.inf
         clusters = self.frontiers(reach)
         for c in clusters:

@@ -155,9 +155,7 @@ class PolicyInterface:
         if self.snap == "none":
             return wanted, wanted, "as named"
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
-        reach = Reachability(
-            view.cells, view.frame, view.robot_xy, params.radius_m, fill_specks=True
-        )
+        reach = Reachability(view.cells, view.frame, view.robot_xy, params, fill_specks=True)
         if self.snap in ("frontier", "frontier-geodesic"):
             clusters = [
                 c

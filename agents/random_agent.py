@@ -50,7 +50,7 @@ class RandomAgent(MapAgent):
                 "target_xy": tuple(float(v) for v in a * view.half_extent_m),
                 "how": "uniform",
             }
-        reach = Reachability(view.cells, view.frame, view.robot_xy, self.params.radius_m)
+        reach = Reachability(view.cells, view.frame, view.robot_xy, self.params)
         ys, xs = np.nonzero(reach.reachable)
         if len(ys) == 0:
             here = (view.x_m, view.y_m)

@@ -20,7 +20,7 @@ import numpy as np
 
 from reflex_gym.geometry import Pose2D
 
-__all__ = ["RobotParameters", "body_displacement", "body_outline"]
+__all__ = ["RobotParameters", "SpaceNeeds", "body_displacement", "body_outline"]
 
 
 @dataclass(frozen=True)
@@ -132,3 +132,57 @@ def body_outline(params: RobotParameters) -> np.ndarray:
     pts = [(x, -hw) for x in xs] + [(x, hw) for x in xs]
     pts += [(-hl, y) for y in ys[1:-1]] + [(hl, y) for y in ys[1:-1]]
     return np.array(pts)
+
+
+#: a turn ends within this of the wanted heading (the mover's tolerance), radians
+HEADING_TOLERANCE_RAD = math.radians(2.0)
+#: extra room kept from anything the robot may not touch, metres
+SAFETY_MARGIN_M = 0.05
+
+
+@dataclass(frozen=True)
+class SpaceNeeds:
+    """How much room the robot's rectangle needs, as clearances (distances from the robot
+    centre to the nearest occupied or unknown cell), metres. One model for the mover's
+    checks, the path planner and every agent's idea of where the robot can go.
+
+    * **Driving straight** the body sweeps a strip as wide as the robot along the way it
+      drives: the centre needs ``drive_m`` (half the width plus the margin) from everything,
+      plus the lateral drift a straight drive accumulates after ``s`` metres,
+      ``drift_per_m * s + drift_per_m2 * s**2`` (the heading tolerance of a turn, and the
+      curvature the homing residual leaves on the rear steering). At the end of a drive the
+      body reaches ``front_m`` (half its length) beyond its centre.
+    * **Turning** (a K-turn at a stop) needs the circumscribed circle free: ``turn_m`` (half
+      the diagonal plus the margin). The robot stops and turns only where it has that.
+
+    A door the robot can drive through straight is ``2 * drive_m`` wide (0.50 m for the
+    0.40 m wide body): much less than the ``2 * turn_m`` (0.74 m) of the circle model.
+    """
+
+    drive_m: float
+    turn_m: float
+    front_m: float
+    drift_per_m: float
+    drift_per_m2: float
+
+    @classmethod
+    def of(
+        cls,
+        params: RobotParameters,
+        margin_m: float = SAFETY_MARGIN_M,
+        heading_tolerance_rad: float = HEADING_TOLERANCE_RAD,
+    ) -> SpaceNeeds:
+        """The needs of ``params``' body with ``margin_m`` kept."""
+        if not (math.isfinite(margin_m) and margin_m >= 0):
+            raise ValueError(f"margin_m must be finite and >= 0, got {margin_m!r}")
+        return cls(
+            drive_m=params.width_m / 2 + margin_m,
+            turn_m=params.radius_m + margin_m,
+            front_m=params.length_m / 2,
+            drift_per_m=math.tan(heading_tolerance_rad),
+            drift_per_m2=math.tan(params.home_tolerance_rad / 2) / params.wheelbase_m / 2,
+        )
+
+    def drive_need_m(self, s_m: float) -> float:
+        """The clearance the centre needs ``s_m`` metres into a straight drive."""
+        return self.drive_m + self.drift_per_m * s_m + self.drift_per_m2 * s_m * s_m

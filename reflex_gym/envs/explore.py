@@ -340,7 +340,7 @@ class ExploreEnv(gym.Env):
                         grid.cells,
                         grid.frame,
                         (r.x_m, r.y_m),
-                        self.params.radius_m,
+                        self.params,
                         fill_specks=True,
                     )
                 ),

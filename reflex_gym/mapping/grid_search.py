@@ -13,7 +13,15 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["grid_search", "ground_distance_cells", "segment_is_clear"]
+from reflex_gym.robot import SpaceNeeds
+
+__all__ = [
+    "grid_search",
+    "ground_distance_cells",
+    "segment_is_clear",
+    "strip_is_clear",
+    "weighted_search",
+]
 
 
 @numba.njit(cache=True)
@@ -44,12 +52,108 @@ def segment_is_clear(ok: np.ndarray, a_cell: tuple[int, int], b_cell: tuple[int,
     return bool(_segment_clear(ok, a_cell[1], a_cell[0], b_cell[1], b_cell[0]))
 
 
+@numba.njit(cache=True, nogil=True)
+def strip_clear(
+    clearance: np.ndarray,
+    x0: int,
+    y0: int,
+    x1: int,
+    y1: int,
+    ext_cells: float,
+    need0: float,
+    k1: float,
+    k2: float,
+    res: float,
+    start_free_cells: float = 0.0,
+) -> bool:
+    """Every cell on the line from (x0, y0) to (x1, y1), extended ``ext_cells`` beyond the
+    end, has ``clearance`` (metres) of at least ``need0 + k1 * s + k2 * s**2``, ``s`` the
+    distance from the start in metres (capped at the line's length beyond its end); cells
+    within ``start_free_cells`` of the start need only be passable (clearance > 0)."""
+    h, w = clearance.shape
+    length = math.hypot(x1 - x0, y1 - y0)
+    ex, ey = x1, y1
+    if ext_cells > 0.0 and length > 0.0:
+        ex = int(round(x1 + (x1 - x0) / length * ext_cells))
+        ey = int(round(y1 + (y1 - y0) / length * ext_cells))
+    dx = abs(ex - x0)
+    dy = abs(ey - y0)
+    sx = 1 if ex >= x0 else -1
+    sy = 1 if ey >= y0 else -1
+    err = dx - dy
+    x, y = x0, y0
+    cap = length * res
+    while True:
+        if not (0 <= x < w and 0 <= y < h):
+            return False
+        r = math.hypot(x - x0, y - y0)
+        s = min(r * res, cap)
+        if r <= start_free_cells:
+            if not clearance[y, x] > 0.0:
+                return False
+        elif clearance[y, x] < need0 + k1 * s + k2 * s * s:
+            return False
+        if x == ex and y == ey:
+            return True
+        e2 = 2 * err
+        if e2 > -dy:
+            err -= dy
+            x += sx
+        if e2 < dx:
+            err += dx
+            y += sy
+
+
+def strip_is_clear(
+    clearance: np.ndarray,
+    a_cell: tuple[int, int],
+    b_cell: tuple[int, int],
+    needs: SpaceNeeds,
+    resolution_m: float,
+    *,
+    front: bool = True,
+    start_free_m: float = 0.0,
+) -> bool:
+    """Can the robot drive straight from cell ``a`` to cell ``b`` (``(iy, ix)``)? Every cell
+    on the way keeps the strip the body sweeps (:class:`~reflex_gym.robot.SpaceNeeds`:
+    half the width, the margin and the drift so far) clear in ``clearance`` (metres);
+    ``front``: also the cells the body's front reaches beyond ``b``; ``start_free_m``: cells
+    that close to ``a`` need only be passable (the robot stands there already)."""
+    ext = needs.front_m / resolution_m if front else 0.0
+    return bool(
+        strip_clear(
+            clearance,
+            a_cell[1],
+            a_cell[0],
+            b_cell[1],
+            b_cell[0],
+            ext,
+            needs.drive_m,
+            needs.drift_per_m,
+            needs.drift_per_m2,
+            resolution_m,
+            start_free_m / resolution_m,
+        )
+    )
+
+
 @numba.njit(cache=True)
 def grid_search(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int):
     """8-connected search over ``ok`` from (sy, sx), no corner cutting, steps 1 and sqrt 2:
     A* towards (gy, gx), or with ``gy < 0`` Dijkstra to every cell. Returns the flat arrays
     ``(g, parent)`` (cost in cells, ``inf`` where not reached) and whether the goal was."""
+    return weighted_search(ok, _UNIFORM, sy, sx, gy, gx)
+
+
+_UNIFORM = np.ones((1, 1), dtype=np.float32)
+
+
+@numba.njit(cache=True)
+def weighted_search(ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int, gx: int):
+    """:func:`grid_search` where a step into a cell costs its length times ``cost[cell]``
+    (>= 1, so the Euclidean heuristic stays admissible); a (1, 1) ``cost`` is uniform."""
     h, w = ok.shape
+    uniform = cost.shape[0] == 1 and cost.shape[1] == 1
     has_goal = gy >= 0
     g = np.full(h * w, np.inf)
     parent = np.full(h * w, -1, dtype=np.int64)
@@ -104,7 +208,7 @@ def grid_search(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int):
             if dys[m] != 0 and dxs[m] != 0 and not (ok[y, nx] and ok[ny, x]):
                 continue
             ni = ny * w + nx
-            nc = g[cur] + steps[m]
+            nc = g[cur] + (steps[m] if uniform else steps[m] * cost[ny, nx])
             if nc < g[ni]:
                 g[ni] = nc
                 parent[ni] = cur

@@ -1,10 +1,19 @@
 """Where the robot can go in one map: the questions every planner asks of it.
 
-:class:`Reachability` answers, from the map alone (the agents' observation): which cells the
-robot's centre can stand on (known free, at least its radius plus a margin from any occupied
-or unknown cell, the rule the robot system applies to targets), which of them it can reach
-from where it stands, how far they are along the ground, and which valid target lies nearest
-a wanted point. Everything is computed on the known part of the map only.
+:class:`Reachability` answers, from the map alone (the agents' observation), with the robot's
+rectangle (:class:`~reflex_gym.robot.SpaceNeeds`), not its circumscribed circle:
+
+* which cells the robot's centre can pass driving straight (:attr:`passable`: the strip the
+  body sweeps, half its width plus the margin, fits), so a door the body fits through is
+  open;
+* where it can stop and turn (:attr:`turnable`: the circumscribed circle plus the margin
+  fits): where the planners send it, so every stop leaves room for the next K-turn;
+* which of those it can reach from where it stands (:attr:`reachable`: turnable cells
+  4-connected to the robot over passable cells, the way the ground-distance search moves),
+  how far they are along the ground, and which lies nearest a wanted point.
+
+Everything is computed on the known part of the map only. The robot system applies the same
+model (:mod:`reflex_gym.motion.paths`, :mod:`reflex_gym.motion.mover`).
 """
 
 from __future__ import annotations
@@ -18,6 +27,7 @@ from reflex_gym.geometry import GridFrame
 from reflex_gym.mapping.clearance import fill_specks, passable_distance_cells, with_free_disk
 from reflex_gym.mapping.grid_search import ground_distance_cells
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, known_window
+from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 __all__ = ["Reachability"]
 
@@ -26,14 +36,14 @@ _fill_specks = fill_specks  # the constructor's argument of the same name shadow
 
 
 class Reachability:
-    """Where the robot can go in one map.
+    """Where the robot can go in one map (module docstring).
 
     Args:
         cells: (H, W) uint8 map in the three values (0 / 128 / 255), row 0 the lowest y.
         frame: where those cells lie in the map frame.
         robot_xy: the robot centre in the map frame, metres.
-        robot_radius_m: the robot's radius (half its diagonal).
-        margin_m: extra clearance a target needs (the robot system plans with 5 cm).
+        params: the robot (its width, length and circumscribed radius count).
+        margin_m: the clearance kept beyond the body (the robot system keeps 5 cm).
         fill_specks: fill unseen specks inside free space first
             (:func:`~reflex_gym.mapping.clearance.fill_specks`); the filled, cropped map is
             then :attr:`cells`, for the planners' own use.
@@ -41,9 +51,12 @@ class Reachability:
     Attributes:
         rows, cols: the known window of ``cells`` everything is computed on; "local" cells
             are indices into it.
-        traversable, passable, reachable: (h, w) bool over the window: where the centre may
-            stand; that plus the free cells under the robot; the traversable cells connected
-            to the robot.
+        needs: the clearances the robot needs (:class:`~reflex_gym.robot.SpaceNeeds`).
+        passable: (h, w) bool: cells the centre can cross driving straight, and the free
+            cells under the robot (it stands there already).
+        turnable: (h, w) bool: cells where the robot can stand and turn.
+        reachable: (h, w) bool: the turnable cells the robot can drive to from where it
+            stands: where the planners may send it.
     """
 
     def __init__(
@@ -51,12 +64,14 @@ class Reachability:
         cells: np.ndarray,
         frame: GridFrame,
         robot_xy: tuple[float, float],
-        robot_radius_m: float,
+        params: RobotParameters,
         margin_m: float = 0.05,
         fill_specks: bool = False,
     ) -> None:
         self.frame = frame
         self.robot_xy = (float(robot_xy[0]), float(robot_xy[1]))
+        self.params = params
+        self.needs = SpaceNeeds.of(params, margin_m)
         # everything on the known part of the map and a margin: the rest is all unknown
         self.rows, self.cols = known_window(cells, margin_cells=3)
         crop = cells[self.rows, self.cols]
@@ -64,24 +79,28 @@ class Reachability:
         #: the window's unseen specks are filled (:attr:`cells`)
         self.specks_filled = fill_specks
         res = frame.resolution_m
-        # the 5 x 5 chamfer distance (5x faster than the exact one the env uses; within
-        # 2 %), with 2 % more margin so every cell it calls traversable is traversable there;
+        # the 5 x 5 chamfer distance (5x faster than the exact one the robot system uses;
+        # within 2 %), with 2 % more margin so every cell it admits is admitted there too;
         # thresholded in cells: clearance (d - 0.5) * res >= need
         dist = passable_distance_cells(self.cells, precise=False, specks_filled=fill_specks)
-        need = (robot_radius_m + margin_m) * 1.02
+        free = self.cells == FREE
         if dist is None:
-            self.traversable = np.zeros(self.cells.shape, np.bool_)
+            strip = np.zeros(self.cells.shape, np.bool_)
+            self.turnable = np.zeros(self.cells.shape, np.bool_)
         else:
-            self.traversable = (dist >= need / res + 0.5) & (self.cells == FREE)
+            strip = (dist >= self.needs.drive_m * 1.02 / res + 0.5) & free
+            self.turnable = (dist >= self.needs.turn_m * 1.02 / res + 0.5) & free
+        #: kept for the agents that read it: where the planners may send the robot
+        self.traversable = self.turnable
         iy, ix = frame.cell_of(*self.robot_xy)
         self.robot_cell = (iy - self.rows.start, ix - self.cols.start)
-        ok = self.traversable
+        ok = strip
         ry, rx = self.robot_cell
         h, w = ok.shape
         self._robot_inside = 0 <= ry < h and 0 <= rx < w
         if self._robot_inside:
             # the robot stands where it stands: the free cells under it are allowed
-            rad = int(math.ceil(robot_radius_m / res))
+            rad = int(math.ceil(params.radius_m / res))
             ok = with_free_disk(ok, self.cells, (ry, rx), rad)
             ok[ry, rx] = True
         self.passable = ok
@@ -89,7 +108,7 @@ class Reachability:
             # 4-connected: the ground-distance search moves diagonally only where both cells
             # beside the step are passable, which connects exactly the 4-connected components
             _, labels = cv2.connectedComponents(ok.astype(np.uint8), connectivity=4)
-            self.reachable = (labels == labels[ry, rx]) & self.traversable
+            self.reachable = (labels == labels[ry, rx]) & self.turnable
         else:
             self.reachable = np.zeros_like(ok)
         self._geodesic: np.ndarray | None = None

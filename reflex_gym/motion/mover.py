@@ -29,18 +29,17 @@ import numpy as np
 from reflex_gym.backend import Base, Odometry
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.clearance import with_free_disk
-from reflex_gym.mapping.grid_search import segment_is_clear
+from reflex_gym.mapping.grid_search import strip_is_clear
 from reflex_gym.mapping.occupancy import FREE
 from reflex_gym.motion.paths import plan_path
 from reflex_gym.motion.sensing import SensingClock
 from reflex_gym.motion.turns import facing_error, plan_turn
-from reflex_gym.robot import body_outline
+from reflex_gym.robot import HEADING_TOLERANCE_RAD, SpaceNeeds, body_outline
 from reflex_gym.scan import S300_SCAN_PERIOD_S
 
 __all__ = ["MoveReport", "Mover"]
 
-_HEADING_TOLERANCE_RAD = math.radians(2.0)
-_SAFETY_MARGIN_M = 0.05
+_HEADING_TOLERANCE_RAD = HEADING_TOLERANCE_RAD
 
 
 @dataclass
@@ -90,6 +89,8 @@ class Mover:
         self.base = base
         self.odometry = odometry
         self.params = sensing.params
+        #: the room the robot needs to drive and to turn (one model for every check)
+        self.needs = SpaceNeeds.of(self.params)
         self.stop_s = stop_s
         self.map_while_moving = map_while_moving
         self._ticks_moving = 0
@@ -287,19 +288,21 @@ class Mover:
         return "reached"
 
     def segment_is_safe(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
-        """No occupied or unknown cell near the straight drive ``a -> b``: within the robot's
-        half width, a 5 cm margin, and the lateral drift that the 2 degree heading tolerance
-        and the homing residual allow over the segment's length."""
-        p = self.params
-        length = math.hypot(b[0] - a[0], b[1] - a[1])
-        drift = length * (
-            math.tan(_HEADING_TOLERANCE_RAD)
-            + length * math.tan(p.home_tolerance_rad / 2) / p.wheelbase_m / 2
+        """Can the robot drive straight from ``a`` to ``b`` (map frame)? Every cell on the way
+        keeps the strip the body sweeps clear of occupied and unknown cells: half the width, a
+        5 cm margin and the lateral drift the 2 degree heading tolerance and the homing
+        residual allow after the distance driven so far
+        (:class:`~reflex_gym.robot.SpaceNeeds`), and the body's front at ``b``. Within the
+        robot's radius of ``a`` (where it stands) the cells need only be passable."""
+        grid = self.sensing.grid
+        return strip_is_clear(
+            self.sensing.clearance(),
+            grid.cell_of(*a),
+            grid.cell_of(*b),
+            self.needs,
+            grid.resolution_m,
+            start_free_m=self.params.radius_m,
         )
-        ok = self.sensing.clearance() >= p.width_m / 2 + _SAFETY_MARGIN_M + drift
-        ca, cb = self.sensing.grid.cell_of(*a), self.sensing.grid.cell_of(*b)
-        ok = self.free_around_robot(ok)
-        return segment_is_clear(ok, ca, cb)
 
     def free_around_robot(self, ok: np.ndarray) -> np.ndarray:
         """``ok`` with the free cells under the robot allowed: it stands there already, so a
@@ -311,15 +314,15 @@ class Mover:
         )
 
     def plan_from_here(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
-        """A path from the robot to ``target_xy`` over the inflated known free space."""
-        p = self.params
+        """A path of straight legs between places to turn from the robot to ``target_xy``
+        over the known free space (:func:`reflex_gym.motion.paths.plan_path`)."""
         here = self.sensing.robot_pose_map()
-        allowed = self.free_around_robot(self.sensing.clearance() >= p.radius_m + _SAFETY_MARGIN_M)
+        allowed = self.free_around_robot(self.sensing.clearance() >= self.needs.drive_m)
         return plan_path(
             self.sensing.grid,
             (here.x_m, here.y_m),
             target_xy,
-            p.radius_m,
+            self.needs,
             clearance=self.sensing.clearance(),
             allowed=allowed,
         )
@@ -355,7 +358,6 @@ class Mover:
     def move_to(self, target_xy: tuple[float, float], goal_tolerance_m: float = 0.15) -> MoveReport:
         """Go to ``target_xy`` (map frame) the thesis's way; never raises for bad targets."""
         t0, d0, c0 = self.sensing.time_s, self.odometry.distance_m, self.odometry.collisions
-        p = self.params
         here = self.sensing.robot_pose_map()
         h, w = self.sensing.grid.shape
         tc = self.sensing.grid.cell_of(*target_xy)
@@ -363,7 +365,7 @@ class Mover:
             return MoveReport(False, "target outside the map")
         if self.sensing.grid.cells[tc] != FREE:
             return MoveReport(False, "target not in known free space")
-        if self.sensing.clearance()[tc] < p.radius_m:
+        if self.sensing.clearance()[tc] < self.needs.drive_m:
             return MoveReport(False, "target too close to obstacles or unknown space for the robot")
         if self.segment_is_safe((here.x_m, here.y_m), target_xy):
             legs = [tuple(target_xy)]

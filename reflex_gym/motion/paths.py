@@ -1,10 +1,18 @@
-"""Paths over the known free space of an occupancy grid, for the robot's centre.
+"""Paths a rear-steered car can drive: straight legs between places where it can turn.
 
-The traversable set is the cells whose clearance (:mod:`reflex_gym.mapping.clearance`) is at
-least the robot's radius plus a margin: the known free space inflated by the robot. Paths are
-8-connected A* (numba, :func:`reflex_gym.mapping.grid_search.grid_search`) over those cells,
-cropped to the known region, then shortened by line of sight (a straight leg is kept when
-every cell it crosses is traversable) into legs of at most ``max_leg_m``.
+The robot system turns only at stops (a K-turn) and otherwise drives straight, so a path is a
+chain of straight legs whose waypoints are places where the robot can turn
+(:class:`~reflex_gym.robot.SpaceNeeds`: the circumscribed circle plus the margin free), and
+each leg keeps the strip the body sweeps clear (half its width, the margin and the drift
+accumulated so far). A door the body fits through straight is passable; the robot turns
+before it, drives through, and turns after it.
+
+Search: 8-connected A* (:func:`reflex_gym.mapping.grid_search.weighted_search`) over the
+cells the body's strip fits through, on the known part of the map, with steps into cells
+where the robot could not turn costing up to 5 times more (so paths keep to open space,
+cross narrow passages where they must, and run down their middle). Then the legs: from each
+waypoint, the farthest later cell of the path that the robot can drive to straight and turn
+at (or the goal), preferring legs of at most ``max_leg_m``.
 """
 
 from __future__ import annotations
@@ -15,16 +23,22 @@ import numba
 import numpy as np
 
 from reflex_gym.mapping.clearance import clearance_map
-from reflex_gym.mapping.grid_search import grid_search, segment_is_clear
+from reflex_gym.mapping.grid_search import strip_clear, weighted_search
 from reflex_gym.mapping.occupancy import OccupancyGrid
+from reflex_gym.robot import SpaceNeeds
 
 __all__ = ["plan_path"]
 
+#: the longest leg drawn when no shorter one works, metres
+_HARD_MAX_LEG_M = 8.0
+
 
 @numba.njit(cache=True)
-def _astar_kernel(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int) -> np.ndarray:
+def _astar_kernel(
+    ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int, gx: int
+) -> np.ndarray:
     """8-connected A* (no corner cutting); the path's flat cell indices goal first, or empty."""
-    _, parent, found = grid_search(ok, sy, sx, gy, gx)
+    _, parent, found = weighted_search(ok, cost, sy, sx, gy, gx)
     if not found:
         return np.empty(0, dtype=np.int64)
     w = ok.shape[1]
@@ -44,36 +58,71 @@ def _astar_kernel(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int) -> np.ndar
     return out
 
 
-def _astar(
-    ok: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
-) -> list[tuple[int, int]] | None:
-    flat = _astar_kernel(np.ascontiguousarray(ok), start[0], start[1], goal[0], goal[1])
-    if len(flat) == 0:
-        return None
-    w = ok.shape[1]
-    return [(int(i) // w, int(i) % w) for i in flat[::-1]]
+@numba.njit(cache=True)
+def _legs_kernel(
+    py: np.ndarray,
+    px: np.ndarray,
+    clearance: np.ndarray,
+    turnable: np.ndarray,
+    need0: float,
+    k1: float,
+    k2: float,
+    res: float,
+    front_cells: float,
+    max_leg_cells: float,
+    hard_max_cells: float,
+) -> np.ndarray:
+    """Indices into the path ``(py, px)`` of the waypoints (module docstring); empty when
+    some stretch cannot be driven."""
+    n = py.shape[0]
+    out = np.empty(n, dtype=np.int64)
+    out[0] = 0
+    m = 1
+    i = 0
+    while i < n - 1:
+        best = -1
+        for limit in (max_leg_cells, hard_max_cells):
+            j = n - 1
+            while j > i:
+                d = math.hypot(py[j] - py[i], px[j] - px[i])
+                last = j == n - 1
+                if d <= limit and (last or turnable[py[j], px[j]]):
+                    ext = front_cells if last else 0.0
+                    if strip_clear(clearance, px[i], py[i], px[j], py[j], ext, need0, k1, k2, res):
+                        best = j
+                        break
+                j -= 1
+            if best >= 0:
+                break
+        if best < 0:
+            return np.empty(0, dtype=np.int64)
+        out[m] = best
+        m += 1
+        i = best
+    return out[:m]
 
 
 def plan_path(
     grid: OccupancyGrid,
     start_xy: tuple[float, float],
     goal_xy: tuple[float, float],
-    robot_radius_m: float,
+    needs: SpaceNeeds,
     *,
-    margin_m: float = 0.05,
     clearance: np.ndarray | None = None,
     allowed: np.ndarray | None = None,
     max_leg_m: float = 2.0,
 ) -> list[tuple[float, float]] | None:
-    """Waypoints (map frame, metres) from ``start_xy`` to ``goal_xy``, or ``None``.
+    """Waypoints (map frame, metres) from ``start_xy`` to ``goal_xy`` (module docstring), or
+    ``None`` when the robot cannot drive there.
 
-    The start may lie closer to obstacles than the radius (the robot is already there): its
-    cell is allowed. ``clearance`` reuses a :func:`clearance_map`; ``allowed`` replaces the
-    traversable mask (e.g. with the cells under the robot added). Legs are at most
-    ``max_leg_m`` long (a straight drive's lateral drift grows with its length).
+    ``clearance`` reuses the grid's :func:`~reflex_gym.mapping.clearance.clearance_map`;
+    ``allowed`` replaces the mask of cells the search may cross (by default those the
+    body's strip fits through), for example with the cells under the robot added: it stands
+    where it stands, even closer to a wall than the margins. Legs longer than ``max_leg_m``
+    are drawn only where no shorter one works.
     """
     clr = clearance_map(grid) if clearance is None else clearance
-    ok = clr >= robot_radius_m + margin_m if allowed is None else allowed
+    ok = clr >= needs.drive_m if allowed is None else allowed
     s = grid.cell_of(*start_xy)
     t = grid.cell_of(*goal_xy)
     h, w = grid.shape
@@ -81,31 +130,45 @@ def plan_path(
         return None
     if not (0 <= s[0] < h and 0 <= s[1] < w):
         return None
-    ok = ok.copy()
-    ok[s] = True
     # crop to the known region around start and goal for speed
     rows, cols = grid.known_window(margin_cells=0)
     r0, c0 = min(rows.start, s[0], t[0]), min(cols.start, s[1], t[1])
     r1, c1 = max(rows.stop - 1, s[0], t[0]), max(cols.stop - 1, s[1], t[1])
-    sub = ok[r0 : r1 + 1, c0 : c1 + 1]
-    path = _astar(sub, (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0))
-    if path is None:
+    sub_ok = ok[r0 : r1 + 1, c0 : c1 + 1].copy()
+    sub_ok[s[0] - r0, s[1] - c0] = True
+    sub_clr = np.array(clr[r0 : r1 + 1, c0 : c1 + 1], dtype=np.float32)  # a copy: changed below
+    turnable = sub_clr >= needs.turn_m
+    # steps into cells where the robot could not turn cost up to 5 times more
+    span = max(needs.turn_m - needs.drive_m, 1e-6)
+    cost = (1.0 + 4.0 * np.clip((needs.turn_m - sub_clr) / span, 0.0, 1.0)).astype(np.float32)
+    flat = _astar_kernel(sub_ok, cost, s[0] - r0, s[1] - c0, t[0] - r0, t[1] - c0)
+    if len(flat) == 0:
         return None
-    cells = [(y + r0, x + c0) for y, x in path]
-    # line-of-sight shortening
-    out = [cells[0]]
-    i = 0
-    max_cells = max_leg_m / grid.resolution_m
-    while i < len(cells) - 1:
-        j = len(cells) - 1
-        while j > i + 1 and (
-            math.hypot(cells[j][0] - cells[i][0], cells[j][1] - cells[i][1]) > max_cells
-            or not segment_is_clear(ok, cells[i], cells[j])
-        ):
-            j -= 1
-        out.append(cells[j])
-        i = j
-    pts = [grid.cell_centre(iy, ix) for iy, ix in out]
+    sw = sub_ok.shape[1]
+    flat = flat[::-1]
+    py, px = (flat // sw).astype(np.int64), (flat % sw).astype(np.int64)
+    # the cells allowed beyond the strip's (those under the robot: it stands there already)
+    # and the start count as roomy enough for the first leg
+    extra = sub_ok & (sub_clr < needs.drive_m)
+    sub_clr[extra] = np.float32(needs.turn_m)
+    sub_clr[py[0], px[0]] = max(sub_clr[py[0], px[0]], np.float32(needs.turn_m))
+    res = grid.resolution_m
+    legs = _legs_kernel(
+        py,
+        px,
+        sub_clr,
+        turnable,
+        needs.drive_m,
+        needs.drift_per_m,
+        needs.drift_per_m2,
+        res,
+        needs.front_m / res,
+        max_leg_m / res,
+        max(_HARD_MAX_LEG_M, max_leg_m) / res,
+    )
+    if len(legs) == 0:
+        return None
+    pts = [grid.cell_centre(int(py[k]) + r0, int(px[k]) + c0) for k in legs]
     pts[0] = (float(start_xy[0]), float(start_xy[1]))
     pts[-1] = (float(goal_xy[0]), float(goal_xy[1]))
     return pts

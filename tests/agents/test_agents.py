@@ -10,6 +10,7 @@ from reflex_gym.agents import (
 )
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
+from reflex_gym.robot import RobotParameters
 
 W, G, B = FREE, UNKNOWN, OCCUPIED
 
@@ -65,7 +66,7 @@ def test_frontier_agent_goals_are_reachable_and_small_frontiers_ignored():
     cells[c + 40, c - 2 : c + 3] = G  # a 5-pixel hole in the north wall: too small
     view = MapView(cells, 0.0, 0.0, 0.0, RES)
     agent = NearestFrontierAgent()
-    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params.radius_m)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params)
     clusters = agent.frontiers(reach)
     assert len(clusters) == 1 and clusters[0].size_m >= 0.5
     a, _ = agent.predict(
@@ -80,7 +81,7 @@ def test_frontier_agent_goals_are_reachable_and_small_frontiers_ignored():
 def test_random_agent_targets():
     view = open_room_view(known_half_m=2.0)
     obs = {"map": view.cells[None], "pose": np.zeros(3, np.float32)}
-    reach = Reachability(view.cells, view.frame, view.robot_xy, 0.32)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, RobotParameters())
     agent = RandomAgent(seed=0)
     for _ in range(20):
         a, _ = agent.predict(obs)

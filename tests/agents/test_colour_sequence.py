@@ -106,7 +106,7 @@ def test_perpendicular_points_and_r_in():
 
     agent = ColourSequenceAgent()
     view = open_room_view(known_half_m=2.0)
-    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params.radius_m)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params)
     assert agent.r_in(reach, (0.0, 0.0)) == pytest.approx(0.20)  # nothing within 20 cm
     # the wall ring is at +-2.0..2.05 m: a point 10-15 cm from it gets a smaller r_in
     r = agent.r_in(reach, (1.875, 0.0))
@@ -121,7 +121,7 @@ def test_fewer_white_candidate_and_the_behind_an_obstacle_fallbacks():
     # the left half of the known square (x < 0) unknown: the candidate there has fewer white
     cells[c - 40 : c + 40, c - 40 : c - 2] = G
     view = MapView(cells, 0.0, -1.0, 0.0, RES)
-    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params.radius_m)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params)
     b = (0.0, 0.5)  # straight ahead of the robot: candidates at x = -0.5 and x = +0.5
     point, how = agent.observation_point(reach, b)
     assert how == "fewer white" and point[0] < 0
@@ -131,7 +131,7 @@ def test_fewer_white_candidate_and_the_behind_an_obstacle_fallbacks():
     iy, ix = view.cell_of(-0.35, 0.4)
     cells2[iy - 2 : iy + 3, ix - 4 : ix + 1] = B  # blocks the line to (-0.5, 0.5) only
     view2 = MapView(cells2, 0.0, -1.0, 0.0, RES)
-    reach2 = Reachability(view2.cells, view2.frame, view2.robot_xy, agent.params.radius_m)
+    reach2 = Reachability(view2.cells, view2.frame, view2.robot_xy, agent.params)
     assert reach2.occupied_between((0.0, -1.0), (-0.5, 0.5))
     point2, how2 = agent.observation_point(reach2, b)
     assert how2 == "R_out = d1" and point2 == pytest.approx((-0.30, 0.5))
@@ -142,7 +142,7 @@ def test_fewer_white_candidate_and_the_behind_an_obstacle_fallbacks():
     cells3[iy - 2 : iy + 3, ix - 8 : ix + 1] = B
     view3 = MapView(cells3, 0.0, -1.0, 0.0, RES)
     point3, how3 = agent.observation_point(
-        Reachability(view3.cells, view3.frame, view3.robot_xy, agent.params.radius_m), b
+        Reachability(view3.cells, view3.frame, view3.robot_xy, agent.params), b
     )
     assert how3 == "other candidate" and point3[0] > 0
 

@@ -30,7 +30,6 @@ def test_obstacle_interiors_are_not_frontiers():
 
 RES = 0.05
 W, G, B = 255, 128, 0
-RADIUS_M = RobotParameters().radius_m
 
 
 def room_with_opening(opening_m: float, beyond: str = "unknown") -> tuple[np.ndarray, GridFrame]:
@@ -47,7 +46,7 @@ def room_with_opening(opening_m: float, beyond: str = "unknown") -> tuple[np.nda
 
 
 def clusters(cells, frame, robot_xy=(0.0, 0.0)):
-    reach = Reachability(cells, frame, robot_xy, RADIUS_M, fill_specks=True)
+    reach = Reachability(cells, frame, robot_xy, RobotParameters(), fill_specks=True)
     return reach, frontier_clusters(reach)
 
 

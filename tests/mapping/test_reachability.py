@@ -8,11 +8,14 @@ from reflex_gym.mapping.clearance import fill_specks
 from reflex_gym.mapping.frontiers import frontier_mask
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
+from reflex_gym.robot import RobotParameters
 
 W, G, B = FREE, UNKNOWN, OCCUPIED
 
 
 RES = 0.05
+#: a robot a cell across: reachability of single cells
+TINY = RobotParameters(length_m=0.02, width_m=0.02, wheelbase_m=0.01)
 
 
 def test_fill_specks_and_frontier_mask():
@@ -38,7 +41,7 @@ def open_room_view(robot_xy=(0.0, 0.0), size=120, known_half_m=2.0) -> MapView:
 
 def test_reachability_targets_and_nearest_target():
     view = open_room_view(known_half_m=2.0)
-    reach = Reachability(view.cells, view.frame, view.robot_xy, 0.32)
+    reach = Reachability(view.cells, view.frame, view.robot_xy, RobotParameters())
     assert reach.is_target(0.5, 0.5)
     assert not reach.is_target(1.9, 0.0)  # too close to the wall for the body
     assert not reach.is_target(3.0, 0.0)  # unknown
@@ -58,7 +61,7 @@ def test_reachable_cells_are_exactly_those_with_a_finite_ground_distance():
     cells[:10, :10] = W  # where the robot stands ...
     cells[10:, 10:] = W  # ... and a room touching it at one corner only
     view = MapView(cells, -0.25, -0.25, 0.0, RES)  # the map frame at the grid's centre
-    reach = Reachability(cells, view.frame, view.robot_xy, 0.0, margin_m=0.0)
+    reach = Reachability(cells, view.frame, view.robot_xy, TINY, margin_m=0.0)
     assert reach.traversable[15, 15] and reach.traversable[2, 2]
     finite = np.isfinite(reach.geodesic_m()) & reach.traversable
     assert np.array_equal(reach.reachable, finite)

@@ -1,28 +1,109 @@
+"""Paths of straight legs between places to turn, with the robot's rectangle."""
+
 import itertools
 import math
 
 import numpy as np
+import pytest
 
+from reflex_gym.mapping.clearance import clearance_map
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, OccupancyGrid
+from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import plan_path
+from reflex_gym.robot import RobotParameters, SpaceNeeds
+
+PARAMS = RobotParameters()
+NEEDS = SpaceNeeds.of(PARAMS)
 
 
-def test_plan_path_goes_around_a_wall():
+def _legs_keep_their_strip(grid: OccupancyGrid, path) -> bool:
+    """Every leg keeps half the body's width plus the margin from every occupied cell."""
+    occ = np.argwhere(grid.cells == OCCUPIED)
+    occ_xy = np.column_stack(grid.frame.centre_of(occ[:, 0], occ[:, 1]))
+    for (x0, y0), (x1, y1) in itertools.pairwise(path):
+        for t in np.linspace(0, 1, 60):
+            p = np.array([x0 + t * (x1 - x0), y0 + t * (y1 - y0)])
+            # distance to the nearest occupied cell's edge (cells are 5 cm squares)
+            d = np.abs(occ_xy - p) - grid.resolution_m / 2
+            if np.hypot(*np.maximum(d, 0.0).T).min() < NEEDS.drive_m - 1e-9:
+                return False
+    return True
+
+
+def test_plan_path_goes_around_a_wall_with_its_waypoints_where_it_can_turn():
     g = OccupancyGrid(120, 120, 0.05, origin_x_m=0.0, origin_y_m=0.0)
     g.cells[:] = FREE
     g.cells[0, :] = g.cells[-1, :] = g.cells[:, 0] = g.cells[:, -1] = OCCUPIED
     g.cells[0:80, 60] = OCCUPIED  # a wall from the bottom, open at the top
-    path = plan_path(g, (1.0, 1.0), (5.0, 1.0), robot_radius_m=0.3)
+    path = plan_path(g, (1.0, 1.0), (5.0, 1.0), NEEDS)
     assert path is not None and path[0] == (1.0, 1.0) and path[-1] == (5.0, 1.0)
     assert max(y for _, y in path) > 4.0  # went over the wall's end at y = 4 m
-    # every leg keeps the robot's radius from the wall
-    clear = []
-    for (x0, y0), (x1, y1) in itertools.pairwise(path):
-        for t in np.linspace(0, 1, 50):
-            x, y = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
-            dx = max(3.0 - x, 0.0, x - 3.05)  # distance to the wall, cells [3.0, 3.05] x [0, 4.0]
-            dy = max(y - 4.0, 0.0)
-            clear.append(math.hypot(dx, dy) > 0.3)
-    assert all(clear)
+    assert _legs_keep_their_strip(g, path)
+    clr = clearance_map(g)
+    for x, y in path[1:-1]:  # every stop between the legs leaves room for a K-turn
+        assert clr[g.cell_of(x, y)] >= NEEDS.turn_m
     g.cells[:, 60] = OCCUPIED
-    assert plan_path(g, (1.0, 1.0), (5.0, 1.0), robot_radius_m=0.3) is None
+    assert plan_path(g, (1.0, 1.0), (5.0, 1.0), NEEDS) is None
+
+
+def door_map(door_m: float, angle_deg: float, res: float = 0.05, half_m: float = 3.0):
+    """Two rooms of 6 x 3 m split by a 10 cm wall through the origin at ``angle_deg`` to the
+    map's x axis, with a door of ``door_m`` in its middle; a cell is occupied when its centre
+    lies inside the wall. Start and goal 1.5 m either side of the door."""
+    n = int(2 * half_m / res)
+    g = OccupancyGrid(n, n, res)
+    ys, xs = np.mgrid[0:n, 0:n]
+    cx, cy = g.frame.centre_of(ys, xs)
+    a = math.radians(angle_deg)
+    along = cx * math.cos(a) + cy * math.sin(a)
+    across = -cx * math.sin(a) + cy * math.cos(a)
+    g.cells[:] = FREE
+    g.cells[(np.abs(across) <= 0.05) & (np.abs(along) > door_m / 2)] = OCCUPIED
+    g.cells[0, :] = g.cells[-1, :] = g.cells[:, 0] = g.cells[:, -1] = OCCUPIED
+    nx, ny = -math.sin(a), math.cos(a)  # the wall's normal
+    start = (-1.5 * nx + 0.3 * math.cos(a), -1.5 * ny + 0.3 * math.sin(a))
+    goal = (1.5 * nx - 0.4 * math.cos(a), 1.5 * ny - 0.4 * math.sin(a))
+    return g, start, goal
+
+
+def _passes(door_m: float, angle_deg: float) -> tuple[bool, bool]:
+    """(the planner finds a path through, the agents' reachability reaches the goal)."""
+    g, start, goal = door_map(door_m, angle_deg)
+    path = plan_path(g, start, goal, NEEDS)
+    if path is not None:
+        assert _legs_keep_their_strip(g, path)
+    reach = Reachability(g.cells, g.frame, start, PARAMS)
+    return path is not None, reach.is_target(*goal)
+
+
+@pytest.mark.parametrize("angle_deg", [0, 30, 45, 90])
+def test_a_door_is_passable_when_the_rectangle_with_its_margin_fits(angle_deg):
+    """The 0.40 m body with 5 cm either side needs 0.50 m, plus the drift of the straight
+    drive through the door and the map's 5 cm cells (an occupied cell counts as occupied to
+    its edge): 0.55 m doors pass when they lie along the cells, 0.7 m at any angle. The
+    circumscribed circle would need 0.74 m."""
+    for door_m in (0.40, 0.50):
+        assert _passes(door_m, angle_deg) == (False, False), door_m
+    for door_m in (0.70, 0.85, 1.0):
+        assert _passes(door_m, angle_deg) == (True, True), door_m
+    if angle_deg in (0, 90):
+        for door_m in (0.55, 0.60):
+            assert _passes(door_m, angle_deg) == (True, True), door_m
+
+
+def test_long_legs_are_drawn_only_where_no_short_one_works():
+    # an aisle 0.7 m wide and 1.2 m long between shelves: nowhere inside it to turn, so one
+    # leg from before it to after it, longer than the 1.5 m asked for
+    g = OccupancyGrid(160, 100, 0.05, origin_x_m=0.0, origin_y_m=0.0)
+    g.cells[:] = FREE
+    g.cells[0, :] = g.cells[-1, :] = g.cells[:, 0] = g.cells[:, -1] = OCCUPIED
+    g.cells[:43, 50:74] = OCCUPIED  # the shelves south of the aisle ...
+    g.cells[57:, 50:74] = OCCUPIED  # ... and north of it: the aisle is y = 2.15 .. 2.85 m
+    path = plan_path(g, (1.0, 2.5), (6.5, 2.5), NEEDS, max_leg_m=1.5)
+    assert path is not None and _legs_keep_their_strip(g, path)
+    lengths = [math.dist(a, b) for a, b in itertools.pairwise(path)]
+    assert max(lengths) > 1.9  # through the aisle in one leg
+    # the same aisle 3 m long: a 2 degree heading error drifts more than its 5 cm of slack
+    g.cells[:43, 50:110] = OCCUPIED
+    g.cells[57:, 50:110] = OCCUPIED
+    assert plan_path(g, (1.0, 2.5), (7.0, 2.5), NEEDS) is None
