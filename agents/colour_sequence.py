@@ -38,7 +38,8 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
   every such speck reads White-Gray-White and the robot would be sent to each one.
 * *A point the robot cannot stand on*: the env takes targets only in known free space with
   room for the body. When the thesis's point is not such a target, the nearest one within
-  ``nudge_m`` (0.5 m) of it is taken; when there is none, the next nearest unsearched point
+  ``nudge_m`` (0.75 m: the point often lies by a wall, farther than that from where the robot
+  can stop and turn) of it is taken; when there is none, the next nearest unsearched point
   more than ``nudge_m`` from the failed ones is tried (up to ``max_candidates``).
 * *The list is not mirror-symmetric*: Black-White-Gray is matched but Gray-White-Black is
   not, so with the scans running left to right and top to bottom, an unsearched area to the
@@ -62,10 +63,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import cv2
 import numpy as np
 
 from reflex_gym.agents.base import MapAgent, MapView, set_non_negative
+from reflex_gym.mapping.frontiers import seal_walls
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters
@@ -117,15 +118,6 @@ def _line_points(
     return idx // (n + 1), idx % (n + 1)
 
 
-def seal_walls(cells: np.ndarray) -> np.ndarray:
-    """A copy of ``cells`` where white pixels with a black 8-neighbour are black."""
-    black = (cells == OCCUPIED).astype(np.uint8)
-    near = cv2.dilate(black, np.ones((3, 3), np.uint8)) > 0
-    out = cells.copy()
-    out[near & (cells == FREE)] = OCCUPIED
-    return out
-
-
 def unsearched_points(
     cells: np.ndarray, sequences=THESIS_SEQUENCES, min_white_run_px: int = 1
 ) -> np.ndarray:
@@ -170,7 +162,7 @@ class ColourSequenceAgent(MapAgent):
         d1_m: float = 0.30,
         r_in_max_m: float = 0.20,
         square_side_m: float = 1.0,
-        nudge_m: float = 0.5,
+        nudge_m: float = 0.75,
         max_candidates: int = 25,
         blacklist_radius_m: float = 0.25,
         min_white_run_px: int = 3,

@@ -8,7 +8,7 @@ Three parts:
 * **suite**: every agent on generated worlds (fixed seeds, all three kinds) and on two
   user-style ROS map_server maps, in fast fidelity, with the env's default ending (the
   occupied map check or no reachable unsearched area), and the reference agent also with
-  ``stop_on=("no_frontier",)`` (explore on after the check closes);
+  ``stop_on=("no_frontier", "stall")`` (explore on after the check closes);
 * **latency**: the planners' decision time on 800 x 800 maps, p50 and p95.
 
 ``python -m bench --only explore`` (about 10 minutes; ``--quick``: 2 worlds a kind).
@@ -27,7 +27,7 @@ import numpy as np
 
 from reflex_gym.agents import ColourSequenceAgent, NearestFrontierAgent, RandomAgent
 from reflex_gym.agents.colour_sequence import MIRRORED_SEQUENCES
-from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.envs.explore import STOP_CONDITIONS, ExploreEnv
 from reflex_gym.train.evaluation import run_episode
 from reflex_gym.world.generate import WORLD_KINDS, generate_world
 from reflex_gym.world.load import load_world
@@ -138,10 +138,10 @@ def _suite_worlds(quick: bool) -> list:
 def suite(quick: bool = False) -> dict:
     """Every agent on every suite world (fast fidelity)."""
     worlds = _suite_worlds(quick)
-    configs = [
-        (name, make, ("occupied_map_check", "no_frontier")) for name, make in _agents().items()
-    ]
-    configs.append(("reference, explore on", lambda seed: ColourSequenceAgent(), ("no_frontier",)))
+    configs = [(name, make, STOP_CONDITIONS) for name, make in _agents().items()]
+    configs.append(
+        ("reference, explore on", lambda seed: ColourSequenceAgent(), ("no_frontier", "stall"))
+    )
     rows: dict[str, list[dict]] = {}
     OUT.mkdir(parents=True, exist_ok=True)
     for name, make, stop_on in configs:
@@ -194,7 +194,7 @@ def latency(quick: bool = False) -> dict:
     """Decision time on 800 x 800 maps: the maps of the largest generated hall (90 obstacles,
     about 24 x 19 m) as the frontier agent explores it, every map decided on 3 times."""
     world = generate_world("obstacles", 7, num_obstacles=90, place=False)
-    env = ExploreEnv(world, fidelity="fast", stop_on=("no_frontier",))
+    env = ExploreEnv(world, fidelity="fast", stop_on=("no_frontier", "stall"))
     obs, _ = env.reset(seed=0)
     maps = [obs]
     driver = NearestFrontierAgent()

@@ -138,6 +138,10 @@ def body_outline(params: RobotParameters) -> np.ndarray:
 HEADING_TOLERANCE_RAD = math.radians(2.0)
 #: extra room kept from anything the robot may not touch, metres
 SAFETY_MARGIN_M = 0.05
+#: extra room a K-turn needs beyond the circumscribed circle and the margin, metres: with the
+#: 30 degree lock a 90 or 180 degree turn needs 0.45 m of clearance at the centre (measured
+#: with the turn planner in circular pockets and in corridors: 0.43 m in a 0.9 m corridor)
+TURN_ROOM_M = 0.08
 
 
 @dataclass(frozen=True)
@@ -152,11 +156,17 @@ class SpaceNeeds:
       ``drift_per_m * s + drift_per_m2 * s**2`` (the heading tolerance of a turn, and the
       curvature the homing residual leaves on the rear steering). At the end of a drive the
       body reaches ``front_m`` (half its length) beyond its centre.
-    * **Turning** (a K-turn at a stop) needs the circumscribed circle free: ``turn_m`` (half
-      the diagonal plus the margin). The robot stops and turns only where it has that.
+    * **Turning** (a K-turn at a stop) needs more than the circumscribed circle: the centre
+      moves while it turns. ``turn_m`` is half the diagonal, the margin and
+      :data:`TURN_ROOM_M`; the robot stops where it has that. A small turn by ``a`` up to
+      ``nudge_rad`` (30 degrees), where a path bends gently in a narrow passage, needs only
+      what the rectangle reaches across its way while it turns, ``max(w/2 cos t + l/2 sin
+      t, t <= a)``, plus the margin and the centre's sway in the K-turn
+      (:meth:`nudge_need_m`; 0.30 m for 8 degrees, 0.37 m for 30).
 
     A door the robot can drive through straight is ``2 * drive_m`` wide (0.50 m for the
-    0.40 m wide body): much less than the ``2 * turn_m`` (0.74 m) of the circle model.
+    0.40 m wide body): much less than the 0.74 m the circumscribed circle and its margin
+    would need.
     """
 
     drive_m: float
@@ -164,6 +174,10 @@ class SpaceNeeds:
     front_m: float
     drift_per_m: float
     drift_per_m2: float
+    half_width_m: float = 0.20
+    nudge_rad: float = math.radians(30.0)
+    nudge_sway_m: float = 0.07
+    body_radius_m: float = 0.32
 
     @classmethod
     def of(
@@ -171,17 +185,32 @@ class SpaceNeeds:
         params: RobotParameters,
         margin_m: float = SAFETY_MARGIN_M,
         heading_tolerance_rad: float = HEADING_TOLERANCE_RAD,
+        turn_room_m: float = TURN_ROOM_M,
     ) -> SpaceNeeds:
         """The needs of ``params``' body with ``margin_m`` kept."""
         if not (math.isfinite(margin_m) and margin_m >= 0):
             raise ValueError(f"margin_m must be finite and >= 0, got {margin_m!r}")
         return cls(
             drive_m=params.width_m / 2 + margin_m,
-            turn_m=params.radius_m + margin_m,
+            turn_m=params.radius_m + margin_m + turn_room_m,
+            half_width_m=params.width_m / 2,
+            body_radius_m=params.radius_m,
+            nudge_sway_m=margin_m + 0.02,
             front_m=params.length_m / 2,
             drift_per_m=math.tan(heading_tolerance_rad),
             drift_per_m2=math.tan(params.home_tolerance_rad / 2) / params.wheelbase_m / 2,
         )
+
+    def nudge_need_m(self, turn_rad: float) -> float:
+        """The clearance a turn by ``turn_rad`` needs at the centre: :attr:`turn_m` beyond
+        ``nudge_rad``, less for a small one (class docstring)."""
+        a = abs(turn_rad)
+        if a > self.nudge_rad:
+            return self.turn_m
+        peak = math.atan2(self.front_m, self.half_width_m)  # where the reach is widest
+        t = min(a, peak)
+        reach = self.half_width_m * math.cos(t) + self.front_m * math.sin(t)
+        return min(reach + self.nudge_sway_m, self.turn_m)
 
     def drive_need_m(self, s_m: float) -> float:
         """The clearance the centre needs ``s_m`` metres into a straight drive."""

@@ -118,7 +118,7 @@ def evaluate(
 ) -> dict[str, Any]:
     """Run every agent on ``suite``; write the tables and plots to ``out_dir`` (if given)."""
     worlds = suite_worlds(suite, reflectors=fidelity == "full")
-    stop_on = ("no_frontier",) if until == "explored" else STOP_CONDITIONS
+    stop_on = ("no_frontier", "stall") if until == "explored" else STOP_CONDITIONS
     episodes: dict[str, list[dict[str, Any]]] = {}
     for name, agent in agents.items():
         episodes[name] = []

@@ -22,7 +22,7 @@ def _cmd_explore(args: argparse.Namespace) -> int:
         map_size_cells=args.size,
         map_resolution_m=args.resolution,
         render_mode="rgb_array",
-        stop_on=("no_frontier",) if args.until == "explored" else STOP_CONDITIONS,
+        stop_on=("no_frontier", "stall") if args.until == "explored" else STOP_CONDITIONS,
     )
     agent = make_agent(args.agent, map_resolution_m=args.resolution, seed=args.seed)
     out = Path(args.out)

@@ -30,12 +30,15 @@ per step (defaults 1.0 per m^2, 0.1 per m, 5.0 per collision); the terms are in
 ``info["reward_terms"]``.
 
 ## Episode end
-* Terminated: the occupied map check (thesis 3.5.2.5) says the map is closed, or no
+* Terminated: the occupied map check (thesis 3.5.2.5) says the map is closed; or no
   unsearched area is reachable: no frontier cluster has a goal the robot can reach
-  (:mod:`reflex_gym.mapping.frontiers`, the definition every agent uses).
-  ``info["termination"]`` says which. ``stop_on=("no_frontier",)`` explores on after the
-  thesis's check closes (the check passes with up to 15 % of the outline open,
-  e.g. a door to an unseen room); ``info["occupied_check"]`` still reports it.
+  (:mod:`reflex_gym.mapping.frontiers`, the definition every agent uses), not counting
+  clusters within 1 m of a target the robot was sent to and did not get any nearer to (no
+  path, no room to turn: ``info["failed_targets"]``); or the episode stalled: the robot did
+  not move in 3 steps in a row, or 8 moves in a row searched less than 0.05 m^2 each.
+  ``info["termination"]`` says which. ``stop_on=("no_frontier", "stall")`` explores on after
+  the thesis's check closes (the check passes with up to 15 % of the outline open, e.g. a
+  door to an unseen room); ``info["occupied_check"]`` still reports it.
 * Truncated: the step limit (``max_episode_steps``, 60 for the registered ids).
 
 ## Information
@@ -52,7 +55,7 @@ the reachable free area searched, from the ground truth), ``total_path_m``, ``si
 for a procedural world drawn with the env's ``np_random`` at every reset. ``fidelity``:
 ``"full"`` or ``"fast"`` (see :mod:`reflex_gym.motion.robot_system`). ``map_size_cells``,
 ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
-``stop_on`` (default both conditions); ``world_seeds``: the range ``[low, high)`` generated
+``stop_on`` (default all three conditions); ``world_seeds``: the range ``[low, high)`` generated
 worlds' seeds are drawn from (keep training and held-out worlds apart); ``backend``: a
 :class:`~reflex_gym.backend.Backend` of the real robot
 (:class:`~reflex_gym.hardware.backend.HardwareBackend`; by default each reset builds a
@@ -93,8 +96,15 @@ from reflex_gym.world.raster import environment_area_m2, rasterize_world
 
 __all__ = ["STOP_CONDITIONS", "ExploreEnv"]
 
-#: what may end an episode (``stop_on``): the thesis's check, and no frontier left
-STOP_CONDITIONS = ("occupied_map_check", "no_frontier")
+#: what may end an episode (``stop_on``): the thesis's check, no frontier left, a stall
+STOP_CONDITIONS = ("occupied_map_check", "no_frontier", "stall")
+#: a stall: this many steps in a row without moving ...
+STALL_STAYS = 3
+#: ... or this many moves in a row that searched less than ``STALL_MIN_GAIN_M2`` each
+STALL_MOVES = 8
+STALL_MIN_GAIN_M2 = 0.05
+#: a target the robot did not get nearer to makes frontiers this close to it not count, m
+FAILED_TARGET_RADIUS_M = 1.0
 
 
 class ExploreEnv(gym.Env):
@@ -256,6 +266,10 @@ class ExploreEnv(gym.Env):
         self.last_target = None
         #: every step's target point (map frame) and whether it was reached
         self.targets: list[tuple[tuple[float, float], bool]] = []
+        #: targets the robot did not get any nearer to (no path, no room to turn, ...)
+        self.failed_targets: list[tuple[float, float]] = []
+        self._stays = 0
+        self._no_gain_moves = 0
         self._total_path = report.path_length_m
         self._searched = self._searched_m2()
         zero = {"area": 0.0, "path": 0.0, "collision": 0.0}
@@ -275,8 +289,17 @@ class ExploreEnv(gym.Env):
         a = np.clip(a, -1.0, 1.0)
         target = (float(a[0] * self.half_extent_m), float(a[1] * self.half_extent_m))
         self.last_target = target
+        before = self.system.robot_pose_map()
         report = self.system.move_to(target)
         self.targets.append((target, report.reached))
+        moved = report.path_length_m >= 0.05
+        after = self.system.robot_pose_map()
+        closer = (
+            math.dist((after.x_m, after.y_m), target)
+            < math.dist((before.x_m, before.y_m), target) - 0.05
+        )
+        if not report.reached and not closer and not report.reason.startswith("stay"):
+            self.failed_targets.append(target)
         self._total_path += report.path_length_m
         stats = self._map_statistics()
         searched = stats["searched_m2"]
@@ -289,11 +312,17 @@ class ExploreEnv(gym.Env):
         }
         reward = float(sum(terms.values()))
         check = stats["check"]
+        self._stays = 0 if moved else self._stays + 1
+        self._no_gain_moves = 0 if new >= STALL_MIN_GAIN_M2 else self._no_gain_moves + 1
         termination = ""
         if check.complete and "occupied_map_check" in self.stop_on:
             termination = "occupied map check: " + check.reason
         elif not stats["frontier_reachable"] and "no_frontier" in self.stop_on:
             termination = "no reachable unsearched area left"
+        elif "stall" in self.stop_on and self._stays >= STALL_STAYS:
+            termination = f"stalled: the robot did not move in {self._stays} steps"
+        elif "stall" in self.stop_on and self._no_gain_moves >= STALL_MOVES:
+            termination = f"stalled: no new area searched in {self._no_gain_moves} steps"
         info = self._info(report, new, terms, termination, check, stats["coverage"])
         if self.render_mode == "human":
             self.render()
@@ -330,7 +359,13 @@ class ExploreEnv(gym.Env):
         neither)."""
         grid = self.system.grid
         r = self.system.robot_pose_map()
-        key = (grid.version, round(r.x_m, 4), round(r.y_m, 4), round(r.heading_rad, 4))
+        key = (
+            grid.version,
+            round(r.x_m, 4),
+            round(r.y_m, 4),
+            round(r.heading_rad, 4),
+            len(self.failed_targets),
+        )
         if self._stats_key != key:
             self._stats = {
                 "searched_m2": self._searched_m2(),
@@ -342,7 +377,9 @@ class ExploreEnv(gym.Env):
                         (r.x_m, r.y_m),
                         self.params,
                         fill_specks=True,
-                    )
+                    ),
+                    failed_xy=self.failed_targets,
+                    failed_radius_m=FAILED_TARGET_RADIUS_M,
                 ),
                 "coverage": self.coverage_report(),
             }
@@ -368,6 +405,7 @@ class ExploreEnv(gym.Env):
             "occupied_check": check.reason if check is not None else "",
             "termination": termination,
             "target_m": self.last_target,
+            "failed_targets": len(self.failed_targets),
         }
 
     # -- rendering ------------------------------------------------------------------------------------

@@ -1,8 +1,10 @@
 """Frontiers: where searched space meets unsearched space. One definition, used by the env's
 "nothing reachable left" ending and by every agent.
 
-* **Frontier cell**: a known-free cell with an unknown 4-neighbour. Unseen specks inside free
-  space (diverging beams leave them far from the scanner) are filled first, and the inside of
+* **Frontier cell**: a known-free cell with an unknown 4-neighbour and no occupied
+  8-neighbour. Unseen specks inside free space (diverging beams leave them far from the
+  scanner) are filled first; a free cell touching an occupied one belongs to that wall's band
+  (:func:`seal_walls`: the holes grazing beams leave in walls lead nowhere), and the inside of
   an obstacle (an enclosed unknown region whose border is at least half black, which nobody
   can see) does not count as unknown.
 * **Cluster**: 8-connected frontier cells; clusters shorter than ``min_cluster_m`` (cells x
@@ -34,6 +36,7 @@ __all__ = [
     "frontier_clusters",
     "frontier_mask",
     "reachable_frontier_exists",
+    "seal_walls",
     "without_obstacle_interiors",
 ]
 
@@ -62,6 +65,15 @@ def without_obstacle_interiors(unknown: np.ndarray, occupied: np.ndarray) -> np.
     return unknown & ~interior[labels]
 
 
+def seal_walls(cells: np.ndarray) -> np.ndarray:
+    """A copy of ``cells`` where white pixels with a black 8-neighbour are black."""
+    black = (cells == OCCUPIED).astype(np.uint8)
+    near = cv2.dilate(black, np.ones((3, 3), np.uint8)) > 0
+    out = cells.copy()
+    out[near & (cells == FREE)] = OCCUPIED
+    return out
+
+
 def frontier_mask(cells: np.ndarray, specks_filled: bool = False) -> np.ndarray:
     """(H, W) bool: the frontier cells of a map in the three values (module docstring).
     ``specks_filled``: the map's specks are filled already. Cells outside the array count as
@@ -73,7 +85,9 @@ def frontier_mask(cells: np.ndarray, specks_filled: bool = False) -> np.ndarray:
     near[:-1, :] |= unknown[1:, :]
     near[:, 1:] |= unknown[:, :-1]
     near[:, :-1] |= unknown[:, 1:]
-    return (filled == FREE) & near
+    # a free cell touching a wall is part of the wall's band: the holes grazing beams leave
+    # in a wall lead to nothing anyone can see (the reference planner seals them the same way)
+    return (seal_walls(filled) == FREE) & near
 
 
 @dataclass(frozen=True)
@@ -145,11 +159,24 @@ def reachable_frontier_exists(
     *,
     min_cluster_m: float = DEFAULT_MIN_CLUSTER_M,
     approach_m: float = DEFAULT_APPROACH_M,
+    failed_xy: list[tuple[float, float]] | tuple = (),
+    failed_radius_m: float = 1.0,
 ) -> bool:
     """Is any unsearched area left that the robot can search: a frontier cluster with a goal
-    (module docstring)? The env ends an episode with "no reachable unsearched area left"
-    when not."""
+    (module docstring)? Clusters whose goal or middle lies within ``failed_radius_m`` of a
+    point in ``failed_xy`` (targets the robot was sent to and did not get any nearer: no
+    path, no room to turn) do not count. The env ends an episode with "no reachable
+    unsearched area left" when nothing is."""
     clusters = frontier_clusters(
         reach, min_cluster_m=min_cluster_m, approach_m=approach_m, ground_distance=False
     )
-    return any(c.goal_xy is not None for c in clusters)
+    for c in clusters:
+        if c.goal_xy is None:
+            continue
+        if any(
+            min(math.dist(c.goal_xy, f), math.dist(c.frontier_xy, f)) <= failed_radius_m
+            for f in failed_xy
+        ):
+            continue
+        return True
+    return False

@@ -13,6 +13,7 @@ import math
 import numba
 import numpy as np
 
+from reflex_gym.geometry import GridFrame
 from reflex_gym.robot import SpaceNeeds
 
 __all__ = [
@@ -20,6 +21,7 @@ __all__ = [
     "ground_distance_cells",
     "segment_is_clear",
     "strip_is_clear",
+    "strip_occupied",
     "weighted_search",
 ]
 
@@ -232,3 +234,56 @@ def ground_distance_cells(ok: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     ``start`` (``(iy, ix)``) over the ``True`` cells of ``ok``; ``inf`` where unreachable."""
     g, _, _ = grid_search(np.ascontiguousarray(ok), start[0], start[1], -1, -1)
     return g.reshape(ok.shape)
+
+
+@numba.njit(cache=True, nogil=True)
+def _strip_occupied_kernel(cells, ox, oy, res, ax, ay, bx, by, ahead_m, half_width_m):
+    h, w = cells.shape
+    length = math.hypot(bx - ax, by - ay)
+    if length < 1e-9:
+        return False
+    ux, uy = (bx - ax) / length, (by - ay) / length
+    end = length + ahead_m
+    ex, ey = ax + ux * end, ay + uy * end
+    pad = half_width_m
+    c0 = max(int(math.floor((min(ax, ex) - pad - ox) / res)), 0)
+    c1 = min(int(math.floor((max(ax, ex) + pad - ox) / res)), w - 1)
+    r0 = max(int(math.floor((min(ay, ey) - pad - oy) / res)), 0)
+    r1 = min(int(math.floor((max(ay, ey) + pad - oy) / res)), h - 1)
+    for iy in range(r0, r1 + 1):
+        py = oy + (iy + 0.5) * res - ay
+        for ix in range(c0, c1 + 1):
+            if cells[iy, ix] != 0:
+                continue
+            px = ox + (ix + 0.5) * res - ax
+            along = px * ux + py * uy
+            if 0.0 <= along <= end and abs(-px * uy + py * ux) <= half_width_m:
+                return True
+    return False
+
+
+def strip_occupied(
+    cells: np.ndarray,
+    frame: GridFrame,
+    a_xy: tuple[float, float],
+    b_xy: tuple[float, float],
+    half_width_m: float,
+    ahead_m: float = 0.0,
+) -> bool:
+    """Does an OCCUPIED cell's centre lie in the rectangle from ``a_xy`` to ``ahead_m``
+    beyond ``b_xy`` (map frame, metres), ``half_width_m`` either side of the line? What a
+    drive in progress checks against obstacles the map has just shown."""
+    return bool(
+        _strip_occupied_kernel(
+            cells,
+            frame.origin_x_m,
+            frame.origin_y_m,
+            frame.resolution_m,
+            float(a_xy[0]),
+            float(a_xy[1]),
+            float(b_xy[0]),
+            float(b_xy[1]),
+            float(ahead_m),
+            float(half_width_m),
+        )
+    )

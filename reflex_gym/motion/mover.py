@@ -29,7 +29,7 @@ import numpy as np
 from reflex_gym.backend import Base, Odometry
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.clearance import with_free_disk
-from reflex_gym.mapping.grid_search import strip_is_clear
+from reflex_gym.mapping.grid_search import strip_is_clear, strip_occupied
 from reflex_gym.mapping.occupancy import FREE
 from reflex_gym.motion.paths import plan_path
 from reflex_gym.motion.sensing import SensingClock
@@ -40,6 +40,12 @@ from reflex_gym.scan import S300_SCAN_PERIOD_S
 __all__ = ["MoveReport", "Mover"]
 
 _HEADING_TOLERANCE_RAD = HEADING_TOLERANCE_RAD
+#: a target this close to the robot is where it stands: the step is a stay, metres
+_STAY_M = 0.05
+#: the longest leg the robot backs along (it cannot see behind), metres
+_MAX_REVERSE_M = 2.0
+#: a drive stops for an obstacle this close to the body's side of its way, metres
+_BLOCKED_MARGIN_M = 0.02
 
 
 @dataclass
@@ -47,8 +53,9 @@ class MoveReport:
     """What one move did.
 
     Attributes:
-        reached: the robot ended within ``goal_tolerance_m`` of the target.
-        reason: why the move ended ("reached", "no path ...", "collision", ...).
+        reached: the robot drove to within ``goal_tolerance_m`` of the target (a step where
+            it stood there already is a stay, not reached).
+        reason: why the move ended ("reached", "stay: ...", "no path ...", "collision", ...).
         path_length_m: distance the robot centre travelled (truth).
         duration_s: simulated time the move took.
         collisions: contacts with walls or obstacles during the move.
@@ -101,12 +108,14 @@ class Mover:
         self.base.set_drive(0.0)
         self.sensing.hold(duration_s, map_update)
 
-    def _run(self, until, max_s: float, remaining=None) -> bool:
+    def _run(self, until, max_s: float, remaining=None, look_ahead: bool = False) -> bool:
         """Tick while moving until ``until()`` is true; False on timeout or collision.
 
         In fast fidelity, ``remaining()`` (seconds left, from the kinematics) lets the base
-        advance in one call per stretch instead of tick by tick; the result is the same
-        motion to within a scanner period.
+        advance in chunks of at most 0.4 s (12 cm at cruising speed, a quarter of the body's
+        length, so the swept footprint can be marked free) instead of tick by tick, with
+        ``until()`` asked between chunks; with ``look_ahead`` (a straight drive) a scan is
+        mapped after every chunk, so an obstacle the map did not show stops the drive.
         """
         start_c = self.odometry.collisions
         t_end = self.sensing.time_s + max_s
@@ -118,13 +127,13 @@ class Mover:
             if fast:
                 left = min(remaining(), t_end - self.sensing.time_s)
                 n = max(1, math.ceil(left / S300_SCAN_PERIOD_S - 1e-9))
-                # in chunks of at most 0.4 s (12 cm at cruising speed, a quarter of the body's
-                # length), so the swept footprint can be marked free
-                for k in range(0, n, 10):
-                    self.sensing.advance(min(10, n - k) * S300_SCAN_PERIOD_S)
-                    if self.map_while_moving and self.odometry.drive_command != 0.0:
-                        self.sensing.clear_footprint()
-                moved = moved or self.odometry.drive_command != 0.0
+                self.sensing.advance(min(10, n) * S300_SCAN_PERIOD_S)
+                driving = self.odometry.drive_command != 0.0
+                if self.map_while_moving and driving:
+                    self.sensing.clear_footprint()
+                    if look_ahead and n > 10:  # more to drive: look where it goes
+                        self.sensing.map(self.sensing.scan())
+                moved = moved or driving
             else:
                 # full fidelity: every scan is localized; while driving every second one is
                 # mapped (12.5 Hz, 2.4 cm apart at cruising speed, finer than a cell)
@@ -135,9 +144,7 @@ class Mover:
                     map_update=self.map_while_moving and driving and self._ticks_moving % 2 == 1,
                 )
         if fast and moved and self.map_while_moving:
-            self.sensing.map(
-                self.sensing.scan()
-            )  # fast fidelity: one scan at the end of each stretch
+            self.sensing.map(self.sensing.scan())  # fast fidelity: a scan where it stopped
         return True
 
     # -- steering -------------------------------------------------------------------------------
@@ -185,9 +192,11 @@ class Mover:
         *,
         face: tuple[float, float] | None = None,
         max_plans: int = 3,
+        either_end: bool = False,
     ) -> str:
         """Turn until the heading is within 2 degrees of ``heading_rad``, or of the direction
-        to the point ``face``.
+        to the point ``face`` (with ``either_end``: or of the direction away from it, to back
+        towards it).
 
         The car cannot turn on the spot: :func:`reflex_gym.motion.turns.plan_turn` finds a K-turn
         of short full-lock or straight moves whose swept body outline stays in the known free
@@ -195,7 +204,7 @@ class Mover:
         turn is re-planned from the reached pose up to ``max_plans`` times. Returns a reason.
         """
         p = self.params
-        err = facing_error(heading_rad, face)
+        err = facing_error(heading_rad, face, either_end)
         for _ in range(max_plans):
             here = self.sensing.robot_pose_map()
             if err(here) <= _HEADING_TOLERANCE_RAD:
@@ -203,17 +212,24 @@ class Mover:
             margin = min(0.03, max(self.outline_clearance(here) - 0.01, 0.0))
             st = self.base.status()
             steer = 1 if st.left_limit else (-1 if st.right_limit else 0)
-            plan = plan_turn(
-                self.sensing.clearance(),
-                (self.sensing.grid.origin_x_m, self.sensing.grid.origin_y_m),
-                self.sensing.grid.resolution_m,
-                p,
-                here,
-                err,
-                tolerance_rad=_HEADING_TOLERANCE_RAD,
-                margin_m=margin,
-                current_steer=steer,
-            )
+            plan = None
+            # in a tight spot, a second search lets the outline pass cells beside an
+            # obstacle (1 cm: the next cell out) and looks further
+            for m, nodes in ((margin, 3000), (min(margin, 0.01), 12000)):
+                plan = plan_turn(
+                    self.sensing.clearance(),
+                    (self.sensing.grid.origin_x_m, self.sensing.grid.origin_y_m),
+                    self.sensing.grid.resolution_m,
+                    p,
+                    here,
+                    err,
+                    tolerance_rad=_HEADING_TOLERANCE_RAD,
+                    margin_m=m,
+                    current_steer=steer,
+                    max_nodes=nodes,
+                )
+                if plan is not None:
+                    break
             if plan is None:
                 return "no room to turn"
             for move in plan:
@@ -247,17 +263,26 @@ class Mover:
             else "turn did not converge"
         )
 
-    def drive_to(self, xy: tuple[float, float], tolerance_m: float = 0.03) -> str:
-        """Drive straight (steering homed) until the target is abeam; returns a reason."""
+    def drive_to(
+        self, xy: tuple[float, float], tolerance_m: float = 0.03, backward: bool = False
+    ) -> str:
+        """Drive straight (steering homed) until the target is abeam; returns a reason.
+        ``backward``: back towards it (the target behind the robot; the scanner does not see
+        that way, so the way must be known free). The drive stops early ("obstacle ahead")
+        when the map shows an occupied cell within half the body's width and 2 cm of the way
+        still to drive (or the body's end beyond it)."""
         p = self.params
-        self.base.set_drive(p.drive_speed_m_s / p.max_speed_m_s)
+        speed = p.reverse_speed_m_s if backward else p.drive_speed_m_s
+        sign = -1.0 if backward else 1.0
+        self.base.set_drive(sign * speed / p.max_speed_m_s)
 
-        half_tick_m = p.drive_speed_m_s * S300_SCAN_PERIOD_S / 2
+        half_tick_m = speed * S300_SCAN_PERIOD_S / 2
 
         def along(r: Pose2D) -> float:
-            """Distance still to go along the heading to the target's abeam point."""
-            return (xy[0] - r.x_m) * math.cos(r.heading_rad) + (xy[1] - r.y_m) * math.sin(
-                r.heading_rad
+            """Distance still to go along the way of travel to the target's abeam point."""
+            return sign * (
+                (xy[0] - r.x_m) * math.cos(r.heading_rad)
+                + (xy[1] - r.y_m) * math.sin(r.heading_rad)
             )
 
         def arrived() -> bool:
@@ -267,14 +292,41 @@ class Mover:
             )
 
         def remaining() -> float:
-            return (along(self.sensing.robot_pose_map()) - half_tick_m) / p.drive_speed_m_s
+            return (along(self.sensing.robot_pose_map()) - half_tick_m) / speed
+
+        grid = self.sensing.grid
+        checked = [-1]  # the grid version last checked for obstacles ahead
+
+        def blocked() -> bool:
+            """An obstacle the map has just shown lies in the strip still to drive."""
+            if grid.version == checked[0]:
+                return False
+            checked[0] = grid.version
+            r = self.sensing.robot_pose_map()
+            return strip_occupied(
+                grid.cells,
+                grid.frame,
+                (r.x_m, r.y_m),
+                xy,
+                p.width_m / 2 + _BLOCKED_MARGIN_M,
+                ahead_m=self.needs.front_m,
+            )
+
+        stop = {"blocked": False}
+
+        def done() -> bool:
+            if arrived() or self.sensing.lost():
+                return True
+            stop["blocked"] = blocked()
+            return stop["blocked"]
 
         r = self.sensing.robot_pose_map()
         dist = math.hypot(xy[0] - r.x_m, xy[1] - r.y_m)
         ok = self._run(
-            lambda: arrived() or self.sensing.lost(),
-            max_s=dist / p.drive_speed_m_s * 1.5 + 2.0,
+            done,
+            max_s=dist / speed * 1.5 + 2.0,
             remaining=remaining,
+            look_ahead=not backward,
         )
         self.base.set_drive(0.0)
         if self.sensing.lost():
@@ -285,23 +337,33 @@ class Mover:
                 if self.odometry.last_error == "collision"
                 else "drive timed out"
             )
+        if stop["blocked"]:
+            return "obstacle ahead"
         return "reached"
 
-    def segment_is_safe(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+    def segment_is_safe(
+        self, a: tuple[float, float], b: tuple[float, float], stop_at_b: bool = True
+    ) -> bool:
         """Can the robot drive straight from ``a`` to ``b`` (map frame)? Every cell on the way
         keeps the strip the body sweeps clear of occupied and unknown cells: half the width, a
         5 cm margin and the lateral drift the 2 degree heading tolerance and the homing
         residual allow after the distance driven so far
-        (:class:`~reflex_gym.robot.SpaceNeeds`), and the body's front at ``b``. Within the
-        robot's radius of ``a`` (where it stands) the cells need only be passable."""
+        (:class:`~reflex_gym.robot.SpaceNeeds`), the rules the planner draws legs by. With
+        ``stop_at_b`` (the move's end) also the body's front beyond ``b``, unless it could
+        turn there. Within the body's radius of ``a`` (where it stands) the cells need only be
+        passable."""
         grid = self.sensing.grid
+        clr = self.sensing.clearance()
+        cb = grid.cell_of(*b)
+        roomy = grid.frame.contains(*cb) and clr[cb] >= self.needs.turn_m
         return strip_is_clear(
-            self.sensing.clearance(),
+            clr,
             grid.cell_of(*a),
-            grid.cell_of(*b),
+            cb,
             self.needs,
             grid.resolution_m,
-            start_free_m=self.params.radius_m,
+            front=stop_at_b and not roomy,
+            start_free_m=self.needs.body_radius_m,
         )
 
     def free_around_robot(self, ok: np.ndarray) -> np.ndarray:
@@ -367,6 +429,16 @@ class Mover:
             return MoveReport(False, "target not in known free space")
         if self.sensing.clearance()[tc] < self.needs.drive_m:
             return MoveReport(False, "target too close to obstacles or unknown space for the robot")
+        if math.hypot(target_xy[0] - here.x_m, target_xy[1] - here.y_m) < _STAY_M:
+            # nowhere to go: the thesis's stop (the map updates), and it says so
+            self.stop_and_map(self.stop_s)
+            return MoveReport(
+                False,
+                "stay: the target is where the robot stands",
+                self.odometry.distance_m - d0,
+                self.sensing.time_s - t0,
+                self.odometry.collisions - c0,
+            )
         if self.segment_is_safe((here.x_m, here.y_m), target_xy):
             legs = [tuple(target_xy)]
         else:
@@ -384,7 +456,9 @@ class Mover:
             if math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) < 0.05:
                 legs.pop(0)
                 continue
-            t = self.turn_to(face=leg)
+            # a short leg behind the robot may be backed along (a smaller turn, or none)
+            reverse_ok = math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) <= _MAX_REVERSE_M
+            t = self.turn_to(face=leg, either_end=reverse_ok)
             if t != "turned":
                 reason = t
                 break
@@ -393,7 +467,7 @@ class Mover:
                 self.stop_and_map(self.stop_s)  # the thesis's stop after turning and homing
             k += 1
             here = self.sensing.robot_pose_map()
-            if not self.segment_is_safe((here.x_m, here.y_m), leg):
+            if not self.segment_is_safe((here.x_m, here.y_m), leg, stop_at_b=len(legs) == 1):
                 # the turn moved the robot: the straight drive from here was never checked
                 path = self.plan_from_here(target_xy)
                 replans += 1
@@ -403,7 +477,17 @@ class Mover:
                 legs = [tuple(q) for q in path[1:]]
                 driven += legs
                 continue
-            d = self.drive_to(leg)
+            d = self.drive_to(leg, backward=facing_error(None, leg, True).backing(here))
+            if d == "obstacle ahead":
+                # the map showed something the plan did not know: around it from here
+                path = self.plan_from_here(target_xy)
+                replans += 1
+                if path is None or replans > 3:
+                    reason = "obstacle ahead, no way around it"
+                    break
+                legs = [tuple(q) for q in path[1:]]
+                driven += legs
+                continue
             if d != "reached":
                 reason = d
                 break

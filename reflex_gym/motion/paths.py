@@ -2,9 +2,9 @@
 
 The robot system turns only at stops (a K-turn) and otherwise drives straight, so a path is a
 chain of straight legs whose waypoints are places where the robot can turn
-(:class:`~reflex_gym.robot.SpaceNeeds`: the circumscribed circle plus the margin free), and
-each leg keeps the strip the body sweeps clear (half its width, the margin and the drift
-accumulated so far). A door the body fits through straight is passable; the robot turns
+(:class:`~reflex_gym.robot.SpaceNeeds`: room for a K-turn, or for a small one where the path
+bends by less than 30 degrees), and each leg keeps the strip the body sweeps clear (half its
+width, the margin and the drift accumulated so far). A door the body fits through straight is passable; the robot turns
 before it, drives through, and turns after it.
 
 Search: 8-connected A* (:func:`reflex_gym.mapping.grid_search.weighted_search`) over the
@@ -63,7 +63,11 @@ def _legs_kernel(
     py: np.ndarray,
     px: np.ndarray,
     clearance: np.ndarray,
-    turnable: np.ndarray,
+    turn_clr: float,
+    half_width: float,
+    half_length: float,
+    nudge_rad: float,
+    sway: float,
     need0: float,
     k1: float,
     k2: float,
@@ -71,14 +75,20 @@ def _legs_kernel(
     front_cells: float,
     max_leg_cells: float,
     hard_max_cells: float,
+    start_free_cells: float,
 ) -> np.ndarray:
     """Indices into the path ``(py, px)`` of the waypoints (module docstring); empty when
-    some stretch cannot be driven."""
+    some stretch cannot be driven. A waypoint needs ``turn_clr`` of clearance, or less where
+    the path bends there by at most ``nudge_rad`` (its direction a metre on against the
+    leg's): what the rectangle reaches across its way while turning, plus ``sway``
+    (:meth:`reflex_gym.robot.SpaceNeeds.nudge_need_m`). On the first leg the cells within
+    ``start_free_cells`` of the start need only be passable (the robot stands there)."""
     n = py.shape[0]
     out = np.empty(n, dtype=np.int64)
     out[0] = 0
     m = 1
     i = 0
+    look = max(int(1.0 / res), 1)
     while i < n - 1:
         best = -1
         for limit in (max_leg_cells, hard_max_cells):
@@ -86,9 +96,26 @@ def _legs_kernel(
             while j > i:
                 d = math.hypot(py[j] - py[i], px[j] - px[i])
                 last = j == n - 1
-                if d <= limit and (last or turnable[py[j], px[j]]):
-                    ext = front_cells if last else 0.0
-                    if strip_clear(clearance, px[i], py[i], px[j], py[j], ext, need0, k1, k2, res):
+                c = clearance[py[j], px[j]]
+                roomy = c >= turn_clr
+                fits = last or roomy
+                if not fits and c >= need0 and d > 0.0:
+                    k = min(j + look, n - 1)
+                    e = math.hypot(py[k] - py[j], px[k] - px[j])
+                    if e > 0.0:
+                        dot = (py[j] - py[i]) * (py[k] - py[j]) + (px[j] - px[i]) * (px[k] - px[j])
+                        a = math.acos(max(-1.0, min(1.0, dot / (d * e))))
+                        if a <= nudge_rad:
+                            t = min(a, math.atan2(half_length, half_width))
+                            reach = half_width * math.cos(t) + half_length * math.sin(t)
+                            fits = c >= min(reach + sway, turn_clr)
+                if d <= limit and fits:
+                    # the body's front beyond the goal, unless it could turn there
+                    ext = front_cells if last and not roomy else 0.0
+                    free0 = start_free_cells if i == 0 else 0.0
+                    if strip_clear(
+                        clearance, px[i], py[i], px[j], py[j], ext, need0, k1, k2, res, free0
+                    ):
                         best = j
                         break
                 j -= 1
@@ -136,8 +163,7 @@ def plan_path(
     r1, c1 = max(rows.stop - 1, s[0], t[0]), max(cols.stop - 1, s[1], t[1])
     sub_ok = ok[r0 : r1 + 1, c0 : c1 + 1].copy()
     sub_ok[s[0] - r0, s[1] - c0] = True
-    sub_clr = np.array(clr[r0 : r1 + 1, c0 : c1 + 1], dtype=np.float32)  # a copy: changed below
-    turnable = sub_clr >= needs.turn_m
+    sub_clr = np.ascontiguousarray(clr[r0 : r1 + 1, c0 : c1 + 1], dtype=np.float32)
     # steps into cells where the robot could not turn cost up to 5 times more
     span = max(needs.turn_m - needs.drive_m, 1e-6)
     cost = (1.0 + 4.0 * np.clip((needs.turn_m - sub_clr) / span, 0.0, 1.0)).astype(np.float32)
@@ -147,17 +173,18 @@ def plan_path(
     sw = sub_ok.shape[1]
     flat = flat[::-1]
     py, px = (flat // sw).astype(np.int64), (flat % sw).astype(np.int64)
-    # the cells allowed beyond the strip's (those under the robot: it stands there already)
-    # and the start count as roomy enough for the first leg
-    extra = sub_ok & (sub_clr < needs.drive_m)
-    sub_clr[extra] = np.float32(needs.turn_m)
-    sub_clr[py[0], px[0]] = max(sub_clr[py[0], px[0]], np.float32(needs.turn_m))
+    # the first leg may start closer to a wall than the strip: the robot stands there
+    start_free_m = needs.body_radius_m
     res = grid.resolution_m
     legs = _legs_kernel(
         py,
         px,
         sub_clr,
-        turnable,
+        needs.turn_m,
+        needs.half_width_m,
+        needs.front_m,
+        needs.nudge_rad,
+        needs.nudge_sway_m,
         needs.drive_m,
         needs.drift_per_m,
         needs.drift_per_m2,
@@ -165,6 +192,7 @@ def plan_path(
         needs.front_m / res,
         max_leg_m / res,
         max(_HARD_MAX_LEG_M, max_leg_m) / res,
+        start_free_m / res,
     )
     if len(legs) == 0:
         return None

@@ -78,7 +78,10 @@ def _wrap(a):
 def _heading_error(mode, goal, fx, fy, x, y, th):
     if mode == 0:
         return abs(_wrap(goal - th))
-    return abs(_wrap(math.atan2(fy - y, fx - x) - th))
+    e = abs(_wrap(math.atan2(fy - y, fx - x) - th))
+    if mode == 2:  # facing the point, or backing towards it
+        return min(e, math.pi - e)
+    return e
 
 
 @numba.njit(cache=True, nogil=True)
@@ -194,11 +197,13 @@ def _turn_search(
 @dataclass(frozen=True)
 class FacingGoal:
     """What a turn must achieve: a heading (``heading_rad``) or facing a point (``face_xy``),
-    both in the frame of the poses it is applied to. Calling it gives the absolute heading
-    error of a pose, radians."""
+    both in the frame of the poses it is applied to; with ``either_end`` the point may also
+    lie straight behind (the robot then backs towards it). Calling it gives the absolute
+    heading error of a pose, radians."""
 
     heading_rad: float | None = None
     face_xy: tuple[float, float] | None = None
+    either_end: bool = False
 
     def __post_init__(self) -> None:
         if (self.heading_rad is None) == (self.face_xy is None):
@@ -211,12 +216,27 @@ class FacingGoal:
         if self.face_xy is None:
             return abs(float(wrap_angle(self.heading_rad - pose.heading_rad)))
         fx, fy = self.face_xy
-        return abs(float(wrap_angle(math.atan2(fy - pose.y_m, fx - pose.x_m) - pose.heading_rad)))
+        e = abs(float(wrap_angle(math.atan2(fy - pose.y_m, fx - pose.x_m) - pose.heading_rad)))
+        return min(e, math.pi - e) if self.either_end else e
+
+    def backing(self, pose: Pose2D) -> bool:
+        """With ``either_end``: is the point behind ``pose`` (closer to straight behind than
+        to straight ahead)?"""
+        if self.face_xy is None or not self.either_end:
+            return False
+        fx, fy = self.face_xy
+        e = abs(float(wrap_angle(math.atan2(fy - pose.y_m, fx - pose.x_m) - pose.heading_rad)))
+        return e > math.pi / 2
 
 
-def facing_error(goal_heading: float | None, face: tuple[float, float] | None) -> FacingGoal:
-    """The turn goal for a fixed heading or for facing a point."""
-    return FacingGoal(goal_heading, None if face is None else (float(face[0]), float(face[1])))
+def facing_error(
+    goal_heading: float | None, face: tuple[float, float] | None, either_end: bool = False
+) -> FacingGoal:
+    """The turn goal for a fixed heading, for facing a point, or (``either_end``) for facing
+    it or backing towards it."""
+    return FacingGoal(
+        goal_heading, None if face is None else (float(face[0]), float(face[1])), either_end
+    )
 
 
 _MOVES = tuple(Move(s, d, 0.0) for s in (1, -1, 0) for d in (1, -1))
@@ -252,7 +272,7 @@ def plan_turn(
     )
     steers = np.array([m.steer for m in _MOVES], np.int64)
     dirs = np.array([m.direction for m in _MOVES], np.int64)
-    mode = 0 if goal.face_xy is None else 1
+    mode = 0 if goal.face_xy is None else (2 if goal.either_end else 1)
     fx, fy = goal.face_xy if mode else (0.0, 0.0)
     n, moves = _turn_search(
         np.ascontiguousarray(clearance, dtype=np.float32),

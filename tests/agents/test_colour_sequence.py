@@ -7,8 +7,9 @@ from reflex_gym.agents import (
     ColourSequenceAgent,
     MapView,
 )
-from reflex_gym.agents.colour_sequence import seal_walls, unsearched_points
+from reflex_gym.agents.colour_sequence import unsearched_points
 from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.mapping.frontiers import seal_walls
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 

@@ -91,19 +91,26 @@ def test_a_door_is_passable_when_the_rectangle_with_its_margin_fits(angle_deg):
             assert _passes(door_m, angle_deg) == (True, True), door_m
 
 
-def test_long_legs_are_drawn_only_where_no_short_one_works():
-    # an aisle 0.7 m wide and 1.2 m long between shelves: nowhere inside it to turn, so one
-    # leg from before it to after it, longer than the 1.5 m asked for
+def _turn_at(path, k) -> float:
+    (ax, ay), (bx, by), (cx, cy) = path[k - 1], path[k], path[k + 1]
+    a = math.atan2(by - ay, bx - ax) - math.atan2(cy - by, cx - bx)
+    return abs(math.degrees(math.atan2(math.sin(a), math.cos(a))))
+
+
+def test_in_a_narrow_aisle_the_robot_stops_only_for_small_turns():
+    # an aisle 0.7 m wide and 3 m long between shelves: too narrow for a K-turn, wide
+    # enough to correct the heading by a few degrees
     g = OccupancyGrid(160, 100, 0.05, origin_x_m=0.0, origin_y_m=0.0)
     g.cells[:] = FREE
     g.cells[0, :] = g.cells[-1, :] = g.cells[:, 0] = g.cells[:, -1] = OCCUPIED
-    g.cells[:43, 50:74] = OCCUPIED  # the shelves south of the aisle ...
-    g.cells[57:, 50:74] = OCCUPIED  # ... and north of it: the aisle is y = 2.15 .. 2.85 m
-    path = plan_path(g, (1.0, 2.5), (6.5, 2.5), NEEDS, max_leg_m=1.5)
+    g.cells[:43, 50:110] = OCCUPIED  # the shelves south of the aisle ...
+    g.cells[57:, 50:110] = OCCUPIED  # ... and north of it: the aisle is y = 2.15 .. 2.85 m
+    path = plan_path(g, (1.0, 2.5), (7.0, 2.5), NEEDS)
     assert path is not None and _legs_keep_their_strip(g, path)
-    lengths = [math.dist(a, b) for a, b in itertools.pairwise(path)]
-    assert max(lengths) > 1.9  # through the aisle in one leg
-    # the same aisle 3 m long: a 2 degree heading error drifts more than its 5 cm of slack
-    g.cells[:43, 50:110] = OCCUPIED
-    g.cells[57:, 50:110] = OCCUPIED
-    assert plan_path(g, (1.0, 2.5), (7.0, 2.5), NEEDS) is None
+    for k in range(1, len(path) - 1):
+        if 2.5 <= path[k][0] <= 5.5:  # a stop inside the aisle
+            assert _turn_at(path, k) <= 30.0
+    # the same aisle bending by 90 degrees: the robot cannot turn inside it
+    g.cells[43:57, 80:110] = OCCUPIED  # the aisle ends at x = 4 m ...
+    g.cells[57:, 66:80] = FREE  # ... and turns north
+    assert plan_path(g, (1.0, 2.5), (3.6, 4.5), NEEDS) is None
