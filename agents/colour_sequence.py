@@ -36,8 +36,10 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
 * *Specks*: single unseen pixels inside searched space (diverging beams leave them far from
   the scanner) are filled before scanning (a 3x3 closing of the white pixels); otherwise
   every such speck reads White-Gray-White and the robot would be sent to each one.
-* *A point the robot cannot stand on*: the env takes targets only in known free space with
-  room for the body. When the thesis's point is not such a target, the nearest one within
+* *A point the robot cannot stand on or drive to*: the env takes targets only in known free
+  space with room for the body, and the robot gets there by straight legs, turning only
+  where it has room (:class:`reflex_gym.motion.paths.DriveCheck`). When the thesis's point
+  is not such a target, the nearest one within
   ``nudge_m`` (0.75 m: the point often lies by a wall, farther than that from where the robot
   can stop and turn) of it is taken; when there is none, the next nearest unsearched point
   more than ``nudge_m`` from the failed ones is tried (up to ``max_candidates``).
@@ -50,6 +52,12 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
   unsearched), or whose target did not move the robot, is skipped for the rest of the
   episode (``blacklist_radius_m`` around it). Without this the thesis loop can send the
   robot to the same unobservable pixel for ever.
+* *What is left to search*: colour sequences also fire at gaps that grazing beams leave
+  along walls and at slivers nobody can see into, and the thesis has no rule for stopping
+  other than the occupied map check. Only points within 0.3 m of a frontier cluster (the
+  shared definition the env's "nothing reachable left" uses) count; when none is usable,
+  the nearest cluster's goal is taken (``at_frontiers=False``: the thesis's points as they
+  are).
 * *The environment area for the occupied map check* is held by the env (the world's area),
   not the agent: the agent only proposes points.
 
@@ -63,13 +71,15 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import cv2
 import numpy as np
 
 from reflex_gym.agents.base import MapAgent, MapView, set_non_negative
-from reflex_gym.mapping.frontiers import seal_walls
+from reflex_gym.mapping.frontiers import frontier_clusters, seal_walls
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
-from reflex_gym.robot import RobotParameters
+from reflex_gym.motion.paths import DriveCheck
+from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 __all__ = [
     "MIRRORED_SEQUENCES",
@@ -152,6 +162,11 @@ class ColourSequenceAgent(MapAgent):
         blacklist_radius_m: unsearched points this close to a skipped one are skipped too.
         min_white_run_px: shorter white runs do not count as white.
         sequences: the colour sequences (default: the thesis's four).
+        at_frontiers: only unsearched points within ``frontier_radius_m`` of a frontier
+            cluster (:mod:`reflex_gym.mapping.frontiers`, the definition the env ends
+            episodes by) count, and with none usable the nearest cluster's goal is taken; so
+            the planner and the env agree on what is left. ``False``: the thesis's points as
+            they are.
     """
 
     def __init__(
@@ -167,6 +182,8 @@ class ColourSequenceAgent(MapAgent):
         blacklist_radius_m: float = 0.25,
         min_white_run_px: int = 3,
         sequences=THESIS_SEQUENCES,
+        at_frontiers: bool = True,
+        frontier_radius_m: float = 0.3,
     ) -> None:
         super().__init__(map_resolution_m, params)
         set_non_negative(
@@ -178,6 +195,8 @@ class ColourSequenceAgent(MapAgent):
             blacklist_radius_m=blacklist_radius_m,
         )
         self.max_candidates = int(max_candidates)
+        self.at_frontiers = bool(at_frontiers)
+        self.frontier_radius_m = float(frontier_radius_m)
         self.sequences = tuple(sequences)
         self.min_white_run_px = int(min_white_run_px)
 
@@ -257,6 +276,16 @@ class ColourSequenceAgent(MapAgent):
         rows, cols = reach.rows, reach.cols
         pts = unsearched_points(seal_walls(reach.cells), self.sequences, self.min_white_run_px)
         explanation: dict[str, Any] = {"unsearched_points": len(pts)}
+        clusters = frontier_clusters(reach, ground_distance=False) if self.at_frontiers else []
+        if self.at_frontiers and len(pts):
+            # only what the env counts as unsearched: points at a frontier cluster
+            near = np.zeros(reach.cells.shape, np.uint8)
+            for c in clusters:
+                near[c.cells[:, 0], c.cells[:, 1]] = 1
+            k = 2 * int(math.ceil(self.frontier_radius_m / view.resolution_m)) + 1
+            near = cv2.dilate(near, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
+            pts = pts[near[pts[:, 0], pts[:, 1]]]
+            explanation["at_frontiers"] = len(pts)
         if len(pts):
             xy = np.column_stack(view.centre_of(pts[:, 0] + rows.start, pts[:, 1] + cols.start))
             d = np.hypot(xy[:, 0] - here[0], xy[:, 1] - here[1])
@@ -268,6 +297,8 @@ class ColourSequenceAgent(MapAgent):
                 ).any(axis=1)
                 d = np.where(near_bl, np.inf, d)
             order = np.argsort(d, kind="stable")
+            # a target must be one the robot system can drive to (turning where it has room)
+            drive = DriveCheck(view.cells, view.frame, here, SpaceNeeds.of(self.params))
             failed: list[tuple[float, float]] = []
             tried = 0
             for i in order:
@@ -281,7 +312,7 @@ class ColourSequenceAgent(MapAgent):
                 target = (
                     point if reach.is_target(*point) else reach.nearest_target(*point, self.nudge_m)
                 )
-                if target is None:
+                if target is None or not drive(target):
                     failed.append(b)
                     continue
                 if any(
@@ -299,6 +330,23 @@ class ColourSequenceAgent(MapAgent):
                     how=how if target == point else how + ", nudged to a reachable cell",
                 )
                 return view.action_for(*target), explanation
+        if self.at_frontiers:
+            # frontiers without a usable colour-sequence point: the nearest one's goal
+            drive = DriveCheck(view.cells, view.frame, here, SpaceNeeds.of(self.params))
+            goals = sorted(
+                (math.dist(here, c.goal_xy), c.goal_xy)
+                for c in clusters
+                if c.goal_xy is not None
+                and math.dist(here, c.goal_xy) >= 0.05
+                and not any(
+                    math.dist(c.goal_xy, b) <= self.blacklist_radius_m for b in memory["blacklist"]
+                )
+            )
+            for _, g in goals[:8]:
+                if drive(g):
+                    memory["last_point"], memory["last_pose"] = g, here
+                    explanation.update(target_xy=g, how="no usable unsearched point: a frontier")
+                    return view.action_for(*g), explanation
         memory["last_point"], memory["last_pose"] = None, here
         explanation.update(target_xy=here, how="no usable unsearched point: stay")
         return view.action_for(*here), explanation

@@ -7,7 +7,9 @@
   ``approach_m`` of it; a cluster without one is skipped.
 * **Cost**: ``distance_weight * ground_distance_m - gain_weight * size_m`` (explore_lite:
   ``potential_scale`` 3.0 and ``gain_scale`` 1.0, with its Euclidean distance replaced by
-  the distance over the known free space, so a frontier behind a wall is not "near").
+  the distance over the known free space, so a frontier behind a wall is not "near"). The
+  cheapest goal the robot system can drive to (straight legs, turning only where it has
+  room: :class:`reflex_gym.motion.paths.DriveCheck`) is chosen.
 * **Blacklist**: a goal whose step did not move the robot (refused, or no progress) is
   blacklisted for the episode, with ``blacklist_radius_m`` around it, like explore_lite's
   goals that fail or make no progress.
@@ -31,7 +33,8 @@ from reflex_gym.mapping.frontiers import (
     frontier_clusters,
 )
 from reflex_gym.mapping.reachability import Reachability
-from reflex_gym.robot import RobotParameters
+from reflex_gym.motion.paths import DriveCheck
+from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 __all__ = ["NearestFrontierAgent"]
 
@@ -46,6 +49,8 @@ class NearestFrontierAgent(MapAgent):
         distance_weight, gain_weight: the cost's weights.
         approach_m: how far from its frontier a cluster's goal may lie.
         blacklist_radius_m: goals this close to a failed one are skipped.
+        max_drive_checks: goals checked, cheapest first, for a way the robot can drive
+            (:class:`reflex_gym.motion.paths.DriveCheck`); the first that has one is chosen.
     """
 
     def __init__(
@@ -58,6 +63,7 @@ class NearestFrontierAgent(MapAgent):
         gain_weight: float = 1.0,
         approach_m: float = DEFAULT_APPROACH_M,
         blacklist_radius_m: float = 0.5,
+        max_drive_checks: int = 8,
     ) -> None:
         super().__init__(map_resolution_m, params)
         set_non_negative(
@@ -68,6 +74,7 @@ class NearestFrontierAgent(MapAgent):
             approach_m=approach_m,
             blacklist_radius_m=blacklist_radius_m,
         )
+        self.max_drive_checks = int(max_drive_checks)
 
     def new_memory(self) -> dict[str, Any]:
         return {"blacklist": [], "last_goal": None, "last_pose": None}
@@ -86,8 +93,8 @@ class NearestFrontierAgent(MapAgent):
             if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
                 memory["blacklist"].append(memory["last_goal"])
         reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
-        best, best_cost = None, math.inf
         clusters = self.frontiers(reach)
+        candidates = []
         for c in clusters:
             g = c.goal_xy
             if g is None or not math.isfinite(c.distance_m):
@@ -98,8 +105,15 @@ class NearestFrontierAgent(MapAgent):
             ):
                 continue
             cost = self.distance_weight * c.distance_m - self.gain_weight * c.size_m
-            if cost < best_cost:
+            candidates.append((cost, c))
+        candidates.sort(key=lambda x: x[0])
+        # the cheapest goal the robot system can actually drive to (turns where it can)
+        drive = DriveCheck(view.cells, view.frame, here, SpaceNeeds.of(self.params))
+        best, best_cost = None, math.inf
+        for cost, c in candidates[: self.max_drive_checks]:
+            if drive(c.goal_xy):
                 best, best_cost = c, cost
+                break
         memory["last_pose"] = here
         if best is None:
             memory["last_goal"] = None

@@ -40,13 +40,16 @@ from reflex_gym.agents.base import MapAgent, MapView
 from reflex_gym.agents.frontier import NearestFrontierAgent
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map, normalize_pose
 from reflex_gym.mapping.reachability import Reachability
-from reflex_gym.robot import RobotParameters
+from reflex_gym.motion.paths import DriveCheck
+from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 __all__ = ["LearnedAgent", "ModelLoadError", "PolicyInterface", "load_learned_agent"]
 
 SNAP_MODES = ("frontier", "frontier-geodesic", "reachable", "none")
 #: frontier goals this close to one that did not move the robot are skipped (as explore_lite)
 BLACKLIST_RADIUS_M = 0.5
+#: frontier goals checked, nearest the policy's point first, for a way the robot can drive
+MAX_DRIVE_CHECKS = 8
 
 
 def update_blacklist(memory: dict[str, Any], here: tuple[float, float]) -> list:
@@ -169,14 +172,20 @@ class PolicyInterface:
             ]
             if clusters:
                 # "frontier": the goal nearest the named point; "frontier-geodesic": plus the
-                # ground distance from the robot, so action 0 is the nearest frontier by path
+                # ground distance from the robot, so action 0 is the nearest frontier by path;
+                # the nearest the robot system can drive to (turning where it has room)
                 geodesic = self.snap == "frontier-geodesic"
                 d = [
                     math.hypot(c.goal_xy[0] - wanted[0], c.goal_xy[1] - wanted[1])
                     + (c.distance_m if geodesic else 0.0)
                     for c in clusters
                 ]
-                return clusters[int(np.argmin(d))].goal_xy, wanted, "snapped to a frontier goal"
+                drive = DriveCheck(view.cells, view.frame, (x, y), SpaceNeeds.of(params))
+                order = np.argsort(d, kind="stable")
+                for k in order[:MAX_DRIVE_CHECKS]:
+                    if drive(clusters[int(k)].goal_xy):
+                        return clusters[int(k)].goal_xy, wanted, "snapped to a frontier goal"
+                return clusters[int(order[0])].goal_xy, wanted, "snapped to a frontier goal"
         t = reach.nearest_target(*wanted, within_m=math.inf)
         if t is None:
             return (x, y), wanted, "nowhere reachable: stay"

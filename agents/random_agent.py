@@ -1,8 +1,8 @@
 """A floor to compare against: random targets.
 
 ``mode="reachable"`` (default): a uniformly random cell the robot can reach and stand on
-(known free space with room for its body), so every step moves; a random walk over the
-known map. ``mode="uniform"``: a uniformly random action in [-1, 1]^2, which the env
+(known free space with room for its body), drawn again (up to ``max_draws`` times) until the
+robot system can drive there, so nearly every step moves; a random walk over the known map. ``mode="uniform"``: a uniformly random action in [-1, 1]^2, which the env
 mostly refuses (targets outside the known map), the floor of floors.
 """
 
@@ -14,7 +14,8 @@ import numpy as np
 
 from reflex_gym.agents.base import MapAgent, MapView
 from reflex_gym.mapping.reachability import Reachability
-from reflex_gym.robot import RobotParameters
+from reflex_gym.motion.paths import DriveCheck
+from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 __all__ = ["RandomAgent"]
 
@@ -27,6 +28,7 @@ class RandomAgent(MapAgent):
         params: the robot.
         mode: ``"reachable"`` or ``"uniform"``.
         seed: seeds the choices (``predict(deterministic=...)`` does not change them).
+        max_draws: cells drawn per decision until one can be driven to.
     """
 
     def __init__(
@@ -36,12 +38,14 @@ class RandomAgent(MapAgent):
         *,
         mode: str = "reachable",
         seed: int | None = None,
+        max_draws: int = 10,
     ) -> None:
         super().__init__(map_resolution_m, params)
         if mode not in ("reachable", "uniform"):
             raise ValueError(f"mode must be 'reachable' or 'uniform', got {mode!r}")
         self.mode = mode
         self.rng = np.random.default_rng(seed)
+        self.max_draws = int(max_draws)
 
     def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         if self.mode == "uniform":
@@ -55,6 +59,10 @@ class RandomAgent(MapAgent):
         if len(ys) == 0:
             here = (view.x_m, view.y_m)
             return view.action_for(*here), {"target_xy": here, "how": "nowhere to go: stay"}
-        k = int(self.rng.integers(len(ys)))
-        target = reach.to_map(ys[k], xs[k])
+        drive = DriveCheck(view.cells, view.frame, view.robot_xy, SpaceNeeds.of(self.params))
+        for _ in range(self.max_draws):  # one the robot system can drive to
+            k = int(self.rng.integers(len(ys)))
+            target = reach.to_map(ys[k], xs[k])
+            if drive(target):
+                break
         return view.action_for(*target), {"target_xy": target, "how": "random reachable cell"}

@@ -155,7 +155,8 @@ class SpaceNeeds:
       plus the lateral drift a straight drive accumulates after ``s`` metres,
       ``drift_per_m * s + drift_per_m2 * s**2`` (the heading tolerance of a turn, and the
       curvature the homing residual leaves on the rear steering). At the end of a drive the
-      body reaches ``front_m`` (half its length) beyond its centre.
+      body reaches ``front_m`` (half its length) beyond its centre: the cells up to
+      :attr:`front_clear_m` ahead, ``drive_m`` either side, must be passable.
     * **Turning** (a K-turn at a stop) needs more than the circumscribed circle: the centre
       moves while it turns. ``turn_m`` is half the diagonal, the margin and
       :data:`TURN_ROOM_M`; the robot stops where it has that. A small turn by ``a`` up to
@@ -200,6 +201,12 @@ class SpaceNeeds:
             drift_per_m=math.tan(heading_tolerance_rad),
             drift_per_m2=math.tan(params.home_tolerance_rad / 2) / params.wheelbase_m / 2,
         )
+
+    @property
+    def front_clear_m(self) -> float:
+        """How far ahead of the centre, at the end of a drive, the cells must be passable:
+        half the length plus the margin."""
+        return self.front_m + self.drive_m - self.half_width_m
 
     def nudge_need_m(self, turn_rad: float) -> float:
         """The clearance a turn by ``turn_rad`` needs at the centre: :attr:`turn_m` beyond

@@ -32,9 +32,11 @@ per step (defaults 1.0 per m^2, 0.1 per m, 5.0 per collision); the terms are in
 ## Episode end
 * Terminated: the occupied map check (thesis 3.5.2.5) says the map is closed; or no
   unsearched area is reachable: no frontier cluster has a goal the robot can reach
-  (:mod:`reflex_gym.mapping.frontiers`, the definition every agent uses), not counting
-  clusters within 1 m of a target the robot was sent to and did not get any nearer to (no
-  path, no room to turn: ``info["failed_targets"]``); or the episode stalled: the robot did
+  (:mod:`reflex_gym.mapping.frontiers`, the definition every agent uses) and the robot
+  system can drive to, not counting clusters within 1 m of a target the robot was sent to
+  and did not get any nearer to (no path, no room to turn, or a stay where it stood:
+  ``info["failed_targets"]``); or
+  the episode stalled: the robot did
   not move in 3 steps in a row, or 8 moves in a row searched less than 0.05 m^2 each.
   ``info["termination"]`` says which. ``stop_on=("no_frontier", "stall")`` explores on after
   the thesis's check closes (the check passes with up to 15 % of the outline open, e.g. a
@@ -85,8 +87,9 @@ from reflex_gym.mapping.frontiers import reachable_frontier_exists
 from reflex_gym.mapping.occupancy import FREE
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.mapping.termination import occupied_map_check
+from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.motion.robot_system import RobotSystem
-from reflex_gym.robot import RobotParameters
+from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.sim.backend import SimBackend
 from reflex_gym.world.coverage import CoverageEvaluator, CoverageReport
 from reflex_gym.world.generate import WORLD_KINDS, generate_world
@@ -186,6 +189,7 @@ class ExploreEnv(gym.Env):
         self.weights = {"area": area_weight, "path": path_weight, "collision": collision_penalty}
         self.stop_s = stop_s
         self.params = params or RobotParameters()
+        self._needs = SpaceNeeds.of(self.params)
         self.observation_space = spaces.Dict(
             {
                 "map": spaces.Box(0, 255, (1, map_size_cells, map_size_cells), np.uint8),
@@ -298,7 +302,9 @@ class ExploreEnv(gym.Env):
             math.dist((after.x_m, after.y_m), target)
             < math.dist((before.x_m, before.y_m), target) - 0.05
         )
-        if not report.reached and not closer and not report.reason.startswith("stay"):
+        if not report.reached and not closer:
+            # no path, no room to turn, or a stay where the robot stood: nothing to search
+            # near there from where it can go
             self.failed_targets.append(target)
         self._total_path += report.path_length_m
         stats = self._map_statistics()
@@ -380,6 +386,7 @@ class ExploreEnv(gym.Env):
                     ),
                     failed_xy=self.failed_targets,
                     failed_radius_m=FAILED_TARGET_RADIUS_M,
+                    drivable=DriveCheck(grid.cells, grid.frame, (r.x_m, r.y_m), self._needs),
                 ),
                 "coverage": self.coverage_report(),
             }

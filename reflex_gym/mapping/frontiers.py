@@ -8,7 +8,10 @@
   an obstacle (an enclosed unknown region whose border is at least half black, which nobody
   can see) does not count as unknown.
 * **Cluster**: 8-connected frontier cells; clusters shorter than ``min_cluster_m`` (cells x
-  resolution: a corner's shadow, a gap between wall pixels) are ignored.
+  resolution: a corner's shadow, a gap between wall pixels) are ignored, and so are gaps
+  along a wall: clusters where more than 60 % of the unknown cells they touch lie within
+  10 cm of an occupied cell (what grazing beams leave along a partly mapped wall, with
+  nothing to see behind it; an open door's unknown side is mostly far from its jambs).
 * **Goal** of a cluster: where the robot goes to look at it. The frontier cell nearest the
   cluster's centroid, moved to the nearest cell the robot can reach and stand on
   (:class:`~reflex_gym.mapping.reachability.Reachability`) within ``approach_m``; when there
@@ -20,7 +23,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -44,6 +48,9 @@ __all__ = [
 DEFAULT_MIN_CLUSTER_M = 0.5
 #: how far from its frontier a cluster's goal may lie, metres
 DEFAULT_APPROACH_M = 1.0
+#: a cluster is a gap along a wall when more than this share of the unknown cells it touches
+#: lie within 10 cm of an occupied cell
+WALL_GAP_FRACTION = 0.6
 
 
 def without_obstacle_interiors(unknown: np.ndarray, occupied: np.ndarray) -> np.ndarray:
@@ -74,10 +81,8 @@ def seal_walls(cells: np.ndarray) -> np.ndarray:
     return out
 
 
-def frontier_mask(cells: np.ndarray, specks_filled: bool = False) -> np.ndarray:
-    """(H, W) bool: the frontier cells of a map in the three values (module docstring).
-    ``specks_filled``: the map's specks are filled already. Cells outside the array count as
-    known."""
+def _frontier_parts(cells: np.ndarray, specks_filled: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(frontier cells, the unknown cells that count) of a map (module docstring)."""
     filled = cells if specks_filled else fill_specks(cells)
     unknown = without_obstacle_interiors(filled == UNKNOWN, filled == OCCUPIED)
     near = np.zeros_like(unknown)
@@ -87,7 +92,24 @@ def frontier_mask(cells: np.ndarray, specks_filled: bool = False) -> np.ndarray:
     near[:, :-1] |= unknown[:, 1:]
     # a free cell touching a wall is part of the wall's band: the holes grazing beams leave
     # in a wall lead to nothing anyone can see (the reference planner seals them the same way)
-    return (seal_walls(filled) == FREE) & near
+    return (seal_walls(filled) == FREE) & near, unknown
+
+
+def frontier_mask(cells: np.ndarray, specks_filled: bool = False) -> np.ndarray:
+    """(H, W) bool: the frontier cells of a map in the three values (module docstring).
+    ``specks_filled``: the map's specks are filled already. Cells outside the array count as
+    known."""
+    return _frontier_parts(cells, specks_filled)[0]
+
+
+def _beside(mask: np.ndarray) -> np.ndarray:
+    """Cells with a 4-neighbour in ``mask``."""
+    near = np.zeros_like(mask)
+    near[1:, :] |= mask[:-1, :]
+    near[:-1, :] |= mask[1:, :]
+    near[:, 1:] |= mask[:, :-1]
+    near[:, :-1] |= mask[:, 1:]
+    return near
 
 
 @dataclass(frozen=True)
@@ -101,6 +123,7 @@ class FrontierCluster:
         goal_xy: where the robot looks at it from, or ``None`` when it cannot.
         distance_m: the ground distance from the robot to the goal (``inf`` without a goal,
             or when not computed).
+        cells: (K, 2) ``(iy, ix)`` of its cells in the :class:`Reachability`'s window.
     """
 
     size_m: float
@@ -108,6 +131,7 @@ class FrontierCluster:
     frontier_xy: tuple[float, float]
     goal_xy: tuple[float, float] | None
     distance_m: float
+    cells: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64), compare=False)
 
 
 def frontier_clusters(
@@ -121,16 +145,30 @@ def frontier_clusters(
     ``ground_distance``: also compute each goal's ground distance from the robot (a search
     over the whole window; skip it when only the goals matter)."""
     res = reach.frame.resolution_m
-    mask = frontier_mask(reach.cells, specks_filled=reach.specks_filled).astype(np.uint8)
+    frontier, unknown = _frontier_parts(reach.cells, reach.specks_filled)
+    mask = frontier.astype(np.uint8)
     n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
     geo = reach.geodesic_m() if ground_distance else None
     near_reachable = None  # distance of every cell to the nearest reachable one, metres
+    # unknown cells within 10 cm of an occupied one: behind a wall's band, not an opening
+    k5 = np.ones((5, 5), np.uint8)
+    by_wall = unknown & (cv2.dilate((reach.cells == OCCUPIED).astype(np.uint8), k5) > 0)
     out = []
     for k in range(1, n):
         size_m = float(stats[k, cv2.CC_STAT_AREA]) * res
         if size_m < min_cluster_m:
             continue
         ys, xs = np.nonzero(labels == k)
+        # the unknown cells the cluster touches: a gap along a wall when most lie by a wall
+        x0, y0 = int(stats[k, cv2.CC_STAT_LEFT]), int(stats[k, cv2.CC_STAT_TOP])
+        x1 = x0 + int(stats[k, cv2.CC_STAT_WIDTH])
+        y1 = y0 + int(stats[k, cv2.CC_STAT_HEIGHT])
+        ry = slice(max(y0 - 1, 0), y1 + 1)
+        rx = slice(max(x0 - 1, 0), x1 + 1)
+        touched = _beside(labels[ry, rx] == k) & unknown[ry, rx]
+        n_touched = int(touched.sum())
+        if n_touched and (touched & by_wall[ry, rx]).sum() > WALL_GAP_FRACTION * n_touched:
+            continue
         cx, cy = centroids[k]
         j = int(np.argmin((xs - cx) ** 2 + (ys - cy) ** 2))
         fx, fy = reach.to_map(ys[j], xs[j])
@@ -150,7 +188,11 @@ def frontier_clusters(
         if goal is not None and geo is not None:
             gy, gx = reach.to_local(*goal)
             dist = float(geo[gy, gx])
-        out.append(FrontierCluster(size_m, reach.to_map(cy, cx), (fx, fy), goal, dist))
+        out.append(
+            FrontierCluster(
+                size_m, reach.to_map(cy, cx), (fx, fy), goal, dist, np.column_stack([ys, xs])
+            )
+        )
     return out
 
 
@@ -159,14 +201,16 @@ def reachable_frontier_exists(
     *,
     min_cluster_m: float = DEFAULT_MIN_CLUSTER_M,
     approach_m: float = DEFAULT_APPROACH_M,
-    failed_xy: list[tuple[float, float]] | tuple = (),
+    failed_xy: Sequence[tuple[float, float]] = (),
     failed_radius_m: float = 1.0,
+    drivable: Callable[[tuple[float, float]], bool] | None = None,
 ) -> bool:
     """Is any unsearched area left that the robot can search: a frontier cluster with a goal
     (module docstring)? Clusters whose goal or middle lies within ``failed_radius_m`` of a
     point in ``failed_xy`` (targets the robot was sent to and did not get any nearer: no
-    path, no room to turn) do not count. The env ends an episode with "no reachable
-    unsearched area left" when nothing is."""
+    path, no room to turn) do not count, nor, with ``drivable``, clusters whose goal it says
+    the robot cannot drive to (:class:`reflex_gym.motion.paths.DriveCheck`). The env ends an
+    episode with "no reachable unsearched area left" when nothing is left."""
     clusters = frontier_clusters(
         reach, min_cluster_m=min_cluster_m, approach_m=approach_m, ground_distance=False
     )
@@ -177,6 +221,8 @@ def reachable_frontier_exists(
             min(math.dist(c.goal_xy, f), math.dist(c.frontier_xy, f)) <= failed_radius_m
             for f in failed_xy
         ):
+            continue
+        if drivable is not None and not drivable(c.goal_xy):
             continue
         return True
     return False

@@ -61,42 +61,38 @@ def strip_clear(
     y0: int,
     x1: int,
     y1: int,
-    ext_cells: float,
+    front_cells: float,
+    front_half_cells: float,
     need0: float,
     k1: float,
     k2: float,
     res: float,
     start_free_cells: float = 0.0,
 ) -> bool:
-    """Every cell on the line from (x0, y0) to (x1, y1), extended ``ext_cells`` beyond the
-    end, has ``clearance`` (metres) of at least ``need0 + k1 * s + k2 * s**2``, ``s`` the
-    distance from the start in metres (capped at the line's length beyond its end); cells
-    within ``start_free_cells`` of the start need only be passable (clearance > 0)."""
+    """Every cell on the line from (x0, y0) to (x1, y1) has ``clearance`` (metres) of at
+    least ``need0 + k1 * s + k2 * s**2``, ``s`` the distance from the start in metres; cells
+    within ``start_free_cells`` of the start need only be passable (clearance > 0). With
+    ``front_cells`` > 0, so must every cell whose centre lies in the rectangle reaching that
+    far beyond the end, ``front_half_cells`` either side of the line (the body's front)."""
     h, w = clearance.shape
-    length = math.hypot(x1 - x0, y1 - y0)
-    ex, ey = x1, y1
-    if ext_cells > 0.0 and length > 0.0:
-        ex = int(round(x1 + (x1 - x0) / length * ext_cells))
-        ey = int(round(y1 + (y1 - y0) / length * ext_cells))
-    dx = abs(ex - x0)
-    dy = abs(ey - y0)
-    sx = 1 if ex >= x0 else -1
-    sy = 1 if ey >= y0 else -1
+    dx = abs(x1 - x0)
+    dy = abs(y1 - y0)
+    sx = 1 if x1 >= x0 else -1
+    sy = 1 if y1 >= y0 else -1
     err = dx - dy
     x, y = x0, y0
-    cap = length * res
     while True:
         if not (0 <= x < w and 0 <= y < h):
             return False
         r = math.hypot(x - x0, y - y0)
-        s = min(r * res, cap)
+        s = r * res
         if r <= start_free_cells:
             if not clearance[y, x] > 0.0:
                 return False
         elif clearance[y, x] < need0 + k1 * s + k2 * s * s:
             return False
-        if x == ex and y == ey:
-            return True
+        if x == x1 and y == y1:
+            break
         e2 = 2 * err
         if e2 > -dy:
             err -= dy
@@ -104,6 +100,21 @@ def strip_clear(
         if e2 < dx:
             err += dx
             y += sy
+    length = math.hypot(x1 - x0, y1 - y0)
+    if front_cells <= 0.0 or length <= 0.0:
+        return True
+    ux, uy = (x1 - x0) / length, (y1 - y0) / length
+    pad = front_cells + front_half_cells
+    for cy in range(max(int(math.floor(y1 - pad)), 0), min(int(math.ceil(y1 + pad)), h - 1) + 1):
+        for cx in range(
+            max(int(math.floor(x1 - pad)), 0), min(int(math.ceil(x1 + pad)), w - 1) + 1
+        ):
+            px, py = cx - x1, cy - y1
+            along = px * ux + py * uy
+            if 0.0 < along <= front_cells and abs(py * ux - px * uy) <= front_half_cells:
+                if not clearance[cy, cx] > 0.0:
+                    return False
+    return True
 
 
 def strip_is_clear(
@@ -121,7 +132,7 @@ def strip_is_clear(
     half the width, the margin and the drift so far) clear in ``clearance`` (metres);
     ``front``: also the cells the body's front reaches beyond ``b``; ``start_free_m``: cells
     that close to ``a`` need only be passable (the robot stands there already)."""
-    ext = needs.front_m / resolution_m if front else 0.0
+    ext = needs.front_clear_m / resolution_m if front else 0.0
     return bool(
         strip_clear(
             clearance,
@@ -130,6 +141,7 @@ def strip_is_clear(
             b_cell[1],
             b_cell[0],
             ext,
+            needs.drive_m / resolution_m,
             needs.drive_m,
             needs.drift_per_m,
             needs.drift_per_m2,

@@ -22,12 +22,13 @@ import math
 import numba
 import numpy as np
 
-from reflex_gym.mapping.clearance import clearance_map
-from reflex_gym.mapping.grid_search import strip_clear, weighted_search
-from reflex_gym.mapping.occupancy import OccupancyGrid
+from reflex_gym.geometry import GridFrame
+from reflex_gym.mapping.clearance import clearance_from_cells, clearance_map
+from reflex_gym.mapping.grid_search import strip_clear, strip_is_clear, weighted_search
+from reflex_gym.mapping.occupancy import OccupancyGrid, known_window
 from reflex_gym.robot import SpaceNeeds
 
-__all__ = ["plan_path"]
+__all__ = ["DriveCheck", "can_drive", "plan_legs", "plan_path"]
 
 #: the longest leg drawn when no shorter one works, metres
 _HARD_MAX_LEG_M = 8.0
@@ -114,7 +115,18 @@ def _legs_kernel(
                     ext = front_cells if last and not roomy else 0.0
                     free0 = start_free_cells if i == 0 else 0.0
                     if strip_clear(
-                        clearance, px[i], py[i], px[j], py[j], ext, need0, k1, k2, res, free0
+                        clearance,
+                        px[i],
+                        py[i],
+                        px[j],
+                        py[j],
+                        ext,
+                        need0 / res,
+                        need0,
+                        k1,
+                        k2,
+                        res,
+                        free0,
                     ):
                         best = j
                         break
@@ -149,54 +161,145 @@ def plan_path(
     are drawn only where no shorter one works.
     """
     clr = clearance_map(grid) if clearance is None else clearance
+    return plan_legs(
+        clr,
+        grid.frame,
+        grid.known_window(margin_cells=0),
+        start_xy,
+        goal_xy,
+        needs,
+        allowed=allowed,
+        max_leg_m=max_leg_m,
+    )
+
+
+def plan_legs(
+    clearance: np.ndarray,
+    frame: GridFrame,
+    window: tuple[slice, slice],
+    start_xy: tuple[float, float],
+    goal_xy: tuple[float, float],
+    needs: SpaceNeeds,
+    *,
+    allowed: np.ndarray | None = None,
+    max_leg_m: float = 2.0,
+) -> list[tuple[float, float]] | None:
+    """:func:`plan_path` on a bare clearance map (metres, cells at ``frame``), searching the
+    ``window`` of known cells (and the start and goal). When the shortest route cannot be
+    driven (it bends where the robot cannot turn), a route that keeps to open space more
+    strongly is tried."""
+    clr = clearance
     ok = clr >= needs.drive_m if allowed is None else allowed
-    s = grid.cell_of(*start_xy)
-    t = grid.cell_of(*goal_xy)
-    h, w = grid.shape
-    if not (0 <= t[0] < h and 0 <= t[1] < w) or not ok[t]:
+    s = frame.cell_of(*start_xy)
+    t = frame.cell_of(*goal_xy)
+    if not frame.contains(*t) or not ok[t] or not frame.contains(*s):
         return None
-    if not (0 <= s[0] < h and 0 <= s[1] < w):
-        return None
-    # crop to the known region around start and goal for speed
-    rows, cols = grid.known_window(margin_cells=0)
+    rows, cols = window
     r0, c0 = min(rows.start, s[0], t[0]), min(cols.start, s[1], t[1])
     r1, c1 = max(rows.stop - 1, s[0], t[0]), max(cols.stop - 1, s[1], t[1])
     sub_ok = ok[r0 : r1 + 1, c0 : c1 + 1].copy()
     sub_ok[s[0] - r0, s[1] - c0] = True
     sub_clr = np.ascontiguousarray(clr[r0 : r1 + 1, c0 : c1 + 1], dtype=np.float32)
-    # steps into cells where the robot could not turn cost up to 5 times more
     span = max(needs.turn_m - needs.drive_m, 1e-6)
-    cost = (1.0 + 4.0 * np.clip((needs.turn_m - sub_clr) / span, 0.0, 1.0)).astype(np.float32)
-    flat = _astar_kernel(sub_ok, cost, s[0] - r0, s[1] - c0, t[0] - r0, t[1] - c0)
-    if len(flat) == 0:
-        return None
+    narrow = np.clip((needs.turn_m - sub_clr) / span, 0.0, 1.0)
+    res = frame.resolution_m
     sw = sub_ok.shape[1]
-    flat = flat[::-1]
-    py, px = (flat // sw).astype(np.int64), (flat % sw).astype(np.int64)
-    # the first leg may start closer to a wall than the strip: the robot stands there
-    start_free_m = needs.body_radius_m
-    res = grid.resolution_m
-    legs = _legs_kernel(
-        py,
-        px,
-        sub_clr,
-        needs.turn_m,
-        needs.half_width_m,
-        needs.front_m,
-        needs.nudge_rad,
-        needs.nudge_sway_m,
-        needs.drive_m,
-        needs.drift_per_m,
-        needs.drift_per_m2,
-        res,
-        needs.front_m / res,
-        max_leg_m / res,
-        max(_HARD_MAX_LEG_M, max_leg_m) / res,
-        start_free_m / res,
-    )
-    if len(legs) == 0:
-        return None
-    pts = [grid.cell_centre(int(py[k]) + r0, int(px[k]) + c0) for k in legs]
-    pts[0] = (float(start_xy[0]), float(start_xy[1]))
-    pts[-1] = (float(goal_xy[0]), float(goal_xy[1]))
-    return pts
+    for penalty in (4.0, 24.0):
+        # steps into cells where the robot could not turn cost up to 1 + penalty times more
+        cost = (1.0 + penalty * narrow).astype(np.float32)
+        flat = _astar_kernel(sub_ok, cost, s[0] - r0, s[1] - c0, t[0] - r0, t[1] - c0)
+        if len(flat) == 0:
+            return None
+        flat = flat[::-1]
+        py, px = (flat // sw).astype(np.int64), (flat % sw).astype(np.int64)
+        legs = _legs_kernel(
+            py,
+            px,
+            sub_clr,
+            needs.turn_m,
+            needs.half_width_m,
+            needs.front_m,
+            needs.nudge_rad,
+            needs.nudge_sway_m,
+            needs.drive_m,
+            needs.drift_per_m,
+            needs.drift_per_m2,
+            res,
+            needs.front_clear_m / res,
+            max_leg_m / res,
+            max(_HARD_MAX_LEG_M, max_leg_m) / res,
+            # the first leg may start closer to a wall than the strip: the robot stands there
+            needs.body_radius_m / res,
+        )
+        if len(legs):
+            pts = [frame.centre_of(int(py[k]) + r0, int(px[k]) + c0) for k in legs]
+            pts[0] = (float(start_xy[0]), float(start_xy[1]))
+            pts[-1] = (float(goal_xy[0]), float(goal_xy[1]))
+            return [(float(x), float(y)) for x, y in pts]
+    return None
+
+
+def can_drive(
+    clearance: np.ndarray,
+    frame: GridFrame,
+    window: tuple[slice, slice],
+    start_xy: tuple[float, float],
+    goal_xy: tuple[float, float],
+    needs: SpaceNeeds,
+) -> bool:
+    """Would the robot system get from ``start_xy`` to ``goal_xy``: a straight drive (the
+    rules :meth:`reflex_gym.motion.mover.Mover.segment_is_safe` applies) or
+    :func:`plan_legs`? For the agents and the env, on the observed map."""
+    s, t = frame.cell_of(*start_xy), frame.cell_of(*goal_xy)
+    if not (frame.contains(*s) and frame.contains(*t)) or clearance[t] < needs.drive_m:
+        return False
+    roomy = clearance[t] >= needs.turn_m
+    if strip_is_clear(
+        clearance,
+        s,
+        t,
+        needs,
+        frame.resolution_m,
+        front=not roomy,
+        start_free_m=needs.body_radius_m,
+    ):
+        return True
+    return plan_legs(clearance, frame, window, start_xy, goal_xy, needs) is not None
+
+
+class DriveCheck:
+    """:func:`can_drive` from one place on one map, for many targets: the clearance map is
+    computed once (on the known part of ``cells``, a map in the three values at ``frame``)
+    and the answers are remembered.
+
+    Args:
+        cells: (H, W) uint8 map, row 0 the lowest y.
+        frame: where the cells lie in the map frame.
+        start_xy: where the robot stands, map frame, metres.
+        needs: the room the robot needs.
+    """
+
+    def __init__(
+        self,
+        cells: np.ndarray,
+        frame: GridFrame,
+        start_xy: tuple[float, float],
+        needs: SpaceNeeds,
+    ) -> None:
+        self.frame = frame
+        self.start_xy = (float(start_xy[0]), float(start_xy[1]))
+        self.needs = needs
+        self.window = known_window(cells, 0)
+        self.clearance = clearance_from_cells(
+            cells, frame.resolution_m, known_window(cells, margin_cells=3)
+        )
+        self._answers: dict[tuple[int, int], bool] = {}
+
+    def __call__(self, xy: tuple[float, float]) -> bool:
+        """Can the robot drive to ``xy`` (map frame, metres)?"""
+        key = self.frame.cell_of(*xy)
+        if key not in self._answers:
+            self._answers[key] = can_drive(
+                self.clearance, self.frame, self.window, self.start_xy, xy, self.needs
+            )
+        return self._answers[key]
