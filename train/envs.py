@@ -51,6 +51,7 @@ SUITES: dict[str, list[tuple[str, int | None, int]]] = {
     "heldout": [(k, 10, HELD_OUT_SEED0 + 10_000) for k in WORLD_KINDS],  # 30 test worlds
     "heldout-small": [(k, 3, HELD_OUT_SEED0) for k in WORLD_KINDS],  # 9 validation worlds
     "smoke": [("rooms", 1, HELD_OUT_SEED0), ("obstacles", 1, HELD_OUT_SEED0)],
+    "buildings": [("building", 20, HELD_OUT_SEED0)],  # 20 generated floors of 15-40 m
     "thesis": [
         ("thesis-corridor", None, 0),
         ("thesis-room", None, 0),

@@ -10,8 +10,9 @@ from reflex_gym.apps.common import (
     load_world_arg,
 )
 from reflex_gym.render import draw_world, save_image
+from reflex_gym.world.building import building_raster, save_building
 from reflex_gym.world.format import save_world
-from reflex_gym.world.generate import generate_world
+from reflex_gym.world.generate import ALL_WORLD_KINDS, generate_world
 from reflex_gym.world.load import BUILTIN_WORLDS, DEFAULT_WORLD
 from reflex_gym.world.placement import evaluate_placement, place_reflectors
 from reflex_gym.world.raster import rasterize_world
@@ -44,12 +45,26 @@ def _cmd_world_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_world_generate(args: argparse.Namespace) -> int:
-
-    world = generate_world(args.kind, args.seed, num_obstacles=args.num_obstacles)
-    out = Path(args.out) if args.out else Path(f"{world.name}.yaml")
-    save_world(world, out)
-    print(world.summary())
-    print(f"wrote {out}")
+    if args.kind == "building":
+        # a floor of pixels: written as a ROS map (PGM + YAML with the start and reflectors)
+        building = building_raster(args.seed)
+        world = generate_world("building", args.seed, place=not args.no_reflectors)
+        out = Path(args.out) if args.out else Path(f"{world.name}.yaml")
+        pgm, yml = save_building(
+            building,
+            out.with_suffix(""),
+            None if args.no_reflectors else [(r.x_m, r.y_m) for r in world.reflectors],
+        )
+        print(world.summary())
+        print(f"wrote {yml} and {pgm}")
+    else:
+        world = generate_world(
+            args.kind, args.seed, num_obstacles=args.num_obstacles, place=not args.no_reflectors
+        )
+        out = Path(args.out) if args.out else Path(f"{world.name}.yaml")
+        save_world(world, out)
+        print(world.summary())
+        print(f"wrote {out}")
     if args.png:
         print(f"wrote {save_image(draw_world(world).image, args.png)}")
     return 0
@@ -116,10 +131,19 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ws.set_defaults(func=_cmd_world_show)
 
     wg = wsub.add_parser("generate", help="a seeded procedural world")
-    wg.add_argument("--kind", choices=("rooms", "corridor", "obstacles"), default="rooms")
+    wg.add_argument(
+        "--kind",
+        choices=ALL_WORLD_KINDS,
+        default="rooms",
+        help="rooms, corridor, obstacles (small drawn worlds) or building (a 15-40 m floor "
+        "with doors, furniture and SLAM-map artefacts, written as a ROS map: PGM + YAML)",
+    )
     wg.add_argument("--seed", type=int, default=0)
     wg.add_argument("--num-obstacles", type=int, default=None, help="obstacles kind: clutter count")
     wg.add_argument("--out", default=None, help="world file to write (default gen-KIND-SEED.yaml)")
+    wg.add_argument(
+        "--no-reflectors", action="store_true", help="skip reflector placement (fast fidelity)"
+    )
     wg.add_argument("--png", default=None, help="also draw it to this PNG")
     wg.set_defaults(func=_cmd_world_generate)
 

@@ -53,8 +53,8 @@ the reachable free area searched, from the ground truth), ``total_path_m``, ``si
 ## Arguments
 ``world``: a built-in name, a world file, a ROS map ``.yaml``, a :class:`World`, a list of
 :class:`World` (one after the other, an episode each: a fixed evaluation suite), or
-``"generate:rooms"`` / ``"generate:corridor"`` / ``"generate:obstacles"`` / ``"generate:any"``
-for a procedural world drawn with the env's ``np_random`` at every reset. ``fidelity``:
+``"generate:rooms"`` / ``"generate:corridor"`` / ``"generate:obstacles"`` /
+``"generate:building"`` / ``"generate:any"`` (one of the first three) for a procedural world drawn with the env's ``np_random`` at every reset. ``fidelity``:
 ``"full"`` or ``"fast"`` (see :mod:`reflex_gym.motion.robot_system`). ``map_size_cells``,
 ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
 ``stop_on`` (default all three conditions); ``world_seeds``: the range ``[low, high)`` generated
@@ -92,7 +92,7 @@ from reflex_gym.motion.robot_system import RobotSystem
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.sim.backend import SimBackend
 from reflex_gym.world.coverage import CoverageEvaluator, CoverageReport
-from reflex_gym.world.generate import WORLD_KINDS, generate_world
+from reflex_gym.world.generate import ALL_WORLD_KINDS, WORLD_KINDS, generate_world
 from reflex_gym.world.load import DEFAULT_WORLD, load_world
 from reflex_gym.world.model import World
 from reflex_gym.world.raster import environment_area_m2, rasterize_world
@@ -217,8 +217,10 @@ class ExploreEnv(gym.Env):
             self._fixed_world = world
         elif isinstance(world, str) and world.startswith("generate:"):
             kind = world.split(":", 1)[1]
-            if kind not in (*WORLD_KINDS, "any"):
-                raise ValueError(f"world {world!r}: use generate:rooms|corridor|obstacles|any")
+            if kind not in (*ALL_WORLD_KINDS, "any"):
+                raise ValueError(
+                    f"world {world!r}: use generate:rooms|corridor|obstacles|building|any"
+                )
         else:
             self._fixed_world = load_world(world)
 

@@ -112,9 +112,12 @@ def load_png(path: str | Path, resolution_m: float = 0.05) -> OccupancyGrid:
 
 
 # -- ROS map_server ------------------------------------------------------------------------------
-def save_map_server(grid: OccupancyGrid, path_stem: str | Path) -> tuple[Path, Path]:
+def save_map_server(
+    grid: OccupancyGrid, path_stem: str | Path, extra: dict | None = None
+) -> tuple[Path, Path]:
     """Write ``STEM.pgm`` (binary P5) and ``STEM.yaml`` for map_server (module docstring);
-    ``origin`` is the lower-left cell corner."""
+    ``origin`` is the lower-left cell corner. ``extra`` goes into the YAML as the ``reflex:``
+    mapping (name, start, reflectors: :mod:`reflex_gym.world.rosmap`)."""
     stem = Path(path_stem)
     pgm, yml = stem.with_suffix(".pgm"), stem.with_suffix(".yaml")
     img = np.full(grid.shape, _PGM_UNKNOWN, dtype=np.uint8)
@@ -132,6 +135,8 @@ def save_map_server(grid: OccupancyGrid, path_stem: str | Path) -> tuple[Path, P
         "occupied_thresh": 0.65,
         "free_thresh": 0.196,
     }
+    if extra:
+        meta["reflex"] = extra
     yml.write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
     return pgm, yml
 

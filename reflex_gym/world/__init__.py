@@ -16,7 +16,7 @@
 
 from reflex_gym.world.coverage import CoverageEvaluator, CoverageReport, coverage_report
 from reflex_gym.world.format import WorldFormatError, dump_world, load_world_file, save_world
-from reflex_gym.world.generate import WORLD_KINDS, generate_world
+from reflex_gym.world.generate import ALL_WORLD_KINDS, WORLD_KINDS, generate_world
 from reflex_gym.world.load import BUILTIN_WORLDS, DEFAULT_WORLD, UnknownWorldError, load_world
 from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M, ReferencePose, Reflector, World
 from reflex_gym.world.placement import PlacementReport, evaluate_placement, place_reflectors
@@ -24,6 +24,7 @@ from reflex_gym.world.raster import GroundTruthRaster, environment_area_m2, rast
 from reflex_gym.world.rosmap import world_from_ros_map
 
 __all__ = [
+    "ALL_WORLD_KINDS",
     "BUILTIN_WORLDS",
     "DEFAULT_REFLECTOR_DIAMETER_M",
     "DEFAULT_WORLD",

@@ -1,6 +1,6 @@
 """Seeded procedural worlds for training and evaluation sets.
 
-Three kinds, each a closed enclosure with the robot's start inside and reflectors placed by
+Three small kinds, each a closed enclosure with the robot's start inside and reflectors placed by
 :func:`reflex_gym.world.placement.place_reflectors` (same seed, same reflectors):
 
 * ``rooms``: a grid of 2-4 x 2-3 rooms of 3-6 m joined by 0.9-1.3 m doors; the doors form a
@@ -10,6 +10,9 @@ Three kinds, each a closed enclosure with the robot's start inside and reflector
 * ``obstacles``: a hall of 8-18 m x 8-14 m cluttered with rotated boxes and thin plates; every
   gap between two obstacles, or an obstacle and a wall, is at least 0.7 m wide, so the free
   space stays connected for a robot of 0.5 m diameter.
+
+and ``building``, a floor of 15-40 m with corridors, rooms, doors, furniture and the artefacts
+of SLAM maps (:mod:`reflex_gym.world.building`).
 
 The start pose faces at least 1.6 m of free space (the thesis's look-around drives 1 m
 ahead first). ``generate_world(kind, seed)`` is a pure function of its arguments.
@@ -23,14 +26,18 @@ import math
 import numpy as np
 
 from reflex_gym.geometry import Pose2D
+from reflex_gym.world.building import generate_building
 from reflex_gym.world.model import World
 from reflex_gym.world.placement import place_reflectors
 from reflex_gym.world.raster import rasterize_world
 from reflex_gym.world.rosmap import boundary_segments
 
-__all__ = ["WORLD_KINDS", "generate_world"]
+__all__ = ["ALL_WORLD_KINDS", "WORLD_KINDS", "generate_world"]
 
+#: the small kinds drawn by ``generate:any`` and the training and held-out suites
 WORLD_KINDS = ("rooms", "corridor", "obstacles")
+#: every kind, with the SLAM-map-like floors of :mod:`reflex_gym.world.building`
+ALL_WORLD_KINDS = (*WORLD_KINDS, "building")
 _MIN_GAP_M = 0.7
 
 
@@ -210,15 +217,21 @@ def _look_around_heading(world: World, ahead_m: float = 1.6, half_width_m: float
 def generate_world(
     kind: str, seed: int, *, num_obstacles: int | None = None, place: bool = True
 ) -> World:
-    """A procedural world of ``kind`` (``rooms``, ``corridor``, ``obstacles``) from ``seed``.
+    """A procedural world of ``kind`` (``rooms``, ``corridor``, ``obstacles``, ``building``)
+    from ``seed``.
 
     ``num_obstacles`` (``obstacles`` only) fixes the clutter count, e.g. 50 boxes for a
     world of > 200 segments. ``place=False`` skips reflector placement.
     """
-    if kind not in WORLD_KINDS:
-        raise ValueError(f"unknown world kind {kind!r}: choose one of {', '.join(WORLD_KINDS)}")
+    if kind not in ALL_WORLD_KINDS:
+        raise ValueError(f"unknown world kind {kind!r}: choose one of {', '.join(ALL_WORLD_KINDS)}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if kind == "building":
+        world = generate_building(int(seed))
+        if place:
+            world = world.with_reflectors(place_reflectors(world, seed=int(seed)).reflectors)
+        return world
     rng = np.random.default_rng([int(seed), WORLD_KINDS.index(kind)])
     if kind == "rooms":
         walls, obstacles, start = _rooms(rng)

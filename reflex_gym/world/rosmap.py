@@ -17,18 +17,19 @@ starts at the free pixel farthest from any wall in the largest free region, faci
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from reflex_gym.geometry import Pose2D
+from reflex_gym.geometry import GridFrame, Pose2D
 from reflex_gym.mapping.map_files import MapFormatError, read_map_server_yaml
 from reflex_gym.world.format import _Ctx, _pose
 from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M, Reflector, World
 from reflex_gym.world.placement import place_reflectors as _place
 
-__all__ = ["boundary_segments", "world_from_ros_map"]
+__all__ = ["boundary_segments", "world_from_ros_map", "world_from_solid"]
 
 
 def boundary_segments(solid: np.ndarray, x0: float, y0: float, res: float) -> np.ndarray:
@@ -53,6 +54,31 @@ def boundary_segments(solid: np.ndarray, x0: float, y0: float, res: float) -> np
             x = x0 + c * res
             segs.append((x, y0 + a * res, x, y0 + b * res))
     return np.array(segs, dtype=float).reshape(-1, 4)
+
+
+def world_from_solid(
+    solid: np.ndarray,
+    frame: GridFrame,
+    start: Pose2D,
+    name: str,
+    description: str,
+    *,
+    segments: np.ndarray | None = None,
+) -> World:
+    """A world whose walls are the exact boundaries between the ``solid`` pixels ((H, W)
+    bool, rows growing with y, at ``frame``) and the free ones; no reflectors."""
+    segs = (
+        boundary_segments(solid, frame.origin_x_m, frame.origin_y_m, frame.resolution_m)
+        if segments is None
+        else segments
+    )
+    return World(
+        name=name,
+        description=description,
+        walls=tuple(s.reshape(2, 2) for s in segs),
+        start_pose=start,
+        source=name,
+    )
 
 
 def world_from_ros_map(
@@ -88,14 +114,15 @@ def world_from_ros_map(
     if not isinstance(name, str):
         raise MapFormatError(f"{m.yaml_path}: reflex.name: must be text")
     diameter = float(extra.get("reflector_diameter_m", DEFAULT_REFLECTOR_DIAMETER_M))
-    walls = tuple(s.reshape(2, 2) for s in segs)
-    world = World(
-        name=name,
-        description=f"ROS map_server map {m.yaml_path.name} ({m.free.shape[1]}x{m.free.shape[0]} px at {m.resolution_m} m)",
-        walls=walls,
-        start_pose=start,
-        source=str(m.yaml_path),
+    world = world_from_solid(
+        solid,
+        m.frame,
+        start,
+        name,
+        f"ROS map_server map {m.yaml_path.name} ({m.free.shape[1]}x{m.free.shape[0]} px at {m.resolution_m} m)",
+        segments=segs,
     )
+    world = dataclasses.replace(world, source=str(m.yaml_path))
     refl = extra.get("reflectors")
     if refl is not None:
         if not isinstance(refl, list):
