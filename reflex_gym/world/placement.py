@@ -27,13 +27,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from reflex_gym.geometry import gdop_from_information
 from reflex_gym.scan import reflector_detection_range_m
 from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M, Reflector, World
 from reflex_gym.world.raster import DEFAULT_ROBOT_RADIUS_M, GroundTruthRaster, rasterize_world
-from reflex_gym.world.raycast import segments_block
+from reflex_gym.world.segment_index import SegmentGrid
 
 _DEFICIT_WEIGHT = 40.0
 _GDOP_CAP = 20.0
@@ -97,7 +98,11 @@ def _samples(raster: GroundTruthRaster, spacing_m: float) -> tuple[np.ndarray, f
 
 
 def _visibility(
-    samples: np.ndarray, points: np.ndarray, world: World, max_range_m: float
+    samples: np.ndarray,
+    points: np.ndarray,
+    world: World,
+    max_range_m: float,
+    index: SegmentGrid | None = None,
 ) -> np.ndarray:
     s, p = len(samples), len(points)
     vis = np.zeros((s, p), dtype=bool)
@@ -106,7 +111,8 @@ def _visibility(
     d = np.linalg.norm(samples[:, None, :] - points[None, :, :], axis=2)
     si, pi = np.nonzero(d <= max_range_m)
     if len(si):
-        blocked = segments_block(samples[si], points[pi], world.segments)
+        index = index or SegmentGrid.build(world.segments)
+        blocked = index.blocks(samples[si], points[pi])
         vis[si[~blocked], pi[~blocked]] = True
     return vis
 
@@ -173,6 +179,7 @@ def _candidates(
     diameter_m: float,
     spacing_m: float,
     rng: np.random.Generator,
+    index: SegmentGrid,
 ) -> np.ndarray:
     offset = diameter_m / 2 + 0.06
     out = []
@@ -197,13 +204,82 @@ def _candidates(
     ok = (iy >= 0) & (iy < h) & (ix >= 0) & (ix < w)
     ok[ok] = raster.free_connected[iy[ok], ix[ok]]
     pts = pts[ok]
-    seg = world.segments
-    p = pts[:, None, :]
-    a, b = seg[None, :, :2], seg[None, :, 2:]
-    ab = b - a
-    t = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0, 1)
-    dist = np.linalg.norm(p - (a + t[..., None] * ab), axis=-1).min(axis=1)
-    return pts[dist >= diameter_m / 2 + 0.03]
+    return pts[~index.near(pts, diameter_m / 2 + 0.03)]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _gdop(a: float, b: float, c: float) -> float:
+    det = a * c - b * b
+    return math.sqrt((a + c) / det) if det > 1e-9 else math.inf
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _cost(count: int, g: float, required: int) -> float:
+    return (
+        _DEFICIT_WEIGHT * max(required - count, 0)
+        + 0.5 * max(required + 1 - count, 0)
+        + min(g, _GDOP_CAP)
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _greedy_kernel(
+    ptr, rows, ux, uy, n_samples, cand, min_sep, limit, fixed_count, required, max_gdop
+):
+    """The greedy choice of :func:`place_reflectors` over the visibility lists: candidate
+    ``j`` sees samples ``rows[ptr[j]:ptr[j+1]]`` along the unit vectors ``ux, uy``."""
+    n_cand = cand.shape[0]
+    chosen = np.empty(min(limit, n_cand), np.int64)
+    n_chosen = 0
+    available = np.ones(n_cand, np.bool_)
+    cnt = np.zeros(n_samples, np.int64)
+    ia = np.zeros(n_samples)
+    ib = np.zeros(n_samples)
+    ic = np.zeros(n_samples)
+    g_now = np.full(n_samples, math.inf)
+    cost_now = np.empty(n_samples)
+    while n_chosen < limit:
+        done = True
+        for i in range(n_samples):
+            g_now[i] = _gdop(ia[i], ib[i], ic[i])
+            cost_now[i] = _cost(cnt[i], g_now[i], required)
+            if cnt[i] < required or not g_now[i] <= max_gdop:
+                done = False
+        if done and not fixed_count:
+            break
+        best = -math.inf
+        best_j = -1
+        for j in range(n_cand):
+            if not available[j]:
+                continue
+            score = 0.0
+            for k in range(ptr[j], ptr[j + 1]):
+                i = rows[k]
+                x = ux[k]
+                y = uy[k]
+                g = _gdop(ia[i] + x * x, ib[i] + x * y, ic[i] + y * y)
+                score += cost_now[i] - _cost(cnt[i] + 1, g, required)
+            if score > best:
+                best = score
+                best_j = j
+        if best_j < 0 or not math.isfinite(best) or (not fixed_count and best <= 1e-9):
+            break
+        chosen[n_chosen] = best_j
+        n_chosen += 1
+        for k in range(ptr[best_j], ptr[best_j + 1]):
+            i = rows[k]
+            x = ux[k]
+            y = uy[k]
+            cnt[i] += 1
+            ia[i] += x * x
+            ib[i] += x * y
+            ic[i] += y * y
+        for j in range(n_cand):
+            dx = cand[j, 0] - cand[best_j, 0]
+            dy = cand[j, 1] - cand[best_j, 1]
+            if math.sqrt(dx * dx + dy * dy) < min_sep:
+                available[j] = False
+    return chosen[:n_chosen]
 
 
 def place_reflectors(
@@ -233,50 +309,32 @@ def place_reflectors(
     area = float(raster.robot_reachable.sum()) * raster.resolution_m**2
     spacing = max(sample_spacing_m, math.sqrt(area / 4000.0))
     samples, spacing = _samples(raster, spacing)
-    cand = _candidates(world, raster, diameter_m, candidate_spacing_m, rng)
+    index = SegmentGrid.build(world.segments)
+    cand = _candidates(world, raster, diameter_m, candidate_spacing_m, rng, index)
     if len(cand) > 1500:
         cand = cand[rng.choice(len(cand), 1500, replace=False)]
-    vis = _visibility(samples, cand, world, max_range_m)
-    a, b, c = _info_terms(samples, cand)
+    vis = _visibility(samples, cand, world, max_range_m, index)
+    # visibility by candidate (compressed columns) with the unit vectors reflector -> sample
+    cols, rows = np.nonzero(vis.T)
+    ptr = np.searchsorted(cols, np.arange(len(cand) + 1)).astype(np.int64)
+    d = samples[rows] - cand[cols]
+    n = np.linalg.norm(d, axis=1)
+    n[n == 0] = np.inf
     limit = count if count is not None else max_reflectors
-    chosen: list[int] = []
-    available = np.ones(len(cand), dtype=bool)
-    cnt = np.zeros(len(samples), dtype=np.int32)
-    ia = np.zeros(len(samples), np.float64)
-    ib = np.zeros(len(samples), np.float64)
-    ic = np.zeros(len(samples), np.float64)
-
-    def take(j: int) -> None:
-        nonlocal ia, ib, ic
-        chosen.append(j)
-        v = vis[:, j]
-        cnt[v] += 1
-        ia = ia + a[:, j] * v
-        ib = ib + b[:, j] * v
-        ic = ic + c[:, j] * v
-        close = np.linalg.norm(cand - cand[j], axis=1) < min_separation_m
-        available[close] = False
-
-    def cost(count_: np.ndarray, g: np.ndarray) -> np.ndarray:
-        deficit = np.maximum(required_visible - count_, 0)
-        spare = np.maximum(required_visible + 1 - count_, 0)
-        return _DEFICIT_WEIGHT * deficit + 0.5 * spare + np.minimum(g, _GDOP_CAP)
-
-    while len(chosen) < limit and available.any():
-        g_now = np.atleast_1d(gdop_from_information(ia, ib, ic))
-        done = (cnt >= required_visible).all() and (g_now <= max_gdop).all()
-        if done and count is None:
-            break
-        cost_now = cost(cnt, g_now).sum()
-        g_new = gdop_from_information(ia[:, None] + a, ib[:, None] + b, ic[:, None] + c)
-        g_new = np.where(vis, g_new, g_now[:, None])
-        cost_new = cost(cnt[:, None] + vis, g_new).sum(axis=0)
-        score = cost_now - cost_new
-        score[~available] = -np.inf
-        j = int(np.argmax(score))
-        if not np.isfinite(score[j]) or (count is None and score[j] <= 1e-9):
-            break
-        take(j)
+    chosen = _greedy_kernel(
+        ptr,
+        rows.astype(np.int64),
+        d[:, 0] / n,
+        d[:, 1] / n,
+        len(samples),
+        cand,
+        float(min_separation_m),
+        int(limit),
+        count is not None,
+        int(required_visible),
+        float(max_gdop),
+    )
+    chosen = [int(j) for j in chosen]
     refl = tuple(Reflector(float(cand[j, 0]), float(cand[j, 1]), diameter_m) for j in chosen)
     pts = cand[chosen].reshape(-1, 2)
     return _report(refl, samples, spacing, max_range_m, vis[:, chosen], pts, required_visible)
