@@ -30,16 +30,26 @@ import numpy as np
 
 from reflex_gym.envs.explore import STOP_CONDITIONS, ExploreEnv
 from reflex_gym.train.envs import suite_worlds
+from reflex_gym.world.load import load_world
+from reflex_gym.world.model import World
 
-__all__ = ["COVERAGE_LEVELS", "evaluate", "run_episode"]
+__all__ = ["COVERAGE_LEVELS", "evaluate", "run_episode", "worlds_from_paths"]
+
+#: the env's termination reason when nothing reachable is left to search
+NOTHING_LEFT = "no reachable unsearched area left"
 
 COVERAGE_LEVELS = (0.90, 0.95, 0.99)
 
 
-def run_episode(env: ExploreEnv, agent: Any, seed: int, max_steps: int) -> dict[str, Any]:
+def run_episode(
+    env: ExploreEnv, agent: Any, seed: int, max_steps: int | None = None
+) -> dict[str, Any]:
     """One episode; the per-step curve (steps, metres, simulated s, coverage), the totals,
-    every step's ``info`` and, with ``render_mode="rgb_array"``, the trajectory picture."""
+    every step's ``info`` and, with ``render_mode="rgb_array"``, the trajectory picture.
+    ``max_steps=None``: the world's budget (:meth:`ExploreEnv.step_budget`)."""
     obs, info = env.reset(seed=seed)
+    if max_steps is None:
+        max_steps = env.step_budget()
     curve = [(0, info["total_path_m"], info["sim_time_s"], info["coverage"])]
     planner = []
     infos = []
@@ -62,6 +72,7 @@ def run_episode(env: ExploreEnv, agent: Any, seed: int, max_steps: int) -> dict[
     out: dict[str, Any] = {
         "world": env.world.name,
         "steps": int(arr[-1, 0]),
+        "max_steps": int(max_steps),
         "path_m": float(arr[-1, 1]),
         "sim_s": float(arr[-1, 2]),
         "coverage": float(arr[-1, 3]),
@@ -104,20 +115,48 @@ def _quartiles(values: list[float]) -> tuple[float, float, float]:
     return tuple(float(np.percentile(a, q, method=method)) for q in (25, 50, 75))  # type: ignore[return-value]
 
 
+def worlds_from_paths(paths: list[str | Path], fidelity: str = "fast") -> list[World]:
+    """The worlds in ``paths``: world files and ROS map ``.yaml`` files; a folder stands for
+    every ``.yaml`` under it, subfolders included (sorted by path; ``.yaml`` files that are
+    neither are refused with their path). Reflectors are placed only for ``fidelity="full"``."""
+    files: list[Path] = []
+    for p in paths:
+        path = Path(p)
+        if path.is_dir():
+            found = sorted(path.rglob("*.yaml"))
+            if not found:
+                raise FileNotFoundError(f"{path}: no .yaml world or map in this folder")
+            files += found
+        elif path.exists():
+            files.append(path)
+        else:
+            raise FileNotFoundError(f"{path}: no such world file, map or folder")
+    return [load_world(f, place_reflectors=fidelity == "full") for f in files]
+
+
 def evaluate(
     agents: dict[str, Any],
-    suite: str,
+    suite: str | None,
     out_dir: str | Path | None,
     *,
+    worlds: list[World] | None = None,
     fidelity: str = "fast",
     until: str = "closed",
-    max_steps: int = 60,
+    max_steps: int | None = None,
     seed: int = 0,
     k_steps: tuple[int, ...] = (1, 3, 5, 10),
     d_metres: tuple[float, ...] = (10.0, 25.0, 50.0),
 ) -> dict[str, Any]:
-    """Run every agent on ``suite``; write the tables and plots to ``out_dir`` (if given)."""
-    worlds = suite_worlds(suite, reflectors=fidelity == "full")
+    """Run every agent on ``suite`` (a name in :data:`~reflex_gym.train.envs.SUITES`), or on
+    ``worlds`` (then ``suite`` only labels them); write the tables and plots to ``out_dir``
+    (if given). ``max_steps=None`` gives each world its budget
+    (:meth:`ExploreEnv.step_budget`)."""
+    if worlds is None:
+        if suite is None:
+            raise ValueError("give a suite name or worlds")
+        worlds = suite_worlds(suite, reflectors=fidelity == "full")
+    if not worlds:
+        raise ValueError("no worlds to evaluate on")
     stop_on = ("no_frontier", "stall") if until == "explored" else STOP_CONDITIONS
     episodes: dict[str, list[dict[str, Any]]] = {}
     for name, agent in agents.items():
@@ -141,12 +180,15 @@ def evaluate(
         row["map closed"] = sum(e["map_closed"] for e in eps)
         row["path_m"] = _quartiles([e["path_m"] for e in eps])
         row["collisions"] = sum(e["collisions"] for e in eps)
+        row["searched_95"] = sum(e["coverage"] >= 0.95 for e in eps)
+        row["ended_nothing_left"] = sum(e["end"] == NOTHING_LEFT for e in eps)
+        row["ended_step_limit"] = sum(e["end"] in ("step limit", "truncated") for e in eps)
         planner = np.concatenate([e["planner_ms"] for e in eps]) if eps else np.zeros(1)
         row["planner ms p50"] = float(np.percentile(planner, 50))
         row["planner ms p95"] = float(np.percentile(planner, 95))
         summary[name] = row
     result = {
-        "suite": suite,
+        "suite": suite or "worlds",
         "worlds": [w.name for w in worlds],
         "summary": summary,
         "episodes": episodes,
@@ -171,14 +213,15 @@ def markdown_table(result: dict[str, Any]) -> str:
     lines = [
         f"Suite `{result['suite']}`: {n} worlds; medians over the worlds (25th-75th percentile).",
         "",
-        "| agent | final coverage % | T90 m | T95 m | T99 m | T95 steps | T95 sim s | reached 95 % | map closed | path m | collisions | planner ms p50 / p95 |",
-        "|---|---|---|---|---|---|---|---:|---:|---|---:|---:|",
+        "| agent | final coverage % | T90 m | T95 m | T99 m | T95 steps | T95 sim s | reached 95 % | ended: nothing left / step limit | map closed | path m | collisions | planner ms p50 / p95 |",
+        "|---|---|---|---|---|---|---|---:|---:|---:|---|---:|---:|",
     ]
     for r in rows:
         lines.append(
             f"| {r['agent']} | {_fmt(r['final coverage'], 100)} | {_fmt(r['T90_m'])} | {_fmt(r['T95_m'])} | "
             f"{_fmt(r['T99_m'])} | {_fmt(r['T95_steps'], digits=0)} | {_fmt(r['T95_s'], digits=0)} | "
-            f"{r['T95_reached']}/{n} | {r['map closed']}/{n} | {_fmt(r['path_m'])} | {r['collisions']} | "
+            f"{r['T95_reached']}/{n} | {r['ended_nothing_left']}/{n} / {r['ended_step_limit']}/{n} | "
+            f"{r['map closed']}/{n} | {_fmt(r['path_m'])} | {r['collisions']} | "
             f"{r['planner ms p50']:.1f} / {r['planner ms p95']:.1f} |"
         )
     keys = [k for k in rows[0] if k.startswith("coverage@")] if rows else []
@@ -188,10 +231,13 @@ def markdown_table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _write(result: dict[str, Any], out: Path, fidelity: str, until: str, max_steps: int) -> None:
+def _write(
+    result: dict[str, Any], out: Path, fidelity: str, until: str, max_steps: int | None
+) -> None:
     out.mkdir(parents=True, exist_ok=True)
     md = markdown_table(result)
-    head = f"Fidelity `{fidelity}`, until `{until}`, at most {max_steps} steps.\n\n"
+    limit = f"at most {max_steps} steps" if max_steps is not None else "each world's step budget"
+    head = f"Fidelity `{fidelity}`, until `{until}`, {limit}.\n\n"
     (out / "evaluation.md").write_text(head + md + "\n", encoding="utf-8")
     rows = list(result["summary"].values())
     with open(out / "evaluation.csv", "w", newline="", encoding="utf-8") as f:
@@ -201,7 +247,7 @@ def _write(result: dict[str, Any], out: Path, fidelity: str, until: str, max_ste
         for r in rows:
             w.writerow([r[k][1] if isinstance(r[k], tuple) else r[k] for k in fields])
     with open(out / "episodes.csv", "w", newline="", encoding="utf-8") as f:
-        cols = ["agent", "world", "steps", "path_m", "sim_s", "coverage", "map_closed", "end", "collisions",
+        cols = ["agent", "world", "steps", "max_steps", "path_m", "sim_s", "coverage", "map_closed", "end", "collisions",
                 "planner_ms_p50", "T90_steps", "T90_m", "T90_s", "T95_steps", "T95_m", "T95_s",
                 "T99_steps", "T99_m", "T99_s"]  # fmt: skip
         w = csv.writer(f)

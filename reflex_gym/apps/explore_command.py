@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from reflex_gym.agents import make_agent
 from reflex_gym.apps.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
-from reflex_gym.envs.explore import STOP_CONDITIONS, ExploreEnv
+from reflex_gym.envs.explore import AREA_PER_STEP_M2, STOP_CONDITIONS, ExploreEnv
 from reflex_gym.world.load import DEFAULT_WORLD
 
 __all__ = ["add_parsers"]
@@ -16,6 +17,7 @@ __all__ = ["add_parsers"]
 def _cmd_explore(args: argparse.Namespace) -> int:
 
     world = args.world or DEFAULT_WORLD
+    t0 = time.perf_counter()
     env = ExploreEnv(
         world,
         fidelity=args.fidelity,
@@ -25,9 +27,11 @@ def _cmd_explore(args: argparse.Namespace) -> int:
         stop_on=("no_frontier", "stall") if args.until == "explored" else STOP_CONDITIONS,
     )
     agent = make_agent(args.agent, map_resolution_m=args.resolution, seed=args.seed)
+    load_s = time.perf_counter() - t0
     out = Path(args.out)
     print(
         f"exploring {world} with the {args.agent} agent ({args.fidelity} fidelity, seed {args.seed}); "
+        f"map {env.map_size_cells} x {env.map_size_cells} cells of {args.resolution} m; "
         f"writing to {out}/"
     )
     print(STEP_TABLE_HEADER)
@@ -36,13 +40,14 @@ def _cmd_explore(args: argparse.Namespace) -> int:
         print(format_step(r), flush=True)
 
     summary = run_exploration(
-        env, agent, out, seed=args.seed, max_steps=args.max_steps, on_step=show
+        env, agent, out, seed=args.seed, max_steps=args.max_steps, on_step=show, load_time_s=load_s
     )
     s = summary
     print(
         f"\nstopped: {s['stopped']}\n"
         f"steps {s['steps']}, path {s['path_length_m']:.1f} m, simulated time {s['sim_time_s']:.1f} s "
-        f"(wall {s['wall_time_s']:.1f} s), collisions {s['collisions']}\n"
+        f"(wall {s['wall_time_s']:.1f} s, of which loading {s['load_time_s']:.1f} s), "
+        f"collisions {s['collisions']}\n"
         f"searched {100 * s['coverage']:.1f} % of the {s['reachable_free_m2']:.1f} m^2 reachable free area; "
         f"occupied precision {100 * s['occupied_precision']:.1f} %, recall {100 * s['occupied_recall']:.1f} %\n"
         f"planner time per decision p50 {s['planner_ms_p50'] or 0:.1f} ms, p95 {s['planner_ms_p95'] or 0:.1f} ms"
@@ -68,7 +73,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ex.add_argument("--seed", type=int, default=0, help="seeds the scanner noise and the world")
     ex.add_argument("--fidelity", choices=("full", "fast"), default="full")
     ex.add_argument("--out", default="out/explore", help="output folder (default out/explore)")
-    ex.add_argument("--max-steps", type=int, default=60, help="step limit (default 60)")
+    ex.add_argument(
+        "--max-steps",
+        type=int,
+        default=None,
+        help="step limit (default: the world's budget, 60 or one step per "
+        f"{AREA_PER_STEP_M2:g} m^2 of reachable free area, whichever is more)",
+    )
     ex.add_argument(
         "--until",
         choices=("closed", "explored"),
@@ -76,6 +87,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="closed: stop when the thesis's occupied map check closes the map (or nothing "
         "reachable is left); explored: only when nothing reachable is left to search",
     )
-    ex.add_argument("--size", type=int, default=800, help="map size in cells (square)")
+    ex.add_argument(
+        "--size",
+        type=int,
+        default=None,
+        help="map size in cells (square, centred on the first pose; default: 800, the "
+        "thesis's 40 m at 5 cm, or larger when the world reaches farther from the start)",
+    )
     ex.add_argument("--resolution", type=float, default=0.05, help="cell size, m")
     ex.set_defaults(func=_cmd_explore)

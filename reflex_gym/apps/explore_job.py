@@ -127,9 +127,10 @@ def run_exploration(
     out_dir: str | Path | None,
     *,
     seed: int | None = 0,
-    max_steps: int = 60,
+    max_steps: int | None = None,
     on_step: Callable[[StepRecord], None] | None = None,
     write_step_pngs: bool = True,
+    load_time_s: float = 0.0,
 ) -> dict[str, Any]:
     """Explore until the env terminates, ``max_steps`` steps, or Ctrl-C; return the summary.
 
@@ -137,6 +138,9 @@ def run_exploration(
     this job reads the ground truth for the summary; the agent sees only observations).
     ``agent`` is anything with SB3's ``predict``. ``out_dir=None`` writes nothing.
     ``on_step`` gets each :class:`StepRecord` as it happens (the CLI prints it).
+    ``max_steps=None`` takes the env's budget for the world (:meth:`ExploreEnv.step_budget`).
+    ``load_time_s``: the seconds spent making the env (loading the world, placing reflectors),
+    reported as ``load_time_s`` and counted in ``wall_time_s``.
     """
     if env.render_mode != "rgb_array":
         raise ValueError("run_exploration needs an ExploreEnv made with render_mode='rgb_array'")
@@ -150,6 +154,8 @@ def run_exploration(
     writer = None
     wall0 = time.perf_counter()
     obs, info = env.reset(seed=seed)
+    if max_steps is None:
+        max_steps = env.step_budget()
     episode_start = True
     try:
         if out is not None:
@@ -223,7 +229,9 @@ def run_exploration(
     finally:
         if csv_file is not None:
             csv_file.close()
-    summary = _summary(env, records, stopped, time.perf_counter() - wall0)
+    summary = _summary(env, records, stopped, load_time_s + time.perf_counter() - wall0)
+    summary["load_time_s"] = load_time_s
+    summary["max_steps"] = max_steps
     if out is not None:
         _write_map(env, out)
         summary["files"] = ["steps.csv", "steps/", "map.png", "map.pgm", "map.yaml"]

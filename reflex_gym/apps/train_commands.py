@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 
 from reflex_gym.agents import make_agent
+from reflex_gym.envs.explore import AREA_PER_STEP_M2
 from reflex_gym.train.envs import SUITES
-from reflex_gym.train.evaluation import evaluate, markdown_table
+from reflex_gym.train.evaluation import evaluate, markdown_table, worlds_from_paths
 from reflex_gym.train.training import DEFAULT_ENV_ID, train
 
 __all__ = ["add_parsers"]
@@ -35,10 +36,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     agents = {spec: make_agent(spec, seed=args.seed) for spec in args.agents}
+    worlds = worlds_from_paths(args.worlds, args.fidelity) if args.worlds else None
     result = evaluate(
         agents,
-        args.suite,
+        args.suite if worlds is None else "worlds",
         args.out,
+        worlds=worlds,
         fidelity=args.fidelity,
         until=args.until,
         max_steps=args.max_steps,
@@ -78,10 +81,16 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     ev.add_argument("agents", nargs="+",
                     help="reference, frontier, random, learned, or model paths")  # fmt: skip
-    ev.add_argument("--suite", default="heldout", choices=sorted(SUITES))
+    ev.add_argument("--suite", default="heldout", choices=sorted(SUITES),
+                    help="a named suite (default heldout; buildings: 20 generated floors)")  # fmt: skip
+    ev.add_argument("--worlds", nargs="+", default=None, metavar="FILE|DIR",
+                    help="world files or ROS map .yaml files instead of a suite; a folder means "
+                    "every .yaml in it")  # fmt: skip
     ev.add_argument("--fidelity", choices=("full", "fast"), default="fast")
     ev.add_argument("--until", choices=("closed", "explored"), default="closed")
-    ev.add_argument("--max-steps", type=int, default=60)
+    ev.add_argument("--max-steps", type=int, default=None,
+                    help="step limit (default: each world's budget, 60 or one step per "
+                    f"{AREA_PER_STEP_M2:g} m^2)")  # fmt: skip
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
     ev.set_defaults(func=_cmd_evaluate)

@@ -54,9 +54,13 @@ the reachable free area searched, from the ground truth), ``total_path_m``, ``si
 ``world``: a built-in name, a world file, a ROS map ``.yaml``, a :class:`World`, a list of
 :class:`World` (one after the other, an episode each: a fixed evaluation suite), or
 ``"generate:rooms"`` / ``"generate:corridor"`` / ``"generate:obstacles"`` /
-``"generate:building"`` / ``"generate:any"`` (one of the first three) for a procedural world drawn with the env's ``np_random`` at every reset. ``fidelity``:
-``"full"`` or ``"fast"`` (see :mod:`reflex_gym.motion.robot_system`). ``map_size_cells``,
-``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
+``"generate:building"`` / ``"generate:any"`` (one of the first three) for a procedural world
+drawn with the env's ``np_random`` at every reset (fast fidelity: without reflectors, as a
+ROS map is loaded then). ``fidelity``:
+``"full"`` or ``"fast"`` (see :mod:`reflex_gym.motion.robot_system`). ``map_size_cells``
+(cells per side of the square map centred on the first sensor pose; default ``None``: the
+thesis's 800, or more when the world reaches farther, so the map always holds the world; a
+size that cuts a fixed world off warns), ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
 ``stop_on`` (default all three conditions); ``world_seeds``: the range ``[low, high)`` generated
 worlds' seeds are drawn from (keep training and held-out worlds apart); ``backend``: a
 :class:`~reflex_gym.backend.Backend` of the real robot
@@ -75,6 +79,7 @@ and a display).
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, ClassVar
 
 import cv2
@@ -91,13 +96,25 @@ from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.motion.robot_system import RobotSystem
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.sim.backend import SimBackend
+from reflex_gym.world.building import MAX_REACH_M as MAX_BUILDING_REACH_M
 from reflex_gym.world.coverage import CoverageEvaluator, CoverageReport
+from reflex_gym.world.extent import (
+    DEFAULT_MAP_SIZE_CELLS,
+    map_reach_m,
+    map_size_cells_for,
+    map_size_cells_for_reach,
+)
 from reflex_gym.world.generate import ALL_WORLD_KINDS, WORLD_KINDS, generate_world
 from reflex_gym.world.load import DEFAULT_WORLD, load_world
 from reflex_gym.world.model import World
 from reflex_gym.world.raster import environment_area_m2, rasterize_world
 
-__all__ = ["STOP_CONDITIONS", "ExploreEnv"]
+__all__ = ["AREA_PER_STEP_M2", "MIN_STEP_BUDGET", "STOP_CONDITIONS", "ExploreEnv"]
+
+#: the step budget of a world (:meth:`ExploreEnv.step_budget`): at least this many steps ...
+MIN_STEP_BUDGET = 60
+#: ... or one step per this much reachable free area, m^2
+AREA_PER_STEP_M2 = 4.0
 
 #: what may end an episode (``stop_on``): the thesis's check, no frontier left, a stall
 STOP_CONDITIONS = ("occupied_map_check", "no_frontier", "stall")
@@ -120,7 +137,7 @@ class ExploreEnv(gym.Env):
         world: str | World = DEFAULT_WORLD,
         *,
         fidelity: str = "full",
-        map_size_cells: int = 800,
+        map_size_cells: int | None = None,
         map_resolution_m: float = 0.05,
         area_weight: float = 1.0,
         path_weight: float = 0.1,
@@ -180,15 +197,16 @@ class ExploreEnv(gym.Env):
         self._world_spec = world
         self._fixed_world: World | None = None
         self._world_cycle: list[World] | None = None
+        self.fidelity = fidelity
         if backend is None:  # with a backend the robot explores the real world
             self._parse_world(world)
-        self.fidelity = fidelity
+        self.params = params or RobotParameters()
+        map_size_cells = self._map_size(map_size_cells, map_resolution_m)
         self.map_size_cells = map_size_cells
         self.map_resolution_m = map_resolution_m
         self.half_extent_m = map_size_cells * map_resolution_m / 2.0
         self.weights = {"area": area_weight, "path": path_weight, "collision": collision_penalty}
         self.stop_s = stop_s
-        self.params = params or RobotParameters()
         self._needs = SpaceNeeds.of(self.params)
         self.observation_space = spaces.Dict(
             {
@@ -206,6 +224,41 @@ class ExploreEnv(gym.Env):
         self._raster = None
         self.last_target: tuple[float, float] | None = None
 
+    def _map_size(self, requested: int | None, resolution_m: float) -> int:
+        """The map's cells per side: ``requested``, or (None) 800 or more to hold the world;
+        a warning when a requested size cuts a fixed world off."""
+        if requested is not None and (
+            isinstance(requested, bool)
+            or not isinstance(requested, (int, np.integer))
+            or requested < 16
+        ):
+            raise ValueError(f"map_size_cells must be an integer >= 16 or None, got {requested!r}")
+        if self._fixed_world is not None:
+            worlds = [self._fixed_world]
+        elif self._world_cycle is not None:
+            worlds = self._world_cycle
+        else:
+            worlds = []
+        mount = self.params.sensor_mount
+        if requested is None:
+            if worlds:
+                return map_size_cells_for(worlds, resolution_m, mount)
+            if isinstance(self._world_spec, str) and self._world_spec == "generate:building":
+                return map_size_cells_for_reach(MAX_BUILDING_REACH_M, resolution_m)
+            return DEFAULT_MAP_SIZE_CELLS
+        for w in worlds:
+            reach = map_reach_m(w, mount)
+            if reach > requested * resolution_m / 2.0:
+                warnings.warn(
+                    f"the map of {requested} x {requested} cells (+-{requested * resolution_m / 2:.1f} m "
+                    f"around the first pose) cuts world {w.name!r} off: it reaches {reach:.1f} m "
+                    f"from there. The part beyond the grid's edge is never mapped and still counts "
+                    f"as unsearched; leave the size to the default (it holds the world: "
+                    f"{map_size_cells_for(w, resolution_m, mount)} cells) or give a larger one.",
+                    stacklevel=3,
+                )
+        return int(requested)
+
     def _parse_world(self, world: str | World | list[World]) -> None:
         """A fixed world, a list played in turn, or a generator kind (checked here)."""
         if isinstance(world, (list, tuple)):
@@ -222,7 +275,8 @@ class ExploreEnv(gym.Env):
                     f"world {world!r}: use generate:rooms|corridor|obstacles|building|any"
                 )
         else:
-            self._fixed_world = load_world(world)
+            # fast fidelity does not localize: a ROS map needs no reflectors placed
+            self._fixed_world = load_world(world, place_reflectors=self.fidelity == "full")
 
     # -- episode ---------------------------------------------------------------------------------
     def _draw_world(self) -> World:
@@ -452,6 +506,19 @@ class ExploreEnv(gym.Env):
         """The current world's ground-truth raster (:class:`reflex_gym.world.raster.GroundTruthRaster`),
         for evaluation; agents must not use it."""
         return self._raster
+
+    def step_budget(self) -> int:
+        """Steps to allow this episode (after :meth:`reset`): :data:`MIN_STEP_BUDGET` (60,
+        the registered ids' limit), or one per :data:`AREA_PER_STEP_M2` of the world's
+        reachable free area (on the robot: of ``environment_area_m2``), whichever is more. A
+        step is one move to an observation point; a floor of 900 m^2 gets 225."""
+        if self.system is None:
+            raise RuntimeError("call reset() first")
+        if self._raster is not None:
+            area = float(self._raster.free_connected.sum()) * self._raster.resolution_m**2
+        else:
+            area = float(self._environment_area_m2 or 0.0)
+        return max(MIN_STEP_BUDGET, math.ceil(area / AREA_PER_STEP_M2))
 
     def coverage_report(self):
         """The map against the ground truth now (:class:`reflex_gym.mapping.occupancy.CoverageReport`:

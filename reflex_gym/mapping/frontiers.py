@@ -158,11 +158,13 @@ def frontier_clusters(
         size_m = float(stats[k, cv2.CC_STAT_AREA]) * res
         if size_m < min_cluster_m:
             continue
-        ys, xs = np.nonzero(labels == k)
-        # the unknown cells the cluster touches: a gap along a wall when most lie by a wall
+        # the cluster's cells, from its bounding box (row-major, as over the whole window)
         x0, y0 = int(stats[k, cv2.CC_STAT_LEFT]), int(stats[k, cv2.CC_STAT_TOP])
         x1 = x0 + int(stats[k, cv2.CC_STAT_WIDTH])
         y1 = y0 + int(stats[k, cv2.CC_STAT_HEIGHT])
+        ys, xs = np.nonzero(labels[y0:y1, x0:x1] == k)
+        ys, xs = ys + y0, xs + x0
+        # the unknown cells the cluster touches: a gap along a wall when most lie by a wall
         ry = slice(max(y0 - 1, 0), y1 + 1)
         rx = slice(max(x0 - 1, 0), x1 + 1)
         touched = _beside(labels[ry, rx] == k) & unknown[ry, rx]

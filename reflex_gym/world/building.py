@@ -40,6 +40,8 @@ from reflex_gym.world.rosmap import world_from_solid
 __all__ = ["BuildingRaster", "building_raster", "generate_building", "save_building"]
 
 RESOLUTION_M = 0.05
+#: the farthest a generated floor's wall reaches from its start (max-norm, m): 40 m outline
+MAX_REACH_M = 40.5
 _FREE, _WALL, _UNKNOWN = 0, 1, 2
 
 
@@ -299,6 +301,8 @@ def _furnish(rng: np.random.Generator, cv: _Canvas, room: _Room) -> None:
         return
     keep = list(room.doors)
     w, h = room.x1 - room.x0, room.y1 - room.y0
+    if kind == "meeting" and max(w, h) < 3.2:
+        kind = "office"  # too small for a meeting table
     if kind == "storage":
         # rows of shelves across the room with aisles of 0.5-0.8 m
         along_x = w >= h

@@ -39,12 +39,13 @@ def builtin_world_path(name: str) -> Path:
     return Path(str(resources.files("reflex_gym.world") / "data" / "worlds" / f"{name}.yaml"))
 
 
-def load_world(name_or_path: str | Path, seed: int = 0) -> World:
+def load_world(name_or_path: str | Path, seed: int = 0, *, place_reflectors: bool = True) -> World:
     """Load a built-in world by name, a world file, or a ROS map_server ``.yaml``.
 
     A ``.yaml`` with an ``image`` key is read as a map_server map
     (:func:`reflex_gym.world.rosmap.world_from_ros_map`, reflectors placed with ``seed`` when the
-    file does not list them); otherwise as a world file (:mod:`reflex_gym.world.format`).
+    file does not list them and ``place_reflectors`` is true); otherwise as a world file
+    (:mod:`reflex_gym.world.format`).
     """
     text = str(name_or_path)
     if text in BUILTIN_WORLDS:
@@ -60,7 +61,7 @@ def load_world(name_or_path: str | Path, seed: int = 0) -> World:
     except YamlError as exc:
         raise WorldFormatError(path, exc.line, "yaml", exc.problem) from exc
     if isinstance(doc, LineDict) and "image" in doc and "reflex_world" not in doc:
-        return world_from_ros_map(path, seed=seed)
+        return world_from_ros_map(path, place_reflectors=place_reflectors, seed=seed)
     return load_world_file(path)
 
 

@@ -62,6 +62,10 @@ class World:
             computed from the ground-truth raster.
         reference_poses: labelled poses (thesis target points and recorded robot positions).
         source: where the world came from (``builtin:NAME``, a file path, ``generated:...``).
+        walls_one_sided: every wall is a 2-point segment with solid space on its left and
+            free space on its right (the pixel edges of a map, :mod:`reflex_gym.world.rosmap`),
+            so the ray caster skips the ones a beam would meet from behind; not written to
+            world files (a file's walls are two-sided).
     """
 
     name: str
@@ -74,6 +78,7 @@ class World:
     environment_area_m2: float | None = None
     reference_poses: tuple[ReferencePose, ...] = ()
     source: str = ""
+    walls_one_sided: bool = False
 
     def __post_init__(self) -> None:
         for group in ("walls", "obstacles", "shiny"):
@@ -113,12 +118,15 @@ class World:
 
     @cached_property
     def segment_one_sided(self) -> np.ndarray:
-        """(N,) bool per segment: True for obstacle edges (seen only from outside)."""
+        """(N,) bool per segment: True for obstacle edges (seen only from outside) and, with
+        ``walls_one_sided``, for the walls."""
         n_walls = sum(max(len(w) - 1, 0) for w in self.walls)
         n_obst = sum(len(o) for o in self.obstacles if len(o) >= 3)
         n_shiny = sum(max(len(s) - 1, 0) for s in self.shiny)
         sided = np.zeros(n_walls + n_obst + n_shiny, dtype=bool)
         sided[n_walls : n_walls + n_obst] = True
+        if self.walls_one_sided:
+            sided[:n_walls] = True
         sided.setflags(write=False)
         return sided
 

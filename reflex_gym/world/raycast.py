@@ -38,6 +38,29 @@ HIT_REFLECTOR = 2
 _TWO_PI = 2.0 * math.pi
 
 
+#: the largest error of :func:`_bearing`, rad (measured: 1.0e-5; the arcs are widened by it)
+_BEARING_ERROR_RAD = 2e-5
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _bearing(y: float, x: float) -> float:
+    """``atan2(y, x)`` to within :data:`_BEARING_ERROR_RAD`, several times faster: a segment's
+    arc of beams needs its end bearings only roughly, the hit test per beam is exact."""
+    ax = abs(x)
+    ay = abs(y)
+    if ax == 0.0 and ay == 0.0:
+        return 0.0
+    swap = ay > ax
+    a = ax / ay if swap else ay / ax
+    s = a * a
+    r = ((((0.0208351 * s - 0.085133) * s + 0.180141) * s - 0.3302995) * s + 0.999866) * a
+    if swap:
+        r = 0.5 * math.pi - r
+    if x < 0.0:
+        r = math.pi - r
+    return -r if y < 0.0 else r
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def _beams_in_arc(
     lo: float, span: float, inv_step: float, fan_end: float, n: int
@@ -119,8 +142,8 @@ def _cast_fan_kernel(
                 continue
         else:
             continue
-        a1 = math.atan2(py, px) - base
-        a2 = math.atan2(py + ey, px + ex) - base
+        a1 = _bearing(py, px) - base
+        a2 = _bearing(py + ey, px + ex) - base
         d = a2 - a1
         d = d - _TWO_PI * math.floor((d + math.pi) / _TWO_PI)  # wrap to [-pi, pi)
         if d < 0.0:
@@ -129,6 +152,9 @@ def _cast_fan_kernel(
         else:
             start = a1
             span = d
+        # widen by the bearings' error (the exact test below rejects the beams that miss)
+        start -= _BEARING_ERROR_RAD
+        span += 2.0 * _BEARING_ERROR_RAD
         start = start - _TWO_PI * math.floor(start / _TWO_PI)  # [0, 2pi)
         kind = segment_kinds[s]
         for shift in (-_TWO_PI, 0.0):

@@ -33,26 +33,32 @@ __all__ = ["boundary_segments", "world_from_ros_map", "world_from_solid"]
 
 
 def boundary_segments(solid: np.ndarray, x0: float, y0: float, res: float) -> np.ndarray:
-    """Exact solid/free pixel boundaries, merged into maximal axis-aligned runs."""
+    """Exact solid/free pixel boundaries, merged into maximal axis-aligned runs, each directed
+    with the solid pixels on its left (so a beam from the free side meets its front face:
+    ``World.walls_one_sided``). ``solid`` is (H, W) bool, rows growing with y; pixel (r, c)
+    covers ``[x0 + c res, x0 + (c + 1) res] x [y0 + r res, y0 + (r + 1) res]``."""
     h, w = solid.shape
     padded = np.ones((h + 2, w + 2), dtype=bool)
     padded[1:-1, 1:-1] = solid
     segs = []
     # horizontal edges: between padded rows r and r+1 -> y = y0 + r*res
-    hdiff = padded[1:, 1:-1] != padded[:-1, 1:-1]  # (h+1, w)
-    for r in np.flatnonzero(hdiff.any(axis=1)):
-        row = np.concatenate([[False], hdiff[r], [False]]).astype(np.int8)
-        d = np.diff(row)
-        for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+    below, above = padded[:-1, 1:-1], padded[1:, 1:-1]  # (h+1, w)
+    for mask, forward in ((above & ~below, True), (below & ~above, False)):
+        for r in np.flatnonzero(mask.any(axis=1)):
+            d = np.diff(np.concatenate([[False], mask[r], [False]]).astype(np.int8))
             y = y0 + r * res
-            segs.append((x0 + a * res, y, x0 + b * res, y))
-    vdiff = padded[1:-1, 1:] != padded[1:-1, :-1]  # (h, w+1)
-    for c in np.flatnonzero(vdiff.any(axis=0)):
-        col = np.concatenate([[False], vdiff[:, c], [False]]).astype(np.int8)
-        d = np.diff(col)
-        for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+            for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+                xa, xb = x0 + a * res, x0 + b * res
+                segs.append((xa, y, xb, y) if forward else (xb, y, xa, y))
+    # vertical edges: between padded columns c and c+1 -> x = x0 + c*res
+    left, right = padded[1:-1, :-1], padded[1:-1, 1:]  # (h, w+1)
+    for mask, upward in ((left & ~right, True), (right & ~left, False)):
+        for c in np.flatnonzero(mask.any(axis=0)):
+            d = np.diff(np.concatenate([[False], mask[:, c], [False]]).astype(np.int8))
             x = x0 + c * res
-            segs.append((x, y0 + a * res, x, y0 + b * res))
+            for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+                ya, yb = y0 + a * res, y0 + b * res
+                segs.append((x, ya, x, yb) if upward else (x, yb, x, ya))
     return np.array(segs, dtype=float).reshape(-1, 4)
 
 
@@ -64,9 +70,12 @@ def world_from_solid(
     description: str,
     *,
     segments: np.ndarray | None = None,
+    one_sided: bool = True,
 ) -> World:
     """A world whose walls are the exact boundaries between the ``solid`` pixels ((H, W)
-    bool, rows growing with y, at ``frame``) and the free ones; no reflectors."""
+    bool, rows growing with y, at ``frame``) and the free ones (:func:`boundary_segments`,
+    or ``segments`` computed so already: then ``one_sided`` says whether they are directed
+    solid-on-the-left); no reflectors."""
     segs = (
         boundary_segments(solid, frame.origin_x_m, frame.origin_y_m, frame.resolution_m)
         if segments is None
@@ -78,6 +87,7 @@ def world_from_solid(
         walls=tuple(s.reshape(2, 2) for s in segs),
         start_pose=start,
         source=name,
+        walls_one_sided=segments is None or one_sided,
     )
 
 

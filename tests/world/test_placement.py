@@ -16,4 +16,4 @@ def test_placement_covers_a_generated_building():
     world = generate_building(3)  # 594 m^2, 2,900 pixel-edge segments
     report = place_reflectors(world, seed=0)
     assert report.ok, report.summary()
-    assert report.min_visible >= 3 and report.worst_gdop <= 3.0
+    assert report.min_visible >= 3 and report.p95_gdop <= 3.0

@@ -5,6 +5,8 @@ import pytest
 
 from reflex_gym.geometry import polygon_to_segments
 from reflex_gym.scan import S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, S300_ANGLES_RAD
+from reflex_gym.world.building import building_raster, generate_building
+from reflex_gym.world.raster import rasterize_world
 from reflex_gym.world.raycast import (
     HIT_NONE,
     HIT_REFLECTOR,
@@ -147,3 +149,33 @@ def test_reflector_across_the_seam_of_a_full_circle_fan():
     assert kind[0] == HIT_REFLECTOR and kind[-1] == HIT_REFLECTOR
     assert np.array_equal(kind, kb)
     np.testing.assert_allclose(r, rb, atol=1e-9)
+
+
+def test_pixel_walls_of_a_map_are_cast_exactly_from_their_free_side():
+    """A SLAM-like floor: thousands of pixel edges, one-sided (solid on the left), cast with
+    the fast bearings; every beam's range equals the brute force over two-sided segments."""
+    world = generate_building(6)
+    pixels = building_raster(6)
+    assert world.walls_one_sided and world.segment_one_sided.all()
+    seg = world.segments
+    # every wall has solid pixels on its left: a point just left of its middle is not free
+    raster = rasterize_world(world)
+    mid = (seg[:, :2] + seg[:, 2:]) / 2
+    e = seg[:, 2:] - seg[:, :2]
+    left = mid + 0.01 * np.column_stack([-e[:, 1], e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
+    right = mid - 0.01 * np.column_stack([-e[:, 1], e[:, 0]]) / np.linalg.norm(e, axis=1)[:, None]
+    ly, lx = pixels.frame.cells_of(left)
+    ry, rx = pixels.frame.cells_of(right)
+    assert not pixels.free[ly, lx].any() and pixels.free[ry, rx].all()
+    rng = np.random.default_rng(5)
+    iy, ix = np.nonzero(raster.free_connected)
+    pick = rng.integers(0, len(iy), 40)
+    xy = raster.cell_centres_xy(iy[pick], ix[pick]) + rng.uniform(-0.02, 0.02, (40, 2))
+    poses = np.column_stack([xy, rng.uniform(-np.pi, np.pi, 40)])
+    r, _, _ = cast_fans(
+        poses, S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, 541, 30.0, seg, None, None,
+        world.segment_one_sided,
+    )  # fmt: skip
+    for p, got in zip(poses, r, strict=True):
+        want, _ = brute_force(p[0], p[1], p[2] + S300_ANGLES_RAD, 30.0, seg, np.zeros((0, 3)))
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
