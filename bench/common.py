@@ -6,6 +6,7 @@ import os
 import platform
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -15,11 +16,27 @@ from reflex_gym.world.model import World
 from reflex_gym.world.raster import rasterize_world
 
 
+#: the third-party SLAM maps kept beside the benchmarks (their licences in the folders)
+MAPS_DIR = Path(__file__).resolve().parent / "maps"
+SLAM_MAPS = (
+    MAPS_DIR / "turtlebot3_office" / "map_office_raw.yaml",
+    MAPS_DIR / "aws_bookstore" / "bookstore.yaml",
+)
+
+
 def bench_worlds() -> list[World]:
     """The built-in worlds plus a generated hall of >= 200 segments."""
     worlds = [load_world(n) for n in BUILTIN_WORLDS]
     worlds.append(generate_world("obstacles", 0, num_obstacles=50))
     worlds.append(generate_world("rooms", 0))
+    return worlds
+
+
+def floor_worlds(reflectors: bool = True) -> list[World]:
+    """Real floors: the two SLAM maps and two generated buildings (594 and 669 m^2 free), as
+    full fidelity sees them (``reflectors``: placed automatically)."""
+    worlds = [load_world(p, place_reflectors=reflectors) for p in SLAM_MAPS]
+    worlds += [generate_world("building", s, place=reflectors) for s in (3, 10)]
     return worlds
 
 

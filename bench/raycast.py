@@ -1,8 +1,11 @@
 """Ray casting throughput: exact-geometry S300 scans per second on one core.
 
-Compares, on the same poses, the shipped polar z-buffer kernel with a brute-force kernel that
-tests every beam against every segment (also numba-compiled) and with a vectorised numpy
-brute force, so the method choice is justified by ratios from one run.
+Compares, on the same poses, the shipped caster (:class:`~reflex_gym.world.raycast.FanCaster`:
+the polar z-buffer, over the grid cells a fan can see on floors of >= 256 segments and
+circles), the z-buffer over all the geometry (:func:`~reflex_gym.world.raycast.cast_fans`), a
+brute-force kernel that tests every beam against every segment (also numba-compiled) and a
+vectorised numpy brute force, so the method choice is justified by ratios from one run.
+The floors (two SLAM maps, two generated buildings) carry automatically placed reflectors.
 """
 
 from __future__ import annotations
@@ -18,9 +21,9 @@ from reflex_gym.scan import (
     S300_MAX_RANGE_M,
     S300_NUM_BEAMS,
 )
-from reflex_gym.world.raycast import cast_fans
+from reflex_gym.world.raycast import FanCaster, cast_fans
 
-from .common import bench_worlds, best_of, random_poses
+from .common import bench_worlds, best_of, floor_worlds, random_poses
 
 
 @numba.njit(cache=True)
@@ -73,7 +76,7 @@ def run(quick: bool = False) -> list[dict]:
     """Measure every benchmark world; returns one row per world."""
     rows = []
     n_scans = 2000 if quick else 10000
-    for world in bench_worlds():
+    for world in bench_worlds() + floor_worlds():
         poses = random_poses(world, n_scans, seed=1)
         seg, kinds, circ = world.segments, world.segment_kinds, world.reflector_circles
         args = (
@@ -86,13 +89,17 @@ def run(quick: bool = False) -> list[dict]:
             circ,
             world.segment_one_sided,
         )
-        cast_fans(poses[:2], *args)  # compile / load cache
-        t_fast = best_of(cast_fans, poses, *args, repeats=3 if quick else 5) / n_scans
+        caster = FanCaster(seg, kinds, circ, world.segment_one_sided)
+        fan = args[:4]
+        caster.cast_many(poses[:2], *fan)  # compile / load cache
+        cast_fans(poses[:2], *args)
+        t_fast = best_of(caster.cast_many, poses, *fan, repeats=3 if quick else 5) / n_scans
+        t_plain = best_of(cast_fans, poses, *args, repeats=3 if quick else 5) / n_scans
         sub = poses[: max(50, n_scans // 20)]
         out = np.empty((len(sub), S300_NUM_BEAMS))
         _brute_numba(sub[:1], seg, circ, out[:1])
         t_brute = best_of(_brute_numba, sub, seg, circ, out, repeats=3) / len(sub)
-        fast_r, _, _ = cast_fans(sub, *args)
+        fast_r, _, _ = caster.cast_many(sub, *fan)
         agree = float(np.max(np.abs(fast_r - out)))
         sub_np = poses[:20]
         t_numpy = best_of(_brute_numpy, sub_np, seg, repeats=2) / len(sub_np)
@@ -104,6 +111,8 @@ def run(quick: bool = False) -> list[dict]:
                 "scans_per_s": 1.0 / t_fast,
                 "mrays_per_s": S300_NUM_BEAMS / t_fast / 1e6,
                 "us_per_scan": t_fast * 1e6,
+                "uses_grid": caster.uses_grid,
+                "plain_us": t_plain * 1e6,
                 "brute_numba_us": t_brute * 1e6,
                 "speedup_vs_brute_numba": t_brute / t_fast,
                 "brute_numpy_us": t_numpy * 1e6,
@@ -116,13 +125,13 @@ def run(quick: bool = False) -> list[dict]:
 def format_table(rows: list[dict]) -> str:
     """Markdown table of :func:`run`'s rows."""
     lines = [
-        "| world | segments | reflectors | scans/s | M rays/s | us/scan | brute numba us/scan | speed-up | numpy brute us/scan | max diff (m) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| world | segments | reflectors | scans/s | M rays/s | us/scan | grid | z-buffer over all us/scan | brute numba us/scan | speed-up | numpy brute us/scan | max diff (m) |",
+        "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
             f"| {r['world']} | {r['segments']} | {r['reflectors']} | {r['scans_per_s']:,.0f} | {r['mrays_per_s']:.1f} | "
-            f"{r['us_per_scan']:.1f} | {r['brute_numba_us']:.0f} | {r['speedup_vs_brute_numba']:.1f}x | "
+            f"{r['us_per_scan']:.1f} | {'yes' if r['uses_grid'] else 'no'} | {r['plain_us']:.1f} | {r['brute_numba_us']:.0f} | {r['speedup_vs_brute_numba']:.1f}x | "
             f"{r['brute_numpy_us']:.0f} | {r['max_abs_diff_m']:.1e} |"
         )
     return "\n".join(lines)

@@ -43,7 +43,7 @@ from reflex_gym.scan import (
     reflector_detection_range_m,
 )
 from reflex_gym.world.model import World
-from reflex_gym.world.raycast import HIT_REFLECTOR, HIT_SHINY, cast_fan
+from reflex_gym.world.raycast import HIT_REFLECTOR, HIT_SHINY, FanCaster
 
 __all__ = ["S300NoiseModel", "SimulatedS300", "reflector_detection_range_m"]
 
@@ -120,10 +120,9 @@ class SimulatedS300:
         self.time_s = 0.0
         self.scan_number = 0
         self.robot_pose = world.start_pose
-        self._segments = np.ascontiguousarray(world.segments)
-        self._kinds = np.ascontiguousarray(world.segment_kinds)
-        self._circles = np.ascontiguousarray(world.reflector_circles)
-        self._one_sided = np.ascontiguousarray(world.segment_one_sided)
+        self._caster = FanCaster(
+            world.segments, world.segment_kinds, world.reflector_circles, world.segment_one_sided
+        )
 
     def sensor_pose(self, robot_pose: Pose2D | None = None) -> Pose2D:
         """World-frame pose of the sensor for ``robot_pose`` (default: the current pose)."""
@@ -131,7 +130,7 @@ class SimulatedS300:
 
     def _cast(self, sensor: Pose2D) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ray cast the S300's fan from ``sensor`` (world frame): ranges, hit kinds, indices."""
-        return cast_fan(
+        return self._caster.cast(
             sensor.x_m,
             sensor.y_m,
             sensor.heading_rad,
@@ -139,10 +138,6 @@ class SimulatedS300:
             S300_ANGLE_STEP_RAD,
             S300_NUM_BEAMS,
             self.noise.max_range_m,
-            self._segments,
-            self._kinds,
-            self._circles,
-            self._one_sided,
         )
 
     def exact_ranges(self, sensor_pose: Pose2D) -> tuple[np.ndarray, np.ndarray]:

@@ -104,11 +104,18 @@ class _Room:
     doors: list[tuple[float, float, float, float]]  # door zones to keep clear (x0, y0, x1, y1)
 
 
+def _snap(v: float) -> float:
+    """``v`` on the pixel lattice: walls and doors fall on pixel edges, so their widths in
+    pixels are the widths drawn (a 0.7 m door is 14 pixels, an interior wall 2)."""
+    return round(v / RESOLUTION_M) * RESOLUTION_M
+
+
 def _splits(rng: np.random.Generator, length: float, lo: float, hi: float) -> list[float]:
-    """Cut ``length`` into pieces of ``lo``-``hi`` (the last one absorbs the rest)."""
+    """Cut ``length`` into pieces of ``lo``-``hi`` (the last one absorbs the rest), on the
+    pixel lattice."""
     cuts = [0.0]
     while length - cuts[-1] > hi:
-        cuts.append(cuts[-1] + float(rng.uniform(lo, hi)))
+        cuts.append(_snap(cuts[-1] + float(rng.uniform(lo, hi))))
     if length - cuts[-1] < lo and len(cuts) > 1:
         cuts.pop()
     cuts.append(length)
@@ -116,12 +123,20 @@ def _splits(rng: np.random.Generator, length: float, lo: float, hi: float) -> li
 
 
 def _door_span(rng: np.random.Generator, a: float, b: float) -> tuple[float, float] | None:
-    """A door of 0.7-1.0 m between ``a`` and ``b``, 0.3 m from both ends."""
-    width = float(rng.uniform(0.7, 1.0))
-    if b - a < width + 0.6:
+    """A door of 0.7-1.0 m between ``a`` and ``b``, 0.3 m from both ends, its edges on the
+    pixel lattice (``a`` and ``b`` are on it)."""
+    width = math.ceil(float(rng.uniform(0.7, 1.0)) / RESOLUTION_M - 1e-6) * RESOLUTION_M
+    if b - a < width + 0.6 - 1e-9:
         return None
-    c = float(rng.uniform(a + 0.3 + width / 2, b - 0.3 - width / 2))
-    return c - width / 2, c + width / 2
+    lo = _snap(a + 0.3 + RESOLUTION_M / 2 - 1e-9)  # the first lattice point >= a + 0.3
+    room = b - 0.3 - width - lo
+    if room < -1e-9:
+        return None
+    start = (
+        lo
+        + math.floor(float(rng.uniform(0.0, max(room, 0.0))) / RESOLUTION_M + 1e-9) * RESOLUTION_M
+    )
+    return start, start + width
 
 
 def _layout(rng: np.random.Generator, cv: _Canvas, width: float, height: float):
@@ -129,11 +144,13 @@ def _layout(rng: np.random.Generator, cv: _Canvas, width: float, height: float):
     t_ext, t_int = 0.2, 0.1
     cv.rect(0, 0, width, height, _WALL)
     n_corr = 1 if height < 14 else (2 if height < 24 else 3)
-    corr_w = [float(rng.uniform(1.4, 2.4)) for _ in range(n_corr)]
+    corr_w = [_snap(float(rng.uniform(1.4, 2.4))) for _ in range(n_corr)]
     rows_h = height - 2 * t_ext - sum(corr_w)
     n_rows = n_corr + 1
     extra = rng.dirichlet(np.ones(n_rows)) * max(rows_h - 3.0 * n_rows, 0.0)
     row_depths = 3.0 + extra if rows_h >= 3.0 * n_rows else np.full(n_rows, rows_h / n_rows)
+    row_depths = [_snap(float(d)) for d in row_depths[:-1]]
+    row_depths.append(height - 2 * t_ext - sum(corr_w) - sum(row_depths))  # on the lattice
     y = t_ext
     rows: list[tuple[float, float]] = []
     corridors: list[tuple[float, float, float, float]] = []
@@ -142,7 +159,8 @@ def _layout(rng: np.random.Generator, cv: _Canvas, width: float, height: float):
         rows.append((y, y + d))
         y += d
         if k < n_corr:
-            corridors.append((t_ext, y, width - t_ext, y + corr_w[k]))
+            # half an interior wall off each side: the rooms beside keep the other half
+            corridors.append((t_ext, y + t_int / 2, width - t_ext, y + corr_w[k] - t_int / 2))
             y += corr_w[k]
     for x0, y0, x1, y1 in corridors:
         cv.rect(x0, y0, x1, y1, _FREE)
@@ -151,7 +169,8 @@ def _layout(rng: np.random.Generator, cv: _Canvas, width: float, height: float):
     cross_x = [float(rng.uniform(t_ext + 0.3, 3.5)), float(rng.uniform(width - 4.0, width - 2.4))]
     if width > 25 and rng.random() < 0.6:
         cross_x.append(float(rng.uniform(width * 0.4, width * 0.6)))
-    cross_w = [float(rng.uniform(1.4, 2.0)) for _ in cross_x]
+    cross_x = [_snap(x) for x in cross_x]
+    cross_w = [_snap(float(rng.uniform(1.4, 2.0))) for _ in cross_x]
     rooms: list[_Room] = []
     for k, (ry0, ry1) in enumerate(rows):
         middle = 0 < k < n_rows - 1
@@ -164,8 +183,9 @@ def _layout(rng: np.random.Generator, cv: _Canvas, width: float, height: float):
                 if cx - a >= 3.0:
                     stretches.append((a, cx))
                 a = cx + cw
-                cv.rect(cx, ry0 - 0.01, cx + cw, ry1 + 0.01, _FREE)
-                corridors.append((cx, ry0, cx + cw, ry1))
+                cross = (cx + t_int / 2, ry0 - t_int / 2, cx + cw - t_int / 2, ry1 + t_int / 2)
+                cv.rect(cross[0], cross[1] - 0.01, cross[2], cross[3] + 0.01, _FREE)
+                corridors.append(cross)
             if width - t_ext - a >= 3.0:
                 stretches.append((a, width - t_ext))
         for a, b in stretches:
@@ -504,8 +524,8 @@ def building_raster(
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     rng = np.random.default_rng([int(seed), 7])
     for _ in range(100):
-        w = float(width_m if width_m is not None else rng.uniform(15.0, 40.0))
-        h = float(height_m if height_m is not None else rng.uniform(10.0, min(28.0, w)))
+        w = _snap(float(width_m if width_m is not None else rng.uniform(15.0, 40.0)))
+        h = _snap(float(height_m if height_m is not None else rng.uniform(10.0, min(28.0, w))))
         if width_m is not None or height_m is not None or 220.0 <= w * h <= 1000.0:
             break
     cv = _Canvas(w, h)

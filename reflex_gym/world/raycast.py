@@ -20,11 +20,14 @@ import math
 import numba
 import numpy as np
 
+from reflex_gym.world.segment_index import bin_boxes
+
 __all__ = [
     "HIT_NONE",
     "HIT_REFLECTOR",
     "HIT_SHINY",
     "HIT_SURFACE",
+    "FanCaster",
     "cast_fan",
     "cast_fans",
     "segments_block",
@@ -78,6 +81,125 @@ def _beams_in_arc(
     return max(k0, 0), min(k1, n - 1)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _init_fan(base, angle_step, max_range, cos_buf, sin_buf, range_out, kind_out, index_out):
+    n = range_out.shape[0]
+    # beam directions by rotation recurrence, re-seeded with exact trig every 32 beams
+    cs = math.cos(angle_step)
+    ss = math.sin(angle_step)
+    c = 1.0
+    sn = 0.0
+    for k in range(n):
+        if k % 32 == 0:
+            a = base + angle_step * k
+            c = math.cos(a)
+            sn = math.sin(a)
+        else:
+            c, sn = c * cs - sn * ss, sn * cs + c * ss
+        cos_buf[k] = c
+        sin_buf[k] = sn
+        range_out[k] = max_range
+        kind_out[k] = -1
+        index_out[k] = -1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _hit_segment(
+    s, ox, oy, base, inv_step, fan_end, n, max_range, segments, segment_kinds, one_sided,
+    cos_buf, sin_buf, range_out, kind_out, index_out,
+):  # fmt: skip
+    """Intersect segment ``s`` with the beams of its arc (the z-buffer's inner loop)."""
+    px = segments[s, 0] - ox
+    py = segments[s, 1] - oy
+    ex = segments[s, 2] - segments[s, 0]
+    ey = segments[s, 3] - segments[s, 1]
+    cross_pe = px * ey - py * ex
+    if cross_pe == 0.0:
+        return  # origin on the segment's line: beams graze it, measure zero
+    if one_sided[s] and cross_pe > 0.0:
+        return  # back face of a counter-clockwise obstacle: its front face is nearer
+    # range cull: distance from origin to the segment
+    ee = ex * ex + ey * ey
+    if ee > 0.0:
+        t = -(px * ex + py * ey) / ee
+        if t < 0.0:
+            t = 0.0
+        elif t > 1.0:
+            t = 1.0
+        cx = px + t * ex
+        cy = py + t * ey
+        if cx * cx + cy * cy > max_range * max_range:
+            return
+    else:
+        return
+    a1 = _bearing(py, px) - base
+    a2 = _bearing(py + ey, px + ex) - base
+    d = a2 - a1
+    d = d - _TWO_PI * math.floor((d + math.pi) / _TWO_PI)  # wrap to [-pi, pi)
+    if d < 0.0:
+        start = a2
+        span = -d
+    else:
+        start = a1
+        span = d
+    # widen by the bearings' error (the exact test below rejects the beams that miss)
+    start -= _BEARING_ERROR_RAD
+    span += 2.0 * _BEARING_ERROR_RAD
+    start = start - _TWO_PI * math.floor(start / _TWO_PI)  # [0, 2pi)
+    kind = segment_kinds[s]
+    for shift in (-_TWO_PI, 0.0):
+        k0, k1 = _beams_in_arc(start + shift, span, inv_step, fan_end, n)
+        for k in range(k0, k1 + 1):
+            dx = cos_buf[k]
+            dy = sin_buf[k]
+            den = dx * ey - dy * ex
+            if den == 0.0:
+                continue
+            r = cross_pe / den
+            if r <= 0.0 or r >= range_out[k]:
+                continue
+            u = (px * dy - py * dx) / den
+            if u < 0.0 or u > 1.0:
+                continue
+            range_out[k] = r
+            kind_out[k] = kind
+            index_out[k] = s
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _hit_circle(
+    c, ox, oy, base, inv_step, fan_end, n, max_range, circles, cos_buf, sin_buf, range_out,
+    kind_out, index_out,
+):  # fmt: skip
+    """Intersect reflector ``c`` with the beams of its arc."""
+    cx = circles[c, 0] - ox
+    cy = circles[c, 1] - oy
+    rad = circles[c, 2]
+    dist2 = cx * cx + cy * cy
+    if dist2 <= rad * rad:
+        return  # origin inside the reflector
+    dist = math.sqrt(dist2)
+    if dist - rad > max_range:
+        return
+    half = math.asin(rad / dist)
+    start = math.atan2(cy, cx) - base - half
+    start = start - _TWO_PI * math.floor(start / _TWO_PI)  # [0, 2pi)
+    cc = dist2 - rad * rad
+    for shift in (-_TWO_PI, 0.0):
+        k0, k1 = _beams_in_arc(start + shift, 2.0 * half, inv_step, fan_end, n)
+        for k in range(k0, k1 + 1):
+            b = cos_buf[k] * cx + sin_buf[k] * cy
+            disc = b * b - cc
+            if disc < 0.0 or b <= 0.0:
+                continue
+            r = b - math.sqrt(disc)
+            if r <= 0.0 or r >= range_out[k]:
+                continue
+            range_out[k] = r
+            kind_out[k] = 2
+            index_out[k] = c
+
+
 @numba.njit(cache=True, fastmath=False, nogil=True)
 def _cast_fan_kernel(
     ox: float,
@@ -98,110 +220,132 @@ def _cast_fan_kernel(
 ) -> None:
     n = range_out.shape[0]
     base = heading + angle_min
-    # beam directions by rotation recurrence, re-seeded with exact trig every 32 beams
-    cs = math.cos(angle_step)
-    ss = math.sin(angle_step)
-    c = 1.0
-    sn = 0.0
-    for k in range(n):
-        if k % 32 == 0:
-            a = base + angle_step * k
-            c = math.cos(a)
-            sn = math.sin(a)
-        else:
-            c, sn = c * cs - sn * ss, sn * cs + c * ss
-        cos_buf[k] = c
-        sin_buf[k] = sn
-        range_out[k] = max_range
-        kind_out[k] = -1
-        index_out[k] = -1
+    _init_fan(base, angle_step, max_range, cos_buf, sin_buf, range_out, kind_out, index_out)
     fan_end = angle_step * (n - 1)  # fan covers [0, fan_end] relative to base
     inv_step = 1.0 / angle_step
-
     for s in range(segments.shape[0]):
-        px = segments[s, 0] - ox
-        py = segments[s, 1] - oy
-        ex = segments[s, 2] - segments[s, 0]
-        ey = segments[s, 3] - segments[s, 1]
-        cross_pe = px * ey - py * ex
-        if cross_pe == 0.0:
-            continue  # origin on the segment's line: beams graze it, measure zero
-        if one_sided[s] and cross_pe > 0.0:
-            continue  # back face of a counter-clockwise obstacle: its front face is nearer
-        # range cull: distance from origin to the segment
-        ee = ex * ex + ey * ey
-        if ee > 0.0:
-            t = -(px * ex + py * ey) / ee
-            if t < 0.0:
-                t = 0.0
-            elif t > 1.0:
-                t = 1.0
-            cx = px + t * ex
-            cy = py + t * ey
-            if cx * cx + cy * cy > max_range * max_range:
-                continue
-        else:
-            continue
-        a1 = _bearing(py, px) - base
-        a2 = _bearing(py + ey, px + ex) - base
-        d = a2 - a1
-        d = d - _TWO_PI * math.floor((d + math.pi) / _TWO_PI)  # wrap to [-pi, pi)
-        if d < 0.0:
-            start = a2
-            span = -d
-        else:
-            start = a1
-            span = d
-        # widen by the bearings' error (the exact test below rejects the beams that miss)
-        start -= _BEARING_ERROR_RAD
-        span += 2.0 * _BEARING_ERROR_RAD
-        start = start - _TWO_PI * math.floor(start / _TWO_PI)  # [0, 2pi)
-        kind = segment_kinds[s]
-        for shift in (-_TWO_PI, 0.0):
-            k0, k1 = _beams_in_arc(start + shift, span, inv_step, fan_end, n)
-            for k in range(k0, k1 + 1):
-                dx = cos_buf[k]
-                dy = sin_buf[k]
-                den = dx * ey - dy * ex
-                if den == 0.0:
-                    continue
-                r = cross_pe / den
-                if r <= 0.0 or r >= range_out[k]:
-                    continue
-                u = (px * dy - py * dx) / den
-                if u < 0.0 or u > 1.0:
-                    continue
-                range_out[k] = r
-                kind_out[k] = kind
-                index_out[k] = s
-
+        _hit_segment(
+            s, ox, oy, base, inv_step, fan_end, n, max_range, segments, segment_kinds,
+            one_sided, cos_buf, sin_buf, range_out, kind_out, index_out,
+        )  # fmt: skip
     for c in range(circles.shape[0]):
-        cx = circles[c, 0] - ox
-        cy = circles[c, 1] - oy
-        rad = circles[c, 2]
-        dist2 = cx * cx + cy * cy
-        if dist2 <= rad * rad:
-            continue  # origin inside the reflector
-        dist = math.sqrt(dist2)
-        if dist - rad > max_range:
+        _hit_circle(
+            c, ox, oy, base, inv_step, fan_end, n, max_range, circles, cos_buf, sin_buf,
+            range_out, kind_out, index_out,
+        )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _cell_is_seen(
+    i, j, ox, oy, gx0, gy0, cell, base, inv_step, fan_end, n, max_range, range_out
+):  # fmt: skip
+    """Could a beam of the fan still meet something in grid cell (i, j) before its current
+    hit? False when no beam of the fan passes through the cell, or every one that does has
+    a hit nearer than the cell's nearest point (the cell is hidden): then nothing in it can
+    be a first hit."""
+    bx0 = gx0 + i * cell
+    by0 = gy0 + j * cell
+    bx1 = bx0 + cell
+    by1 = by0 + cell
+    qx = min(max(ox, bx0), bx1) - ox
+    qy = min(max(oy, by0), by1) - oy
+    dmin = math.sqrt(qx * qx + qy * qy)
+    if dmin > max_range:
+        return False
+    ac = _bearing(by0 + 0.5 * cell - oy, bx0 + 0.5 * cell - ox)
+    lo = 0.0
+    hi = 0.0
+    for corner in range(4):
+        x = (bx0 if corner & 1 == 0 else bx1) - ox
+        y = (by0 if corner < 2 else by1) - oy
+        d = _bearing(y, x) - ac
+        d = d - _TWO_PI * math.floor((d + math.pi) / _TWO_PI)  # [-pi, pi)
+        lo = min(lo, d)
+        hi = max(hi, d)
+    start = ac + lo - base - _BEARING_ERROR_RAD
+    span = hi - lo + 2.0 * _BEARING_ERROR_RAD
+    start = start - _TWO_PI * math.floor(start / _TWO_PI)
+    for shift in (-_TWO_PI, 0.0):
+        k0, k1 = _beams_in_arc(start + shift, span, inv_step, fan_end, n)
+        for k in range(k0, k1 + 1):
+            if range_out[k] > dmin:
+                return True
+    return False
+
+
+@numba.njit(cache=True, fastmath=False, nogil=True)
+def _cast_fan_grid_kernel(
+    ox, oy, heading, angle_min, angle_step, max_range, segments, segment_kinds, one_sided,
+    circles, gx0, gy0, cell, nx, ny, seg_start, seg_ids, circ_start, circ_ids, seg_stamp,
+    circ_stamp, cell_stamp, stamp, queue, cos_buf, sin_buf, range_out, kind_out, index_out,
+):  # fmt: skip
+    """:func:`_cast_fan_kernel` visiting only what the fan can see: grid cells in breadth-
+    first order from the origin's cell (about nearest first), skipping a cell (and what lies
+    beyond it) when :func:`_cell_is_seen` says it is hidden. Every cell a beam crosses before
+    its first hit is seen, and the cells a beam crosses are 4-connected, so the first hits
+    are the same as over all the geometry."""
+    n = range_out.shape[0]
+    base = heading + angle_min
+    _init_fan(base, angle_step, max_range, cos_buf, sin_buf, range_out, kind_out, index_out)
+    fan_end = angle_step * (n - 1)
+    inv_step = 1.0 / angle_step
+    oi = int(math.floor((ox - gx0) / cell))
+    oj = int(math.floor((oy - gy0) / cell))
+    if oi < 0 or oi >= nx or oj < 0 or oj >= ny:
+        # outside the grid: everything
+        for s in range(segments.shape[0]):
+            _hit_segment(
+                s, ox, oy, base, inv_step, fan_end, n, max_range, segments, segment_kinds,
+                one_sided, cos_buf, sin_buf, range_out, kind_out, index_out,
+            )  # fmt: skip
+        for c in range(circles.shape[0]):
+            _hit_circle(
+                c, ox, oy, base, inv_step, fan_end, n, max_range, circles, cos_buf, sin_buf,
+                range_out, kind_out, index_out,
+            )  # fmt: skip
+        return
+    head = 0
+    tail = 0
+    queue[tail] = oj * nx + oi
+    tail += 1
+    cell_stamp[oj * nx + oi] = stamp
+    while head < tail:
+        cid = queue[head]
+        head += 1
+        i = cid % nx
+        j = cid // nx
+        near = abs(i - oi) <= 1 and abs(j - oj) <= 1
+        if not near and not _cell_is_seen(
+            i, j, ox, oy, gx0, gy0, cell, base, inv_step, fan_end, n, max_range, range_out
+        ):
             continue
-        half = math.asin(rad / dist)
-        start = math.atan2(cy, cx) - base - half
-        start = start - _TWO_PI * math.floor(start / _TWO_PI)  # [0, 2pi)
-        cc = dist2 - rad * rad
-        for shift in (-_TWO_PI, 0.0):
-            k0, k1 = _beams_in_arc(start + shift, 2.0 * half, inv_step, fan_end, n)
-            for k in range(k0, k1 + 1):
-                b = cos_buf[k] * cx + sin_buf[k] * cy
-                disc = b * b - cc
-                if disc < 0.0 or b <= 0.0:
-                    continue
-                r = b - math.sqrt(disc)
-                if r <= 0.0 or r >= range_out[k]:
-                    continue
-                range_out[k] = r
-                kind_out[k] = 2
-                index_out[k] = c
+        for q in range(seg_start[cid], seg_start[cid + 1]):
+            s = seg_ids[q]
+            if seg_stamp[s] == stamp:
+                continue
+            seg_stamp[s] = stamp
+            _hit_segment(
+                s, ox, oy, base, inv_step, fan_end, n, max_range, segments, segment_kinds,
+                one_sided, cos_buf, sin_buf, range_out, kind_out, index_out,
+            )  # fmt: skip
+        for q in range(circ_start[cid], circ_start[cid + 1]):
+            c = circ_ids[q]
+            if circ_stamp[c] == stamp:
+                continue
+            circ_stamp[c] = stamp
+            _hit_circle(
+                c, ox, oy, base, inv_step, fan_end, n, max_range, circles, cos_buf, sin_buf,
+                range_out, kind_out, index_out,
+            )  # fmt: skip
+        for step in range(4):
+            ni = i + (1 if step == 0 else (-1 if step == 1 else 0))
+            nj = j + (1 if step == 2 else (-1 if step == 3 else 0))
+            if 0 <= ni < nx and 0 <= nj < ny:
+                nid = nj * nx + ni
+                if cell_stamp[nid] != stamp:
+                    cell_stamp[nid] = stamp
+                    queue[tail] = nid
+                    tail += 1
 
 
 @numba.njit(cache=True, nogil=True)
@@ -399,3 +543,123 @@ def segments_block(points_a: np.ndarray, points_b: np.ndarray, segments: np.ndar
     seg = np.ascontiguousarray(segments, dtype=np.float64).reshape(-1, 4)
     _segments_block_kernel(a, b, seg, out)
     return out
+
+
+class FanCaster:
+    """Casts fans against one scene, exactly as :func:`cast_fan`, with the geometry binned
+    once in square cells of ``cell_m`` when there is much of it (at least
+    ``grid_from_items`` segments and circles): a fan then visits only the cells it can see
+    (:func:`_cast_fan_grid_kernel`), so a floor of thousands of pixel edges costs about what
+    its visible part does. The ranges are the same as over all the geometry; where two
+    surfaces are hit at exactly the same range (a corner), the reported index may name the
+    other one.
+
+    Args: as :func:`cast_fan` (``segments``, ``segment_kinds``, ``circles``, ``one_sided``).
+    """
+
+    def __init__(
+        self,
+        segments: np.ndarray,
+        segment_kinds: np.ndarray | None = None,
+        circles: np.ndarray | None = None,
+        one_sided: np.ndarray | None = None,
+        *,
+        cell_m: float = 1.0,
+        grid_from_items: int = 256,
+    ) -> None:
+        if not cell_m > 0:
+            raise ValueError(f"cell_m must be > 0, got {cell_m!r}")
+        self.segments, self.kinds, self.circles, self.one_sided = _as_geometry(
+            segments, segment_kinds, circles, one_sided
+        )
+        self.uses_grid = len(self.segments) + len(self.circles) >= grid_from_items
+        self._buffers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        if not self.uses_grid:
+            return
+        c = self.circles
+        boxes = np.vstack(
+            [self.segments, np.column_stack([c[:, :2] - c[:, 2:3], c[:, :2] + c[:, 2:3]])]
+        )
+        lo = np.minimum(boxes[:, :2], boxes[:, 2:]).min(axis=0) - 1e-6
+        hi = np.maximum(boxes[:, :2], boxes[:, 2:]).max(axis=0) + 1e-6
+        self.cell_m = float(cell_m)
+        self.origin = (float(lo[0]), float(lo[1]))
+        self.nx = max(1, int(math.ceil((hi[0] - lo[0]) / cell_m)))
+        self.ny = max(1, int(math.ceil((hi[1] - lo[1]) / cell_m)))
+        self._seg_start, self._seg_ids = bin_boxes(
+            self.segments, *self.origin, cell_m, self.nx, self.ny
+        )
+        circ_boxes = np.column_stack([c[:, :2] - c[:, 2:3], c[:, :2] + c[:, 2:3]])
+        self._circ_start, self._circ_ids = bin_boxes(
+            circ_boxes, *self.origin, cell_m, self.nx, self.ny
+        )
+        self._seg_stamp = np.zeros(len(self.segments), np.int64)
+        self._circ_stamp = np.zeros(len(self.circles), np.int64)
+        self._cell_stamp = np.zeros(self.nx * self.ny, np.int64)
+        self._queue = np.empty(self.nx * self.ny, np.int64)
+        self._stamp = 0
+
+    def _fan_buffers(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        if n not in self._buffers:
+            self._buffers[n] = (np.empty(n), np.empty(n))
+        return self._buffers[n]
+
+    def _cast_into(self, x, y, heading, angle_min, angle_step, max_range, rng, kind, idx) -> None:
+        cos_buf, sin_buf = self._fan_buffers(rng.shape[0])
+        if not self.uses_grid:
+            _cast_fan_kernel(
+                x, y, heading, angle_min, angle_step, max_range, self.segments, self.kinds,
+                self.one_sided, self.circles, cos_buf, sin_buf, rng, kind, idx,
+            )  # fmt: skip
+            return
+        self._stamp += 1
+        _cast_fan_grid_kernel(
+            x, y, heading, angle_min, angle_step, max_range, self.segments, self.kinds,
+            self.one_sided, self.circles, self.origin[0], self.origin[1], self.cell_m,
+            self.nx, self.ny, self._seg_start, self._seg_ids, self._circ_start,
+            self._circ_ids, self._seg_stamp, self._circ_stamp, self._cell_stamp, self._stamp,
+            self._queue, cos_buf, sin_buf, rng, kind, idx,
+        )  # fmt: skip
+
+    def cast(
+        self,
+        origin_x_m: float,
+        origin_y_m: float,
+        heading_rad: float,
+        angle_min_rad: float,
+        angle_step_rad: float,
+        num_beams: int,
+        max_range_m: float,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One fan (the arguments and results of :func:`cast_fan`)."""
+        _check_fan(angle_step_rad, num_beams)
+        rng = np.empty(num_beams)
+        kind = np.empty(num_beams, dtype=np.int8)
+        idx = np.empty(num_beams, dtype=np.int32)
+        self._cast_into(
+            float(origin_x_m), float(origin_y_m), float(heading_rad), float(angle_min_rad),
+            float(angle_step_rad), float(max_range_m), rng, kind, idx,
+        )  # fmt: skip
+        return rng, kind, idx
+
+    def cast_many(
+        self,
+        poses_xyt: np.ndarray,
+        angle_min_rad: float,
+        angle_step_rad: float,
+        num_beams: int,
+        max_range_m: float,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(P, 3) origins ``[x_m, y_m, heading_rad]``: (P, num_beams) arrays, one core."""
+        _check_fan(angle_step_rad, num_beams)
+        poses = np.ascontiguousarray(poses_xyt, dtype=np.float64).reshape(-1, 3)
+        p = poses.shape[0]
+        rng = np.empty((p, num_beams))
+        kind = np.empty((p, num_beams), dtype=np.int8)
+        idx = np.empty((p, num_beams), dtype=np.int32)
+        for i in range(p):
+            self._cast_into(
+                poses[i, 0], poses[i, 1], poses[i, 2], float(angle_min_rad),
+                float(angle_step_rad), float(max_range_m), rng[i], kind[i], idx[i],
+            )  # fmt: skip
+        return rng, kind, idx

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-__all__ = ["SegmentGrid"]
+__all__ = ["SegmentGrid", "bin_boxes"]
 
 _PAD_M = 1e-9
 
@@ -55,6 +55,16 @@ def _bin_kernel(seg, x0, y0, cell, nx, ny):
                 ids[fill[c]] = s
                 fill[c] += 1
     return start, ids
+
+
+def bin_boxes(
+    boxes: np.ndarray, origin_x_m: float, origin_y_m: float, cell_m: float, nx: int, ny: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """List every box ``[x1, y1, x2, y2]`` (a segment's end points, or any two opposite
+    corners) in the cells of an ``nx`` x ``ny`` grid its bounding box (grown by 1e-9 m)
+    overlaps: ``(start, ids)`` with cell ``c = j * nx + i`` listing ``ids[start[c]:start[c+1]]``."""
+    b = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 4)
+    return _bin_kernel(b, float(origin_x_m), float(origin_y_m), float(cell_m), int(nx), int(ny))
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

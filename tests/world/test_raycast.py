@@ -6,12 +6,14 @@ import pytest
 from reflex_gym.geometry import polygon_to_segments
 from reflex_gym.scan import S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, S300_ANGLES_RAD
 from reflex_gym.world.building import building_raster, generate_building
+from reflex_gym.world.model import Reflector
 from reflex_gym.world.raster import rasterize_world
 from reflex_gym.world.raycast import (
     HIT_NONE,
     HIT_REFLECTOR,
     HIT_SHINY,
     HIT_SURFACE,
+    FanCaster,
     cast_fan,
     cast_fans,
     segments_block,
@@ -179,3 +181,39 @@ def test_pixel_walls_of_a_map_are_cast_exactly_from_their_free_side():
     for p, got in zip(poses, r, strict=True):
         want, _ = brute_force(p[0], p[1], p[2] + S300_ANGLES_RAD, 30.0, seg, np.zeros((0, 3)))
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("cell_m", [0.5, 1.0, 3.0])
+def test_the_grid_caster_gives_the_ranges_of_the_plain_one_on_big_floors(cell_m):
+    """Visiting only the cells a fan can see changes nothing: same ranges, same kinds, over
+    poses in the free space and just outside the geometry's box."""
+    world = generate_building(10).with_reflectors(
+        [Reflector(x, y, 0.04) for x, y in [(3.0, 3.0), (10.2, 5.5), (20.0, 12.0), (25.0, 1.0)]]
+    )
+    args = (world.segments, world.segment_kinds, world.reflector_circles, world.segment_one_sided)
+    caster = FanCaster(*args, cell_m=cell_m)
+    assert caster.uses_grid
+    raster = rasterize_world(world)
+    rng = np.random.default_rng(1)
+    iy, ix = np.nonzero(raster.free_connected)
+    pick = rng.integers(0, len(iy), 150)
+    xy = raster.cell_centres_xy(iy[pick], ix[pick]) + rng.uniform(-0.02, 0.02, (150, 2))
+    poses = np.column_stack([xy, rng.uniform(-np.pi, np.pi, 150)])
+    x0, y0, x1, y1 = world.bounds
+    poses = np.vstack([poses, [[x0 - 0.5, y0 - 0.5, 0.7], [x1 + 2.0, (y0 + y1) / 2, 3.0]]])
+    fan = (S300_ANGLE_MIN_RAD, S300_ANGLE_STEP_RAD, 541, 30.0)
+    r1, k1, _ = cast_fans(poses, *fan, *args)
+    r2, k2, _ = caster.cast_many(poses, *fan)
+    assert np.array_equal(r1, r2) and np.array_equal(k1, k2)
+    assert (k2 == HIT_REFLECTOR).any()
+    one = caster.cast(*poses[3], *fan)
+    assert np.array_equal(one[0], r1[3])
+
+
+def test_a_small_scene_is_cast_without_the_grid():
+    caster = FanCaster(SQUARE)
+    assert not caster.uses_grid
+    r, _, _ = caster.cast(0.0, 0.0, 0.0, 0.0, math.pi / 2, 4, 30.0)
+    np.testing.assert_allclose(r, [2.0, 2.0, 2.0, 2.0])
+    with pytest.raises(ValueError, match="cell_m"):
+        FanCaster(SQUARE, cell_m=0.0)
