@@ -15,7 +15,6 @@ from reflex_gym.world.load import BUILTIN_WORLDS, load_world
 from reflex_gym.world.model import World
 from reflex_gym.world.raster import rasterize_world
 
-
 #: the third-party SLAM maps kept beside the benchmarks (their licences in the folders)
 MAPS_DIR = Path(__file__).resolve().parent / "maps"
 SLAM_MAPS = (
