@@ -10,9 +10,10 @@
   the distance over the known free space, so a frontier behind a wall is not "near"). The
   cheapest goal the robot system can drive to (straight legs, turning only where it has
   room: :class:`reflex_gym.motion.paths.DriveCheck`) is chosen.
-* **Blacklist**: a goal whose step did not move the robot (refused, or no progress) is
-  blacklisted for the episode, with ``blacklist_radius_m`` around it, like explore_lite's
-  goals that fail or make no progress.
+* **Blacklist**: a goal whose step did not move the robot (refused, or no progress), and a
+  goal the robot got to (its frontier was not seen from there: a second visit would not see
+  it either), is blacklisted for the episode, with ``blacklist_radius_m`` around it, like
+  explore_lite's goals that fail or make no progress.
 
 With no frontier left the agent names its own position (the env's termination then ends the
 episode: explore_lite stops when no frontier is left).
@@ -79,6 +80,9 @@ class NearestFrontierAgent(MapAgent):
     def new_memory(self) -> dict[str, Any]:
         return {"blacklist": [], "last_goal": None, "last_pose": None}
 
+    #: the robot stands this close to its last goal: it got there
+    ARRIVED_M = 0.25
+
     def frontiers(self, reach: Reachability) -> list[FrontierCluster]:
         """The frontier clusters with their goals and ground distances
         (:func:`reflex_gym.mapping.frontiers.frontier_clusters`, this agent's thresholds)."""
@@ -90,7 +94,13 @@ class NearestFrontierAgent(MapAgent):
         here = (view.x_m, view.y_m)
         if memory["last_goal"] is not None and memory["last_pose"] is not None:
             lx, ly = memory["last_pose"]
-            if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
+            gx, gy = memory["last_goal"]
+            # no progress, or there already: the frontier it was for is not seen from there
+            # (a goal the robot got to is not worth a second visit)
+            if (
+                math.hypot(here[0] - lx, here[1] - ly) < 0.05
+                or math.hypot(here[0] - gx, here[1] - gy) <= self.ARRIVED_M
+            ):
                 memory["blacklist"].append(memory["last_goal"])
         reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
         clusters = self.frontiers(reach)
@@ -108,7 +118,9 @@ class NearestFrontierAgent(MapAgent):
             candidates.append((cost, c))
         candidates.sort(key=lambda x: x[0])
         # the cheapest goal the robot system can actually drive to (turns where it can)
-        drive = DriveCheck(view.cells, view.frame, here, SpaceNeeds.of(self.params))
+        drive = DriveCheck(
+            view.cells, view.frame, here, SpaceNeeds.of(self.params), view.heading_rad
+        )
         best, best_cost = None, math.inf
         for cost, c in candidates[: self.max_drive_checks]:
             if drive(c.goal_xy):

@@ -180,7 +180,9 @@ class PolicyInterface:
                     + (c.distance_m if geodesic else 0.0)
                     for c in clusters
                 ]
-                drive = DriveCheck(view.cells, view.frame, (x, y), SpaceNeeds.of(params))
+                drive = DriveCheck(
+                    view.cells, view.frame, (x, y), SpaceNeeds.of(params), view.heading_rad
+                )
                 order = np.argsort(d, kind="stable")
                 for k in order[:MAX_DRIVE_CHECKS]:
                     if drive(clusters[int(k)].goal_xy):

@@ -125,6 +125,8 @@ STALL_MOVES = 8
 STALL_MIN_GAIN_M2 = 0.05
 #: a target the robot did not get nearer to makes frontiers this close to it not count, m
 FAILED_TARGET_RADIUS_M = 1.0
+#: a frontier whose goal lies this close to where the robot stopped and scanned does not count
+VISITED_RADIUS_M = 0.5
 
 
 class ExploreEnv(gym.Env):
@@ -328,6 +330,9 @@ class ExploreEnv(gym.Env):
         self.targets: list[tuple[tuple[float, float], bool]] = []
         #: targets the robot did not get any nearer to (no path, no room to turn, ...)
         self.failed_targets: list[tuple[float, float]] = []
+        #: where the robot stopped and scanned at the end of a step that reached its target
+        #: or stayed (map frame): a frontier whose goal is there is not seen from its goal
+        self.stop_points: list[tuple[float, float]] = []
         self._stays = 0
         self._no_gain_moves = 0
         self._total_path = report.path_length_m
@@ -352,7 +357,8 @@ class ExploreEnv(gym.Env):
         before = self.system.robot_pose_map()
         report = self.system.move_to(target)
         self.targets.append((target, report.reached))
-        moved = report.path_length_m >= 0.05
+        # a stay may turn the robot round to look behind; it is still a stay
+        moved = report.path_length_m >= 0.05 and not report.reason.startswith("stay")
         after = self.system.robot_pose_map()
         closer = (
             math.dist((after.x_m, after.y_m), target)
@@ -362,6 +368,8 @@ class ExploreEnv(gym.Env):
             # no path, no room to turn, or a stay where the robot stood: nothing to search
             # near there from where it can go
             self.failed_targets.append(target)
+        if report.reached or report.reason.startswith("stay"):
+            self.stop_points.append((after.x_m, after.y_m))
         self._total_path += report.path_length_m
         stats = self._map_statistics()
         searched = stats["searched_m2"]
@@ -427,6 +435,7 @@ class ExploreEnv(gym.Env):
             round(r.y_m, 4),
             round(r.heading_rad, 4),
             len(self.failed_targets),
+            len(self.stop_points),
         )
         if self._stats_key != key:
             self._stats = {
@@ -442,7 +451,11 @@ class ExploreEnv(gym.Env):
                     ),
                     failed_xy=self.failed_targets,
                     failed_radius_m=FAILED_TARGET_RADIUS_M,
-                    drivable=DriveCheck(grid.cells, grid.frame, (r.x_m, r.y_m), self._needs),
+                    visited_xy=self.stop_points,
+                    visited_radius_m=VISITED_RADIUS_M,
+                    drivable=DriveCheck(
+                        grid.cells, grid.frame, (r.x_m, r.y_m), self._needs, r.heading_rad
+                    ),
                 ),
                 "coverage": self.coverage_report(),
             }

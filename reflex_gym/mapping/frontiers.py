@@ -206,13 +206,17 @@ def reachable_frontier_exists(
     failed_xy: Sequence[tuple[float, float]] = (),
     failed_radius_m: float = 1.0,
     drivable: Callable[[tuple[float, float]], bool] | None = None,
+    visited_xy: Sequence[tuple[float, float]] = (),
+    visited_radius_m: float = 0.25,
 ) -> bool:
     """Is any unsearched area left that the robot can search: a frontier cluster with a goal
     (module docstring)? Clusters whose goal or middle lies within ``failed_radius_m`` of a
     point in ``failed_xy`` (targets the robot was sent to and did not get any nearer: no
     path, no room to turn) do not count, nor, with ``drivable``, clusters whose goal it says
-    the robot cannot drive to (:class:`reflex_gym.motion.paths.DriveCheck`). The env ends an
-    episode with "no reachable unsearched area left" when nothing is left."""
+    the robot cannot drive to (:class:`reflex_gym.motion.paths.DriveCheck`), nor clusters
+    whose goal lies within ``visited_radius_m`` of a point in ``visited_xy`` (where the robot
+    stopped and scanned: a frontier still there is not seen from its own goal). The env ends
+    an episode with "no reachable unsearched area left" when nothing is left."""
     clusters = frontier_clusters(
         reach, min_cluster_m=min_cluster_m, approach_m=approach_m, ground_distance=False
     )
@@ -223,6 +227,8 @@ def reachable_frontier_exists(
             min(math.dist(c.goal_xy, f), math.dist(c.frontier_xy, f)) <= failed_radius_m
             for f in failed_xy
         ):
+            continue
+        if any(math.dist(c.goal_xy, v) <= visited_radius_m for v in visited_xy):
             continue
         if drivable is not None and not drivable(c.goal_xy):
             continue

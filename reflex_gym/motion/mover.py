@@ -193,10 +193,14 @@ class Mover:
         face: tuple[float, float] | None = None,
         max_plans: int = 3,
         either_end: bool = False,
+        then_drive: bool = False,
+        then_stop: bool = True,
     ) -> str:
         """Turn until the heading is within 2 degrees of ``heading_rad``, or of the direction
         to the point ``face`` (with ``either_end``: or of the direction away from it, to back
-        towards it).
+        towards it). With ``then_drive`` the turn should end where the straight drive to
+        ``face`` is safe (:meth:`segment_is_safe`, ``then_stop`` its ``stop_at_b``); a turn
+        that cannot is the fallback.
 
         The car cannot turn on the spot: :func:`reflex_gym.motion.turns.plan_turn` finds a K-turn
         of short full-lock or straight moves whose swept body outline stays in the known free
@@ -213,21 +217,37 @@ class Mover:
             st = self.base.status()
             steer = 1 if st.left_limit else (-1 if st.right_limit else 0)
             plan = None
-            # in a tight spot, a second search lets the outline pass cells beside an
-            # obstacle (1 cm: the next cell out) and looks further
-            for m, nodes in ((margin, 3000), (min(margin, 0.01), 12000)):
-                plan = plan_turn(
-                    self.sensing.clearance(),
-                    (self.sensing.grid.origin_x_m, self.sensing.grid.origin_y_m),
-                    self.sensing.grid.resolution_m,
-                    p,
-                    here,
-                    err,
-                    tolerance_rad=_HEADING_TOLERANCE_RAD,
-                    margin_m=m,
-                    current_steer=steer,
-                    max_nodes=nodes,
+            then = None
+            if then_drive and face is not None:
+                grid = self.sensing.grid
+                cf = grid.cell_of(*face)
+                roomy = (
+                    grid.frame.contains(*cf) and self.sensing.clearance()[cf] >= self.needs.turn_m
                 )
+                then = (face, then_stop and not roomy)
+            # where the next leg can start first; in a tight spot, a second search lets the
+            # outline pass cells beside an obstacle (1 cm: the next cell out) and looks
+            # further; then any end
+            tries = [(margin, 3000), (min(margin, 0.01), 12000)]
+            for leg_start in (True, False) if then is not None else (False,):
+                for m, nodes in tries:
+                    plan = plan_turn(
+                        self.sensing.clearance(),
+                        (self.sensing.grid.origin_x_m, self.sensing.grid.origin_y_m),
+                        self.sensing.grid.resolution_m,
+                        p,
+                        here,
+                        err,
+                        tolerance_rad=_HEADING_TOLERANCE_RAD,
+                        margin_m=m,
+                        current_steer=steer,
+                        max_nodes=nodes,
+                        then_drive_to=then[0] if leg_start else None,
+                        needs=self.needs,
+                        then_front=bool(then[1]) if leg_start else False,
+                    )
+                    if plan is not None:
+                        break
                 if plan is not None:
                     break
             if plan is None:
@@ -387,6 +407,7 @@ class Mover:
             self.needs,
             clearance=self.sensing.clearance(),
             allowed=allowed,
+            start_heading_rad=here.heading_rad,
         )
 
     def initial_lookaround(self) -> MoveReport:
@@ -430,11 +451,16 @@ class Mover:
         if self.sensing.clearance()[tc] < self.needs.drive_m:
             return MoveReport(False, "target too close to obstacles or unknown space for the robot")
         if math.hypot(target_xy[0] - here.x_m, target_xy[1] - here.y_m) < _STAY_M:
-            # nowhere to go: the thesis's stop (the map updates), and it says so
+            # nowhere to go: the robot turns round, so the scanner sees the quarter behind it
+            # that it cannot see (what an agent that names this spot may still want to see),
+            # and makes the thesis's stop (the map updates); it says so
+            t = self.turn_to(here.heading_rad + math.pi)
+            self.home()
             self.stop_and_map(self.stop_s)
+            looked = "turned round" if t == "turned" else t
             return MoveReport(
                 False,
-                "stay: the target is where the robot stands",
+                f"stay: the target is where the robot stands ({looked})",
                 self.odometry.distance_m - d0,
                 self.sensing.time_s - t0,
                 self.odometry.collisions - c0,
@@ -458,7 +484,9 @@ class Mover:
                 continue
             # a short leg behind the robot may be backed along (a smaller turn, or none)
             reverse_ok = math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) <= _MAX_REVERSE_M
-            t = self.turn_to(face=leg, either_end=reverse_ok)
+            t = self.turn_to(
+                face=leg, either_end=reverse_ok, then_drive=True, then_stop=len(legs) == 1
+            )
             if t != "turned":
                 reason = t
                 break

@@ -150,9 +150,11 @@ def plan_path(
     clearance: np.ndarray | None = None,
     allowed: np.ndarray | None = None,
     max_leg_m: float = 2.0,
+    start_heading_rad: float | None = None,
 ) -> list[tuple[float, float]] | None:
     """Waypoints (map frame, metres) from ``start_xy`` to ``goal_xy`` (module docstring), or
-    ``None`` when the robot cannot drive there.
+    ``None`` when the robot cannot drive there. ``start_heading_rad``: see
+    :func:`plan_legs`.
 
     ``clearance`` reuses the grid's :func:`~reflex_gym.mapping.clearance.clearance_map`;
     ``allowed`` replaces the mask of cells the search may cross (by default those the
@@ -170,6 +172,7 @@ def plan_path(
         needs,
         allowed=allowed,
         max_leg_m=max_leg_m,
+        start_heading_rad=start_heading_rad,
     )
 
 
@@ -183,11 +186,72 @@ def plan_legs(
     *,
     allowed: np.ndarray | None = None,
     max_leg_m: float = 2.0,
+    start_heading_rad: float | None = None,
 ) -> list[tuple[float, float]] | None:
     """:func:`plan_path` on a bare clearance map (metres, cells at ``frame``), searching the
     ``window`` of known cells (and the start and goal). When the shortest route cannot be
     driven (it bends where the robot cannot turn), a route that keeps to open space more
-    strongly is tried."""
+    strongly is tried. With ``start_heading_rad`` (the robot's heading), a robot in a spot
+    too tight for the first turn may first drive straight ahead or back along its heading
+    (up to :data:`ESCAPE_M`, no turn needed) to where it can turn: the route then begins
+    with that leg."""
+    route = _plan_legs_from(clearance, frame, window, start_xy, goal_xy, needs, allowed, max_leg_m)
+    if route is not None or start_heading_rad is None:
+        return route
+    for xy in escape_points(clearance, frame, start_xy, start_heading_rad, needs):
+        rest = _plan_legs_from(clearance, frame, window, xy, goal_xy, needs, allowed, max_leg_m)
+        if rest is not None:
+            return [(float(start_xy[0]), float(start_xy[1])), *rest]
+    return None
+
+
+#: how far a robot in a tight spot may drive straight along its heading to turn, m
+ESCAPE_M = 1.5
+
+
+def escape_points(
+    clearance: np.ndarray,
+    frame: GridFrame,
+    start_xy: tuple[float, float],
+    heading_rad: float,
+    needs: SpaceNeeds,
+) -> list[tuple[float, float]]:
+    """Points straight ahead of and behind the robot (every 0.25 m up to :data:`ESCAPE_M`,
+    nearest first) where it can turn and which it reaches without turning: the strip to
+    them is clear (:func:`~reflex_gym.mapping.grid_search.strip_is_clear`)."""
+    out = []
+    s = frame.cell_of(*start_xy)
+    c, sn = math.cos(heading_rad), math.sin(heading_rad)
+    for d in np.arange(0.25, ESCAPE_M + 1e-9, 0.25):
+        for sign in (1.0, -1.0):
+            xy = (start_xy[0] + sign * d * c, start_xy[1] + sign * d * sn)
+            t = frame.cell_of(*xy)
+            if not frame.contains(*t) or clearance[t] < needs.turn_m:
+                continue
+            if strip_is_clear(
+                clearance,
+                s,
+                t,
+                needs,
+                frame.resolution_m,
+                front=False,  # it can turn there: the body's front needs no extra room
+                start_free_m=needs.body_radius_m,
+            ):
+                out.append((float(xy[0]), float(xy[1])))
+    return out
+
+
+def _plan_legs_from(
+    clearance: np.ndarray,
+    frame: GridFrame,
+    window: tuple[slice, slice],
+    start_xy: tuple[float, float],
+    goal_xy: tuple[float, float],
+    needs: SpaceNeeds,
+    allowed: np.ndarray | None,
+    max_leg_m: float,
+) -> list[tuple[float, float]] | None:
+    """:func:`plan_legs` without the escape: A* with the narrow-cell penalty, then legs."""
     clr = clearance
     ok = clr >= needs.drive_m if allowed is None else allowed
     s = frame.cell_of(*start_xy)
@@ -246,10 +310,12 @@ def can_drive(
     start_xy: tuple[float, float],
     goal_xy: tuple[float, float],
     needs: SpaceNeeds,
+    start_heading_rad: float | None = None,
 ) -> bool:
     """Would the robot system get from ``start_xy`` to ``goal_xy``: a straight drive (the
     rules :meth:`reflex_gym.motion.mover.Mover.segment_is_safe` applies) or
-    :func:`plan_legs`? For the agents and the env, on the observed map."""
+    :func:`plan_legs` (with its escape from a tight spot when ``start_heading_rad`` is
+    given)? For the agents and the env, on the observed map."""
     s, t = frame.cell_of(*start_xy), frame.cell_of(*goal_xy)
     if not (frame.contains(*s) and frame.contains(*t)) or clearance[t] < needs.drive_m:
         return False
@@ -264,7 +330,12 @@ def can_drive(
         start_free_m=needs.body_radius_m,
     ):
         return True
-    return plan_legs(clearance, frame, window, start_xy, goal_xy, needs) is not None
+    return (
+        plan_legs(
+            clearance, frame, window, start_xy, goal_xy, needs, start_heading_rad=start_heading_rad
+        )
+        is not None
+    )
 
 
 class DriveCheck:
@@ -277,6 +348,8 @@ class DriveCheck:
         frame: where the cells lie in the map frame.
         start_xy: where the robot stands, map frame, metres.
         needs: the room the robot needs.
+        heading_rad: the robot's heading (map frame), if known: a robot in a tight spot may
+            then leave it straight ahead or back (:func:`plan_legs`).
     """
 
     def __init__(
@@ -285,9 +358,11 @@ class DriveCheck:
         frame: GridFrame,
         start_xy: tuple[float, float],
         needs: SpaceNeeds,
+        heading_rad: float | None = None,
     ) -> None:
         self.frame = frame
         self.start_xy = (float(start_xy[0]), float(start_xy[1]))
+        self.heading_rad = None if heading_rad is None else float(heading_rad)
         self.needs = needs
         self.window = known_window(cells, 0)
         self.clearance = clearance_from_cells(
@@ -300,6 +375,12 @@ class DriveCheck:
         key = self.frame.cell_of(*xy)
         if key not in self._answers:
             self._answers[key] = can_drive(
-                self.clearance, self.frame, self.window, self.start_xy, xy, self.needs
+                self.clearance,
+                self.frame,
+                self.window,
+                self.start_xy,
+                xy,
+                self.needs,
+                self.heading_rad,
             )
         return self._answers[key]

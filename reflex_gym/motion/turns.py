@@ -20,7 +20,8 @@ import numba
 import numpy as np
 
 from reflex_gym.geometry import Pose2D, wrap_angle
-from reflex_gym.robot import RobotParameters, body_displacement, body_outline
+from reflex_gym.mapping.grid_search import strip_clear
+from reflex_gym.robot import RobotParameters, SpaceNeeds, body_displacement, body_outline
 
 __all__ = ["FacingGoal", "Move", "facing_error", "plan_turn"]
 
@@ -108,8 +109,21 @@ def _turn_search(
     steer_cost,
     r_min,
     max_nodes,
+    then_x,
+    then_y,
+    strip_front,
+    strip_half,
+    strip_need,
+    strip_k1,
+    strip_k2,
+    strip_free,
 ):
     """A* over (x, y, heading, steering) with the moves' swept outlines checked.
+
+    With ``then_x >= 0`` (a cell column) a pose counts as the goal only where the straight
+    drive from its cell to cell ``(then_y, then_x)`` keeps its strip clear
+    (:func:`~reflex_gym.mapping.grid_search.strip_clear` with the ``strip_*`` arguments):
+    the turn ends where the next leg can start.
 
     Returns ``(n_moves, moves)``: ``moves[k] = (steer, direction, length_m)`` in driving
     order, ``n_moves = -1`` when no plan was found within ``max_nodes`` expansions."""
@@ -155,6 +169,14 @@ def _turn_search(
             reached = False
             for j in range(fit):
                 if _heading_error(mode, goal, fx, fy, out[j, 0], out[j, 1], out[j, 2]) <= tol:
+                    if then_x >= 0:
+                        cx = int(math.floor((out[j, 0] - ox) / res))
+                        cy = int(math.floor((out[j, 1] - oy) / res))
+                        if not strip_clear(
+                            clearance, cx, cy, then_x, then_y, strip_front, strip_half,
+                            strip_need, strip_k1, strip_k2, res, strip_free,
+                        ):  # fmt: skip
+                            continue
                     length = step_m * (j + 1) / n_samples
                     c = base + length
                     node_x[n_nodes], node_y[n_nodes] = out[j, 0], out[j, 1]
@@ -192,6 +214,24 @@ def _turn_search(
         plan[q, 0], plan[q, 1], plan[q, 2] = move_steer[m], move_dir[m], node_len[j]
         j = node_parent[j]
     return count, plan
+
+
+def _strip_arguments(then_drive_to, needs, then_front, origin_xy, resolution_m) -> tuple:
+    """The ``then_*`` / ``strip_*`` arguments of :func:`_turn_search`."""
+    if then_drive_to is None or needs is None:
+        return (-1, -1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    tx = int(math.floor((then_drive_to[0] - origin_xy[0]) / resolution_m))
+    ty = int(math.floor((then_drive_to[1] - origin_xy[1]) / resolution_m))
+    return (
+        tx,
+        ty,
+        needs.front_clear_m / resolution_m if then_front else 0.0,
+        needs.drive_m / resolution_m,
+        float(needs.drive_m),
+        float(needs.drift_per_m),
+        float(needs.drift_per_m2),
+        needs.body_radius_m / resolution_m,
+    )
 
 
 @dataclass(frozen=True)
@@ -255,8 +295,16 @@ def plan_turn(
     step_m: float = 0.15,
     current_steer: int = 0,
     max_nodes: int = 3000,
+    then_drive_to: tuple[float, float] | None = None,
+    needs: SpaceNeeds | None = None,
+    then_front: bool = False,
 ) -> list[Move] | None:
     """Moves that bring the heading error ``goal(pose)`` within ``tolerance_rad``.
+
+    With ``then_drive_to`` (a map-frame point) and ``needs``, the turn must end where the
+    straight drive to that point keeps the strip the body sweeps clear (the rules of
+    :func:`~reflex_gym.mapping.grid_search.strip_is_clear`; ``then_front``: with the body's
+    front beyond the point), so the next leg can start where the turn ends.
 
     ``clearance`` is the map's clearance grid (rows growing with y, metres) with cell (0, 0)
     at ``origin_xy``. Returns ``[]`` when already facing, ``None`` when no sequence fits within
@@ -298,6 +346,7 @@ def plan_turn(
         params.lock_to_lock_s / 2 * params.drive_speed_m_s,
         params.min_turn_radius_m,
         int(max_nodes),
+        *_strip_arguments(then_drive_to, needs, then_front, origin_xy, resolution_m),
     )
     if n < 0:
         return None
