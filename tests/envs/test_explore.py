@@ -1,9 +1,13 @@
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
 from reflex_gym.envs import DownsampledMap, EgocentricMap, EpisodeRecorder, NormalizedPose
-from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.envs.explore import AREA_PER_STEP_M2, MIN_STEP_BUDGET, ExploreEnv
+from reflex_gym.world.extent import map_reach_m
+from reflex_gym.world.generate import generate_world
 
 
 def test_reset_observation_and_info():
@@ -141,3 +145,41 @@ def test_human_render_mode_without_matplotlib_says_what_to_install(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_matplotlib)
     with pytest.raises(ImportError, match=r"reflex-gym\[plot\]"):
         ExploreEnv("thesis-room", fidelity="fast", render_mode="human")
+
+
+def test_a_stay_turns_the_robot_round_and_counts_as_a_stay():
+    env = ExploreEnv("thesis-room", fidelity="fast", stop_on=("no_frontier", "stall"))
+    obs, _ = env.reset(seed=0)
+    before = env.system.robot_pose_map()
+    obs, _, _, _, info = env.step(np.asarray(obs["pose"][:2]) / env.half_extent_m)
+    after = env.system.robot_pose_map()
+    assert info["step_reason"] == "stay: the target is where the robot stands (turned round)"
+    assert not info["reached"]
+    turned = abs((after.heading_rad - before.heading_rad + np.pi) % (2 * np.pi) - np.pi)
+    assert turned > np.radians(170)  # it looks at the quarter behind it
+    assert env._stays == 1 and env.stop_points  # a stay, and where it scanned from
+
+
+def test_the_map_holds_the_world_and_a_size_that_cuts_it_warns():
+    floor = generate_world("building", 4, place=False)  # 39 m long
+    env = ExploreEnv(floor, fidelity="fast")
+    reach = map_reach_m(floor, env.params.sensor_mount)
+    assert reach > 20.0
+    assert env.map_size_cells * env.map_resolution_m / 2 >= reach + 1.0
+    assert env.map_size_cells % 32 == 0
+    assert ExploreEnv("thesis-room", fidelity="fast").map_size_cells == 800  # the thesis's
+    with pytest.warns(UserWarning, match="cuts world 'gen-building-4' off"):
+        ExploreEnv(floor, fidelity="fast", map_size_cells=800)
+    with pytest.raises(ValueError, match="map_size_cells"):
+        ExploreEnv("thesis-room", map_size_cells=3)
+
+
+def test_the_step_budget_follows_the_reachable_area():
+    env = ExploreEnv("thesis-room", fidelity="fast")
+    env.reset(seed=0)
+    assert env.step_budget() == MIN_STEP_BUDGET  # a small room: the registered ids' 60
+    floor = ExploreEnv(generate_world("building", 3, place=False), fidelity="fast")
+    floor.reset(seed=0)
+    area = floor.coverage_report().free_area_m2
+    assert area > 400
+    assert floor.step_budget() == math.ceil(area / AREA_PER_STEP_M2)

@@ -96,3 +96,12 @@ def test_the_env_and_the_frontier_agent_agree_on_what_is_left():
         agent.predict({"map": cells[None], "pose": np.zeros(3, np.float32)})
         stays = agent.last_explanations[0]["how"] == "no reachable frontier: stay"
         assert reachable_frontier_exists(reach) is expect and stays is (not expect)
+
+
+def test_a_frontier_whose_goal_the_robot_scanned_from_does_not_count():
+    cells, frame = room_with_opening(1.2)
+    reach, (c,) = clusters(cells, frame)
+    assert reachable_frontier_exists(reach)
+    near = (c.goal_xy[0] + 0.3, c.goal_xy[1])
+    assert not reachable_frontier_exists(reach, visited_xy=[near], visited_radius_m=0.5)
+    assert reachable_frontier_exists(reach, visited_xy=[near], visited_radius_m=0.2)

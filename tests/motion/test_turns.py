@@ -4,8 +4,9 @@ import cv2
 import numpy as np
 
 from reflex_gym.geometry import Pose2D
+from reflex_gym.mapping.grid_search import strip_is_clear
 from reflex_gym.motion.turns import facing_error, plan_turn
-from reflex_gym.robot import RobotParameters
+from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.sim.base import SimulatedBase
 from reflex_gym.world.model import World
 
@@ -73,3 +74,54 @@ def test_already_facing_and_facing_a_point():
     err = facing_error(None, (0.0, 1.0))  # a point to the left: turn about 90 degrees
     plan = plan_turn(clr, origin, 0.05, P, Pose2D(0, 0, 0), err)
     assert plan is not None and err(Pose2D(0, 0, 0)) > math.radians(80)
+
+
+def _room_with_a_door(door_x_m: float, res: float = 0.05):
+    """A 2.4 m square room with a 0.8 m wide corridor leaving its top wall at ``door_x_m``."""
+    n = int(8 / res)
+    free = np.zeros((n, n), np.uint8)
+    c = n // 2
+
+    def box(x0, y0, x1, y1):
+        free[
+            c + round(y0 / res) : c + round(y1 / res), c + round(x0 / res) : c + round(x1 / res)
+        ] = 1
+
+    box(-1.2, -1.2, 1.2, 1.2)
+    box(door_x_m - 0.4, 1.1, door_x_m + 0.4, 3.5)
+    dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return (np.maximum(dist - 0.5, 0) * res).astype(np.float32), (-4.0, -4.0)
+
+
+def test_a_turn_towards_a_door_ends_where_the_drive_through_it_can_start():
+    """The K-turn to face a point in the corridor ends on a spot from which the straight
+    drive there keeps its strip clear; a turn that only faces the point ends beside the
+    door for these rooms (the robot then cannot drive on: the bug on real floors)."""
+    needs = SpaceNeeds.of(P)
+    for door_x in (0.0, 0.4, -0.7):
+        clr, origin = _room_with_a_door(door_x)
+        target = (door_x, 3.0)
+        err = facing_error(None, target)
+
+        def cell(x, y, origin=origin):
+            return (
+                int(math.floor((y - origin[1]) / 0.05)),
+                int(math.floor((x - origin[0]) / 0.05)),
+            )
+
+        ends = {}
+        for then in (None, target):
+            plan = plan_turn(
+                clr, origin, 0.05, P, Pose2D(0, 0, 0), err, margin_m=0.01, max_nodes=12000,
+                then_drive_to=then, needs=needs,
+            )  # fmt: skip
+            assert plan is not None
+            base = drive_plan(plan, 2.4, 2.4)
+            assert base.collisions == 0 and err(base.pose) < math.radians(3.0)
+            e = base.pose
+            ends[then is not None] = strip_is_clear(
+                clr, cell(e.x_m, e.y_m), cell(*target), needs, 0.05, front=False,
+                start_free_m=needs.body_radius_m,
+            )  # fmt: skip
+        assert ends[True], door_x
+        assert not ends[False], door_x

@@ -1,0 +1,39 @@
+"""``reflex evaluate --worlds``: world files and ROS maps, a folder meaning every map in it."""
+
+import csv
+from pathlib import Path
+
+import pytest
+
+from reflex_gym.apps.cli import main
+from reflex_gym.train.evaluation import NOTHING_LEFT, worlds_from_paths
+
+MAPS = Path(__file__).resolve().parents[2] / "bench" / "maps"
+
+
+def test_a_folder_stands_for_every_map_under_it():
+    worlds = worlds_from_paths([MAPS])
+    assert [w.name for w in worlds] == ["bookstore", "map_office_raw"]
+    assert all(not w.reflectors for w in worlds)  # fast fidelity: none placed
+    assert all(len(w.segments) > 1000 for w in worlds)
+
+
+def test_missing_paths_and_empty_folders_are_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"nowhere\.yaml"):
+        worlds_from_paths([tmp_path / "nowhere.yaml"])
+    with pytest.raises(FileNotFoundError, match=r"no \.yaml world or map"):
+        worlds_from_paths([tmp_path])
+
+
+def test_evaluate_on_a_real_map_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "eval"
+    code = main(
+        ["evaluate", "frontier", "--worlds", str(MAPS / "aws_bookstore" / "bookstore.yaml"),
+         "--max-steps", "3", "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    assert "ended: nothing left / step limit" in capsys.readouterr().out
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert [r["world"] for r in rows] == ["bookstore"]
+    assert rows[0]["max_steps"] == "3" and rows[0]["end"] in ("step limit", NOTHING_LEFT)
+    assert "at most 3 steps" in (out / "evaluation.md").read_text()
