@@ -16,7 +16,10 @@
   cluster's centroid, moved to the nearest cell the robot can reach and stand on
   (:class:`~reflex_gym.mapping.reachability.Reachability`) within ``approach_m``; when there
   is none near that cell, the reachable cell nearest any of the cluster's cells within
-  ``approach_m``. A cluster without a goal cannot be searched from where the robot can go.
+  ``approach_m``; when there is none either, a view point: the reachable cell nearest the
+  frontier cell within ``view_m`` (4 m) that sees it over known free cells (a doorway seen
+  only in part, an opening the robot cannot pass yet: the robot goes there and looks). A
+  cluster without a goal cannot be searched from where the robot can go.
 * **Nothing reachable left**: no cluster has a goal (:func:`reachable_frontier_exists`).
 """
 
@@ -30,12 +33,14 @@ import cv2
 import numpy as np
 
 from reflex_gym.mapping.clearance import fill_specks
+from reflex_gym.mapping.grid_search import view_cell
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 
 __all__ = [
     "DEFAULT_APPROACH_M",
     "DEFAULT_MIN_CLUSTER_M",
+    "DEFAULT_VIEW_M",
     "FrontierCluster",
     "frontier_clusters",
     "frontier_mask",
@@ -48,6 +53,8 @@ __all__ = [
 DEFAULT_MIN_CLUSTER_M = 0.5
 #: how far from its frontier a cluster's goal may lie, metres
 DEFAULT_APPROACH_M = 1.0
+#: how far a view point may lie from the frontier it looks at, metres
+DEFAULT_VIEW_M = 4.0
 #: a cluster is a gap along a wall when more than this share of the unknown cells it touches
 #: lie within 10 cm of an occupied cell
 WALL_GAP_FRACTION = 0.6
@@ -140,6 +147,7 @@ def frontier_clusters(
     min_cluster_m: float = DEFAULT_MIN_CLUSTER_M,
     approach_m: float = DEFAULT_APPROACH_M,
     ground_distance: bool = True,
+    view_m: float = DEFAULT_VIEW_M,
 ) -> list[FrontierCluster]:
     """The frontier clusters of ``reach``'s map with their goals (module docstring).
     ``ground_distance``: also compute each goal's ground distance from the robot (a search
@@ -150,6 +158,7 @@ def frontier_clusters(
     n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
     geo = reach.geodesic_m() if ground_distance else None
     near_reachable = None  # distance of every cell to the nearest reachable one, metres
+    free_known = None
     # unknown cells within 10 cm of an occupied one: behind a wall's band, not an opening
     k5 = np.ones((5, 5), np.uint8)
     by_wall = unknown & (cv2.dilate((reach.cells == OCCUPIED).astype(np.uint8), k5) > 0)
@@ -186,6 +195,14 @@ def frontier_clusters(
             i = int(np.argmin(d))
             if d[i] <= approach_m:
                 goal = reach.nearest_target(*reach.to_map(ys[i], xs[i]), approach_m)
+        if goal is None and view_m > approach_m:
+            # a view point: somewhere the robot can stand that sees the frontier's middle
+            # over known free cells (a partly seen doorway, an opening it cannot pass yet)
+            if free_known is None:
+                free_known = reach.cells == FREE
+            vy, vx = view_cell(free_known, reach.reachable, ys[j], xs[j], view_m / res)
+            if vy >= 0:
+                goal = reach.to_map(vy, vx)
         dist = math.inf
         if goal is not None and geo is not None:
             gy, gx = reach.to_local(*goal)

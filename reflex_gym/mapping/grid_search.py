@@ -299,3 +299,55 @@ def strip_occupied(
             float(half_width_m),
         )
     )
+
+
+@numba.njit(cache=True)
+def view_cell(
+    free: np.ndarray, allowed: np.ndarray, ty: int, tx: int, radius_cells: float
+) -> tuple[int, int]:
+    """The ``allowed`` cell nearest ``(ty, tx)`` (within ``radius_cells``, Euclidean) that
+    sees it: every cell of the Bresenham line between them is ``free``. ``(-1, -1)`` when
+    there is none."""
+    h, w = free.shape
+    r = int(math.ceil(radius_cells))
+    cap = (2 * r + 1) * (2 * r + 1)
+    ys = np.empty(cap, np.int64)
+    xs = np.empty(cap, np.int64)
+    ds = np.empty(cap)
+    n = 0
+    r2 = radius_cells * radius_cells
+    for y in range(max(ty - r, 0), min(ty + r + 1, h)):
+        for x in range(max(tx - r, 0), min(tx + r + 1, w)):
+            if allowed[y, x]:
+                d = float((y - ty) * (y - ty) + (x - tx) * (x - tx))
+                if d <= r2:
+                    ys[n] = y
+                    xs[n] = x
+                    ds[n] = d
+                    n += 1
+    order = np.argsort(ds[:n])
+    for k in order:
+        y0, x0 = ys[k], xs[k]
+        dx = abs(tx - x0)
+        dy = abs(ty - y0)
+        sx = 1 if tx >= x0 else -1
+        sy = 1 if ty >= y0 else -1
+        err = dx - dy
+        x, y = x0, y0
+        seen = True
+        while True:
+            if not free[y, x]:
+                seen = False
+                break
+            if x == tx and y == ty:
+                break
+            e2 = 2 * err
+            if e2 > -dy:
+                err -= dy
+                x += sx
+            if e2 < dx:
+                err += dx
+                y += sy
+        if seen:
+            return y0, x0
+    return -1, -1
