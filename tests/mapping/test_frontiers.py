@@ -73,8 +73,15 @@ def test_a_frontier_too_small_or_with_no_goal_leaves_nothing_reachable():
     cells[c - 40 : c + 40, c + 10] = B  # a wall across the room ...
     cells[c - 5 : c + 5, c + 10] = W  # ... with a 0.5 m gap: the robot (0.64 m) does not fit
     reach, found = clusters(cells, frame)
-    assert found and all(f.goal_xy is None for f in found)
-    assert not reachable_frontier_exists(reach)
+    # no goal near it; a view point on this side of the gap that sees it through the gap
+    assert len(found) == 1 and found[0].goal_xy is not None
+    goal = found[0].goal_xy
+    assert goal[0] < 0.5 and reach.is_target(*goal)
+    assert reachable_frontier_exists(reach)
+    # once the robot has stopped and looked from there, nothing is left
+    assert not reachable_frontier_exists(reach, visited_xy=[goal])
+    # without view points (``view_m`` no larger than the approach), no goal at all
+    assert all(f.goal_xy is None for f in frontier_clusters(reach, view_m=0.0))
 
 
 def test_a_long_frontier_gets_a_goal_from_its_end_when_its_middle_is_out_of_reach():
