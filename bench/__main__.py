@@ -7,11 +7,12 @@ import json
 import sys
 from pathlib import Path
 
-from . import arduino, env, explore, localization, mapping, raycast, s300
+from . import arduino, env, explore, load, localization, mapping, raycast, s300
 from .common import machine_line
 
 SUITES = {
     "raycast": raycast,
+    "load": load,
     "mapping": mapping,
     "localization": localization,
     "s300": s300,

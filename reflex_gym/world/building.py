@@ -3,11 +3,13 @@ the artefacts of scan-matched maps.
 
 :func:`generate_building` draws a floor on a 5 cm raster, the way a map_server map comes:
 
-* **Floor**: 15-40 m across with 150-900 m^2 of free space: one to three corridors 1.4-2.4 m
+* **Floor**: 15-40 m across with 190-810 m^2 of free space: one to three corridors 1.4-2.4 m
   wide (along the floor, joined by cross corridors), with rows of rooms of 3-7 m off them;
   exterior walls 20 cm, interior walls 10 cm.
-* **Doors** 0.7-1.0 m wide, every room one onto its corridor, some a second one, some a door
-  to the next room; a door is never within 0.3 m of a corner.
+* **Doors** 0.7-1.0 m wide (14-20 pixels: walls and doors lie on the pixel lattice), every
+  room one onto its corridor, some a second one, some a door to the next room, and a room
+  still cut off a door to a neighbour that is not; a door is never within 0.3 m of a corner,
+  and nothing (clutter, an unseen island) stands in front of one.
 * **Furniture** in most rooms, kept 1 m clear of the doors: desks and tables (solid, or only
   their four 5 cm legs, as a scanner at 20 cm height sees a table), chairs (boxes or legs),
   shelves along walls and in rows with aisles of 0.5-0.8 m, and bins and plants along the
