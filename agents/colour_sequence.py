@@ -201,7 +201,16 @@ class ColourSequenceAgent(MapAgent):
         self.min_white_run_px = int(min_white_run_px)
 
     def new_memory(self) -> dict[str, Any]:
-        return {"blacklist": [], "last_point": None, "last_pose": None, "chosen": []}
+        return {
+            "blacklist": [],
+            "last_point": None,
+            "last_pose": None,
+            "chosen": [],
+            "last_known": None,
+        }
+
+    #: a move that made fewer cells known than this (0.05 m^2 at 5 cm) searched nothing
+    MIN_NEW_CELLS = 20
 
     # -- the thesis's geometry ------------------------------------------------------------------
     def r_in(self, reach: Reachability, b_xy: tuple[float, float]) -> float:
@@ -268,10 +277,20 @@ class ColourSequenceAgent(MapAgent):
     def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         here = (view.x_m, view.y_m)
         last = memory["last_point"]
+        known = int(np.count_nonzero(view.cells != UNKNOWN))
         if last is not None and memory["last_pose"] is not None:
             lx, ly = memory["last_pose"]
             if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
                 memory["blacklist"].append(last)  # the target did not move the robot
+            elif (
+                memory["last_known"] is not None
+                and known - memory["last_known"] < self.MIN_NEW_CELLS
+                and self.at_frontiers
+            ):
+                # going there showed nothing new: not that point, nor the rest of its frontier
+                memory["blacklist"].append(last)
+                memory["blacklist"].extend(memory.get("last_cluster_xy", []))
+        memory["last_known"] = known
         reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
         rows, cols = reach.rows, reach.cols
         pts = unsearched_points(seal_walls(reach.cells), self.sequences, self.min_white_run_px)
@@ -325,6 +344,7 @@ class ColourSequenceAgent(MapAgent):
                     memory["blacklist"].append(b)
                 memory["chosen"].append(b)
                 memory["last_point"], memory["last_pose"] = b, here
+                memory["last_cluster_xy"] = _cluster_points_near(clusters, reach, b)
                 explanation.update(
                     unsearched_xy=b,
                     observation_xy=point,
@@ -349,8 +369,27 @@ class ColourSequenceAgent(MapAgent):
             for _, g in goals[:8]:
                 if drive(g):
                     memory["last_point"], memory["last_pose"] = g, here
+                    memory["last_cluster_xy"] = []
                     explanation.update(target_xy=g, how="no usable unsearched point: a frontier")
                     return view.action_for(*g), explanation
         memory["last_point"], memory["last_pose"] = None, here
         explanation.update(target_xy=here, how="no usable unsearched point: stay")
         return view.action_for(*here), explanation
+
+
+def _cluster_points_near(
+    clusters: list, reach: Reachability, b_xy: tuple[float, float], spacing_cells: int = 4
+) -> list[tuple[float, float]]:
+    """Every ``spacing_cells``-th cell (map frame) of the frontier cluster nearest ``b_xy``,
+    if one lies within 0.3 m of it: what to skip with it when looking there showed nothing."""
+    best, best_d = None, 0.3
+    for c in clusters:
+        if len(c.cells) == 0:
+            continue
+        xy = np.column_stack(reach.to_map(c.cells[:, 0], c.cells[:, 1]))
+        d = float(np.min(np.hypot(xy[:, 0] - b_xy[0], xy[:, 1] - b_xy[1])))
+        if d <= best_d:
+            best, best_d = xy, d
+    if best is None:
+        return []
+    return [(float(x), float(y)) for x, y in best[::spacing_cells]]

@@ -184,8 +184,9 @@ def known_window(cells: np.ndarray, margin_cells: int = 20) -> tuple[slice, slic
 
 
 @numba.njit(cache=True, nogil=True)
-def _mark_rect_kernel(cells, ox, oy, res, cx, cy, c, s, hl, hw):
-    """UNKNOWN -> FREE for cell centres in the rotated rectangle; the number changed."""
+def _mark_rect_kernel(cells, ox, oy, res, cx, cy, c, s, hl, hw, clear_occupied=False):
+    """UNKNOWN (and with ``clear_occupied`` OCCUPIED) -> FREE for cell centres in the
+    rotated rectangle; the number changed."""
     h, w = cells.shape
     ex = abs(c) * hl + abs(s) * hw  # half extents of the bounding box
     ey = abs(s) * hl + abs(c) * hw
@@ -197,7 +198,8 @@ def _mark_rect_kernel(cells, ox, oy, res, cx, cy, c, s, hl, hw):
     for iy in range(r0, r1 + 1):
         py = oy + (iy + 0.5) * res - cy
         for ix in range(c0, c1 + 1):
-            if cells[iy, ix] != UNKNOWN:
+            v = cells[iy, ix]
+            if v == FREE or (v == OCCUPIED and not clear_occupied):
                 continue
             px = ox + (ix + 0.5) * res - cx
             if abs(c * px + s * py) <= hl and abs(-s * px + c * py) <= hw:
@@ -306,12 +308,19 @@ class OccupancyGrid:
         )
 
     def mark_free_rectangle(
-        self, x_m: float, y_m: float, heading_rad: float, length_m: float, width_m: float
+        self,
+        x_m: float,
+        y_m: float,
+        heading_rad: float,
+        length_m: float,
+        width_m: float,
+        clear_occupied: bool = False,
     ) -> int:
         """Mark the UNKNOWN cells whose centres lie inside a rectangle (centre ``x_m, y_m`` and
         ``heading_rad`` in the map frame, ``length_m`` along the heading, ``width_m`` across)
-        as FREE; OCCUPIED cells are kept. Used for the robot's own footprint: where the robot
-        stands is free, although its scanner cannot see behind itself. Returns cells changed."""
+        as FREE; OCCUPIED cells are kept unless ``clear_occupied``. Used for the robot's own
+        footprint: where the robot stands is free, although its scanner cannot see behind
+        itself, and nothing can stand where its body is. Returns cells changed."""
         vals = (x_m, y_m, heading_rad, length_m, width_m)
         if not all(math.isfinite(v) for v in vals) or length_m < 0 or width_m < 0:
             raise ValueError(f"rectangle must be finite with sizes >= 0, got {vals}")
@@ -327,6 +336,7 @@ class OccupancyGrid:
                 math.sin(heading_rad),
                 length_m / 2.0,
                 width_m / 2.0,
+                bool(clear_occupied),
             )
         )
         if n:

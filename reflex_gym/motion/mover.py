@@ -290,7 +290,7 @@ class Mover:
         ``backward``: back towards it (the target behind the robot; the scanner does not see
         that way, so the way must be known free). The drive stops early ("obstacle ahead")
         when the map shows an occupied cell within half the body's width and 2 cm of the way
-        still to drive (or the body's end beyond it)."""
+        still to drive, from the body's end on (or beyond the target's abeam point)."""
         p = self.params
         speed = p.reverse_speed_m_s if backward else p.drive_speed_m_s
         sign = -1.0 if backward else 1.0
@@ -323,10 +323,15 @@ class Mover:
                 return False
             checked[0] = grid.version
             r = self.sensing.robot_pose_map()
+            # from the body's end on: the cells beside the body cannot be in its way (the
+            # robot stands there; a jamb drawn a cell too far in would stop it in a door)
+            d = math.hypot(xy[0] - r.x_m, xy[1] - r.y_m)
+            k = min(p.length_m / 2, d) / d if d > 1e-9 else 0.0
+            a = (r.x_m + k * (xy[0] - r.x_m), r.y_m + k * (xy[1] - r.y_m))
             return strip_occupied(
                 grid.cells,
                 grid.frame,
-                (r.x_m, r.y_m),
+                a,
                 xy,
                 p.width_m / 2 + _BLOCKED_MARGIN_M,
                 ahead_m=self.needs.front_m,

@@ -37,6 +37,10 @@ __all__ = ["FIDELITIES", "SensingClock"]
 FIDELITIES = ("full", "fast")
 
 
+#: how far the localized pose may be off when cells under the body are cleared, m
+FOOTPRINT_POSE_MARGIN_M = 0.05
+
+
 class SensingClock:
     """Scans, localization and the map on the backend's clock (module docstring).
 
@@ -192,6 +196,20 @@ class SensingClock:
             return
         self._footprint_pose = pose
         self.grid.mark_free_rectangle(pose.x_m, pose.y_m, pose.heading_rad, p.length_m, p.width_m)
+        # nothing stands where the body is: occupied cells wholly inside it (half a cell in
+        # from its outline, and the pose's uncertainty when it is estimated) are wrong marks,
+        # such as a door's jamb drawn a cell too far into the opening
+        pose_margin = FOOTPRINT_POSE_MARGIN_M if self.fidelity == "full" else 0.0
+        inset = self.grid.resolution_m / 2 + pose_margin
+        if p.length_m > 2 * inset and p.width_m > 2 * inset:
+            self.grid.mark_free_rectangle(
+                pose.x_m,
+                pose.y_m,
+                pose.heading_rad,
+                p.length_m - 2 * inset,
+                p.width_m - 2 * inset,
+                clear_occupied=True,
+            )
 
     def tick(self, scan: bool, map_update: bool) -> None:
         """Advance one scanner period; scan, localize and map as asked."""
