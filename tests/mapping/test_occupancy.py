@@ -125,3 +125,12 @@ def test_mark_free_rectangle_marks_exactly_the_cell_centres_inside():
     assert grid.version == v0 + 1  # nothing changed, no new version
     with pytest.raises(ValueError, match="finite"):
         grid.mark_free_rectangle(float("nan"), 0.0, 0.0, 0.5, 0.4)
+
+
+def test_mark_free_rectangle_may_clear_occupied_cells_inside():
+    grid = OccupancyGrid(100, 100, 0.05)
+    grid.cells[50, 50] = OCCUPIED  # inside the rectangle
+    grid.cells[50, 60] = OCCUPIED  # 0.5 m off: outside
+    n = grid.mark_free_rectangle(0.0, 0.0, 0.0, 0.3, 0.3, clear_occupied=True)
+    assert grid.cells[50, 50] == FREE and grid.cells[50, 60] == OCCUPIED
+    assert n == 36  # the 6 x 6 cell centres inside, the occupied one among them

@@ -69,3 +69,30 @@ def test_sensor_mount_offset_is_honoured():
     )
     sensor = SimulatedS300(world)
     assert sensor.sensor_pose(world.start_pose) == world.start_pose
+
+
+@pytest.mark.parametrize("fidelity", ["fast", "full"])
+def test_cells_wholly_under_the_body_are_never_obstacles(fidelity):
+    """A cell drawn occupied under the robot (a door's jamb marked a cell into the opening)
+    is cleared by the footprint; a cell beside the body, or within the localization margin
+    of its outline in full fidelity, is kept."""
+    rs = RobotSystem(
+        SimBackend(load_world("thesis-room"), physics_dt_s=0.1, seed=0), fidelity=fidelity
+    )
+    rs.initial_lookaround()
+    pose = rs.robot_pose_map()
+    grid = rs.sensing.grid
+    c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+
+    def cell_at(along, across):
+        return grid.cell_of(pose.x_m + along * c - across * s, pose.y_m + along * s + across * c)
+
+    inside, near_edge, beside = cell_at(0.1, 0.1), cell_at(0.0, 0.16), cell_at(0.0, 0.35)
+    for cell in (inside, near_edge, beside):
+        grid.cells[cell] = 0  # OCCUPIED
+    rs.sensing._footprint_pose = None  # the next footprint update is due
+    rs.sensing.clear_footprint()
+    assert grid.cells[inside] == 255 and grid.cells[beside] == 0
+    # 16 cm off the centre line: inside the 20 cm half width less half a cell (fast), but
+    # within 5 cm of the outline for a localized pose (full)
+    assert grid.cells[near_edge] == (255 if fidelity == "fast" else 0)
