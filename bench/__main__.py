@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from . import arduino, env, explore, load, localization, mapping, raycast, s300
+from . import arduino, env, explore, floors, load, localization, mapping, raycast, s300
 from .common import machine_line
 
 SUITES = {
@@ -18,6 +18,7 @@ SUITES = {
     "s300": s300,
     "env": env,
     "explore": explore,
+    "floors": floors,
     "arduino": arduino,
 }
 

@@ -172,7 +172,10 @@ def weighted_search(ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int,
     g = np.full(h * w, np.inf)
     parent = np.full(h * w, -1, dtype=np.int64)
     closed = np.zeros(h * w, dtype=np.bool_)
-    cap = 8 * h * w + 16
+    # the heap holds stale entries too (no decrease-key); it starts at one entry per cell
+    # and doubles when full (a heap sized for the worst case, 8 per cell, costs more to touch
+    # than most searches take)
+    cap = h * w + 16
     heap_f = np.empty(cap)
     heap_i = np.empty(cap, dtype=np.int64)
     start = sy * w + sx
@@ -227,6 +230,14 @@ def weighted_search(ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int,
                 g[ni] = nc
                 parent[ni] = cur
                 f = nc + math.hypot(ny - gy, nx - gx) if has_goal else nc
+                if size == cap:
+                    cap *= 2
+                    grown_f = np.empty(cap)
+                    grown_i = np.empty(cap, dtype=np.int64)
+                    grown_f[:size] = heap_f[:size]
+                    grown_i[:size] = heap_i[:size]
+                    heap_f = grown_f
+                    heap_i = grown_i
                 k = size
                 size += 1
                 while k > 0:  # sift up

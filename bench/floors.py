@@ -1,0 +1,124 @@
+"""Real floors: the reference and frontier agents on the generated buildings and the SLAM
+maps (fast fidelity, until nothing reachable is left), and their decision times on a floor
+of 40 m x 40 m.
+
+Coverage part: ``reflex evaluate reference frontier --suite buildings --until explored``
+and the same with ``--worlds bench/maps``: per agent, how many floors were searched to 95 %,
+how many ended with "no reachable unsearched area left", collisions. Latency part: the maps
+a frontier agent sees exploring a generated building of 40 m x 40 m (the first 40 steps),
+every map decided on twice by each agent.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from reflex_gym.agents import ColourSequenceAgent, NearestFrontierAgent
+from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.train.envs import suite_worlds
+from reflex_gym.train.evaluation import NOTHING_LEFT, evaluate, worlds_from_paths
+from reflex_gym.world.building import building_raster
+from reflex_gym.world.rosmap import world_from_solid
+
+from .common import MAPS_DIR
+
+
+def _agents() -> dict:
+    return {"reference": ColourSequenceAgent(), "frontier": NearestFrontierAgent()}
+
+
+def coverage(quick: bool = False) -> list[dict]:
+    """One row per agent and floor set."""
+    sets = {
+        "buildings": suite_worlds("buildings")[: 3 if quick else None],
+        "SLAM maps": worlds_from_paths([MAPS_DIR]),
+    }
+    rows = []
+    for set_name, worlds in sets.items():
+        result = evaluate(_agents(), set_name, None, worlds=worlds, until="explored")
+        for agent, eps in result["episodes"].items():
+            cov = [e["coverage"] for e in eps]
+            rows.append(
+                {
+                    "floors": set_name,
+                    "agent": agent,
+                    "n": len(eps),
+                    "searched_95": sum(c >= 0.95 for c in cov),
+                    "nothing_left": sum(e["end"] == NOTHING_LEFT for e in eps),
+                    "step_limit": sum(e["end"] in ("step limit", "truncated") for e in eps),
+                    "median_searched": float(np.median(cov)),
+                    "min_searched": float(np.min(cov)),
+                    "collisions": sum(e["collisions"] for e in eps),
+                    "median_path_m": float(np.median([e["path_m"] for e in eps])),
+                    "worst": sorted((round(100 * e["coverage"], 1), e["world"]) for e in eps)[:3],
+                }
+            )
+    return rows
+
+
+def latency(quick: bool = False) -> dict:
+    """Decision times on the maps of a 40 m x 40 m building as it is explored."""
+    b = building_raster(1, width_m=40.0, height_m=40.0)
+    world = world_from_solid(b.cells != 0, b.frame, b.start, "building-40x40", b.description)
+    env = ExploreEnv(world, fidelity="fast", stop_on=("no_frontier", "stall"))
+    obs, _ = env.reset(seed=0)
+    maps = [obs]
+    driver = NearestFrontierAgent()
+    for k in range(8 if quick else 40):
+        a, _ = driver.predict(obs, None, np.array([k == 0]), True)
+        obs, _, term, trunc, _ = env.step(a)
+        maps.append(obs)
+        if term or trunc:
+            break
+    known = np.nonzero(maps[-1]["map"][0] != 128)
+    window_m = float(max(np.ptp(known[0]), np.ptp(known[1])) * env.map_resolution_m)
+    out = {"map_cells": env.map_size_cells, "known_window_m": window_m, "maps": len(maps)}
+    for name, agent in _agents().items():
+        times = []
+        for o in maps:
+            for _ in range(2):
+                t = time.perf_counter()
+                agent.predict(o, None, np.array([True]), True)
+                times.append(time.perf_counter() - t)
+        out[name] = {
+            "p50_ms": 1e3 * float(np.percentile(times, 50)),
+            "p95_ms": 1e3 * float(np.percentile(times, 95)),
+            "decisions": len(times),
+        }
+    return out
+
+
+def run(quick: bool = False) -> dict:
+    """Both parts."""
+    return {"coverage": coverage(quick), "latency": latency(quick)}
+
+
+def format_table(result: dict) -> str:
+    """Markdown tables of :func:`run`'s result."""
+    lines = [
+        "| floors | agent | >= 95 % searched | ended: nothing left / step limit | searched, median (min) | collisions | path m, median | lowest three |",
+        "|---|---|---:|---:|---:|---:|---:|---|",
+    ]
+    for r in result["coverage"]:
+        worst = ", ".join(f"{w} {c:.1f} %" for c, w in r["worst"])
+        lines.append(
+            f"| {r['floors']} | {r['agent']} | {r['searched_95']}/{r['n']} | "
+            f"{r['nothing_left']}/{r['n']} / {r['step_limit']}/{r['n']} | "
+            f"{100 * r['median_searched']:.1f} % ({100 * r['min_searched']:.1f} %) | "
+            f"{r['collisions']} | {r['median_path_m']:.0f} | {worst} |"
+        )
+    lat = result["latency"]
+    lines += [
+        "",
+        f"Decision time on a 40 m x 40 m building ({lat['map_cells']} x {lat['map_cells']} map, "
+        f"known window {lat['known_window_m']:.0f} m, {lat['maps']} maps):",
+        "",
+        "| agent | p50 ms | p95 ms | decisions |",
+        "|---|---:|---:|---:|",
+    ]
+    for name in ("reference", "frontier"):
+        r = lat[name]
+        lines.append(f"| {name} | {r['p50_ms']:.1f} | {r['p95_ms']:.1f} | {r['decisions']} |")
+    return "\n".join(lines)
