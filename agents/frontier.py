@@ -22,6 +22,7 @@ episode: explore_lite stops when no frontier is left).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -84,11 +85,63 @@ class NearestFrontierAgent(MapAgent):
     ARRIVED_M = 0.25
 
     def frontiers(self, reach: Reachability) -> list[FrontierCluster]:
-        """The frontier clusters with their goals and ground distances
-        (:func:`reflex_gym.mapping.frontiers.frontier_clusters`, this agent's thresholds)."""
+        """The frontier clusters with their goals
+        (:func:`reflex_gym.mapping.frontiers.frontier_clusters`, this agent's thresholds;
+        ground distances are left to :meth:`_cheapest`)."""
         return frontier_clusters(
-            reach, min_cluster_m=self.min_frontier_size_m, approach_m=self.approach_m
+            reach,
+            min_cluster_m=self.min_frontier_size_m,
+            approach_m=self.approach_m,
+            ground_distance=False,
         )
+
+    def _cheapest(
+        self, reach: Reachability, clusters: list[FrontierCluster], count: int
+    ) -> Iterator[tuple[float, float, FrontierCluster]]:
+        """``(cost, ground distance m, cluster)`` of the ``count`` cheapest clusters with a
+        goal the robot reaches, cheapest first (ties: the earlier cluster). The ground-
+        distance search grows only as far as the next cheapest needs: every goal not reached
+        yet costs at least ``distance_weight * radius - gain_weight * its size``."""
+        res = reach.frame.resolution_m
+        search = reach.ground_search()
+        cells = [reach.to_local(*c.goal_xy) for c in clusters]
+        waiting = set(range(len(clusters)))  # goals whose distance is not final yet
+        ready: list[tuple[float, int, float]] = []  # (cost, index, distance m)
+        given = 0
+        step_cells = 2.0 / res
+        while given < count:
+            for i in sorted(waiting):
+                if search.settled[cells[i]]:
+                    waiting.discard(i)
+                    d = float(search.cost_cells[cells[i]] * res)
+                    cost = self.distance_weight * d - self.gain_weight * clusters[i].size_m
+                    ready.append((cost, i, d))
+            radius_cells = search.frontier_cells
+            if math.isinf(radius_cells):
+                waiting.clear()  # the rest cannot be reached
+            biggest = max((clusters[i].size_m for i in waiting), default=0.0)
+            bound = (
+                self.distance_weight * radius_cells * res - self.gain_weight * biggest
+                if waiting
+                else math.inf
+            )
+            ready.sort()
+            if ready and (ready[0][0] < bound - 1e-9 or not waiting):
+                cost, i, d = ready.pop(0)
+                given += 1
+                yield cost, d, clusters[i]
+                continue
+            if not waiting:
+                return
+            if self.distance_weight <= 0:
+                search.expand()
+                continue
+            # far enough that the cheapest waiting goal would be known, or a step further
+            further = radius_cells + step_cells
+            if ready:
+                want = (ready[0][0] + self.gain_weight * biggest) / self.distance_weight / res
+                further = max(want + 1.0, further)
+            search.expand(further)
 
     def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         here = (view.x_m, view.y_m)
@@ -104,27 +157,23 @@ class NearestFrontierAgent(MapAgent):
                 memory["blacklist"].append(memory["last_goal"])
         reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
         clusters = self.frontiers(reach)
-        candidates = []
-        for c in clusters:
-            g = c.goal_xy
-            if g is None or not math.isfinite(c.distance_m):
-                continue
-            if any(
-                math.hypot(g[0] - b[0], g[1] - b[1]) <= self.blacklist_radius_m
+        open_clusters = [
+            c
+            for c in clusters
+            if c.goal_xy is not None
+            and not any(
+                math.hypot(c.goal_xy[0] - b[0], c.goal_xy[1] - b[1]) <= self.blacklist_radius_m
                 for b in memory["blacklist"]
-            ):
-                continue
-            cost = self.distance_weight * c.distance_m - self.gain_weight * c.size_m
-            candidates.append((cost, c))
-        candidates.sort(key=lambda x: x[0])
+            )
+        ]
         # the cheapest goal the robot system can actually drive to (turns where it can)
         drive = DriveCheck(
             view.cells, view.frame, here, SpaceNeeds.of(self.params), view.heading_rad
         )
-        best, best_cost = None, math.inf
-        for cost, c in candidates[: self.max_drive_checks]:
+        best, best_cost, best_distance_m = None, math.inf, math.inf
+        for cost, distance_m, c in self._cheapest(reach, open_clusters, self.max_drive_checks):
             if drive(c.goal_xy):
-                best, best_cost = c, cost
+                best, best_cost, best_distance_m = c, cost, distance_m
                 break
         memory["last_pose"] = here
         if best is None:
@@ -140,5 +189,5 @@ class NearestFrontierAgent(MapAgent):
             "frontier_xy": best.frontier_xy,
             "target_xy": best.goal_xy,
             "cost": best_cost,
-            "how": f"cost {best_cost:.2f} (distance {best.distance_m:.2f} m, size {best.size_m:.2f} m)",
+            "how": f"cost {best_cost:.2f} (distance {best_distance_m:.2f} m, size {best.size_m:.2f} m)",
         }

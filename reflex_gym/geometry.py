@@ -142,6 +142,19 @@ class GridFrame:
         """Is cell ``(iy, ix)`` inside the grid?"""
         return 0 <= iy < self.height_cells and 0 <= ix < self.width_cells
 
+    def window(self, rows: slice, cols: slice) -> GridFrame:
+        """The frame of the cells ``[rows, cols]`` (steps of 1) of this grid: cell
+        ``(iy, ix)`` of the window is cell ``(iy + rows.start, ix + cols.start)`` here."""
+        r0, r1, _ = rows.indices(self.height_cells)
+        c0, c1, _ = cols.indices(self.width_cells)
+        return GridFrame(
+            max(r1 - r0, 0),
+            max(c1 - c0, 0),
+            self.resolution_m,
+            self.origin_x_m + c0 * self.resolution_m,
+            self.origin_y_m + r0 * self.resolution_m,
+        )
+
 
 def thesis_to_pose(x_cm: float, y_cm: float, heading_deg_cw: float) -> Pose2D:
     """Convert a thesis position (X right, Y forward, cm; heading clockwise, degrees).

@@ -64,14 +64,24 @@ def without_obstacle_interiors(unknown: np.ndarray, occupied: np.ndarray) -> np.
     """``unknown`` without the enclosed unknown regions whose border is at least half black:
     the inside of an obstacle, which no one can see, and whose faces grazing beams leave
     with holes. Regions reaching the array's edge lead outside and are kept."""
-    n, labels = cv2.connectedComponents(unknown.astype(np.uint8), connectivity=8)
+    u8 = unknown.astype(np.uint8)
+    n, labels = cv2.connectedComponents(u8, connectivity=8)
     if n <= 1:
         return unknown
-    # the label of the unknown region each known cell touches (the largest, if several)
-    touching = cv2.dilate(labels.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int64)
-    border = (~unknown) & (touching > 0)
-    total = np.bincount(touching[border], minlength=n)
-    black = np.bincount(touching[border & occupied], minlength=n)
+    # the known cells that touch an unknown one, and the label of the unknown region each
+    # touches (the largest, if several)
+    by = np.nonzero((cv2.dilate(u8, np.ones((3, 3), np.uint8)) > 0) & ~unknown)
+    h, w = unknown.shape
+    touching = np.zeros(len(by[0]), np.int64)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            ny, nx = by[0] + dy, by[1] + dx
+            inside = (ny >= 0) & (ny < h) & (nx >= 0) & (nx < w)
+            lab = np.zeros(len(ny), np.int64)
+            lab[inside] = labels[ny[inside], nx[inside]]
+            np.maximum(touching, lab, out=touching)
+    total = np.bincount(touching, minlength=n)
+    black = np.bincount(touching[occupied[by]], minlength=n)
     edge_labels = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
     interior = (black >= 0.5 * np.maximum(total, 1)) & (total > 0)
     interior[0] = False
@@ -153,11 +163,11 @@ def frontier_clusters(
     ``ground_distance``: also compute each goal's ground distance from the robot (a search
     over the whole window; skip it when only the goals matter)."""
     res = reach.frame.resolution_m
+    h, w = reach.cells.shape
     frontier, unknown = _frontier_parts(reach.cells, reach.specks_filled)
     mask = frontier.astype(np.uint8)
     n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
     geo = reach.geodesic_m() if ground_distance else None
-    near_reachable = None  # distance of every cell to the nearest reachable one, metres
     free_known = None
     # unknown cells within 10 cm of an occupied one: behind a wall's band, not an opening
     k5 = np.ones((5, 5), np.uint8)
@@ -186,12 +196,15 @@ def frontier_clusters(
         goal = reach.nearest_target(fx, fy, approach_m)
         if goal is None:
             # not near the cluster's middle: from anywhere along it
-            if near_reachable is None:
-                free_of_reach = (~reach.reachable).astype(np.uint8)
-                near_reachable = (
-                    cv2.distanceTransform(free_of_reach, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * res
-                )
-            d = near_reachable[ys, xs]
+            # the distance of each of its cells to the nearest reachable one, in a box round
+            # it reaching approach_m further: a reachable cell that near lies in the box
+            pad = int(math.ceil(approach_m / res)) + 2 if math.isfinite(approach_m) else h + w
+            by0, bx0 = max(y0 - pad, 0), max(x0 - pad, 0)
+            box = (~reach.reachable[by0 : y1 + pad, bx0 : x1 + pad]).astype(np.uint8)
+            d = np.full(len(ys), np.inf)
+            if not box.all():
+                near = cv2.distanceTransform(box, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * res
+                d = near[ys - by0, xs - bx0]
             i = int(np.argmin(d))
             if d[i] <= approach_m:
                 goal = reach.nearest_target(*reach.to_map(ys[i], xs[i]), approach_m)

@@ -17,6 +17,7 @@ from reflex_gym.geometry import GridFrame
 from reflex_gym.robot import SpaceNeeds
 
 __all__ = [
+    "GroundDistanceSearch",
     "grid_search",
     "ground_distance_cells",
     "segment_is_clear",
@@ -257,6 +258,122 @@ def ground_distance_cells(ok: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     ``start`` (``(iy, ix)``) over the ``True`` cells of ``ok``; ``inf`` where unreachable."""
     g, _, _ = grid_search(np.ascontiguousarray(ok), start[0], start[1], -1, -1)
     return g.reshape(ok.shape)
+
+
+class GroundDistanceSearch:
+    """:func:`ground_distance_cells` grown outward on demand: :meth:`expand` settles every
+    cell up to a given cost, so a caller that needs only the nearest few targets stops early.
+    The settled costs are exactly those of the full search (the same pops, in the same
+    order, paused).
+
+    Args:
+        ok: (H, W) bool: the cells the search may cross.
+        start: ``(iy, ix)`` where it starts (crossable or not); ``None``: nowhere (nothing
+            is reached).
+
+    Attributes:
+        cost_cells: (H, W) float64: the cost in cells of the cells reached so far (exact
+            where :attr:`settled`; ``inf`` where not reached yet).
+        settled: (H, W) bool: the cells whose cost is final.
+    """
+
+    def __init__(self, ok: np.ndarray, start: tuple[int, int] | None) -> None:
+        self._ok = np.ascontiguousarray(ok, dtype=np.bool_)
+        h, w = self._ok.shape
+        self._g = np.full(h * w, np.inf)
+        self._closed = np.zeros(h * w, dtype=np.bool_)
+        self._heap_f = np.empty(1024)
+        self._heap_i = np.empty(1024, dtype=np.int64)
+        self._size = 0
+        if start is not None:
+            if not (0 <= start[0] < h and 0 <= start[1] < w):
+                raise ValueError(f"start {start} lies outside the {h} x {w} grid")
+            self._g[start[0] * w + start[1]] = 0.0
+            self._heap_f[0] = 0.0
+            self._heap_i[0] = start[0] * w + start[1]
+            self._size = 1
+        self.cost_cells = self._g.reshape(h, w)
+        self.settled = self._closed.reshape(h, w)
+
+    @property
+    def frontier_cells(self) -> float:
+        """Every cell not settled yet costs at least this much (``inf`` when the search is
+        done)."""
+        return float(self._heap_f[0]) if self._size else math.inf
+
+    def expand(self, limit_cells: float = math.inf) -> None:
+        """Settle every reachable cell whose cost is at most ``limit_cells``."""
+        self._heap_f, self._heap_i, self._size = _expand_kernel(
+            self._ok, self._g, self._closed, self._heap_f, self._heap_i, self._size, limit_cells
+        )
+
+
+@numba.njit(cache=True)
+def _expand_kernel(ok, g, closed, heap_f, heap_i, size, limit):
+    """:func:`weighted_search`'s uniform Dijkstra, popping while the heap's top costs at most
+    ``limit``; returns the heap (grown if it had to) and its size."""
+    h, w = ok.shape
+    cap = heap_f.shape[0]
+    dys = np.array([1, -1, 0, 0, 1, 1, -1, -1])
+    dxs = np.array([0, 0, 1, -1, 1, -1, 1, -1])
+    r2 = math.sqrt(2.0)
+    steps = np.array([1.0, 1.0, 1.0, 1.0, r2, r2, r2, r2])
+    while size > 0 and heap_f[0] <= limit:
+        cur = heap_i[0]
+        size -= 1
+        if size > 0:  # sift the last element down from the root
+            lf = heap_f[size]
+            li = heap_i[size]
+            k = 0
+            while True:
+                c = 2 * k + 1
+                if c >= size:
+                    break
+                if c + 1 < size and heap_f[c + 1] < heap_f[c]:
+                    c += 1
+                if heap_f[c] >= lf:
+                    break
+                heap_f[k] = heap_f[c]
+                heap_i[k] = heap_i[c]
+                k = c
+            heap_f[k] = lf
+            heap_i[k] = li
+        if closed[cur]:
+            continue
+        closed[cur] = True
+        y = cur // w
+        x = cur % w
+        for m in range(8):
+            ny = y + dys[m]
+            nx = x + dxs[m]
+            if ny < 0 or ny >= h or nx < 0 or nx >= w or not ok[ny, nx]:
+                continue
+            if dys[m] != 0 and dxs[m] != 0 and not (ok[y, nx] and ok[ny, x]):
+                continue
+            ni = ny * w + nx
+            nc = g[cur] + steps[m]
+            if nc < g[ni]:
+                g[ni] = nc
+                if size == cap:
+                    cap *= 2
+                    grown_f = np.empty(cap)
+                    grown_i = np.empty(cap, dtype=np.int64)
+                    grown_f[:size] = heap_f[:size]
+                    grown_i[:size] = heap_i[:size]
+                    heap_f = grown_f
+                    heap_i = grown_i
+                k = size
+                size += 1
+                while k > 0:  # sift up
+                    pk = (k - 1) // 2
+                    if heap_f[pk] <= nc:
+                        break
+                    heap_f[k] = heap_f[pk]
+                    heap_i[k] = heap_i[pk]
+                    k = pk
+                heap_f[k] = nc
+                heap_i[k] = ni
+    return heap_f, heap_i, size
 
 
 @numba.njit(cache=True, nogil=True)

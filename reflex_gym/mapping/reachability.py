@@ -25,7 +25,7 @@ import numpy as np
 
 from reflex_gym.geometry import GridFrame
 from reflex_gym.mapping.clearance import fill_specks, passable_distance_cells, with_free_disk
-from reflex_gym.mapping.grid_search import ground_distance_cells
+from reflex_gym.mapping.grid_search import GroundDistanceSearch
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, known_window
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
@@ -112,6 +112,7 @@ class Reachability:
         else:
             self.reachable = np.zeros_like(ok)
         self._geodesic: np.ndarray | None = None
+        self._search: GroundDistanceSearch | None = None
         self._nearest: tuple[np.ndarray, ...] | None = None
 
     # -- cells of the cropped window <-> map frame ---------------------------------------------
@@ -175,11 +176,16 @@ class Reachability:
         """Ground distance (m) from the robot to every cell of the window over the cells it
         may pass; ``inf`` where it cannot go."""
         if self._geodesic is None:
-            if not self._robot_inside:
-                self._geodesic = np.full(self.cells.shape, np.inf)
-            else:
-                ry, rx = self.robot_cell
-                self._geodesic = (
-                    ground_distance_cells(self.passable, (ry, rx)) * self.frame.resolution_m
-                )
+            search = self.ground_search()
+            search.expand()
+            self._geodesic = search.cost_cells * self.frame.resolution_m
         return self._geodesic
+
+    def ground_search(self) -> GroundDistanceSearch:
+        """The search behind :meth:`geodesic_m` (in cells), grown on demand: for a caller
+        that needs only the nearest targets. One per map; outside the window the robot
+        reaches nothing."""
+        if self._search is None:
+            start = self.robot_cell if self._robot_inside else None
+            self._search = GroundDistanceSearch(self.passable, start)
+        return self._search

@@ -187,6 +187,7 @@ def plan_legs(
     allowed: np.ndarray | None = None,
     max_leg_m: float = 2.0,
     start_heading_rad: float | None = None,
+    search_cache: dict | None = None,
 ) -> list[tuple[float, float]] | None:
     """:func:`plan_path` on a bare clearance map (metres, cells at ``frame``), searching the
     ``window`` of known cells (and the start and goal). When the shortest route cannot be
@@ -194,12 +195,18 @@ def plan_legs(
     strongly is tried. With ``start_heading_rad`` (the robot's heading), a robot in a spot
     too tight for the first turn may first drive straight ahead or back along its heading
     (up to :data:`ESCAPE_M`, no turn needed) to where it can turn: the route then begins
-    with that leg."""
-    route = _plan_legs_from(clearance, frame, window, start_xy, goal_xy, needs, allowed, max_leg_m)
+    with that leg. ``search_cache``: a dict kept by a caller that plans many routes on the
+    same clearance map and needs (:class:`DriveCheck`): the search's cost arrays are made
+    once there."""
+    route = _plan_legs_from(
+        clearance, frame, window, start_xy, goal_xy, needs, allowed, max_leg_m, search_cache
+    )
     if route is not None or start_heading_rad is None:
         return route
     for xy in escape_points(clearance, frame, start_xy, start_heading_rad, needs):
-        rest = _plan_legs_from(clearance, frame, window, xy, goal_xy, needs, allowed, max_leg_m)
+        rest = _plan_legs_from(
+            clearance, frame, window, xy, goal_xy, needs, allowed, max_leg_m, search_cache
+        )
         if rest is not None:
             return [(float(start_xy[0]), float(start_xy[1])), *rest]
     return None
@@ -250,27 +257,36 @@ def _plan_legs_from(
     needs: SpaceNeeds,
     allowed: np.ndarray | None,
     max_leg_m: float,
+    search_cache: dict | None = None,
 ) -> list[tuple[float, float]] | None:
     """:func:`plan_legs` without the escape: A* with the narrow-cell penalty, then legs."""
     clr = clearance
-    ok = clr >= needs.drive_m if allowed is None else allowed
     s = frame.cell_of(*start_xy)
     t = frame.cell_of(*goal_xy)
-    if not frame.contains(*t) or not ok[t] or not frame.contains(*s):
+    if not frame.contains(*t) or not frame.contains(*s):
+        return None
+    if (clr[t] < needs.drive_m) if allowed is None else not allowed[t]:
         return None
     rows, cols = window
     r0, c0 = min(rows.start, s[0], t[0]), min(cols.start, s[1], t[1])
     r1, c1 = max(rows.stop - 1, s[0], t[0]), max(cols.stop - 1, s[1], t[1])
-    sub_ok = ok[r0 : r1 + 1, c0 : c1 + 1].copy()
+    key = (r0, r1, c0, c1)
+    cache = search_cache if allowed is None and search_cache is not None else {}
+    if key not in cache:
+        sub_clr = np.ascontiguousarray(clr[r0 : r1 + 1, c0 : c1 + 1], dtype=np.float32)
+        box = (slice(r0, r1 + 1), slice(c0, c1 + 1))
+        sub_ok = clr[box] >= needs.drive_m if allowed is None else allowed[box]
+        span = max(needs.turn_m - needs.drive_m, 1e-6)
+        narrow = np.clip((needs.turn_m - sub_clr) / span, 0.0, 1.0)
+        # steps into cells where the robot could not turn cost up to 1 + penalty times more
+        costs = [(1.0 + penalty * narrow).astype(np.float32) for penalty in (4.0, 24.0)]
+        cache[key] = (sub_ok, sub_clr, costs)
+    base_ok, sub_clr, costs = cache[key]
+    sub_ok = base_ok.copy()
     sub_ok[s[0] - r0, s[1] - c0] = True
-    sub_clr = np.ascontiguousarray(clr[r0 : r1 + 1, c0 : c1 + 1], dtype=np.float32)
-    span = max(needs.turn_m - needs.drive_m, 1e-6)
-    narrow = np.clip((needs.turn_m - sub_clr) / span, 0.0, 1.0)
     res = frame.resolution_m
     sw = sub_ok.shape[1]
-    for penalty in (4.0, 24.0):
-        # steps into cells where the robot could not turn cost up to 1 + penalty times more
-        cost = (1.0 + penalty * narrow).astype(np.float32)
+    for cost in costs:
         flat = _astar_kernel(sub_ok, cost, s[0] - r0, s[1] - c0, t[0] - r0, t[1] - c0)
         if len(flat) == 0:
             return None
@@ -311,11 +327,13 @@ def can_drive(
     goal_xy: tuple[float, float],
     needs: SpaceNeeds,
     start_heading_rad: float | None = None,
+    search_cache: dict | None = None,
 ) -> bool:
     """Would the robot system get from ``start_xy`` to ``goal_xy``: a straight drive (the
     rules :meth:`reflex_gym.motion.mover.Mover.segment_is_safe` applies) or
     :func:`plan_legs` (with its escape from a tight spot when ``start_heading_rad`` is
-    given)? For the agents and the env, on the observed map."""
+    given)? For the agents and the env, on the observed map. ``search_cache``: see
+    :func:`plan_legs`."""
     s, t = frame.cell_of(*start_xy), frame.cell_of(*goal_xy)
     if not (frame.contains(*s) and frame.contains(*t)) or clearance[t] < needs.drive_m:
         return False
@@ -332,7 +350,14 @@ def can_drive(
         return True
     return (
         plan_legs(
-            clearance, frame, window, start_xy, goal_xy, needs, start_heading_rad=start_heading_rad
+            clearance,
+            frame,
+            window,
+            start_xy,
+            goal_xy,
+            needs,
+            start_heading_rad=start_heading_rad,
+            search_cache=search_cache,
         )
         is not None
     )
@@ -360,15 +385,18 @@ class DriveCheck:
         needs: SpaceNeeds,
         heading_rad: float | None = None,
     ) -> None:
-        self.frame = frame
         self.start_xy = (float(start_xy[0]), float(start_xy[1]))
         self.heading_rad = None if heading_rad is None else float(heading_rad)
         self.needs = needs
-        self.window = known_window(cells, 0)
-        self.clearance = clearance_from_cells(
-            cells, frame.resolution_m, known_window(cells, margin_cells=3)
-        )
+        # on the known part of the map and 3 unknown cells round it, in a frame of its own:
+        # the answers are those on the whole map (outside, the clearance is 0 there)
+        rows, cols = known_window(cells, margin_cells=3)
+        crop = cells[rows, cols]
+        self.frame = frame.window(rows, cols)
+        self.window = known_window(crop, 0)
+        self.clearance = clearance_from_cells(crop, frame.resolution_m, (slice(None), slice(None)))
         self._answers: dict[tuple[int, int], bool] = {}
+        self._search_cache: dict = {}
 
     def __call__(self, xy: tuple[float, float]) -> bool:
         """Can the robot drive to ``xy`` (map frame, metres)?"""
@@ -382,5 +410,6 @@ class DriveCheck:
                 xy,
                 self.needs,
                 self.heading_rad,
+                self._search_cache,
             )
         return self._answers[key]

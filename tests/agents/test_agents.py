@@ -102,3 +102,79 @@ def test_sb3_evaluate_policy_runs_a_scripted_agent():
     env = gym.make("reflex_gym/ExploreFast-v0", world="thesis-room", max_episode_steps=3)
     mean, _ = evaluation.evaluate_policy(ColourSequenceAgent(), env, n_eval_episodes=1, warn=False)
     assert mean > 5.0  # square metres searched, minus the path cost
+
+
+@pytest.fixture(scope="module")
+def building_maps():
+    """What a frontier agent has seen after 1, 3 and 6 steps in a generated building."""
+    from reflex_gym.envs.explore import ExploreEnv
+    from reflex_gym.world.building import building_raster
+    from reflex_gym.world.rosmap import world_from_solid
+
+    b = building_raster(4, width_m=24.0, height_m=18.0)
+    world = world_from_solid(b.cells != 0, b.frame, b.start, "b4", b.description)
+    env = ExploreEnv(world, fidelity="fast", stop_on=("no_frontier", "stall"))
+    obs, _ = env.reset(seed=0)
+    agent = NearestFrontierAgent()
+    out = []
+    for k in range(6):
+        a, _ = agent.predict(obs, None, np.array([k == 0]), True)
+        obs, _, term, trunc, _ = env.step(a)
+        if k in (0, 2, 5):
+            out.append(obs)
+        if term or trunc:
+            break
+    return out
+
+
+def test_frontier_agent_ranks_goals_as_the_full_ground_distance_search_does(building_maps):
+    agent = NearestFrontierAgent()
+    for obs in building_maps:
+        pose = obs["pose"].astype(float)
+        view = MapView(obs["map"][0], *pose, RES)
+        reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params, fill_specks=True)
+        clusters = [c for c in agent.frontiers(reach) if c.goal_xy is not None]
+        assert len(clusters) >= 2
+        # the full search: every goal's ground distance, then the cost, cheapest first
+        geo = Reachability(
+            view.cells, view.frame, view.robot_xy, agent.params, fill_specks=True
+        ).geodesic_m()
+        full = []
+        for i, c in enumerate(clusters):
+            d = float(geo[reach.to_local(*c.goal_xy)])
+            if np.isfinite(d):
+                full.append((3.0 * d - 1.0 * c.size_m, i, d))
+        full.sort()
+        lazy = list(agent._cheapest(reach, clusters, len(clusters)))
+        assert [(cost, d) for cost, d, _ in lazy] == [(cost, d) for cost, _, d in full]
+        assert [clusters.index(c) for _, _, c in lazy] == [i for _, i, _ in full]
+        # asking for the cheapest only searches less of the floor than the full search
+        few = Reachability(view.cells, view.frame, view.robot_xy, agent.params, fill_specks=True)
+        first = next(agent._cheapest(few, clusters, 1))
+        assert first[:2] == lazy[0][:2]
+        assert few.ground_search().settled.sum() <= np.isfinite(geo).sum()
+
+
+def test_frontier_agent_takes_a_big_frontier_further_away_over_a_small_near_one():
+    # a walled room 8 m x 8 m: a 0.7 m opening in the west wall about 3 m from the robot's
+    # goal for it, a 6 m opening in the east wall about 4 m; cost 3 x distance - size picks
+    # the east one, though the search reaches the west one first
+    n = 400
+    cells = np.full((n, n), UNKNOWN, np.uint8)
+    c = n // 2
+    cells[c - 80 : c + 80, c - 80 : c + 80] = FREE
+    cells[c - 81, c - 81 : c + 81] = cells[c + 80, c - 81 : c + 81] = OCCUPIED
+    cells[c - 81 : c + 81, c - 81] = cells[c - 81 : c + 81, c + 80] = OCCUPIED
+    cells[c - 7 : c + 7, c - 81] = FREE  # west: 14 cells
+    cells[c - 60 : c + 60, c + 80] = FREE  # east: 120 cells
+    view = MapView(cells, -0.6, 0.0, 0.0, RES)
+    agent = NearestFrontierAgent()
+    reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params, fill_specks=True)
+    clusters = [c for c in agent.frontiers(reach) if c.goal_xy is not None]
+    assert sorted(round(c.size_m, 1) for c in clusters) == [0.6, 5.9]
+    ranked = list(agent._cheapest(reach, clusters, 2))
+    assert [round(c.size_m, 1) for _, _, c in ranked] == [5.9, 0.6]
+    west_d, east_d = ranked[1][1], ranked[0][1]
+    assert west_d < east_d  # the west one is nearer, and it was settled first
+    a, _ = agent.predict({"map": cells[None], "pose": np.array([-0.6, 0.0, 0.0])}, None, [True])
+    assert a[0] * view.half_extent_m > 0.0  # sent east

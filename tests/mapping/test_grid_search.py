@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from reflex_gym.mapping.grid_search import ground_distance_cells
+from reflex_gym.mapping.grid_search import GroundDistanceSearch, ground_distance_cells
 
 
 def test_ground_distance_is_the_search_astar_uses():
@@ -17,3 +17,41 @@ def test_ground_distance_is_the_search_astar_uses():
     assert d[2, 3] == pytest.approx(5 + math.sqrt(2))
     ok[:, 2] = False
     assert np.isinf(ground_distance_cells(ok, (2, 0))[:, 3:]).all()
+
+
+def _rooms(seed: int, n: int = 60) -> np.ndarray:
+    """A random grid of crossable cells: boxes knocked out of an open square."""
+    rng = np.random.default_rng(seed)
+    ok = np.ones((n, n), bool)
+    for _ in range(25):
+        y, x = rng.integers(0, n, 2)
+        ok[y : y + rng.integers(1, 12), x : x + rng.integers(1, 12)] = False
+    ok[n // 2, n // 2] = True
+    return ok
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_ground_distance_search_grown_in_steps_settles_the_costs_of_the_full_search(seed):
+    ok = _rooms(seed)
+    start = (30, 30)
+    full = ground_distance_cells(ok, start)
+    search = GroundDistanceSearch(ok, start)
+    for limit in (0.0, 3.5, 10.0, 22.25, 40.0):
+        search.expand(limit)
+        settled = search.settled
+        # settled: exactly the cells the full search gives a cost up to the limit
+        np.testing.assert_array_equal(settled, full <= limit)
+        np.testing.assert_array_equal(search.cost_cells[settled], full[settled])
+        # every cell not settled yet costs at least what the search says
+        assert (full[~settled] >= search.frontier_cells).all()
+    search.expand()
+    np.testing.assert_array_equal(search.cost_cells, full)
+    assert search.frontier_cells == math.inf
+
+
+def test_a_ground_distance_search_from_nowhere_reaches_nothing():
+    search = GroundDistanceSearch(np.ones((4, 4), bool), None)
+    search.expand()
+    assert np.isinf(search.cost_cells).all() and not search.settled.any()
+    with pytest.raises(ValueError, match="outside"):
+        GroundDistanceSearch(np.ones((4, 4), bool), (4, 0))

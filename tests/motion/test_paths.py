@@ -114,3 +114,31 @@ def test_in_a_narrow_aisle_the_robot_stops_only_for_small_turns():
     g.cells[43:57, 80:110] = OCCUPIED  # the aisle ends at x = 4 m ...
     g.cells[57:, 66:80] = FREE  # ... and turns north
     assert plan_path(g, (1.0, 2.5), (3.6, 4.5), NEEDS) is None
+
+
+def test_drive_check_on_the_known_window_answers_as_on_the_whole_map():
+    from reflex_gym.geometry import GridFrame
+    from reflex_gym.mapping.clearance import clearance_from_cells
+    from reflex_gym.mapping.occupancy import UNKNOWN, known_window
+    from reflex_gym.motion.paths import DriveCheck, can_drive
+
+    g, start, _ = door_map(0.8, 30.0)
+    # the known rooms inside a much bigger unknown map, off its centre
+    big = np.full((400, 360), UNKNOWN, np.uint8)
+    big[150 : 150 + g.cells.shape[0], 40 : 40 + g.cells.shape[1]] = g.cells
+    frame = GridFrame(400, 360, 0.05, g.frame.origin_x_m - 2.0, g.frame.origin_y_m - 7.5)
+    clr_full = clearance_from_cells(big, 0.05)
+    window = known_window(big, 0)
+    check = DriveCheck(big, frame, start, NEEDS, 0.3)
+    assert check.clearance.shape[0] < 400 and check.clearance.shape[1] < 360
+    rng = np.random.default_rng(1)
+    answers = []
+    for x, y in rng.uniform([-4.0, -4.0], [4.0, 4.0], size=(150, 2)):
+        want = can_drive(clr_full, frame, window, start, (x, y), NEEDS, 0.3)
+        assert check((x, y)) == want, (x, y)
+        answers.append(want)
+    assert 10 < sum(answers) < 140  # both answers were asked for
+    sub = frame.window(slice(150, 210), slice(40, 70))
+    assert sub.shape == (60, 30)
+    assert sub.centre_of(0, 0) == pytest.approx(frame.centre_of(150, 40), abs=1e-12)
+    assert sub.cell_of(*frame.centre_of(170, 55)) == (20, 15)
