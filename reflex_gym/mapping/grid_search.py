@@ -18,6 +18,8 @@ from reflex_gym.robot import SpaceNeeds
 
 __all__ = [
     "GroundDistanceSearch",
+    "SearchWorkspace",
+    "astar_path",
     "grid_search",
     "ground_distance_cells",
     "segment_is_clear",
@@ -168,20 +170,117 @@ def weighted_search(ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int,
     """:func:`grid_search` where a step into a cell costs its length times ``cost[cell]``
     (>= 1, so the Euclidean heuristic stays admissible); a (1, 1) ``cost`` is uniform."""
     h, w = ok.shape
-    uniform = cost.shape[0] == 1 and cost.shape[1] == 1
-    has_goal = gy >= 0
     g = np.full(h * w, np.inf)
     parent = np.full(h * w, -1, dtype=np.int64)
     closed = np.zeros(h * w, dtype=np.bool_)
     # the heap holds stale entries too (no decrease-key); it starts at one entry per cell
     # and doubles when full (a heap sized for the worst case, 8 per cell, costs more to touch
     # than most searches take)
-    cap = h * w + 16
-    heap_f = np.empty(cap)
-    heap_i = np.empty(cap, dtype=np.int64)
+    heap_f = np.empty(h * w + 16)
+    heap_i = np.empty(h * w + 16, dtype=np.int64)
+    touched = np.empty(0, dtype=np.int64)
+    found, _, _, _, _ = _search(
+        ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched, False
+    )
+    return g, parent, found
+
+
+class SearchWorkspace:
+    """The arrays of :func:`weighted_search`, kept for many searches on grids of one shape
+    (:func:`astar_path`): a search costs what it visits, not a fresh (H, W) set of arrays
+    (about 3 ms on 800 x 800 cells)."""
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        n = int(shape[0]) * int(shape[1])
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.g = np.full(n, np.inf)
+        self.parent = np.full(n, -1, dtype=np.int64)
+        self.closed = np.zeros(n, dtype=np.bool_)
+        self.heap_f = np.empty(1024)
+        self.heap_i = np.empty(1024, dtype=np.int64)
+        self.touched = np.empty(1024, dtype=np.int64)
+
+
+def astar_path(
+    ok: np.ndarray,
+    cost: np.ndarray,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    workspace: SearchWorkspace | None = None,
+) -> np.ndarray:
+    """:func:`weighted_search`'s A* from ``start`` to ``goal`` (``(iy, ix)``): the path's
+    flat cell indices, goal first, or an empty array when there is none. ``workspace``
+    (of ``ok``'s shape) is reused and left as it was found."""
+    if workspace is None:
+        workspace = SearchWorkspace(ok.shape)
+    if workspace.shape != ok.shape:
+        raise ValueError(f"workspace of {workspace.shape} for a grid of {ok.shape}")
+    ws = workspace
+    path, ws.heap_f, ws.heap_i, ws.touched = _astar_in(
+        ok,
+        cost,
+        start[0],
+        start[1],
+        goal[0],
+        goal[1],
+        ws.g,
+        ws.parent,
+        ws.closed,
+        ws.heap_f,
+        ws.heap_i,
+        ws.touched,
+    )
+    return path
+
+
+@numba.njit(cache=True)
+def _astar_in(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched):
+    """:func:`astar_path` in a workspace: search, read the path, restore the arrays."""
+    found, heap_f, heap_i, touched, n_touched = _search(
+        ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched, True
+    )
+    w = ok.shape[1]
+    goal = gy * w + gx
+    if found:
+        n = 0
+        i = goal
+        while i >= 0:
+            n += 1
+            i = parent[i]
+        out = np.empty(n, dtype=np.int64)
+        i = goal
+        k = 0
+        while i >= 0:
+            out[k] = i
+            k += 1
+            i = parent[i]
+    else:
+        out = np.empty(0, dtype=np.int64)
+    for k in range(n_touched):
+        c = touched[k]
+        g[c] = np.inf
+        parent[c] = -1
+        closed[c] = False
+    return out, heap_f, heap_i, touched
+
+
+@numba.njit(cache=True)
+def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched, track):
+    """The search of :func:`weighted_search` in given arrays (``g`` inf, ``parent`` -1,
+    ``closed`` False on entry); with ``track``, the cells it wrote are listed in
+    ``touched``. Returns (found, heap_f, heap_i, touched, number touched): arrays that had
+    to grow are new."""
+    h, w = ok.shape
+    uniform = cost.shape[0] == 1 and cost.shape[1] == 1
+    has_goal = gy >= 0
+    cap = heap_f.shape[0]
+    n_touched = 0
     start = sy * w + sx
     goal = gy * w + gx if has_goal else -1
     g[start] = 0.0
+    if track:
+        touched[0] = start
+        n_touched = 1
     heap_f[0] = math.hypot(sy - gy, sx - gx) if has_goal else 0.0
     heap_i[0] = start
     size = 1
@@ -228,6 +327,13 @@ def weighted_search(ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int,
             ni = ny * w + nx
             nc = g[cur] + (steps[m] if uniform else steps[m] * cost[ny, nx])
             if nc < g[ni]:
+                if track and g[ni] == np.inf:
+                    if n_touched == touched.shape[0]:
+                        grown_t = np.empty(2 * n_touched, dtype=np.int64)
+                        grown_t[:n_touched] = touched[:n_touched]
+                        touched = grown_t
+                    touched[n_touched] = ni
+                    n_touched += 1
                 g[ni] = nc
                 parent[ni] = cur
                 f = nc + math.hypot(ny - gy, nx - gx) if has_goal else nc
@@ -250,7 +356,7 @@ def weighted_search(ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int,
                     k = pk
                 heap_f[k] = f
                 heap_i[k] = ni
-    return g, parent, found
+    return found, heap_f, heap_i, touched, n_touched
 
 
 def ground_distance_cells(ok: np.ndarray, start: tuple[int, int]) -> np.ndarray:

@@ -24,7 +24,7 @@ import numpy as np
 
 from reflex_gym.geometry import GridFrame
 from reflex_gym.mapping.clearance import clearance_from_cells, clearance_map
-from reflex_gym.mapping.grid_search import strip_clear, strip_is_clear, weighted_search
+from reflex_gym.mapping.grid_search import SearchWorkspace, astar_path, strip_clear, strip_is_clear
 from reflex_gym.mapping.occupancy import OccupancyGrid, known_window
 from reflex_gym.robot import SpaceNeeds
 
@@ -32,31 +32,6 @@ __all__ = ["DriveCheck", "can_drive", "plan_legs", "plan_path"]
 
 #: the longest leg drawn when no shorter one works, metres
 _HARD_MAX_LEG_M = 8.0
-
-
-@numba.njit(cache=True)
-def _astar_kernel(
-    ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int, gx: int
-) -> np.ndarray:
-    """8-connected A* (no corner cutting); the path's flat cell indices goal first, or empty."""
-    _, parent, found = weighted_search(ok, cost, sy, sx, gy, gx)
-    if not found:
-        return np.empty(0, dtype=np.int64)
-    w = ok.shape[1]
-    goal = gy * w + gx
-    n = 0
-    i = goal
-    while i >= 0:
-        n += 1
-        i = parent[i]
-    out = np.empty(n, dtype=np.int64)
-    i = goal
-    k = 0
-    while i >= 0:
-        out[k] = i
-        k += 1
-        i = parent[i]
-    return out
 
 
 @numba.njit(cache=True)
@@ -280,14 +255,14 @@ def _plan_legs_from(
         narrow = np.clip((needs.turn_m - sub_clr) / span, 0.0, 1.0)
         # steps into cells where the robot could not turn cost up to 1 + penalty times more
         costs = [(1.0 + penalty * narrow).astype(np.float32) for penalty in (4.0, 24.0)]
-        cache[key] = (sub_ok, sub_clr, costs)
-    base_ok, sub_clr, costs = cache[key]
+        cache[key] = (sub_ok, sub_clr, costs, SearchWorkspace(sub_ok.shape))
+    base_ok, sub_clr, costs, workspace = cache[key]
     sub_ok = base_ok.copy()
     sub_ok[s[0] - r0, s[1] - c0] = True
     res = frame.resolution_m
     sw = sub_ok.shape[1]
     for cost in costs:
-        flat = _astar_kernel(sub_ok, cost, s[0] - r0, s[1] - c0, t[0] - r0, t[1] - c0)
+        flat = astar_path(sub_ok, cost, (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0), workspace)
         if len(flat) == 0:
             return None
         flat = flat[::-1]

@@ -55,3 +55,27 @@ def test_a_ground_distance_search_from_nowhere_reaches_nothing():
     assert np.isinf(search.cost_cells).all() and not search.settled.any()
     with pytest.raises(ValueError, match="outside"):
         GroundDistanceSearch(np.ones((4, 4), bool), (4, 0))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_astar_in_a_reused_workspace_finds_the_fresh_search_path_and_leaves_it_clean(seed):
+    from reflex_gym.mapping.grid_search import SearchWorkspace, astar_path, weighted_search
+
+    ok = _rooms(seed)
+    cost = (1.0 + 4.0 * np.random.default_rng(seed).random(ok.shape)).astype(np.float32)
+    ws = SearchWorkspace(ok.shape)
+    free = np.argwhere(ok)
+    rng = np.random.default_rng(seed + 10)
+    for _ in range(12):
+        goal = tuple(int(v) for v in free[rng.integers(len(free))])
+        path = astar_path(ok, cost, (30, 30), goal, ws)
+        _, parent, found = weighted_search(ok, cost, 30, 30, goal[0], goal[1])
+        want = []
+        i = goal[0] * ok.shape[1] + goal[1]
+        while found and i >= 0:
+            want.append(i)
+            i = parent[i]
+        assert path.tolist() == want
+        assert np.isinf(ws.g).all() and (ws.parent == -1).all() and not ws.closed.any()
+    with pytest.raises(ValueError, match="workspace"):
+        astar_path(ok[:10], cost[:10], (0, 0), (1, 1), ws)
