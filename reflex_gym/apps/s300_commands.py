@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -69,38 +71,87 @@ def _cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+#: files bigger than this (or of unknown size: devices, pipes) get a progress line on stderr
+PROGRESS_ABOVE_BYTES = 16 * 1024 * 1024
+
+
+def _print_telegram(tel, as_json: bool) -> None:
+    words = tel.words
+    refl = (words & 0x2000) != 0
+    if as_json:
+        cm = words & 0x1FFF
+        ranges = [None if c == 0x1FFF else c / 100.0 for c in cm.tolist()]
+        print(
+            json.dumps(
+                {
+                    "scan_number": tel.scan_number,
+                    "telegram_number": tel.telegram_number,
+                    "protocol": tel.protocol,
+                    "size_convention": tel.size_convention,
+                    "status": tel.status,
+                    "ranges_m": ranges,
+                    "reflector": refl.tolist(),
+                }
+            )
+        )
+    else:
+        print(
+            f"scan {tel.scan_number} telegram {tel.telegram_number} protocol {tel.protocol} "
+            f"status {tel.status} beams {tel.num_beams} reflector beams {int(refl.sum())}"
+        )
+
+
 def _cmd_decode(args: argparse.Namespace) -> int:
     path = Path(args.file)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from exc
     stream = TelegramStream()
     chunk = 65536
-    for start in range(0, len(data), chunk):
-        for tel in stream.feed(data[start : start + chunk]):
-            words = tel.words
-            refl = (words & 0x2000) != 0
-            if args.json:
-                cm = words & 0x1FFF
-                ranges = [None if c == 0x1FFF else c / 100.0 for c in cm.tolist()]
-                print(
-                    json.dumps(
-                        {
-                            "scan_number": tel.scan_number,
-                            "telegram_number": tel.telegram_number,
-                            "protocol": tel.protocol,
-                            "status": tel.status,
-                            "ranges_m": ranges,
-                            "reflector": refl.tolist(),
-                        }
+    interrupted = False
+    try:
+        f = path.open("rb")
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    with f:
+        try:
+            size = path.stat().st_size if path.is_file() else 0
+        except OSError:
+            size = 0
+        progress = size == 0 or size > PROGRESS_ABOVE_BYTES
+        next_report = time.monotonic() + 1.0
+        # Ctrl-C ends the loop between chunks, so the counts stay whole
+        stop = []
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGINT, lambda *_: stop.append(True))
+        try:
+            while not stop:
+                try:
+                    data = f.read(chunk)
+                except OSError as exc:
+                    raise ValueError(
+                        f"{path}: read failed at byte {stream.stats.bytes_received}: "
+                        f"{exc.strerror or exc}"
+                    ) from exc
+                if not data:
+                    break
+                for tel in stream.feed(data):
+                    _print_telegram(tel, args.json)
+                if progress and time.monotonic() >= next_report:
+                    done = stream.stats.bytes_received
+                    of = f" of {size / 1e6:.1f} MB ({100 * done / size:.0f} %)" if size else ""
+                    print(
+                        f"decode: {done / 1e6:.1f} MB read{of}, {stream.stats.telegrams} telegrams",
+                        file=sys.stderr,
                     )
-                )
-            else:
-                print(
-                    f"scan {tel.scan_number} telegram {tel.telegram_number} protocol {tel.protocol} "
-                    f"status {tel.status} beams {tel.num_beams} reflector beams {int(refl.sum())}"
-                )
+                    next_report = time.monotonic() + 1.0
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
+        if stop:
+            interrupted = True
+            print(
+                f"interrupted at byte {stream.stats.bytes_received}; counts so far:",
+                file=sys.stderr,
+            )
     stream.flush()
     s = stream.stats
     if args.json:
@@ -110,6 +161,11 @@ def _cmd_decode(args: argparse.Namespace) -> int:
                     "telegrams": s.telegrams,
                     "crc_failures": s.crc_failures,
                     "skipped_bytes": s.skipped_bytes,
+                    "bytes": s.bytes_received,
+                    "other_blocks": s.other_blocks,
+                    "malformed": s.malformed,
+                    "size_convention": stream.convention,
+                    "convention_changes": s.convention_changes,
                 }
             )
         )
@@ -118,8 +174,14 @@ def _cmd_decode(args: argparse.Namespace) -> int:
             f"{s.telegrams} telegrams, {s.crc_failures} CRC failures, {s.skipped_bytes} skipped bytes "
             f"of {s.bytes_received}"
             + (f", {s.other_blocks} other blocks" if s.other_blocks else "")
+            + (f", {s.malformed} malformed" if s.malformed else "")
+            + (
+                f", size convention changed {s.convention_changes} times"
+                if s.convention_changes
+                else ""
+            )
         )
-    return 0
+    return 130 if interrupted else 0
 
 
 def _cmd_view(args: argparse.Namespace) -> int:

@@ -221,3 +221,80 @@ def test_a_chance_crc_match_at_a_shorter_length_does_not_lose_the_telegram():
     stream = TelegramStream()
     got = stream.feed(raw + encode_telegram(words, scan_number=n + 1))
     assert [t.scan_number for t in got] == [n, n + 1]
+
+
+def _short_103_with_even_crc(beams: int = 100) -> bytes:
+    """A 1.03 telegram of ``beams`` words (size counted from byte 8) whose CRC's high and low
+    bytes are equal: its 6-bytes-longer "from byte 12" reading verifies too when the next
+    telegram's zero header follows."""
+    rng = np.random.default_rng(beams)
+    words = rng.integers(0, 0x3FFF, beams).astype(np.uint16)
+    for n in range(200_000):
+        raw = encode_telegram(words, protocol=PROTOCOL_1_03, scan_number=n)
+        if raw[-1] == raw[-2]:
+            return raw
+    raise AssertionError("no telegram with an even CRC found")
+
+
+def test_a_short_103_telegram_is_not_read_6_bytes_longer_nor_is_the_next_one_lost():
+    short = _short_103_with_even_crc()
+    n = int.from_bytes(short[14:18], "little")
+    full = encode_telegram(WORDS, protocol=PROTOCOL_1_03, scan_number=n + 1)
+    stream = TelegramStream()
+    got = stream.feed(short + full)
+    assert [(t.scan_number, t.num_beams) for t in got] == [(n, 100), (n + 1, 541)]
+    assert got[0].size_convention == SIZE_FROM_BYTE_8
+    assert stream.stats.skipped_bytes == 0 and stream.stats.crc_failures == 0
+
+
+@pytest.mark.parametrize("count", [1, 3])
+def test_the_last_short_telegram_of_a_recording_is_delivered(count):
+    words = np.arange(100, dtype=np.uint16)
+    data = b"".join(
+        encode_telegram(words, protocol=PROTOCOL_1_03, scan_number=k) for k in range(count)
+    )
+    stream = TelegramStream()
+    got = stream.feed(data)
+    assert [t.scan_number for t in got] == list(range(count))
+    assert stream.buffered_bytes == 0 and stream.flush() == 0
+    assert stream.stats.skipped_bytes == 0
+
+
+def test_a_stream_keeps_to_its_convention_and_counts_a_change():
+    def tel(conv, k):
+        return encode_telegram(
+            WORDS[:200], protocol=PROTOCOL_1_03, size_convention=conv, scan_number=k
+        )
+
+    stream = TelegramStream()
+    got = stream.feed(b"".join(tel(SIZE_FROM_BYTE_8, k) for k in range(3)))
+    assert len(got) == 3 and stream.convention == SIZE_FROM_BYTE_8
+    # one telegram that verifies only under another convention: not taken (a corrupted
+    # telegram passes one convention's CRC by chance far more often than the scanner
+    # changes its configuration)
+    got = stream.feed(tel(SIZE_FROM_BYTE_12, 3) + tel(SIZE_FROM_BYTE_8, 4))
+    assert [t.scan_number for t in got] == [4]
+    assert stream.stats.crc_failures == 1 and stream.stats.convention_changes == 0
+    # two in a row: the scanner did change; both are delivered and the change counted
+    got = stream.feed(tel(SIZE_FROM_BYTE_12, 5) + tel(SIZE_FROM_BYTE_12, 6))
+    assert [t.scan_number for t in got] == [5, 6]
+    assert stream.convention == SIZE_FROM_BYTE_12 and stream.stats.convention_changes == 1
+    got = stream.feed(tel(SIZE_FROM_BYTE_12, 7))
+    assert [t.scan_number for t in got] == [7]
+    s = stream.stats
+    assert (
+        s.skipped_bytes + sum(len(tel(SIZE_FROM_BYTE_8, 0)) for _ in range(7)) == s.bytes_received
+    )
+
+
+def test_a_kept_convention_tests_one_crc_per_telegram_start():
+    # a corrupted telegram whose bytes verify as a "from byte 12" reading is dropped once
+    # the stream keeps to "from byte 8" (before, any of the three readings could pass)
+    stream = TelegramStream()
+    stream.feed(b"".join(encode_telegram(WORDS, scan_number=k) for k in range(3)))
+    forged = bytearray(encode_telegram(WORDS[:-3], size_convention=SIZE_FROM_BYTE_12))
+    forged[14:18] = (3).to_bytes(4, "little")
+    forged[-2:] = crc16_ccitt_false(bytes(forged[4:-2])).to_bytes(2, "little")
+    got = stream.feed(bytes(forged) + encode_telegram(WORDS, scan_number=4))
+    assert [t.scan_number for t in got] == [4]
+    assert stream.stats.crc_failures == 1
