@@ -37,8 +37,12 @@ import yaml
 from gymnasium import spaces
 
 from reflex_gym.agents.base import MapAgent, MapView
-from reflex_gym.agents.frontier import NearestFrontierAgent
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map, normalize_pose
+from reflex_gym.mapping.frontiers import (
+    DEFAULT_APPROACH_M,
+    DEFAULT_MIN_CLUSTER_M,
+    frontier_clusters,
+)
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.robot import RobotParameters, SpaceNeeds
@@ -162,7 +166,10 @@ class PolicyInterface:
         if self.snap in ("frontier", "frontier-geodesic"):
             clusters = [
                 c
-                for c in NearestFrontierAgent(self.map_resolution_m, params).frontiers(reach)
+                # the frontier baseline's clusters, with every goal's ground distance
+                for c in frontier_clusters(
+                    reach, min_cluster_m=DEFAULT_MIN_CLUSTER_M, approach_m=DEFAULT_APPROACH_M
+                )
                 if c.goal_xy is not None
                 and math.isfinite(c.distance_m)
                 and not any(

@@ -19,6 +19,7 @@ __all__ = [
     "polygon_area_m2",
     "polygon_to_segments",
     "polyline_to_segments",
+    "self_crossing",
     "thesis_to_pose",
     "wrap_angle",
 ]
@@ -181,6 +182,59 @@ def polygon_to_segments(vertices_xy: np.ndarray) -> np.ndarray:
     """(N, 2) closed polygon -> (N, 4) segments, the last one closing the ring."""
     v = np.asarray(vertices_xy, dtype=float)
     return np.hstack([v, np.roll(v, -1, axis=0)])
+
+
+def self_crossing(vertices_xy: np.ndarray, closed: bool) -> tuple[int, int, float, float] | None:
+    """Where a polyline (``closed``: a polygon, last vertex joined to the first) meets itself:
+    ``(i, j, x_m, y_m)`` for edges ``i < j`` that are not neighbours and touch or cross (or
+    neighbours that fold back along each other), at a point they share; ``None`` when it is
+    simple. Edge ``k`` runs from vertex ``k`` to the next. A polyline whose last vertex is
+    its first is a closed loop: its first and last edges are neighbours."""
+    v = np.asarray(vertices_xy, dtype=float)
+    if closed and len(v) > 3 and np.array_equal(v[0], v[-1]):
+        v = v[:-1]
+    if closed:
+        a, b = v, np.roll(v, -1, axis=0)
+    else:
+        a, b = v[:-1], v[1:]
+    n = len(a)
+    if n < 2:
+        return None
+    loop = closed or (len(v) > 3 and np.array_equal(v[0], v[-1]))
+    d = b - a
+    scale = max(float(np.abs(v).max()), 1.0)
+    eps = 1e-12 * scale * scale
+    for i in range(n - 1):
+        j = np.arange(i + 1, n)
+        di, dj = d[i], d[j]
+        # fold-back of neighbours: parallel and pointing against each other
+        denom = di[0] * dj[:, 1] - di[1] * dj[:, 0]
+        rel = a[j] - a[i]
+        neighbour = (j == i + 1) | ((i == 0) & (j == n - 1) & loop)
+        t = (rel[:, 0] * dj[:, 1] - rel[:, 1] * dj[:, 0]) / np.where(denom == 0, 1, denom)
+        u = (rel[:, 0] * di[1] - rel[:, 1] * di[0]) / np.where(denom == 0, 1, denom)
+        proper = (np.abs(denom) > eps) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1) & ~neighbour
+        # collinear edges that overlap (or touch end to end, when not neighbours)
+        collinear = (np.abs(denom) <= eps) & (np.abs(rel[:, 0] * di[1] - rel[:, 1] * di[0]) <= eps)
+        li = float(di @ di)
+        if li > 0:
+            s0 = (rel @ di) / li
+            s1 = ((rel + dj) @ di) / li
+            lo, hi = np.minimum(s0, s1), np.maximum(s0, s1)
+            overlap = collinear & np.where(
+                neighbour, (lo < 1 - 1e-12) & (hi > 1e-12), (hi >= 0) & (lo <= 1)
+            )
+        else:
+            overlap = np.zeros(len(j), bool)
+        hit = proper | overlap
+        if hit.any():
+            k = int(np.flatnonzero(hit)[0])
+            if proper[k]:
+                x, y = a[i] + t[k] * di
+            else:
+                x, y = a[i] + min(max(lo[k], 0.0), 1.0) * di
+            return i, int(j[k]), float(x), float(y)
+    return None
 
 
 def gdop(robot_xy: np.ndarray, reflectors_xy: np.ndarray) -> float:

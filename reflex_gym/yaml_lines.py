@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +53,12 @@ def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode) -> LineDict:
             raise YamlError(
                 key_node.start_mark.name, key_node.start_mark.line + 1, "unhashable key"
             ) from exc
+        if key in out:
+            raise YamlError(
+                key_node.start_mark.name,
+                key_node.start_mark.line + 1,
+                f"{key}: duplicate key (first on line {out.key_lines[key]})",
+            )
         out[key] = loader.construct_object(value_node, deep=True)
         out.key_lines[key] = value_node.start_mark.line + 1
     return out
@@ -64,6 +71,12 @@ def _construct_sequence(loader: _LineLoader, node: yaml.SequenceNode) -> LineLis
     return out
 
 
+# YAML 1.2 floats: PyYAML (YAML 1.1) reads 1e300 and 2E-3 as text, without a dot
+_LineLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
 _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 

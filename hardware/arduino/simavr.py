@@ -51,8 +51,10 @@ class SimulatedArduino:
     def __init__(self, *, ir_broken: bool = False, start_angle_deg: float = 0.0) -> None:
         if not firmware_built():
             raise FileNotFoundError(
-                f"{HARNESS} or {ELF} missing: run `make -C hardware/firmware firmware harness` "
-                "(needs arduino-mk gcc-avr avr-libc arduino-core-avr libsimavr-dev libelf-dev)"
+                f"the firmware is not built ({HARNESS} or {ELF} is missing): run `make firmware` "
+                "in the repository (or `make -C hardware/firmware firmware harness`; it needs "
+                "the Debian packages arduino-mk gcc-avr avr-libc arduino-core-avr "
+                "libsimavr-dev libsimavrparts1 libelf-dev)"
             )
         args = [str(HARNESS), str(ELF), "--start-angle", str(start_angle_deg)]
         if ir_broken:
@@ -71,7 +73,7 @@ class SimulatedArduino:
                 break
         if not self.pty:
             self.close()
-            raise RuntimeError("the simavr harness did not report its pty")
+            raise ConnectionError("the simavr harness did not report its pty")
         self.state: HarnessState | None = None
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._read, daemon=True)

@@ -34,7 +34,10 @@ class S300ConnectionError(ConnectionError):
 
 
 def check_baudrate(baudrate: int) -> float:
-    """Telegrams per second ``baudrate`` can carry; warns when fewer than the S300's 25."""
+    """Telegrams per second ``baudrate`` can carry; warns when fewer than the S300's 25.
+    Raises ``ValueError`` for a baud rate that is not a positive whole number."""
+    if isinstance(baudrate, bool) or not isinstance(baudrate, int) or baudrate < 1:
+        raise ValueError(f"baud rate must be a whole number of at least 1, got {baudrate!r}")
     per_s = baudrate / (_BITS_PER_BYTE * TELEGRAM_BYTES_541)
     if per_s < 1.0 / S300_SCAN_PERIOD_S:
         warnings.warn(

@@ -68,7 +68,10 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``reflex`` console script; returns the exit code."""
     parser = _parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, or a refused option (argparse printed why)
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 2
     args.argv = list(sys.argv[1:] if argv is None else argv)  # the command, for saved configs
     try:
         return int(args.func(args))
@@ -89,6 +92,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # a file that cannot be written or read: disk full, permissions
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"reflex: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -7,7 +7,13 @@ import time
 from pathlib import Path
 
 from reflex_gym.agents import make_agent
-from reflex_gym.apps.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
+from reflex_gym.apps.common import non_negative_int, output_dir, positive_float, positive_int
+from reflex_gym.apps.explore_job import (
+    STEP_TABLE_HEADER,
+    format_step,
+    run_exploration,
+    terminate_like_ctrl_c,
+)
 from reflex_gym.envs.explore import AREA_PER_STEP_M2, STOP_CONDITIONS, ExploreEnv
 from reflex_gym.world.load import DEFAULT_WORLD
 
@@ -39,10 +45,20 @@ def _cmd_explore(args: argparse.Namespace) -> int:
     def show(r) -> None:
         print(format_step(r), flush=True)
 
-    summary = run_exploration(
-        env, agent, out, seed=args.seed, max_steps=args.max_steps, on_step=show, load_time_s=load_s
-    )
+    with terminate_like_ctrl_c():
+        summary = run_exploration(
+            env,
+            agent,
+            out,
+            seed=args.seed,
+            max_steps=args.max_steps,
+            on_step=show,
+            load_time_s=load_s,
+        )
     s = summary
+    if "coverage" not in s:  # stopped before the robot system was made
+        print(f"\nstopped: {s['stopped']}\nwrote {out}/: " + ", ".join(s["files"]))
+        return 130
     print(
         f"\nstopped: {s['stopped']}\n"
         f"steps {s['steps']}, path {s['path_length_m']:.1f} m, simulated time {s['sim_time_s']:.1f} s "
@@ -70,12 +86,16 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         default="reference",
         help="reference (the thesis planner), frontier, random, learned, or a saved model's path",
     )
-    ex.add_argument("--seed", type=int, default=0, help="seeds the scanner noise and the world")
+    ex.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seeds the scanner noise and the world"
+    )
     ex.add_argument("--fidelity", choices=("full", "fast"), default="full")
-    ex.add_argument("--out", default="out/explore", help="output folder (default out/explore)")
+    ex.add_argument(
+        "--out", type=output_dir, default="out/explore", help="output folder (default out/explore)"
+    )
     ex.add_argument(
         "--max-steps",
-        type=int,
+        type=positive_int,
         default=None,
         help="step limit (default: the world's budget, 60 or one step per "
         f"{AREA_PER_STEP_M2:g} m^2 of reachable free area, whichever is more)",
@@ -89,10 +109,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     ex.add_argument(
         "--size",
-        type=int,
+        type=positive_int,
         default=None,
         help="map size in cells (square, centred on the first pose; default: 800, the "
         "thesis's 40 m at 5 cm, or larger when the world reaches farther from the start)",
     )
-    ex.add_argument("--resolution", type=float, default=0.05, help="cell size, m")
+    ex.add_argument("--resolution", type=positive_float, default=0.05, help="cell size, m")
     ex.set_defaults(func=_cmd_explore)

@@ -14,11 +14,14 @@ Written to ``out_dir`` (each file as soon as it exists, so Ctrl-C keeps everythi
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -30,7 +33,14 @@ from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.mapping.map_files import save_map_server, save_png
 from reflex_gym.render import map_vs_truth_image, save_image, truth_in_map_cells, write_video
 
-__all__ = ["STEP_TABLE_HEADER", "StepRecord", "format_step", "run_exploration"]
+__all__ = [
+    "STEP_TABLE_HEADER",
+    "StepRecord",
+    "Terminated",
+    "format_step",
+    "run_exploration",
+    "terminate_like_ctrl_c",
+]
 
 
 @dataclass
@@ -102,6 +112,8 @@ def _write_map(env: ExploreEnv, out: Path) -> None:
 
 def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray]) -> list[str]:
     """The end's pictures (``trajectory.png`` is already written after every step)."""
+    if not (out / "trajectory.png").exists():  # interrupted before the first step's record
+        save_image(env.render_trajectory()[..., ::-1], out / "trajectory.png")
     written = ["trajectory.png"]
     if env.ground_truth is not None:  # on the robot there is no ground truth to compare with
         grid = env.system.grid
@@ -119,6 +131,29 @@ def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray]) -> lis
         write_video(frames, out / "explore.mp4", fps=1.0)
         written.append("explore.mp4")
     return written
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread by :func:`terminate_like_ctrl_c`'s handler: the run
+    stops as on Ctrl-C (motors stopped, everything so far written)."""
+
+
+@contextlib.contextmanager
+def terminate_like_ctrl_c() -> Iterator[None]:
+    """Within the block, SIGTERM stops the run as Ctrl-C does (:class:`Terminated`); the
+    previous handler is restored after. Only in the main thread (elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(signum, frame) -> None:
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def run_exploration(
@@ -153,15 +188,17 @@ def run_exploration(
     csv_file = None
     writer = None
     wall0 = time.perf_counter()
-    obs, info = env.reset(seed=seed)
-    if max_steps is None:
-        max_steps = env.step_budget()
     episode_start = True
     try:
         if out is not None:
             csv_file = open(out / "steps.csv", "w", newline="", encoding="utf-8")
             writer = csv.DictWriter(csv_file, fieldnames=list(StepRecord.__dataclass_fields__))
             writer.writeheader()
+            csv_file.flush()
+        # the look-around runs in reset(): inside the try, so Ctrl-C there keeps the map too
+        obs, info = env.reset(seed=seed)
+        if max_steps is None:
+            max_steps = env.step_budget()
 
         def record(step: int, obs, info, target, how, planner_s) -> None:
             r = StepRecord(
@@ -216,8 +253,9 @@ def run_exploration(
             if truncated:
                 stopped = "truncated"
                 break
-    except KeyboardInterrupt:
-        stopped = "interrupted (Ctrl-C)"
+    except KeyboardInterrupt as exc:
+        how = "SIGTERM" if isinstance(exc, Terminated) else "Ctrl-C"
+        stopped = f"interrupted ({how})" + ("" if records else " during the look-around")
     except Exception:
         # a lost port, a failed scanner...: keep the map so far, then report the error
         if csv_file is not None:
@@ -229,13 +267,18 @@ def run_exploration(
     finally:
         if csv_file is not None:
             csv_file.close()
-    summary = _summary(env, records, stopped, load_time_s + time.perf_counter() - wall0)
+    if env.system is None:  # interrupted before the robot system was made: nothing to keep
+        summary = {"stopped": stopped, "steps": 0, "wall_time_s": time.perf_counter() - wall0}
+    else:
+        summary = _summary(env, records, stopped, load_time_s + time.perf_counter() - wall0)
     summary["load_time_s"] = load_time_s
     summary["max_steps"] = max_steps
     if out is not None:
-        _write_map(env, out)
-        summary["files"] = ["steps.csv", "steps/", "map.png", "map.pgm", "map.yaml"]
-        summary["files"] += _final_pictures(env, out, frames)
+        summary["files"] = ["steps.csv", "steps/"]
+        if env.system is not None:
+            _write_map(env, out)
+            summary["files"] += ["map.png", "map.pgm", "map.yaml"]
+            summary["files"] += _final_pictures(env, out, frames)
         summary["files"].append("summary.json")
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     return summary
@@ -248,7 +291,7 @@ def _summary(env: ExploreEnv, records: list[StepRecord], stopped: str, wall_s: f
     return {
         "world": env.world.name if env.world is not None else "the real world",
         "fidelity": env.fidelity,
-        "steps": len(records) - 1,
+        "steps": max(len(records) - 1, 0),
         "stopped": stopped,
         "map_closed": bool(last and last.termination.startswith("occupied map check")),
         "path_length_m": last.total_path_m if last else 0.0,

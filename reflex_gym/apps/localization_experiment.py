@@ -102,6 +102,8 @@ def resolution_experiment(
     map from the first start scan and trilaterates; the default averages the 25 start scans
     into its map and fits every reflector. Both see the same scans.
     """
+    if isinstance(repetitions, bool) or not isinstance(repetitions, int) or repetitions < 1:
+        raise ValueError(f"repetitions must be a whole number of at least 1, got {repetitions!r}")
     targets = tuple(rp.pose for rp in world.reference_poses)
     labels = tuple(rp.label for rp in world.reference_poses)
     if not targets:

@@ -7,6 +7,8 @@ import argparse
 
 from reflex_gym.apps.common import (
     load_world_arg,
+    non_negative_int,
+    positive_int,
     thesis_frame,
 )
 from reflex_gym.apps.localization_experiment import resolution_experiment
@@ -70,6 +72,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         default="thesis-localization",
         help="a world with target points as reference poses",
     )
-    lo.add_argument("--repetitions", type=int, default=100, help="noise repetitions (default 100)")
-    lo.add_argument("--seed", type=int, default=0)
+    lo.add_argument(
+        "--repetitions", type=positive_int, default=100, help="noise repetitions (default 100)"
+    )
+    lo.add_argument("--seed", type=non_negative_int, default=0)
     lo.set_defaults(func=_cmd_localize)

@@ -17,7 +17,19 @@ from pathlib import Path
 import numpy as np
 
 from reflex_gym.agents import MapAgent, make_agent
-from reflex_gym.apps.explore_job import STEP_TABLE_HEADER, format_step, run_exploration
+from reflex_gym.apps.common import (
+    non_negative_float,
+    non_negative_int,
+    output_dir,
+    positive_float,
+    positive_int,
+)
+from reflex_gym.apps.explore_job import (
+    STEP_TABLE_HEADER,
+    format_step,
+    run_exploration,
+    terminate_like_ctrl_c,
+)
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.hardware.backend import HardwareBackend
 from reflex_gym.hardware.rehearsal import RehearsalRig, open_pty
@@ -65,21 +77,23 @@ def _deploy(
             f"deploying the {args.agent} agent: lidar {lidar}, base {base_url}; writing to {out}/"
         )
         print(STEP_TABLE_HEADER)
-        summary = run_exploration(
-            env,
-            agent,
-            out,
-            seed=0,
-            max_steps=args.max_steps,
-            on_step=lambda r: print(format_step(r), flush=True),
-        )
+        with terminate_like_ctrl_c():  # SIGTERM (systemd, kill) stops the motors as Ctrl-C does
+            summary = run_exploration(
+                env,
+                agent,
+                out,
+                seed=0,
+                max_steps=args.max_steps,
+                on_step=lambda r: print(format_step(r), flush=True),
+            )
     finally:
         backend.close()  # whatever happened: both motors off, both ports closed
     s = summary
     print(
-        f"\nstopped: {s['stopped']}\nsteps {s['steps']}, path {s['path_length_m']:.1f} m (odometry and "
-        f"localization), time {s['sim_time_s']:.1f} s, protective stops {s['collisions']}, "
-        f"S300 telegrams {lidar_dev.s300.stats.telegrams}, CRC failures {lidar_dev.s300.stats.crc_failures}"
+        f"\nstopped: {s['stopped']}\nsteps {s['steps']}, path {s.get('path_length_m', 0.0):.1f} m "
+        f"(odometry and localization), time {s.get('sim_time_s', 0.0):.1f} s, protective stops "
+        f"{s.get('collisions', 0)}, S300 telegrams {lidar_dev.s300.stats.telegrams}, "
+        f"CRC failures {lidar_dev.s300.stats.crc_failures}"
     )
     if backend.base.protective_stop_reason:
         print(f"last {backend.base.protective_stop_reason}")
@@ -134,14 +148,19 @@ def _run_args(q: argparse.ArgumentParser, default_out: str, stop_s: float, max_s
     q.add_argument(
         "--agent", default="reference", help="reference, frontier, learned or a model path"
     )
-    q.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
-    q.add_argument("--max-steps", type=int, default=max_steps)
     q.add_argument(
-        "--stop-s", type=float, default=stop_s, help=f"the stops' length, s (default {stop_s:g})"
+        "--out", type=output_dir, default=default_out, help=f"output folder (default {default_out})"
+    )
+    q.add_argument("--max-steps", type=positive_int, default=max_steps)
+    q.add_argument(
+        "--stop-s",
+        type=non_negative_float,
+        default=stop_s,
+        help=f"the stops' length, s (default {stop_s:g})",
     )
     q.add_argument(
         "--protective-distance",
-        type=float,
+        type=positive_float,
         default=0.35,
         help="stop when a beam ahead reads closer than this while driving forward, m (default 0.35)",
     )
@@ -154,7 +173,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--lidar", required=True, help="the S300's serial port or pyserial URL (500000 baud)"
     )
     d.add_argument("--base", required=True, help="the Arduino's serial port or URL (115200 baud)")
-    d.add_argument("--area", type=float, required=True,
+    d.add_argument("--area", type=positive_float, required=True,
                    help="the environment's area, m^2 (the occupied map check compares with it)")  # fmt: skip
     _run_args(d, "out/deploy", 5.0, 60)
     d.set_defaults(func=_cmd_deploy)
@@ -172,6 +191,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     es = e.add_subparsers(dest="emulate_device", required=True, metavar="DEVICE")
     s = es.add_parser("s300", help="serve S300 telegrams from a simulated world on a pty")
     s.add_argument("--world", default="thesis-corridor")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    s.add_argument("--seed", type=non_negative_int, default=0)
+    s.add_argument("--seconds", type=positive_float, default=None, help="stop after this long")
     s.set_defaults(func=_cmd_emulate_s300)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import serial
 
+from reflex_gym.apps.common import output_file, positive_float, positive_int
 from reflex_gym.geometry import Pose2D
 from reflex_gym.hardware.s300.driver import S300, S300ConnectionError, check_baudrate
 from reflex_gym.hardware.s300.emulator import S300Emulator
@@ -229,7 +230,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
             required=True,
             help="serial port or pyserial URL (/dev/ttyUSB0, loop://, socket://h:p)",
         )
-        q.add_argument("--baud", type=int, default=500_000, help="baud rate (default 500000)")
+        q.add_argument(
+            "--baud", type=positive_int, default=500_000, help="baud rate (default 500000)"
+        )
         q.add_argument(
             "--emulate",
             metavar="WORLD",
@@ -239,9 +242,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
     r = s.add_parser("record", help="save the raw byte stream")
     port_args(r)
-    r.add_argument("--out", required=True, help="file to write")
+    r.add_argument("--out", type=output_file, required=True, help="file to write")
     r.add_argument(
-        "--seconds", type=float, default=None, help="stop after this long (default: Ctrl-C)"
+        "--seconds",
+        type=positive_float,
+        default=None,
+        help="stop after this long (default: Ctrl-C)",
     )
     r.set_defaults(func=_cmd_record)
 
@@ -254,7 +260,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
     v = s.add_parser("view", help="live scans with the reflectors found")
     port_args(v)
-    v.add_argument("--scans", type=int, default=None, help="stop after this many scans")
-    v.add_argument("--png", default=None, help="also redraw the latest scan into this PNG")
-    v.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for a telegram")
+    v.add_argument("--scans", type=positive_int, default=None, help="stop after this many scans")
+    v.add_argument(
+        "--png", type=output_file, default=None, help="also redraw the latest scan into this PNG"
+    )
+    v.add_argument(
+        "--timeout", type=positive_float, default=2.0, help="seconds to wait for a telegram"
+    )
     v.set_defaults(func=_cmd_view)

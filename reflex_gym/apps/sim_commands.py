@@ -10,9 +10,15 @@ from pathlib import Path
 import numpy as np
 
 from reflex_gym.apps.common import (
+    finite_float,
     load_world_arg,
     noise_from_args,
+    non_negative_int,
+    output_dir,
+    output_file,
     pose_from_args,
+    positive_float,
+    positive_int,
 )
 from reflex_gym.mapping.map_files import save_map_server, save_png, save_preview_png
 from reflex_gym.mapping.occupancy import OccupancyGrid
@@ -125,13 +131,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     sc.add_argument(
         "--pose",
         nargs=3,
-        type=float,
+        type=finite_float,
         required=True,
         metavar=("X", "Y", "THETA"),
         help="robot pose: metres, metres, degrees CCW (world frame)",
     )
-    sc.add_argument("--out", default="scan.png")
-    sc.add_argument("--seed", type=int, default=0, help="noise seed")
+    sc.add_argument("--out", type=output_file, default="scan.png")
+    sc.add_argument("--seed", type=non_negative_int, default=0, help="noise seed")
     sc.add_argument("--noiseless", action="store_true", help="exact ranges, no dropouts")
     sc.add_argument(
         "--words", default=None, help="also write the 541 measurement words (1082 bytes)"
@@ -143,14 +149,16 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     mp.add_argument(
         "--pose",
         nargs=3,
-        type=float,
+        type=finite_float,
         action="append",
         metavar=("X", "Y", "THETA"),
         help="scan pose (repeatable); default: start + the world's reference poses",
     )
-    mp.add_argument("--out", default="out/map", help="output folder (default out/map)")
-    mp.add_argument("--size", type=int, default=800, help="map size in cells (square)")
-    mp.add_argument("--resolution", type=float, default=0.05, help="cell size, m")
-    mp.add_argument("--seed", type=int, default=0)
+    mp.add_argument(
+        "--out", type=output_dir, default="out/map", help="output folder (default out/map)"
+    )
+    mp.add_argument("--size", type=positive_int, default=800, help="map size in cells (square)")
+    mp.add_argument("--resolution", type=positive_float, default=0.05, help="cell size, m")
+    mp.add_argument("--seed", type=non_negative_int, default=0)
     mp.add_argument("--noiseless", action="store_true")
     mp.set_defaults(func=_cmd_map)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from reflex_gym.agents import make_agent
+from reflex_gym.apps.common import non_negative_int, output_dir, positive_int
 from reflex_gym.envs.explore import AREA_PER_STEP_M2
 from reflex_gym.train.envs import SUITES
 from reflex_gym.train.evaluation import evaluate, markdown_table, worlds_from_paths
@@ -67,11 +68,17 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--hyperparams", default=None, help="a hyperparameter YAML file")
     tr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a hyperparameter (YAML value, dotted keys), repeatable")  # fmt: skip
-    tr.add_argument("--steps", type=int, default=None, help="total env steps (default: the file's)")
-    tr.add_argument("--n-envs", type=int, default=None, help="env processes (default: the file's)")
-    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument(
+        "--steps", type=positive_int, default=None, help="total env steps (default: the file's)"
+    )
+    tr.add_argument(
+        "--n-envs", type=positive_int, default=None, help="env processes (default: the file's)"
+    )
+    tr.add_argument("--seed", type=non_negative_int, default=0)
     tr.add_argument("--resume", default=None, help="continue from this checkpoint or model .zip")
-    tr.add_argument("--out", default="out/train/run", help="run folder (default out/train/run)")
+    tr.add_argument(
+        "--out", type=output_dir, default="out/train/run", help="run folder (default out/train/run)"
+    )
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=_cmd_train)
 
@@ -88,9 +95,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                     "every .yaml in it")  # fmt: skip
     ev.add_argument("--fidelity", choices=("full", "fast"), default="fast")
     ev.add_argument("--until", choices=("closed", "explored"), default="closed")
-    ev.add_argument("--max-steps", type=int, default=None,
+    ev.add_argument("--max-steps", type=positive_int, default=None,
                     help="step limit (default: each world's budget, 60 or one step per "
                     f"{AREA_PER_STEP_M2:g} m^2)")  # fmt: skip
-    ev.add_argument("--seed", type=int, default=0)
-    ev.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
+    ev.add_argument("--seed", type=non_negative_int, default=0)
+    ev.add_argument(
+        "--out",
+        type=output_dir,
+        default="out/evaluate",
+        help="output folder (default out/evaluate)",
+    )
     ev.set_defaults(func=_cmd_evaluate)

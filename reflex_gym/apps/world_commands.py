@@ -8,6 +8,10 @@ from pathlib import Path
 
 from reflex_gym.apps.common import (
     load_world_arg,
+    non_negative_int,
+    output_file,
+    positive_float,
+    positive_int,
 )
 from reflex_gym.render import draw_world, save_image
 from reflex_gym.world.building import building_raster, save_building
@@ -126,8 +130,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
     ws = wsub.add_parser("show", help="draw a world's ground truth to PNG")
     ws.add_argument("world", help="built-in name, world file or ROS map_server .yaml")
-    ws.add_argument("--out", default="world.png", help="PNG to write (default world.png)")
-    ws.add_argument("--seed", type=int, default=0, help="seed for automatic reflector placement")
+    ws.add_argument(
+        "--out", type=output_file, default="world.png", help="PNG to write (default world.png)"
+    )
+    ws.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed for automatic reflector placement"
+    )
     ws.set_defaults(func=_cmd_world_show)
 
     wg = wsub.add_parser("generate", help="a seeded procedural world")
@@ -138,34 +146,46 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="rooms, corridor, obstacles (small drawn worlds) or building (a 15-40 m floor "
         "with doors, furniture and SLAM-map artefacts, written as a ROS map: PGM + YAML)",
     )
-    wg.add_argument("--seed", type=int, default=0)
-    wg.add_argument("--num-obstacles", type=int, default=None, help="obstacles kind: clutter count")
-    wg.add_argument("--out", default=None, help="world file to write (default gen-KIND-SEED.yaml)")
+    wg.add_argument("--seed", type=non_negative_int, default=0)
+    wg.add_argument(
+        "--num-obstacles", type=positive_int, default=None, help="obstacles kind: clutter count"
+    )
+    wg.add_argument(
+        "--out",
+        type=output_file,
+        default=None,
+        help="world file to write (default gen-KIND-SEED.yaml)",
+    )
     wg.add_argument(
         "--no-reflectors", action="store_true", help="skip reflector placement (fast fidelity)"
     )
-    wg.add_argument("--png", default=None, help="also draw it to this PNG")
+    wg.add_argument("--png", type=output_file, default=None, help="also draw it to this PNG")
     wg.set_defaults(func=_cmd_world_generate)
 
     wc = wsub.add_parser("check", help="reflector visibility and GDOP over the reachable space")
     wc.add_argument("world")
     wc.add_argument(
-        "--range", type=float, default=None, help="visibility range, m (default: from diameter)"
+        "--range",
+        type=positive_float,
+        default=None,
+        help="visibility range, m (default: from diameter)",
     )
-    wc.add_argument("--spacing", type=float, default=0.25, help="sample spacing, m")
-    wc.add_argument("--robot-radius", type=float, default=0.25, help="robot radius, m")
-    wc.add_argument("--seed", type=int, default=0)
+    wc.add_argument("--spacing", type=positive_float, default=0.25, help="sample spacing, m")
+    wc.add_argument("--robot-radius", type=positive_float, default=0.25, help="robot radius, m")
+    wc.add_argument("--seed", type=non_negative_int, default=0)
     wc.set_defaults(func=_cmd_world_check)
 
     wp = wsub.add_parser("place", help="place reflectors automatically and write a world file")
     wp.add_argument("world")
-    wp.add_argument("--out", required=True, help="world file to write")
+    wp.add_argument("--out", type=output_file, required=True, help="world file to write")
     wp.add_argument(
-        "--count", type=int, default=None, help="exactly this many (default: as needed)"
+        "--count", type=positive_int, default=None, help="exactly this many (default: as needed)"
     )
-    wp.add_argument("--diameter", type=float, default=0.08, help="reflector diameter, m")
-    wp.add_argument("--max-gdop", type=float, default=3.0)
-    wp.add_argument("--range", type=float, default=None, help="visibility range, m")
-    wp.add_argument("--png", default=None, help="also draw the result to this PNG")
-    wp.add_argument("--seed", type=int, default=0)
+    wp.add_argument("--diameter", type=positive_float, default=0.08, help="reflector diameter, m")
+    wp.add_argument("--max-gdop", type=positive_float, default=3.0)
+    wp.add_argument("--range", type=positive_float, default=None, help="visibility range, m")
+    wp.add_argument(
+        "--png", type=output_file, default=None, help="also draw the result to this PNG"
+    )
+    wp.add_argument("--seed", type=non_negative_int, default=0)
     wp.set_defaults(func=_cmd_world_place)

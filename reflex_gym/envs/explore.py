@@ -100,6 +100,7 @@ from reflex_gym.world.building import MAX_REACH_M as MAX_BUILDING_REACH_M
 from reflex_gym.world.coverage import CoverageEvaluator, CoverageReport
 from reflex_gym.world.extent import (
     DEFAULT_MAP_SIZE_CELLS,
+    MAX_MAP_SIZE_CELLS,
     map_reach_m,
     map_size_cells_for,
     map_size_cells_for_reach,
@@ -158,6 +159,23 @@ class ExploreEnv(gym.Env):
             )
         self.render_mode = render_mode
         self._window = None
+        for name, value, low in (
+            ("map_resolution_m", map_resolution_m, 0.0),
+            ("stop_s", stop_s, None),
+            ("area_weight", area_weight, None),
+            ("path_weight", path_weight, None),
+            ("collision_penalty", collision_penalty, None),
+        ):
+            if isinstance(value, bool) or not isinstance(
+                value, (int, float, np.floating, np.integer)
+            ):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+            if low is not None and value <= low:
+                raise ValueError(f"{name} must be above {low:g}, got {value!r}")
+        if stop_s < 0:
+            raise ValueError(f"stop_s must be 0 or more (seconds standing still), got {stop_s!r}")
         stop_on = tuple(stop_on)
         if not stop_on or any(c not in STOP_CONDITIONS for c in stop_on):
             raise ValueError(
@@ -235,6 +253,11 @@ class ExploreEnv(gym.Env):
             or requested < 16
         ):
             raise ValueError(f"map_size_cells must be an integer >= 16 or None, got {requested!r}")
+        if requested is not None and requested > MAX_MAP_SIZE_CELLS:
+            raise ValueError(
+                f"map_size_cells must be at most {MAX_MAP_SIZE_CELLS} (cells per side), got "
+                f"{requested}"
+            )
         if self._fixed_world is not None:
             worlds = [self._fixed_world]
         elif self._world_cycle is not None:
@@ -324,7 +347,6 @@ class ExploreEnv(gym.Env):
             )
         self._stats_key = None
         self._stats: dict[str, Any] = {}
-        report = self.system.initial_lookaround()
         self.last_target = None
         #: every step's target point (map frame) and whether it was reached
         self.targets: list[tuple[tuple[float, float], bool]] = []
@@ -335,6 +357,8 @@ class ExploreEnv(gym.Env):
         self.stop_points: list[tuple[float, float]] = []
         self._stays = 0
         self._no_gain_moves = 0
+        # the look-around: an episode interrupted here still has its state and its map
+        report = self.system.initial_lookaround()
         self._total_path = report.path_length_m
         self._searched = self._searched_m2()
         zero = {"area": 0.0, "path": 0.0, "collision": 0.0}
@@ -346,9 +370,15 @@ class ExploreEnv(gym.Env):
     def step(self, action):
         if self.system is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {np.shape(action)}")
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "fiu":
+            raise ValueError(
+                f"action must be 2 real numbers (x, y in [-1, 1]), got dtype {raw.dtype} "
+                f"({action!r})"
+            )
+        if raw.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {raw.shape}")
+        a = raw.astype(np.float64)
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {action!r}")
         a = np.clip(a, -1.0, 1.0)

@@ -19,6 +19,7 @@ from reflex_gym.world.model import World
 __all__ = [
     "DEFAULT_MAP_SIZE_CELLS",
     "MAP_MARGIN_M",
+    "MAX_MAP_SIZE_CELLS",
     "map_reach_m",
     "map_size_cells_for",
     "map_size_cells_for_reach",
@@ -26,6 +27,8 @@ __all__ = [
 
 #: the thesis's map: 800 x 800 cells of 5 cm
 DEFAULT_MAP_SIZE_CELLS = 800
+#: the largest map, cells per side (410 m at 5 cm: 67 MB of cells, plus the planners' arrays)
+MAX_MAP_SIZE_CELLS = 8192
 #: room kept between the world's farthest corner and the grid's edge, m
 MAP_MARGIN_M = 1.0
 
@@ -68,6 +71,13 @@ def map_size_cells_for_reach(
         raise ValueError(f"resolution_m must be > 0, got {resolution_m!r}")
     reach = float(reach_m)
     needed = math.ceil(2.0 * (reach + MAP_MARGIN_M) / resolution_m)
+    if needed > MAX_MAP_SIZE_CELLS:
+        raise ValueError(
+            f"a map holding everything within {reach:.6g} m of the start needs {needed} x "
+            f"{needed} cells at {resolution_m:g} m, more than the {MAX_MAP_SIZE_CELLS} cells "
+            f"per side a map may have ({MAX_MAP_SIZE_CELLS * resolution_m:.0f} m at this "
+            "resolution); draw a smaller world or use a coarser resolution"
+        )
     if needed <= minimum_cells:
         return int(minimum_cells)
     return int(32 * math.ceil(needed / 32))

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from reflex_gym.geometry import Pose2D, thesis_to_pose, wrap_angle
+from reflex_gym.geometry import Pose2D, self_crossing, thesis_to_pose, wrap_angle
 from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M, ReferencePose, Reflector, World
 from reflex_gym.yaml_lines import LineDict, LineList, YamlError, load_yaml_with_lines
 
@@ -228,7 +228,17 @@ def parse_world(doc: Any, path: str | Path = "<memory>") -> World:
     walls = []
     wl = _list(ctx, doc, "walls")
     for i, w in enumerate(wl):
-        walls.append(_vertices(ctx, w, f"walls[{i}]", _line_in(wl, i, wl.line), 2))
+        line = _line_in(wl, i, wl.line)
+        walls.append(_vertices(ctx, w, f"walls[{i}]", line, 2))
+        hit = self_crossing(walls[-1], closed=False)
+        if hit is not None:
+            raise ctx.fail(
+                line,
+                f"walls[{i}]",
+                f"meets itself: its edges {hit[0]} and {hit[1]} (from points {hit[0]} and "
+                f"{hit[1]}) touch at ({hit[2]:g}, {hit[3]:g}) m; draw walls that cross as "
+                "separate polylines",
+            )
     shiny = []
     sl = _list(ctx, doc, "shiny")
     for i, w in enumerate(sl):
@@ -251,6 +261,14 @@ def parse_world(doc: Any, path: str | Path = "<memory>") -> World:
             obstacles.append(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float))
         else:
             obstacles.append(_vertices(ctx, o, f"obstacles[{i}]", line, 3))
+            hit = self_crossing(obstacles[-1], closed=True)
+            if hit is not None:
+                raise ctx.fail(
+                    line,
+                    f"obstacles[{i}]",
+                    f"is not a simple polygon: its edges {hit[0]} and {hit[1]} (from points "
+                    f"{hit[0]} and {hit[1]}) meet at ({hit[2]:g}, {hit[3]:g}) m",
+                )
     if not walls and not obstacles:
         raise ctx.fail(doc.line, "walls", "a world needs at least one wall or obstacle")
 

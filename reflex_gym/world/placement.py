@@ -165,8 +165,9 @@ def _report(refl, samples, spacing, max_range_m, vis, pts, required_visible) -> 
         fraction_below_min=float((counts < required_visible).mean()) if len(counts) else 1.0,
         required_visible=required_visible,
         worst_gdop=float(g.max()) if len(g) else math.inf,
-        p95_gdop=float(np.percentile(g, 95)) if len(g) else math.inf,
-        median_gdop=float(np.median(g)) if len(g) else math.inf,
+        # "inverted_cdf": a sample's own value, so samples where GDOP is inf give inf, not nan
+        p95_gdop=float(np.percentile(g, 95, method="inverted_cdf")) if len(g) else math.inf,
+        median_gdop=float(np.percentile(g, 50, method="inverted_cdf")) if len(g) else math.inf,
         worst_sample_xy=(float(samples[worst_i, 0]), float(samples[worst_i, 1]))
         if len(samples)
         else (math.nan, math.nan),

@@ -156,6 +156,11 @@ class GroundTruthRaster:
         return dil & self.occupied
 
 
+#: the most cells a ground-truth raster may have (8192 x 8192: 410 m x 410 m at 5 cm; its
+#: clearance map alone is 268 MB)
+MAX_RASTER_CELLS = 8192 * 8192
+
+
 def rasterize_world(
     world: World,
     resolution_m: float = 0.05,
@@ -170,6 +175,15 @@ def rasterize_world(
     oy = math.floor((y0 - margin_m) / resolution_m) * resolution_m
     w = int(math.ceil((x1 + margin_m - ox) / resolution_m))
     h = int(math.ceil((y1 + margin_m - oy) / resolution_m))
+    if h * w > MAX_RASTER_CELLS:
+        side_m = math.sqrt(MAX_RASTER_CELLS) * resolution_m
+        raise ValueError(
+            f"world {world.name} spans {x1 - x0:.6g} m x {y1 - y0:.6g} m: at "
+            f"{resolution_m:g} m per cell that is {h} x {w} cells, more than the "
+            f"{MAX_RASTER_CELLS:,} cells the simulation can rasterise (about {side_m:.0f} m x "
+            f"{side_m:.0f} m at this resolution); draw a smaller world or use a coarser "
+            "resolution"
+        )
     grid = np.zeros((h, w), dtype=np.bool_)
     _mark_supercover(np.ascontiguousarray(world.segments), ox, oy, resolution_m, grid)
     if world.obstacles:

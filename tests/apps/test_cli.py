@@ -91,10 +91,9 @@ def test_map_job_on_the_default_world(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv", [["world"], ["scan", "thesis-room"]])
-def test_usage_errors(argv):
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-    assert info.value.code == 2
+def test_usage_errors(argv, capsys):
+    assert main(argv) == 2
+    assert "usage: reflex" in capsys.readouterr().err
 
 
 def test_localize_prints_the_thesis_table(capsys):

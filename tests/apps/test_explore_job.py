@@ -95,3 +95,54 @@ def test_map_vs_truth_marks_false_free_cells_red():
     diff = img[28:, 2 * (10 + 12) :]
     red = (diff[..., 2] > 200) & (diff[..., 0] < 50)
     assert red.sum() == 1 and red[9 - 3, 5]
+
+
+def test_ctrl_c_during_the_look_around_keeps_the_map_the_table_and_the_summary(
+    tmp_path, monkeypatch
+):
+    from reflex_gym.motion.sensing import SensingClock
+
+    scan = SensingClock.scan
+
+    def scan_then_interrupt(self):
+        if self.scans_taken >= 8:  # part of the way round (fast fidelity: 18 scans)
+            raise KeyboardInterrupt
+        return scan(self)
+
+    monkeypatch.setattr(SensingClock, "scan", scan_then_interrupt)
+    env = ExploreEnv("thesis-corridor", fidelity="fast", render_mode="rgb_array")
+    summary = run_exploration(env, ColourSequenceAgent(), tmp_path, seed=0)
+    assert summary["stopped"] == "interrupted (Ctrl-C) during the look-around"
+    assert summary["steps"] == 0 and 0 < summary["searched_m2"]
+    assert json.loads((tmp_path / "summary.json").read_text())["stopped"] == summary["stopped"]
+    assert (tmp_path / "steps.csv").read_text().startswith("step,x_m,")
+    grid = load_map_server(tmp_path / "map.yaml")
+    assert (grid.cells == 255).sum() * 0.05**2 == pytest.approx(summary["searched_m2"], rel=0.05)
+    assert (tmp_path / "trajectory.png").exists() and (tmp_path / "map_vs_truth.png").exists()
+
+
+def test_sigterm_stops_a_run_as_ctrl_c_does(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "reflex_gym.apps", "explore", "--world", "thesis-corridor",
+         "--fidelity", "fast", "--agent", "frontier", "--out", str(tmp_path)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        for line in proc.stdout:
+            if line.strip().startswith("0 "):  # the look-around's row: the run is under way
+                break
+        os.kill(proc.pid, signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "stopped: interrupted (SIGTERM)" in out and "Traceback" not in err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["stopped"] == "interrupted (SIGTERM)"
+    assert (tmp_path / "map.pgm").exists()

@@ -44,3 +44,13 @@ def test_deploy_with_a_missing_port_says_which(tmp_path, capsys):
                  "--area", "30", "--out", str(tmp_path / "out")])  # fmt: skip
     assert code == 2
     assert "uno: cannot open" in capsys.readouterr().err
+
+
+def test_rehearse_before_the_firmware_is_built_says_how_to_build_it(tmp_path, capsys, monkeypatch):
+    import reflex_gym.hardware.arduino.simavr as simavr
+
+    monkeypatch.setattr(simavr, "firmware_built", lambda: False)
+    assert main(["rehearse", "--world", "thesis-room", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("reflex: error: the firmware is not built") and "make firmware" in err
+    assert "Traceback" not in err
