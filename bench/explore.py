@@ -9,7 +9,7 @@ Three parts:
   user-style ROS map_server maps, in fast fidelity, with the env's default ending (the
   occupied map check or no reachable unsearched area), and the reference agent also with
   ``stop_on=("no_frontier", "stall")`` (explore on after the check closes);
-* **latency**: the planners' decision time on 800 x 800 maps, p50 and p95.
+* **latency**: the planners' decision time on the maps of a big hall, p50 and p95.
 
 ``python -m bench --only explore`` (about 10 minutes; ``--quick``: 2 worlds a kind).
 Failures of the reference agent are drawn to ``out/bench/explore/``.
@@ -191,8 +191,9 @@ def thesis() -> list[dict]:
 
 
 def latency(quick: bool = False) -> dict:
-    """Decision time on 800 x 800 maps: the maps of the largest generated hall (90 obstacles,
-    about 24 x 19 m) as the frontier agent explores it, every map decided on 3 times."""
+    """Decision time on the maps of the largest generated hall (90 obstacles, about 24 x 19 m;
+    the map holds it: 1056 x 1056 cells) as the frontier agent explores it, every map decided
+    on 3 times."""
     world = generate_world("obstacles", 7, num_obstacles=90, place=False)
     env = ExploreEnv(world, fidelity="fast", stop_on=("no_frontier", "stall"))
     obs, _ = env.reset(seed=0)
@@ -220,6 +221,7 @@ def latency(quick: bool = False) -> dict:
             "p50_ms": 1e3 * float(np.percentile(times, 50)),
             "p95_ms": 1e3 * float(np.percentile(times, 95)),
             "decisions": len(times),
+            "map_cells": int(maps[-1]["map"].shape[-1]),
             "known_window_m": float(
                 max(
                     np.ptp(np.nonzero(maps[-1]["map"][0] != 128)[0]),
@@ -279,7 +281,8 @@ def format_table(result: dict) -> str:
     lat = result["latency"]
     lines += [
         "",
-        "Decision latency on 800 x 800 maps (a 90-obstacle hall as it is explored, known window up to "
+        f"Decision latency on {lat['reference']['map_cells']} x {lat['reference']['map_cells']} "
+        "maps (a 90-obstacle hall as it is explored, known window up to "
         f"{lat['reference']['known_window_m']:.1f} m):",
         "",
         "| agent | decisions | p50 ms | p95 ms |",

@@ -29,6 +29,7 @@ from collections.abc import Sequence
 
 from reflex_gym import __version__
 from reflex_gym.apps import (
+    base_commands,
     explore_command,
     localize_command,
     robot_commands,
@@ -60,6 +61,7 @@ def _parser() -> argparse.ArgumentParser:
         train_commands,
         s300_commands,
         robot_commands,
+        base_commands,
     ):
         module.add_parsers(sub)
     return p

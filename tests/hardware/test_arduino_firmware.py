@@ -4,6 +4,8 @@ CI builds the firmware and the harness (.ci/run) and sets REFLEX_REQUIRE_FIRMWAR
 tests fail there instead of skipping when the build is missing.
 """
 
+import shutil
+import subprocess
 import time
 
 import pytest
@@ -152,3 +154,19 @@ def test_a_lost_port_raises_and_the_firmware_stops_the_motors(rig):
     sim.wait_state(lambda s: s.drive == 0.0, timeout_s=1.5)  # the watchdog, 500 ms
     base.reconnect()
     assert base.status().last_error == "watchdog"
+
+
+@pytest.mark.skipif(shutil.which("avr-gcc") is None, reason="no AVR toolchain")
+def test_the_firmware_builds_without_compiler_warnings(tmp_path):
+    from reflex_gym.hardware.arduino.simavr import FIRMWARE_DIR
+
+    done = subprocess.run(
+        ["make", "-C", str(FIRMWARE_DIR), "firmware", f"BUILD={tmp_path}/build"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (tmp_path / "build" / "reflex_base.elf").stat().st_size > 1000
+    log = done.stdout + done.stderr
+    assert "warning:" not in log, [line for line in log.splitlines() if "warning:" in line]
