@@ -78,6 +78,8 @@ class S300:
         self._error: BaseException | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        #: called with every chunk of bytes read and the clock's time (a flight recorder)
+        self.on_bytes: Callable[[bytes, float], None] | None = None
         baud = getattr(port, "baudrate", None)
         if (
             isinstance(baud, int)
@@ -117,6 +119,8 @@ class S300:
             if not data:
                 continue
             now = self.clock()
+            if self.on_bytes is not None:
+                self.on_bytes(bytes(data), now)
             tels = self.stream.feed(data)
             if tels:
                 with self._cond:

@@ -32,6 +32,7 @@ from reflex_gym.apps import (
     base_commands,
     explore_command,
     localize_command,
+    replay_command,
     robot_commands,
     s300_commands,
     sim_commands,
@@ -62,6 +63,7 @@ def _parser() -> argparse.ArgumentParser:
         s300_commands,
         robot_commands,
         base_commands,
+        replay_command,
     ):
         module.add_parsers(sub)
     return p

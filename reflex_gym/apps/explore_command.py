@@ -7,13 +7,20 @@ import time
 from pathlib import Path
 
 from reflex_gym.agents import make_agent
-from reflex_gym.apps.common import non_negative_int, output_dir, positive_float, positive_int
+from reflex_gym.apps.common import (
+    non_negative_int,
+    output_dir,
+    output_file,
+    positive_float,
+    positive_int,
+)
 from reflex_gym.apps.explore_job import (
     STEP_TABLE_HEADER,
     format_step,
     run_exploration,
     terminate_like_ctrl_c,
 )
+from reflex_gym.apps.flight_recorder import FlightRecorder
 from reflex_gym.envs.explore import AREA_PER_STEP_M2, STOP_CONDITIONS, ExploreEnv
 from reflex_gym.world.load import DEFAULT_WORLD
 
@@ -45,6 +52,7 @@ def _cmd_explore(args: argparse.Namespace) -> int:
     def show(r) -> None:
         print(format_step(r), flush=True)
 
+    recorder = FlightRecorder(args.log) if args.log else None
     with terminate_like_ctrl_c():
         summary = run_exploration(
             env,
@@ -54,6 +62,13 @@ def _cmd_explore(args: argparse.Namespace) -> int:
             max_steps=args.max_steps,
             on_step=show,
             load_time_s=load_s,
+            recorder=recorder,
+            run_facts={
+                "command": "explore",
+                "world": str(world),
+                "agent": args.agent,
+                "seed": args.seed,
+            },
         )
     s = summary
     if "coverage" not in s:  # stopped before the robot system was made
@@ -69,6 +84,8 @@ def _cmd_explore(args: argparse.Namespace) -> int:
         f"planner time per decision p50 {s['planner_ms_p50'] or 0:.1f} ms, p95 {s['planner_ms_p95'] or 0:.1f} ms"
     )
     print(f"wrote {out}/: " + ", ".join(s["files"]))
+    if "log" in s:
+        print(f"flight log {s['log']['path']}: {sum(s['log']['messages'].values())} messages")
     return 130 if s["stopped"].startswith("interrupted") else 0
 
 
@@ -115,4 +132,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "thesis's 40 m at 5 cm, or larger when the world reaches farther from the start)",
     )
     ex.add_argument("--resolution", type=positive_float, default=0.05, help="cell size, m")
+    ex.add_argument(
+        "--log",
+        type=output_file,
+        default=None,
+        help="write a flight log (MCAP: scans, localization, map updates, motor commands, "
+        "steps) to this file; `reflex replay` reads it",
+    )
     ex.set_defaults(func=_cmd_explore)

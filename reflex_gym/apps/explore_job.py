@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from reflex_gym.agents.base import MapAgent
+from reflex_gym.apps.flight_recorder import FlightRecorder
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.mapping.map_files import save_map_server, save_png
 from reflex_gym.render import map_vs_truth_image, save_image, truth_in_map_cells, write_video
@@ -166,6 +167,8 @@ def run_exploration(
     on_step: Callable[[StepRecord], None] | None = None,
     write_step_pngs: bool = True,
     load_time_s: float = 0.0,
+    recorder: FlightRecorder | None = None,
+    run_facts: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Explore until the env terminates, ``max_steps`` steps, or Ctrl-C; return the summary.
 
@@ -175,7 +178,10 @@ def run_exploration(
     ``on_step`` gets each :class:`StepRecord` as it happens (the CLI prints it).
     ``max_steps=None`` takes the env's budget for the world (:meth:`ExploreEnv.step_budget`).
     ``load_time_s``: the seconds spent making the env (loading the world, placing reflectors),
-    reported as ``load_time_s`` and counted in ``wall_time_s``.
+    reported as ``load_time_s`` and counted in ``wall_time_s``. ``recorder``: a
+    :class:`~reflex_gym.apps.flight_recorder.FlightRecorder` that logs the run (every scan,
+    localization, map update and base command, the map after every step, the step table;
+    ``run_facts`` are kept in its first message); it is closed at the end.
     """
     if env.render_mode != "rgb_array":
         raise ValueError("run_exploration needs an ExploreEnv made with render_mode='rgb_array'")
@@ -189,6 +195,15 @@ def run_exploration(
     writer = None
     wall0 = time.perf_counter()
     episode_start = True
+    if recorder is not None:
+        recorder.run_info(
+            fidelity=env.fidelity,
+            map_size_cells=env.map_size_cells,
+            map_resolution_m=env.map_resolution_m,
+            params=env.params,
+            **(run_facts or {}),
+        )
+        env.recorder = recorder
     try:
         if out is not None:
             csv_file = open(out / "steps.csv", "w", newline="", encoding="utf-8")
@@ -221,6 +236,10 @@ def run_exploration(
                 termination=info["termination"],
             )
             records.append(r)
+            if recorder is not None:
+                t_s = env.system.sensing.time_s
+                recorder.step(asdict(r), t_s)
+                recorder.grid(env.system.grid, t_s)
             frame = env.render()
             frames.append(frame)
             if out is not None:
@@ -267,6 +286,11 @@ def run_exploration(
     finally:
         if csv_file is not None:
             csv_file.close()
+        if recorder is not None:
+            if env.system is not None:
+                recorder.grid(env.system.grid, env.system.sensing.time_s)  # the map at the end
+            recorder.close()
+            env.recorder = None
     if env.system is None:  # interrupted before the robot system was made: nothing to keep
         summary = {"stopped": stopped, "steps": 0, "wall_time_s": time.perf_counter() - wall0}
     else:
@@ -280,6 +304,12 @@ def run_exploration(
             summary["files"] += ["map.png", "map.pgm", "map.yaml"]
             summary["files"] += _final_pictures(env, out, frames)
         summary["files"].append("summary.json")
+    if recorder is not None:
+        summary["log"] = {
+            "path": str(recorder.path),
+            "messages": dict(sorted(recorder.counts.items())),
+        }
+    if out is not None:
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     return summary
 

@@ -21,6 +21,7 @@ from reflex_gym.apps.common import (
     non_negative_float,
     non_negative_int,
     output_dir,
+    output_file,
     positive_float,
     positive_int,
 )
@@ -30,6 +31,7 @@ from reflex_gym.apps.explore_job import (
     run_exploration,
     terminate_like_ctrl_c,
 )
+from reflex_gym.apps.flight_recorder import FlightRecorder
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.hardware.backend import HardwareBackend
 from reflex_gym.hardware.rehearsal import RehearsalRig, open_pty
@@ -77,6 +79,12 @@ def _deploy(
             f"deploying the {args.agent} agent: lidar {lidar}, base {base_url}; writing to {out}/"
         )
         print(STEP_TABLE_HEADER)
+        recorder = None
+        if args.log:
+            recorder = FlightRecorder(args.log)
+            lidar_dev.s300.on_bytes = lambda data, _now: recorder.raw_s300(
+                data, backend.clock.time_s
+            )
         with terminate_like_ctrl_c():  # SIGTERM (systemd, kill) stops the motors as Ctrl-C does
             summary = run_exploration(
                 env,
@@ -85,7 +93,15 @@ def _deploy(
                 seed=0,
                 max_steps=args.max_steps,
                 on_step=lambda r: print(format_step(r), flush=True),
+                recorder=recorder,
+                run_facts={
+                    "command": "deploy",
+                    "agent": args.agent,
+                    "lidar": lidar,
+                    "base": base_url,
+                },
             )
+        lidar_dev.s300.on_bytes = None
     finally:
         backend.close()  # whatever happened: both motors off, both ports closed
     s = summary
@@ -98,6 +114,8 @@ def _deploy(
     if backend.base.protective_stop_reason:
         print(f"last {backend.base.protective_stop_reason}")
     print(f"wrote {args.out}/: " + ", ".join(s["files"]))
+    if "log" in s:
+        print(f"flight log {s['log']['path']}: {sum(s['log']['messages'].values())} messages")
     return 130 if s["stopped"].startswith("interrupted") else 0
 
 
@@ -152,6 +170,13 @@ def _run_args(q: argparse.ArgumentParser, default_out: str, stop_s: float, max_s
         "--out", type=output_dir, default=default_out, help=f"output folder (default {default_out})"
     )
     q.add_argument("--max-steps", type=positive_int, default=max_steps)
+    q.add_argument(
+        "--log",
+        type=output_file,
+        default=None,
+        help="write a flight log (MCAP: raw S300 bytes, scans, localization, map, motor "
+        "commands, steps) to this file; `reflex replay` reads it",
+    )
     q.add_argument(
         "--stop-s",
         type=non_negative_float,

@@ -201,6 +201,9 @@ class ExploreEnv(gym.Env):
             raise ValueError(f"environment_area_m2 must be > 0, got {environment_area_m2!r}")
         self._environment_area_m2 = environment_area_m2
         self._backend = backend
+        #: a flight recorder (:class:`~reflex_gym.motion.sensing.SensingRecorder`) the robot
+        #: system of the next reset reports every scan, localization and map update to
+        self.recorder = None
         if backend is not None:
             if not isinstance(backend, Backend):
                 raise TypeError(
@@ -326,6 +329,7 @@ class ExploreEnv(gym.Env):
             "map_size_cells": self.map_size_cells,
             "map_resolution_m": self.map_resolution_m,
             "stop_s": self.stop_s,
+            "recorder": self.recorder,
         }
         scanner_seed = int(self.np_random.integers(0, 2**31 - 1))
         if self._backend is not None:

@@ -24,7 +24,7 @@ from reflex_gym.geometry import Pose2D
 from reflex_gym.localization import LocalizationResult, ReflectorLocalizer
 from reflex_gym.mapping.occupancy import OccupancyGrid
 from reflex_gym.motion.mover import Mover, MoveReport
-from reflex_gym.motion.sensing import FIDELITIES, SensingClock
+from reflex_gym.motion.sensing import FIDELITIES, SensingClock, SensingRecorder
 from reflex_gym.robot import RobotParameters
 
 __all__ = ["FIDELITIES", "MoveReport", "RobotSystem"]
@@ -42,6 +42,9 @@ class RobotSystem:
         stop_s: the thesis's 5 s stops.
         map_while_moving: also map while driving and mark the swept footprint free
             (:class:`~reflex_gym.motion.mover.Mover`).
+        recorder: a flight recorder (:class:`~reflex_gym.motion.sensing.SensingRecorder`)
+            that hears every scan, localization and map update; with a ``wrap_base(base,
+            time_fn)`` method it also gets the base commands.
 
     The first scan is taken here: it fixes the map frame (the sensor pose of the first scan).
     """
@@ -55,6 +58,7 @@ class RobotSystem:
         map_resolution_m: float = 0.05,
         stop_s: float = 5.0,
         map_while_moving: bool = True,
+        recorder: SensingRecorder | None = None,
     ) -> None:
         self.backend = backend
         self.sensing = SensingClock(
@@ -62,10 +66,14 @@ class RobotSystem:
             fidelity=fidelity,
             map_size_cells=map_size_cells,
             map_resolution_m=map_resolution_m,
+            recorder=recorder,
         )
+        base = backend.base
+        if recorder is not None and hasattr(recorder, "wrap_base"):
+            base = recorder.wrap_base(base, lambda: self.sensing.time_s)  # logs every command
         self.mover = Mover(
             self.sensing,
-            backend.base,
+            base,
             backend.odometry,
             stop_s=stop_s,
             map_while_moving=map_while_moving,

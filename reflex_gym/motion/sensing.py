@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -32,13 +33,53 @@ from reflex_gym.mapping.clearance import clearance_map
 from reflex_gym.mapping.occupancy import OccupancyGrid
 from reflex_gym.scan import S300_SCAN_PERIOD_S, Scan
 
-__all__ = ["FIDELITIES", "SensingClock"]
+__all__ = ["FIDELITIES", "SensingClock", "SensingRecorder", "mark_footprint"]
 
 FIDELITIES = ("full", "fast")
 
 
 #: how far the localized pose may be off when cells under the body are cleared, m
 FOOTPRINT_POSE_MARGIN_M = 0.05
+
+
+def mark_footprint(grid: OccupancyGrid, robot_pose: Pose2D, params, fidelity: str) -> None:
+    """Mark the cells under the robot's body free in ``grid`` (``robot_pose``: the robot
+    centre in the map frame). Occupied cells wholly inside the body (half a cell in from its
+    outline, and in full fidelity the pose's uncertainty, :data:`FOOTPRINT_POSE_MARGIN_M`)
+    are cleared too: nothing stands where the body is, so they are wrong marks, such as a
+    door's jamb drawn a cell too far into the opening."""
+    p = params
+    pose = robot_pose
+    grid.mark_free_rectangle(pose.x_m, pose.y_m, pose.heading_rad, p.length_m, p.width_m)
+    pose_margin = FOOTPRINT_POSE_MARGIN_M if fidelity == "full" else 0.0
+    inset = grid.resolution_m / 2 + pose_margin
+    if p.length_m > 2 * inset and p.width_m > 2 * inset:
+        grid.mark_free_rectangle(
+            pose.x_m,
+            pose.y_m,
+            pose.heading_rad,
+            p.length_m - 2 * inset,
+            p.width_m - 2 * inset,
+            clear_occupied=True,
+        )
+
+
+class SensingRecorder(Protocol):
+    """What a flight recorder hears from the sensing clock (times: the backend's, s). The
+    events are enough to rebuild the map: each scan read, each localization (with its motion
+    prior), each map update and footprint (with the pose used and the odometry's)."""
+
+    def scan(self, scan: Scan, time_s: float) -> int:
+        """A scan was read; returns its index in the log."""
+
+    def localized(self, index: int, motion: Pose2D | None, result: Any, time_s: float) -> None:
+        """Scan ``index`` was localized with this motion prior (None: the first scan)."""
+
+    def mapped(self, index: int, pose: Pose2D, odometry_pose: Pose2D, time_s: float) -> None:
+        """Scan ``index`` went into the map at ``pose`` (the sensor, map frame)."""
+
+    def footprint(self, sensor_pose: Pose2D, odometry_pose: Pose2D, time_s: float) -> None:
+        """The body's cells were marked free, the sensor at ``sensor_pose``."""
 
 
 class SensingClock:
@@ -65,6 +106,7 @@ class SensingClock:
         fidelity: str = "full",
         map_size_cells: int = 800,
         map_resolution_m: float = 0.05,
+        recorder: SensingRecorder | None = None,
     ) -> None:
         if fidelity not in FIDELITIES:
             raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
@@ -75,6 +117,9 @@ class SensingClock:
             )
         self.backend = backend
         self.fidelity = fidelity
+        #: hears every scan, localization and map update (a flight recorder), or None
+        self.recorder = recorder
+        self._scan_index = -1
         self.params = backend.params
         self.clock = backend.clock
         self.odometry = backend.odometry
@@ -144,6 +189,8 @@ class SensingClock:
             t = time.perf_counter()
             self.last_localization = self.localizer.update(scan)
             self.timings["localization"] += time.perf_counter() - t
+            if self.recorder is not None:
+                self.recorder.localized(self._scan_index, None, self.last_localization, self.time_s)
         self.map(scan)
 
     def scan(self) -> Scan:
@@ -152,12 +199,19 @@ class SensingClock:
         s = self.lidar.read_scan()
         self.scans_taken += 1
         self.timings["scans"] += time.perf_counter() - t
+        if self.recorder is not None:
+            self._scan_index = self.recorder.scan(s, self.time_s)
         return s
 
     def map(self, scan: Scan) -> None:
         """Integrate ``scan`` at the believed sensor pose and mark the body's cells free."""
         t = time.perf_counter()
-        self.grid.update(scan, self.sensor_pose_map())
+        pose = self.sensor_pose_map()
+        if self.recorder is not None:
+            self.recorder.mapped(
+                self._scan_index, pose, self.odometry_sensor_pose_map(), self.time_s
+            )
+        self.grid.update(scan, pose)
         self.clear_footprint()
         self.timings["map"] += time.perf_counter() - t
 
@@ -189,27 +243,16 @@ class SensingClock:
     def clear_footprint(self) -> None:
         """The cells under the robot are free (the scanner cannot see behind itself). Skipped
         while the robot has not moved 2 cm or turned 2 degrees since the last time."""
-        p = self.params
         pose = self.robot_pose_map()
         last = self._footprint_pose
         if last is not None and not poses_differ(pose, last, 0.02, math.radians(2.0)):
             return
         self._footprint_pose = pose
-        self.grid.mark_free_rectangle(pose.x_m, pose.y_m, pose.heading_rad, p.length_m, p.width_m)
-        # nothing stands where the body is: occupied cells wholly inside it (half a cell in
-        # from its outline, and the pose's uncertainty when it is estimated) are wrong marks,
-        # such as a door's jamb drawn a cell too far into the opening
-        pose_margin = FOOTPRINT_POSE_MARGIN_M if self.fidelity == "full" else 0.0
-        inset = self.grid.resolution_m / 2 + pose_margin
-        if p.length_m > 2 * inset and p.width_m > 2 * inset:
-            self.grid.mark_free_rectangle(
-                pose.x_m,
-                pose.y_m,
-                pose.heading_rad,
-                p.length_m - 2 * inset,
-                p.width_m - 2 * inset,
-                clear_occupied=True,
+        if self.recorder is not None:
+            self.recorder.footprint(
+                self.sensor_pose_map(), self.odometry_sensor_pose_map(), self.time_s
             )
+        mark_footprint(self.grid, pose, self.params, self.fidelity)
 
     def tick(self, scan: bool, map_update: bool) -> None:
         """Advance one scanner period; scan, localize and map as asked."""
@@ -224,6 +267,10 @@ class SensingClock:
             motion = mount.inverse().compose(commanded).compose(mount)
             self.last_localization = self.localizer.update(s, motion)
             self.timings["localization"] += time.perf_counter() - t
+            if self.recorder is not None:
+                self.recorder.localized(
+                    self._scan_index, motion, self.last_localization, self.time_s
+                )
         if map_update:
             self.map(s)
 

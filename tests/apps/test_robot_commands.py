@@ -22,6 +22,8 @@ def test_rehearsal_of_deploy_explores_with_the_firmware_moving_the_robot(tmp_pat
             "0.5",
             "--out",
             str(out),
+            "--log",
+            str(tmp_path / "reh.mcap"),
         ]
     )
     assert code == 0
@@ -37,6 +39,15 @@ def test_rehearsal_of_deploy_explores_with_the_firmware_moving_the_robot(tmp_pat
     x_loc = float(rows[-1].split(",")[1])
     assert abs(x_true - x_loc) < 0.5  # robot centre (true) vs localized centre, m
     assert (out / "map.png").exists() and (out / "trajectory.png").exists()
+    # the flight log holds the raw S300 bytes and every base command, and replays the map
+    from reflex_gym.apps.flight_recorder import log_info
+
+    topics = log_info(tmp_path / "reh.mcap")["topics"]
+    assert topics["/s300/raw"]["messages"] > 100 and topics["/reflex/base"]["messages"] > 10
+    assert topics["/reflex/localization"]["messages"] == topics["/reflex/scan"]["messages"]
+    assert main(["replay", str(tmp_path / "reh.mcap"), "--out", str(tmp_path / "rep")]) == 0
+    assert (out / "map.pgm").read_bytes() == (tmp_path / "rep" / "map.pgm").read_bytes()
+    assert (out / "steps.csv").read_text() == (tmp_path / "rep" / "steps.csv").read_text()
 
 
 def test_deploy_with_a_missing_port_says_which(tmp_path, capsys):

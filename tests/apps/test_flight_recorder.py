@@ -1,0 +1,108 @@
+"""The flight recorder: ``--log run.mcap`` and ``reflex replay``."""
+
+import json
+
+import pytest
+
+from reflex_gym.agents import ColourSequenceAgent
+from reflex_gym.apps.cli import main
+from reflex_gym.apps.explore_job import run_exploration
+from reflex_gym.apps.flight_recorder import FlightRecorder, log_info, replay
+from reflex_gym.envs.explore import ExploreEnv
+
+
+def _explore_and_replay(tmp_path, capsys, *options):
+    run, log, rep = tmp_path / "run", tmp_path / "run.mcap", tmp_path / "rep"
+    assert main(["explore", *options, "--out", str(run), "--log", str(log)]) == 0
+    assert main(["replay", str(log), "--out", str(rep)]) == 0
+    printed = capsys.readouterr().out
+    return run, log, rep, printed
+
+
+def test_a_fast_run_replays_to_the_same_map_and_step_table(tmp_path, capsys):
+    run, log, rep, printed = _explore_and_replay(
+        tmp_path, capsys, "--world", "thesis-corridor", "--fidelity", "fast", "--agent", "frontier"
+    )
+    assert (run / "map.pgm").read_bytes() == (rep / "map.pgm").read_bytes()
+    assert (run / "steps.csv").read_text() == (rep / "steps.csv").read_text()
+    assert "poses that differ from the run's: 0" in printed
+    summary = json.loads((run / "summary.json").read_text())
+    info = log_info(log)
+    assert info["messages"] == sum(summary["log"]["messages"].values())
+    assert info["topics"]["/reflex/step"]["messages"] == summary["steps"] + 1
+    assert info["topics"]["/map"]["messages"] == summary["steps"] + 2  # every step, and the end
+    for topic in ("/reflex/run", "/reflex/scan", "/scan", "/reflex/sensing", "/reflex/base"):
+        assert info["topics"][topic]["messages"] > 0, topic
+    # a finished file: the mcap library's indexed reader sees the same counts in its summary
+    from mcap.reader import make_reader
+
+    with open(log, "rb") as f:
+        stats = make_reader(f).get_summary().statistics
+    assert stats.message_count == info["messages"]
+    assert main(["replay", str(log), "--info"]) == 0
+    listing = capsys.readouterr().out
+    assert (
+        f"{info['messages']} messages" in listing
+        and "/scan" in listing
+        and "foxglove.LaserScan" in listing
+    )
+
+
+def test_a_full_fidelity_run_replays_its_localization_exactly(tmp_path, capsys):
+    run, log, rep, printed = _explore_and_replay(
+        tmp_path, capsys, "--world", "thesis-room", "--fidelity", "full", "--max-steps", "1"
+    )
+    assert "poses that differ from the run's: 0" in printed
+    assert (run / "map.pgm").read_bytes() == (rep / "map.pgm").read_bytes()
+    assert (run / "steps.csv").read_text() == (rep / "steps.csv").read_text()
+    result = json.loads((rep / "replay.json").read_text())
+    assert result["localizations"] == result["scans"] > 300  # every scan localized
+    assert result["pose_mismatches"] == 0 and result["map_updates"] > 100
+    assert log_info(log)["topics"]["/reflex/localization"]["messages"] == result["scans"]
+
+
+def test_a_log_cut_short_or_ended_by_ctrl_c_is_readable_up_to_its_last_message(tmp_path):
+    class InterruptedAgent(ColourSequenceAgent):
+        def decide(self, view, memory):
+            if len(self.decision_times_s) >= 1:
+                raise KeyboardInterrupt
+            return super().decide(view, memory)
+
+    env = ExploreEnv("thesis-corridor", fidelity="fast", render_mode="rgb_array")
+    log = tmp_path / "run.mcap"
+    summary = run_exploration(
+        env, InterruptedAgent(), tmp_path / "run", seed=0, recorder=FlightRecorder(log)
+    )
+    assert summary["stopped"] == "interrupted (Ctrl-C)"
+    result = replay(log)
+    assert len(result.steps) == 2 and result.scans > 10
+    assert (result.grid.cells == env.system.grid.cells).all()
+    # a process killed outright leaves a file without its end: what it holds still reads
+    data = log.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    info = log_info(cut)
+    assert 0 < info["messages"] < log_info(log)["messages"]
+
+
+def test_replay_refuses_what_is_not_a_flight_log(tmp_path, capsys):
+    bad = tmp_path / "x.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    assert main(["replay", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}: not an MCAP log" in err and "Traceback" not in err
+    assert main(["replay", str(tmp_path / "missing.mcap")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("topic", ["/reflex/run"])
+def test_the_run_facts_come_first(tmp_path, topic):
+    log = tmp_path / "r.mcap"
+    env = ExploreEnv("thesis-room", fidelity="fast", render_mode="rgb_array")
+    run_exploration(env, ColourSequenceAgent(), None, max_steps=1, recorder=FlightRecorder(log),
+                    run_facts={"world": "thesis-room"})  # fmt: skip
+    from reflex_gym.apps.flight_recorder import _messages
+
+    first_topic, first, _ = next(iter(_messages(log)))
+    assert first_topic == topic and first["fidelity"] == "fast" and first["world"] == "thesis-room"
+    assert first["map_size_cells"] == env.map_size_cells
