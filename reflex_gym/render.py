@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
+import imageio_ffmpeg
 import numpy as np
 
 from reflex_gym.geometry import GridFrame, Pose2D
@@ -21,7 +22,11 @@ from reflex_gym.world.model import World
 from reflex_gym.world.raster import GroundTruthRaster
 
 __all__ = [
+    "SCAN_LEGEND_BGR",
     "Canvas",
+    "LegendItem",
+    "annotate",
+    "crop_known",
     "draw_poses",
     "draw_scan",
     "draw_world",
@@ -40,6 +45,14 @@ _BEAM = (190, 190, 255)
 _BEAM_REFLECTOR = (0, 170, 0)
 _HIT = (0, 0, 220)
 _TEXT = (40, 40, 40)
+
+#: the legend of :func:`draw_scan`'s colours (BGR)
+SCAN_LEGEND_BGR = [
+    ("beam", _BEAM, "line"),
+    ("beam with the reflector bit", _BEAM_REFLECTOR, "line"),
+    ("hit point", _HIT, "box"),
+    ("scanner", _POSE, "square"),
+]
 
 
 @dataclass
@@ -235,26 +248,120 @@ def save_image(image: np.ndarray, path: str | Path) -> Path:
 
 
 def write_video(frames_rgb: list[np.ndarray], path: str | Path, fps: float = 2.0) -> Path:
-    """Write RGB frames (any sizes: each is placed top-left on a grey canvas of the largest
-    size) to an MP4 (``mp4v``). Creates parent folders."""
+    """Write RGB frames to an H.264 MP4 (``yuv420p``, ``+faststart``: browsers and repository
+    previews play it) with the ffmpeg that ``imageio-ffmpeg`` ships. Frames of other sizes
+    are centred on a grey canvas of the largest (sizes rounded up to even). Creates parent
+    folders."""
     path = Path(path)
     if not frames_rgb:
         raise ValueError(f"{path}: no frames to write")
     path.parent.mkdir(parents=True, exist_ok=True)
     h = max(f.shape[0] for f in frames_rgb)
     w = max(f.shape[1] for f in frames_rgb)
-    h, w = h + h % 2, w + w % 2  # even sizes for the codec
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
-    if not writer.isOpened():
-        raise OSError(f"{path}: could not open the video writer")
+    h, w = h + h % 2, w + w % 2  # even sizes for yuv420p
+    writer = imageio_ffmpeg.write_frames(
+        str(path),
+        (w, h),
+        fps=fps,
+        codec="libx264",
+        pix_fmt_out="yuv420p",
+        macro_block_size=2,
+        output_params=["-movflags", "+faststart", "-crf", "23"],
+        ffmpeg_log_level="error",
+    )
+    writer.send(None)  # start the encoder
     try:
         for f in frames_rgb:
             canvas = np.full((h, w, 3), 128, np.uint8)
-            canvas[: f.shape[0], : f.shape[1]] = f
-            writer.write(cv2.cvtColor(canvas, cv2.COLOR_RGB2BGR))
+            y0, x0 = (h - f.shape[0]) // 2, (w - f.shape[1]) // 2
+            canvas[y0 : y0 + f.shape[0], x0 : x0 + f.shape[1]] = f
+            writer.send(np.ascontiguousarray(canvas))
     finally:
-        writer.release()
+        writer.close()
     return path
+
+
+#: a legend entry: (label, colour in the image's channel order, "line" | "box" | "ring" | "square")
+LegendItem = tuple[str, tuple[int, int, int], str]
+
+
+def _nice_length_m(pixels_per_m: float, target_px: float = 120.0) -> float:
+    """A round length (0.5, 1, 2, 5, 10, 20, 50 m) near ``target_px`` pixels."""
+    want = target_px / max(pixels_per_m, 1e-9)
+    for v in (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0):
+        if v >= want * 0.6:
+            return v
+    return 100.0
+
+
+def annotate(
+    image: np.ndarray,
+    title: str,
+    legend: list[LegendItem],
+    pixels_per_m: float | None,
+    *,
+    subtitle: str = "",
+) -> np.ndarray:
+    """``image`` with a title band above it and, below, a metre scale bar (when
+    ``pixels_per_m`` is given) and a legend: a swatch and a label per entry, wrapped to the
+    image's width. Colours are in the image's own channel order (RGB or BGR)."""
+    h, w = image.shape[:2]
+    width = max(w, 360)
+    font, ink = cv2.FONT_HERSHEY_SIMPLEX, (30, 30, 30)
+    head = 26 + (18 if subtitle else 0)
+    # lay out the legend rows
+    rows: list[list[tuple[int, LegendItem]]] = [[]]
+    x = 10
+    if pixels_per_m:
+        x = 10 + 200  # the scale bar takes the first row's left
+    for item in legend:
+        tw = cv2.getTextSize(item[0], font, 0.45, 1)[0][0] + 34
+        if x + tw > width - 6 and rows[-1]:
+            rows.append([])
+            x = 10
+        rows[-1].append((x, item))
+        x += tw
+    foot = 22 * len(rows) + 8
+    out = np.full((head + h + foot, width, 3), 255, np.uint8)
+    out[head : head + h, :w] = image
+    cv2.putText(out, title, (8, 19), font, 0.6, ink, 1, cv2.LINE_AA)
+    if subtitle:
+        cv2.putText(out, subtitle, (8, 37), font, 0.45, (90, 90, 90), 1, cv2.LINE_AA)
+    y = head + h + 18
+    if pixels_per_m:
+        length_m = _nice_length_m(pixels_per_m)
+        px = int(round(length_m * pixels_per_m))
+        px = min(px, 180)
+        cv2.line(out, (10, y - 4), (10 + px, y - 4), ink, 2)
+        for xe in (10, 10 + px):
+            cv2.line(out, (xe, y - 9), (xe, y + 1), ink, 2)
+        label = f"{length_m:g} m"
+        cv2.putText(out, label, (16 + px, y), font, 0.45, ink, 1, cv2.LINE_AA)
+    for r, row in enumerate(rows):
+        yy = y + 22 * r
+        for x0, (label, colour, kind) in row:
+            c = tuple(int(v) for v in colour)
+            if kind == "line":
+                cv2.line(out, (x0, yy - 5), (x0 + 22, yy - 5), c, 3, cv2.LINE_AA)
+            elif kind == "ring":
+                cv2.circle(out, (x0 + 11, yy - 5), 7, c, 2, cv2.LINE_AA)
+            elif kind == "square":
+                cv2.rectangle(out, (x0 + 5, yy - 11), (x0 + 17, yy + 1), c, 2)
+            else:  # a filled box with a thin outline (map colours)
+                cv2.rectangle(out, (x0 + 2, yy - 12), (x0 + 22, yy + 2), c, -1)
+                cv2.rectangle(out, (x0 + 2, yy - 12), (x0 + 22, yy + 2), (120, 120, 120), 1)
+            cv2.putText(out, label, (x0 + 28, yy), font, 0.45, ink, 1, cv2.LINE_AA)
+    return out
+
+
+def crop_known(cells: np.ndarray, margin_cells: int = 20) -> np.ndarray:
+    """The known part of a map (rows north up, as the map's PNG) with ``margin_cells``."""
+    known = np.nonzero(cells != 128)
+    if len(known[0]) == 0:
+        return cells[::-1]
+    r0, r1 = max(int(known[0].min()) - margin_cells, 0), int(known[0].max()) + margin_cells + 1
+    c0, c1 = max(int(known[1].min()) - margin_cells, 0), int(known[1].max()) + margin_cells + 1
+    return cells[r0:r1, c0:c1][::-1]
 
 
 def truth_in_map_cells(

@@ -32,7 +32,15 @@ from reflex_gym.agents.base import MapAgent
 from reflex_gym.apps.flight_recorder import FlightRecorder
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.mapping.map_files import save_map_server, save_png
-from reflex_gym.render import map_vs_truth_image, save_image, truth_in_map_cells, write_video
+from reflex_gym.render import (
+    LegendItem,
+    annotate,
+    crop_known,
+    map_vs_truth_image,
+    save_image,
+    truth_in_map_cells,
+    write_video,
+)
 
 __all__ = [
     "STEP_TABLE_HEADER",
@@ -111,13 +119,65 @@ def _write_map(env: ExploreEnv, out: Path) -> None:
     save_map_server(grid, out / "map")
 
 
-def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray]) -> list[str]:
+#: the map's colours (the thesis's), RGB
+_MAP_LEGEND: list[LegendItem] = [
+    ("free", (255, 255, 255), "box"),
+    ("occupied", (0, 0, 0), "box"),
+    ("unknown", (128, 128, 128), "box"),
+]
+_ROBOT = ("robot (heading tick)", (0, 0, 255), "ring")
+_PATH = ("path", (220, 0, 0), "line")
+_REFLECTORS = ("reflectors", (0, 80, 200), "box")
+
+
+def step_picture(env: ExploreEnv, name: str, step: int, record: StepRecord | None) -> np.ndarray:
+    """The step's figure, RGB: the env's picture with a title (world and agent, step), what
+    the step did, a metre scale bar and a legend."""
+    frame = env.render()
+    what = "look-around" if step == 0 else f"step {step}"
+    sub = ""
+    if record is not None:
+        searched = (
+            "" if math.isnan(record.coverage) else f", searched {100 * record.coverage:.1f} %"
+        )
+        sub = f"{record.reason}{searched}, path {record.total_path_m:.1f} m"
+    return annotate(
+        frame,
+        f"{name}: {what}",
+        [_PATH, _ROBOT, ("target", (0, 170, 0), "square"), _REFLECTORS, *_MAP_LEGEND],
+        env.picture_pixels_per_m,
+        subtitle=sub,
+    )
+
+
+def trajectory_picture(env: ExploreEnv, name: str) -> np.ndarray:
+    """The thesis's figure 4.2, RGB, with a title, scale bar and legend."""
+    img = env.render_trajectory()
+    return annotate(
+        img,
+        f"{name}: path and observation points (numbered)",
+        [
+            _PATH,
+            ("target reached", (0, 170, 0), "square"),
+            ("target not reached", (255, 140, 0), "square"),
+            _ROBOT,
+            _REFLECTORS,
+            *_MAP_LEGEND,
+        ],
+        env.picture_pixels_per_m,
+        subtitle=f"{len(env.targets)} steps, {env.system.sensing.odometry.distance_m:.1f} m driven",
+    )
+
+
+def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray], name: str) -> list[str]:
     """The end's pictures (``trajectory.png`` is already written after every step)."""
     if not (out / "trajectory.png").exists():  # interrupted before the first step's record
-        save_image(env.render_trajectory()[..., ::-1], out / "trajectory.png")
+        save_image(trajectory_picture(env, name)[..., ::-1], out / "trajectory.png")
     written = ["trajectory.png"]
+    grid = env.system.grid
+    save_image(crop_known(grid.cells), out / "map-cropped.png")
+    written.append("map-cropped.png")
     if env.ground_truth is not None:  # on the robot there is no ground truth to compare with
-        grid = env.system.grid
         rows, cols = grid.known_window(margin_cells=10)
         truth = truth_in_map_cells(
             env.ground_truth,
@@ -126,7 +186,21 @@ def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray]) -> lis
             rows,
             cols,
         )
-        save_image(map_vs_truth_image(grid.cells[rows, cols], truth), out / "map_vs_truth.png")
+        scale = 2
+        img = map_vs_truth_image(grid.cells[rows, cols], truth, scale=scale)
+        bgr = [
+            ("matches a true wall", (0, 0, 0), "box"),
+            ("free where a wall is (red)", (0, 0, 230), "box"),
+            ("obstacle where none is (blue; reflector posts too)", (230, 80, 0), "box"),
+            ("not searched", (170, 170, 170), "box"),
+        ]
+        img = annotate(
+            img,
+            f"{name}: map, ground truth, differences",
+            bgr,
+            scale / grid.resolution_m,
+        )
+        save_image(img, out / "map_vs_truth.png")
         written.append("map_vs_truth.png")
     if frames:
         write_video(frames, out / "explore.mp4", fps=1.0)
@@ -195,6 +269,14 @@ def run_exploration(
     writer = None
     wall0 = time.perf_counter()
     episode_start = True
+    facts = run_facts or {}
+    agent_name = facts.get("agent") or type(agent).__name__
+
+    def title() -> str:
+        """The figures' titles: the world (on the robot: the real one) and the agent."""
+        world = facts.get("world") or (env.world.name if env.world is not None else None)
+        return f"{world or 'the real world'}, {agent_name}"
+
     if recorder is not None:
         recorder.run_info(
             fidelity=env.fidelity,
@@ -240,7 +322,7 @@ def run_exploration(
                 t_s = env.system.sensing.time_s
                 recorder.step(asdict(r), t_s)
                 recorder.grid(env.system.grid, t_s)
-            frame = env.render()
+            frame = step_picture(env, title(), step, r)
             frames.append(frame)
             if out is not None:
                 if write_step_pngs:
@@ -248,7 +330,7 @@ def run_exploration(
                 writer.writerow(asdict(r))
                 csv_file.flush()
                 _write_map(env, out)
-                save_image(env.render_trajectory()[..., ::-1], out / "trajectory.png")
+                save_image(trajectory_picture(env, title())[..., ::-1], out / "trajectory.png")
             if on_step is not None:
                 on_step(r)
 
@@ -302,7 +384,7 @@ def run_exploration(
         if env.system is not None:
             _write_map(env, out)
             summary["files"] += ["map.png", "map.pgm", "map.yaml"]
-            summary["files"] += _final_pictures(env, out, frames)
+            summary["files"] += _final_pictures(env, out, frames, title())
         summary["files"].append("summary.json")
     if recorder is not None:
         summary["log"] = {

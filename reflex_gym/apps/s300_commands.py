@@ -23,7 +23,7 @@ from reflex_gym.hardware.s300.driver import S300, S300ConnectionError, check_bau
 from reflex_gym.hardware.s300.emulator import S300Emulator
 from reflex_gym.hardware.s300.stream import TelegramStream
 from reflex_gym.localization import extract_reflectors
-from reflex_gym.render import Canvas, draw_scan, save_image
+from reflex_gym.render import SCAN_LEGEND_BGR, Canvas, annotate, draw_scan, save_image
 from reflex_gym.sim.s300 import SimulatedS300
 from reflex_gym.world.load import load_world
 
@@ -205,7 +205,15 @@ def _cmd_view(args: argparse.Namespace) -> int:
                 if args.png:
                     canvas = Canvas(-10, -10, 10, 10, 40.0)
                     draw_scan(canvas, scan, Pose2D(0.0, 0.0, 0.0))
-                    save_image(canvas.image, args.png)
+                    img = annotate(
+                        canvas.image,
+                        f"S300 on {args.port}: scan {scan.scan_number}",
+                        SCAN_LEGEND_BGR,
+                        canvas.pixels_per_m,
+                        subtitle=f"{int(scan.valid().sum())}/541 returns, {len(obs)} reflectors; "
+                        "the scanner at the centre, looking right (+x)",
+                    )
+                    save_image(img, args.png)
                 shown += 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

@@ -604,6 +604,8 @@ class ExploreEnv(gym.Env):
         grid = self.system.grid
         rows, cols = grid.known_window(margin_cells=20)
         scale = max(1, int(600 / max(rows.stop - rows.start, cols.stop - cols.start)))
+        #: pixels per metre of the last picture (:meth:`render`, :meth:`render_trajectory`)
+        self.picture_pixels_per_m = scale / grid.resolution_m
         img = cv2.cvtColor(grid.cells[rows, cols][::-1], cv2.COLOR_GRAY2RGB)
         img = np.repeat(np.repeat(img, scale, axis=0), scale, axis=1)
         h = img.shape[0]
@@ -624,8 +626,6 @@ class ExploreEnv(gym.Env):
         if self.system.localizer.map is not None:
             for x, y in self.system.localizer.map.positions_m:
                 cv2.circle(img, px(x, y), max(2, scale), (0, 80, 200), -1, cv2.LINE_AA)
-        if with_target and self.last_target is not None:
-            cv2.drawMarker(img, px(*self.last_target), (0, 170, 0), cv2.MARKER_SQUARE, 6 * scale, 2)
         r = self.system.robot_pose_map()
         c = px(r.x_m, r.y_m)
         cv2.circle(
@@ -638,6 +638,12 @@ class ExploreEnv(gym.Env):
         )
         tip = px(r.x_m + 0.4 * math.cos(r.heading_rad), r.y_m + 0.4 * math.sin(r.heading_rad))
         cv2.line(img, c, tip, (0, 0, 255), 2, cv2.LINE_AA)
+        if with_target and self.last_target is not None:
+            # over the robot, so a target it reached stays visible
+            size = max(
+                6 * scale, 2 * max(4, int(self.params.width_m / 2 / grid.resolution_m * scale)) + 6
+            )
+            cv2.drawMarker(img, px(*self.last_target), (0, 170, 0), cv2.MARKER_SQUARE, size, 2)
         if return_mapping:
             return img, px, scale
         return img

@@ -146,3 +146,41 @@ def test_sigterm_stops_a_run_as_ctrl_c_does(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["stopped"] == "interrupted (SIGTERM)"
     assert (tmp_path / "map.pgm").exists()
+
+
+def test_figures_have_titles_scale_bars_and_legends_and_the_video_is_h264(tmp_path):
+    import cv2
+
+    from reflex_gym.apps.explore_job import step_picture
+
+    env = ExploreEnv("thesis-corridor", fidelity="fast", render_mode="rgb_array")
+    summary = run_exploration(
+        env, ColourSequenceAgent(), tmp_path, seed=0, max_steps=2,
+        run_facts={"world": "thesis-corridor", "agent": "reference"},
+    )  # fmt: skip
+    raw = env.render()
+    step = cv2.imread(str(tmp_path / "steps" / "step-02.png"))
+    # a title band above the env's picture and a legend and scale bar below it
+    assert step.shape[0] > raw.shape[0] + 60
+    top = step[:20, :200]
+    assert (top < 100).any()  # dark title text on white
+    body = step[44 : 44 + raw.shape[0], : raw.shape[1], ::-1]
+    assert (body == raw).all()  # the picture itself is unchanged
+    # the target of a reached step stays visible (green square drawn over the robot)
+    green = (raw[..., 0] == 0) & (raw[..., 1] == 170) & (raw[..., 2] == 0)
+    assert green.sum() > 20
+    fig = step_picture(env, "w, a", 2, None)
+    assert fig.shape[1] >= raw.shape[1]
+    # the cropped map holds the known area only, in the map's three values
+    full = cv2.imread(str(tmp_path / "map.png"), cv2.IMREAD_UNCHANGED)
+    crop = cv2.imread(str(tmp_path / "map-cropped.png"), cv2.IMREAD_UNCHANGED)
+    assert full.shape == (env.map_size_cells, env.map_size_cells)
+    assert crop.shape[0] < full.shape[0] and crop.shape[1] < full.shape[1]
+    assert set(np.unique(crop)) == {0, 128, 255}
+    assert (crop == 255).sum() == (full == 255).sum()  # every free cell is inside the crop
+    assert "map-cropped.png" in summary["files"]
+    # the video: H.264 in an MP4 that browsers play (the avc1 sample entry, faststart moov)
+    data = (tmp_path / "explore.mp4").read_bytes()
+    assert b"avc1" in data and data.index(b"moov") < data.index(b"mdat")
+    mvt = cv2.imread(str(tmp_path / "map_vs_truth.png"))
+    assert mvt.shape[0] > 60 and (mvt[:20, :300] < 100).any()
