@@ -306,8 +306,10 @@ def annotate(
     ``pixels_per_m`` is given) and a legend: a swatch and a label per entry, wrapped to the
     image's width. Colours are in the image's own channel order (RGB or BGR)."""
     h, w = image.shape[:2]
-    width = max(w, 360)
     font, ink = cv2.FONT_HERSHEY_SIMPLEX, (30, 30, 30)
+    title_w = cv2.getTextSize(title, font, 0.6, 1)[0][0]
+    sub_w = cv2.getTextSize(subtitle, font, 0.45, 1)[0][0] if subtitle else 0
+    width = max(w, 360, title_w + 16, sub_w + 16)  # the title is never cut
     head = 26 + (18 if subtitle else 0)
     # lay out the legend rows
     rows: list[list[tuple[int, LegendItem]]] = [[]]

@@ -155,7 +155,7 @@ def trajectory_picture(env: ExploreEnv, name: str) -> np.ndarray:
     img = env.render_trajectory()
     return annotate(
         img,
-        f"{name}: path and observation points (numbered)",
+        f"{name}: path and targets",
         [
             _PATH,
             ("target reached", (0, 170, 0), "square"),
@@ -165,7 +165,8 @@ def trajectory_picture(env: ExploreEnv, name: str) -> np.ndarray:
             *_MAP_LEGEND,
         ],
         env.picture_pixels_per_m,
-        subtitle=f"{len(env.targets)} steps, {env.system.sensing.odometry.distance_m:.1f} m driven",
+        subtitle=f"{len(env.targets)} steps (targets numbered), "
+        f"{env.system.sensing.odometry.distance_m:.1f} m driven",
     )
 
 
