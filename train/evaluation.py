@@ -23,9 +23,11 @@ from __future__ import annotations
 import csv
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from reflex_gym.envs.explore import STOP_CONDITIONS, ExploreEnv
@@ -84,7 +86,7 @@ def run_episode(
         "infos": infos,
         "curve": arr,
         "trajectory": list(env.trajectory),
-        "render": env.render_trajectory() if env.render_mode == "rgb_array" else None,
+        "render": _thumbnail(env.render_trajectory()) if env.render_mode == "rgb_array" else None,
     }
     for level in COVERAGE_LEVELS:
         hit = np.flatnonzero(arr[:, 3] >= level)
@@ -99,6 +101,17 @@ def run_episode(
         else:
             out[f"{tag}_steps"] = out[f"{tag}_m"] = out[f"{tag}_s"] = math.inf
     return out
+
+
+def _thumbnail(image: np.ndarray, side_px: int = 320) -> np.ndarray:
+    """``image`` shrunk to at most ``side_px`` on its long side (every episode keeps one)."""
+    h, w = image.shape[:2]
+    f = side_px / max(h, w)
+    if f >= 1.0:
+        return image
+    return cv2.resize(
+        image, (max(1, round(w * f)), max(1, round(h * f))), interpolation=cv2.INTER_AREA
+    )
 
 
 def _coverage_at(curve: np.ndarray, column: int, x: float) -> float:
@@ -146,11 +159,13 @@ def evaluate(
     seed: int = 0,
     k_steps: tuple[int, ...] = (1, 3, 5, 10),
     d_metres: tuple[float, ...] = (10.0, 25.0, 50.0),
+    progress: Callable[[int, int, str, dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
     """Run every agent on ``suite`` (a name in :data:`~reflex_gym.train.envs.SUITES`), or on
     ``worlds`` (then ``suite`` only labels them); write the tables and plots to ``out_dir``
     (if given). ``max_steps=None`` gives each world its budget
-    (:meth:`ExploreEnv.step_budget`)."""
+    (:meth:`ExploreEnv.step_budget`). ``progress(done, total, agent, episode)`` is called
+    after every episode."""
     if worlds is None:
         if suite is None:
             raise ValueError("give a suite name or worlds")
@@ -159,11 +174,15 @@ def evaluate(
         raise ValueError("no worlds to evaluate on")
     stop_on = ("no_frontier", "stall") if until == "explored" else STOP_CONDITIONS
     episodes: dict[str, list[dict[str, Any]]] = {}
+    total, done = len(agents) * len(worlds), 0
     for name, agent in agents.items():
         episodes[name] = []
         for i, world in enumerate(worlds):
             env = ExploreEnv(world, fidelity=fidelity, render_mode="rgb_array", stop_on=stop_on)
             episodes[name].append(run_episode(env, agent, seed + i, max_steps))
+            done += 1
+            if progress is not None:
+                progress(done, total, name, episodes[name][-1])
     summary = {}
     for name, eps in episodes.items():
         row: dict[str, Any] = {"agent": name, "worlds": len(eps)}
@@ -196,6 +215,25 @@ def evaluate(
     if out_dir is not None:
         _write(result, Path(out_dir), fidelity, until, max_steps)
     return result
+
+
+#: how to read evaluation.md's tables (written into the file itself)
+READING_THE_TABLES = """How to read these tables:
+
+- Each cell is the median over the worlds, with the 25th and 75th percentiles in brackets.
+- T90, T95 and T99 are the metres driven (or steps, or simulated seconds) until 90 %, 95 %
+  and 99 % of the reachable free area was searched. An episode that never got there counts
+  as infinitely long: it stays in the statistics instead of being dropped, which would flatter
+  an agent that fails often.
+- With such episodes among the worlds the percentiles are taken from the values themselves,
+  without interpolating between them (numpy's `inverted_cdf`): a bracket ending in `inf`
+  means more than a quarter of the worlds never reached the level, and `never` in place of
+  the median means more than half did not. "reached 95 %" counts the worlds that did.
+- "ended: nothing left / step limit" counts episodes that ended because no reachable
+  unsearched area was left, and those stopped by the step limit instead.
+- Coverage at k steps or d metres is the share searched once the agent had taken k steps or
+  driven d metres (its final value for an episode that ended sooner).
+"""
 
 
 def _fmt(q: tuple[float, float, float], scale: float = 1.0, digits: int = 1) -> str:
@@ -238,7 +276,7 @@ def _write(
     md = markdown_table(result)
     limit = f"at most {max_steps} steps" if max_steps is not None else "each world's step budget"
     head = f"Fidelity `{fidelity}`, until `{until}`, {limit}.\n\n"
-    (out / "evaluation.md").write_text(head + md + "\n", encoding="utf-8")
+    (out / "evaluation.md").write_text(head + md + "\n\n" + READING_THE_TABLES, encoding="utf-8")
     rows = list(result["summary"].values())
     with open(out / "evaluation.csv", "w", newline="", encoding="utf-8") as f:
         fields = ["agent", "worlds"] + [k for k in rows[0] if k not in ("agent", "worlds")]
@@ -288,16 +326,29 @@ def _plots(result: dict[str, Any], out: Path) -> None:
     fig.savefig(out / "coverage_vs_path.png", dpi=120)
     plt.close(fig)
 
+    # every world of the suite: a row per world, a column per agent
     names = list(result["episodes"])
-    fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 4), squeeze=False)
-    for ax, name in zip(axes[0], names, strict=True):
-        e = result["episodes"][name][0]
-        if e["render"] is not None:
-            ax.imshow(e["render"])
-        ax.set_title(
-            f"{name}\n{e['world']}: {e['path_m']:.0f} m, {100 * e['coverage']:.0f} %", fontsize=9
-        )
-        ax.set_axis_off()
+    n_worlds = len(result["worlds"])
+    side = 2.4 if n_worlds <= 20 else 1.8
+    fig, axes = plt.subplots(
+        n_worlds, len(names), figsize=(side * len(names), side * n_worlds), squeeze=False
+    )
+    for col, name in enumerate(names):
+        for row, e in enumerate(result["episodes"][name]):
+            ax = axes[row][col]
+            if e["render"] is not None:
+                ax.imshow(e["render"])
+            ax.set_title(
+                f"{name}: {e['world']}\n{e['path_m']:.0f} m, {100 * e['coverage']:.0f} %, "
+                f"{e['steps']} steps",
+                fontsize=7,
+            )
+            ax.set_axis_off()
+    fig.suptitle(
+        f"paths and targets on every world of suite {result['suite']}\n(red: path; green: "
+        "targets reached, orange: not)",
+        fontsize=9,
+    )
     fig.tight_layout()
-    fig.savefig(out / "trajectories.png", dpi=110)
+    fig.savefig(out / "trajectories.png", dpi=70 if n_worlds > 20 else 90)
     plt.close(fig)

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import time
+from pathlib import Path
 
 from reflex_gym.agents import make_agent
-from reflex_gym.apps.common import non_negative_int, output_dir, positive_int
+from reflex_gym.apps.common import CliError, non_negative_int, output_dir, positive_int
 from reflex_gym.envs.explore import AREA_PER_STEP_M2
-from reflex_gym.train.envs import SUITES
+from reflex_gym.train.envs import SUITES, suite_worlds
 from reflex_gym.train.evaluation import evaluate, markdown_table, worlds_from_paths
 from reflex_gym.train.training import DEFAULT_ENV_ID, train
 
@@ -34,10 +37,41 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _default_label(spec: str) -> str:
+    """An agent's label in the tables: its name, or for a model path the file's stem."""
+    path = Path(spec)
+    return path.stem if (path.suffix or "/" in spec) else spec
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
 
-    agents = {spec: make_agent(spec, seed=args.seed) for spec in args.agents}
+    agents = {}
+    for spec in args.agents:
+        label, _, what = spec.partition("=") if "=" in spec else ("", "", spec)
+        label = label or _default_label(what)
+        if not what:
+            raise CliError(f"agent {spec!r}: give NAME=AGENT (an agent name or a model path)")
+        if label in agents:
+            raise CliError(f"agent label {label!r} is given twice: name them with NAME=PATH")
+        agents[label] = make_agent(what, seed=args.seed)
     worlds = worlds_from_paths(args.worlds, args.fidelity) if args.worlds else None
+    n_worlds = len(worlds) if worlds is not None else len(suite_worlds(args.suite))
+    t0 = time.monotonic()
+
+    def show(done: int, total: int, agent: str, e: dict) -> None:
+        bar = "#" * round(24 * done / total)
+        print(
+            f"\r[{bar:<24s}] {done}/{total} episodes, {time.monotonic() - t0:.0f} s; last: "
+            f"{agent} on {e['world']}: {100 * e['coverage']:.1f} %, {e['end']}"[:160].ljust(160),
+            end="\n" if done == total or not sys.stderr.isatty() else "",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    print(
+        f"evaluating {', '.join(agents)} on {n_worlds} worlds ({len(agents) * n_worlds} episodes)",
+        file=sys.stderr,
+    )
     result = evaluate(
         agents,
         args.suite if worlds is None else "worlds",
@@ -47,6 +81,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         until=args.until,
         max_steps=args.max_steps,
         seed=args.seed,
+        progress=None if args.no_progress else show,
     )
     print(markdown_table(result))
     print(
@@ -86,8 +121,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "evaluate",
         help="score agents on a world suite: coverage, T90/T99, path, collisions; tables and plots",
     )
-    ev.add_argument("agents", nargs="+",
-                    help="reference, frontier, random, learned, or model paths")  # fmt: skip
+    ev.add_argument("agents", nargs="+", metavar="[NAME=]AGENT",
+                    help="reference, frontier, random, learned, or model paths; NAME=PATH "
+                    "labels one in the tables (default: the name, or the model file's stem)")  # fmt: skip
+    ev.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     ev.add_argument("--suite", default="heldout", choices=sorted(SUITES),
                     help="a named suite (default heldout; buildings: 20 generated floors)")  # fmt: skip
     ev.add_argument("--worlds", nargs="+", default=None, metavar="FILE|DIR",

@@ -524,11 +524,29 @@ class ExploreEnv(gym.Env):
         (green) and the reflectors the localizer knows (blue dots)."""
         if self.render_mode is None or self.system is None:
             return None
-        img = self._picture()
+        img = self._letterbox(self._picture())
         if self.render_mode == "rgb_array":
             return img
         self._show(img)
         return None
+
+    #: ``render()``'s frames are this many pixels square (a video needs frames of one size)
+    RENDER_SIZE_PX = 640
+
+    def _letterbox(self, img: np.ndarray) -> np.ndarray:
+        """``img`` scaled to fit :attr:`RENDER_SIZE_PX` square, centred on grey."""
+        n = self.RENDER_SIZE_PX
+        h, w = img.shape[:2]
+        f = min(n / h, n / w)
+        nh, nw = max(1, min(n, round(h * f))), max(1, min(n, round(w * f)))
+        small = cv2.resize(
+            img, (nw, nh), interpolation=cv2.INTER_AREA if f < 1 else cv2.INTER_NEAREST
+        )
+        out = np.full((n, n, 3), 128, np.uint8)
+        y0, x0 = (n - nh) // 2, (n - nw) // 2
+        out[y0 : y0 + nh, x0 : x0 + nw] = small
+        self.picture_pixels_per_m *= nw / w
+        return out
 
     def _show(self, img: np.ndarray) -> None:
         """The ``human`` mode's window (matplotlib, imported here: optional)."""

@@ -183,3 +183,22 @@ def test_the_step_budget_follows_the_reachable_area():
     area = floor.coverage_report().free_area_m2
     assert area > 400
     assert floor.step_budget() == math.ceil(area / AREA_PER_STEP_M2)
+
+
+def test_render_frames_have_one_size_and_record_video_writes_them(tmp_path):
+    import gymnasium as gym
+    from gymnasium.wrappers import RecordVideo
+
+    env = gym.make("reflex_gym/ExploreFast-v0", world="thesis-corridor", render_mode="rgb_array")
+    env = RecordVideo(env, str(tmp_path), episode_trigger=lambda e: True, disable_logger=True)
+    env.reset(seed=0)
+    sizes = {env.render().shape}
+    for _ in range(4):
+        _, _, term, trunc, _ = env.step(np.array([0.05, 0.05], np.float32))
+        sizes.add(env.render().shape)
+        if term or trunc:
+            break
+    env.close()
+    assert sizes == {(640, 640, 3)}  # the known window grew; the frames did not
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000

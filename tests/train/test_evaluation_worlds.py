@@ -37,3 +37,32 @@ def test_evaluate_on_a_real_map_from_the_command_line(tmp_path, capsys):
     assert [r["world"] for r in rows] == ["bookstore"]
     assert rows[0]["max_steps"] == "3" and rows[0]["end"] in ("step limit", NOTHING_LEFT)
     assert "at most 3 steps" in (out / "evaluation.md").read_text()
+
+
+def test_labels_progress_every_world_panel_and_the_tables_explained(tmp_path, capsys):
+    import cv2
+
+    out = tmp_path / "eval"
+    code = main(
+        ["evaluate", "near=frontier", "wander=random", "--worlds", str(MAPS), "--max-steps", "2",
+         "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    captured = capsys.readouterr()
+    assert "evaluating near, wander on 2 worlds (4 episodes)" in captured.err
+    assert "4/4 episodes" in captured.err and "last: wander on map_office_raw" in captured.err
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert sorted({r["agent"] for r in rows}) == ["near", "wander"]
+    md = (out / "evaluation.md").read_text()
+    assert "| near |" in md and "as infinitely long" in md and "inverted_cdf" in md
+    # every world has a panel: two rows (worlds) of two columns (agents)
+    img = cv2.imread(str(out / "trajectories.png"))
+    assert img.shape[0] > 1.5 * 90 * 2.4 and img.shape[1] >= 2 * 90 * 2.4 * 0.9
+
+
+def test_a_label_given_twice_or_empty_is_refused(tmp_path, capsys):
+    args = ["--worlds", str(MAPS), "--max-steps", "1", "--out", str(tmp_path)]
+    assert main(["evaluate", "frontier", "frontier", *args]) == 2
+    assert "agent label 'frontier' is given twice" in capsys.readouterr().err
+    assert main(["evaluate", "x=", *args]) == 2
+    assert "give NAME=AGENT" in capsys.readouterr().err
