@@ -31,6 +31,7 @@ import numpy as np
 from reflex_gym.agents.base import MapAgent
 from reflex_gym.apps.flight_recorder import FlightRecorder
 from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.map_files import save_map_server, save_png
 from reflex_gym.render import (
     LegendItem,
@@ -150,6 +151,49 @@ def step_picture(env: ExploreEnv, name: str, step: int, record: StepRecord | Non
     )
 
 
+#: the video's frame rate; a step's own picture is held for a second
+VIDEO_FPS = 8
+#: a frame every this many metres driven along a move
+VIDEO_FRAME_SPACING_M = 0.25
+
+
+def moving_pictures(
+    env: ExploreEnv, name: str, step: int, cells_before: np.ndarray, path_start: int
+) -> list[np.ndarray]:
+    """Frames of the robot driving during ``step``, RGB: the map as it was when the move
+    began, the robot every :data:`VIDEO_FRAME_SPACING_M` along the path it took (heading:
+    the direction of travel), framed as the step's own picture."""
+    path = env.trajectory
+    if path_start < 1 or len(path) - path_start < 1:
+        return []
+    seg = np.asarray(path[path_start - 1 :], float)
+    d = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(seg, axis=0).T))])
+    if d[-1] < VIDEO_FRAME_SPACING_M:
+        return []
+    out = []
+    grid_cells = env.system.grid.cells
+    for s in np.arange(VIDEO_FRAME_SPACING_M, d[-1], VIDEO_FRAME_SPACING_M)[:120]:
+        k = int(np.searchsorted(d, s))
+        a, b = seg[max(k - 1, 0)], seg[min(k, len(seg) - 1)]
+        heading = math.atan2(b[1] - a[1], b[0] - a[0]) if np.any(a != b) else 0.0
+        frame = env.render_moving(
+            cells_before,
+            [tuple(p) for p in path[: path_start + k]],
+            Pose2D(float(b[0]), float(b[1]), heading),
+            window_cells=grid_cells,
+        )
+        out.append(
+            annotate(
+                frame,
+                f"{name}: step {step}, driving",
+                [_PATH, _ROBOT, ("target", (0, 170, 0), "square"), _REFLECTORS, *_MAP_LEGEND],
+                env.picture_pixels_per_m,
+                subtitle=f"{s:.1f} m of {d[-1]:.1f} m",
+            )
+        )
+    return out
+
+
 def trajectory_picture(env: ExploreEnv, name: str) -> np.ndarray:
     """The thesis's figure 4.2, RGB, with a title, scale bar and legend."""
     img = env.render_trajectory()
@@ -204,7 +248,7 @@ def _final_pictures(env: ExploreEnv, out: Path, frames: list[np.ndarray], name: 
         save_image(img, out / "map_vs_truth.png")
         written.append("map_vs_truth.png")
     if frames:
-        write_video(frames, out / "explore.mp4", fps=1.0)
+        write_video(frames, out / "explore.mp4", fps=VIDEO_FPS)
         written.append("explore.mp4")
     return written
 
@@ -324,7 +368,7 @@ def run_exploration(
                 recorder.step(asdict(r), t_s)
                 recorder.grid(env.system.grid, t_s)
             frame = step_picture(env, title(), step, r)
-            frames.append(frame)
+            frames.extend([frame] * VIDEO_FPS)  # a second on each step's own picture
             if out is not None:
                 if write_step_pngs:
                     save_image(frame[..., ::-1], out / "steps" / f"step-{step:02d}.png")
@@ -347,7 +391,11 @@ def run_exploration(
             target = tuple(
                 float(v) for v in np.asarray(action, float).reshape(2) * env.half_extent_m
             )
+            cells_before = env.system.grid.cells.copy() if out is not None else None
+            path_start = len(env.trajectory)
             obs, _, terminated, truncated, info = env.step(action)
+            if out is not None:
+                frames.extend(moving_pictures(env, title(), step, cells_before, path_start))
             record(step, obs, info, target, str(explanation.get("how", "")), planner_s)
             if terminated:
                 stopped = info["termination"]

@@ -88,8 +88,9 @@ import numpy as np
 from gymnasium import spaces
 
 from reflex_gym.backend import Backend
+from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.frontiers import reachable_frontier_exists
-from reflex_gym.mapping.occupancy import FREE
+from reflex_gym.mapping.occupancy import FREE, known_window
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.mapping.termination import occupied_map_check
 from reflex_gym.motion.paths import DriveCheck
@@ -617,14 +618,43 @@ class ExploreEnv(gym.Env):
             )
         return img
 
-    def _picture(self, with_target: bool = True, return_mapping: bool = False):
-        """The ``rgb_array`` picture (and, if asked, the metres-to-pixel mapping and scale)."""
+    def render_moving(
+        self,
+        cells: np.ndarray,
+        path_xy: list[tuple[float, float]],
+        robot_pose: Pose2D,
+        window_cells: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """A frame of the robot on its way (``rgb_array``, :data:`RENDER_SIZE_PX` square): the
+        map ``cells`` (as it was when the move began), the path so far, the robot at
+        ``robot_pose`` (map frame, its centre), the move's target; framed on the known part
+        of ``window_cells`` (default ``cells``), so frames along a move share one view."""
+        if self.system is None:
+            raise RuntimeError("call reset() first")
+        img = self._picture(
+            cells=cells, path_xy=path_xy, robot_pose=robot_pose, window_cells=window_cells
+        )
+        return self._letterbox(img)
+
+    def _picture(
+        self,
+        with_target: bool = True,
+        return_mapping: bool = False,
+        *,
+        cells: np.ndarray | None = None,
+        path_xy: list[tuple[float, float]] | None = None,
+        robot_pose: Pose2D | None = None,
+        window_cells: np.ndarray | None = None,
+    ):
+        """The ``rgb_array`` picture (and, if asked, the metres-to-pixel mapping and scale);
+        ``cells``, ``path_xy``, ``robot_pose``: draw these instead of the current ones."""
         grid = self.system.grid
-        rows, cols = grid.known_window(margin_cells=20)
+        cells = grid.cells if cells is None else cells
+        rows, cols = known_window(cells if window_cells is None else window_cells, 20)
         scale = max(1, int(600 / max(rows.stop - rows.start, cols.stop - cols.start)))
         #: pixels per metre of the last picture (:meth:`render`, :meth:`render_trajectory`)
         self.picture_pixels_per_m = scale / grid.resolution_m
-        img = cv2.cvtColor(grid.cells[rows, cols][::-1], cv2.COLOR_GRAY2RGB)
+        img = cv2.cvtColor(cells[rows, cols][::-1], cv2.COLOR_GRAY2RGB)
         img = np.repeat(np.repeat(img, scale, axis=0), scale, axis=1)
         h = img.shape[0]
 
@@ -632,10 +662,11 @@ class ExploreEnv(gym.Env):
             iy, ix = grid.cell_of(x, y)
             return (int((ix - cols.start + 0.5) * scale), int(h - (iy - rows.start + 0.5) * scale))
 
-        if len(self.trajectory) > 1:
+        path = self.trajectory if path_xy is None else path_xy
+        if len(path) > 1:
             cv2.polylines(
                 img,
-                [np.array([px(*p) for p in self.trajectory], np.int32)],
+                [np.array([px(*p) for p in path], np.int32)],
                 False,
                 (220, 0, 0),
                 2,
@@ -644,7 +675,7 @@ class ExploreEnv(gym.Env):
         if self.system.localizer.map is not None:
             for x, y in self.system.localizer.map.positions_m:
                 cv2.circle(img, px(x, y), max(2, scale), (0, 80, 200), -1, cv2.LINE_AA)
-        r = self.system.robot_pose_map()
+        r = self.system.robot_pose_map() if robot_pose is None else robot_pose
         c = px(r.x_m, r.y_m)
         cv2.circle(
             img,

@@ -182,5 +182,14 @@ def test_figures_have_titles_scale_bars_and_legends_and_the_video_is_h264(tmp_pa
     # the video: H.264 in an MP4 that browsers play (the avc1 sample entry, faststart moov)
     data = (tmp_path / "explore.mp4").read_bytes()
     assert b"avc1" in data and data.index(b"moov") < data.index(b"mdat")
+    # the robot moves in it: frames along each drive, besides a second on each step's picture
+    import imageio_ffmpeg
+
+    from reflex_gym.apps.explore_job import VIDEO_FPS, VIDEO_FRAME_SPACING_M
+
+    n_frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "explore.mp4"))
+    held = VIDEO_FPS * (summary["steps"] + 1)
+    driven = summary["path_length_m"] - 4.0  # the look-around drives about 4 m, not filmed
+    assert n_frames >= held + 0.5 * driven / VIDEO_FRAME_SPACING_M
     mvt = cv2.imread(str(tmp_path / "map_vs_truth.png"))
     assert mvt.shape[0] > 60 and (mvt[:20, :300] < 100).any()
