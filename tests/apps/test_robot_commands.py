@@ -65,3 +65,30 @@ def test_rehearse_before_the_firmware_is_built_says_how_to_build_it(tmp_path, ca
     err = capsys.readouterr().err
     assert err.startswith("reflex: error: the firmware is not built") and "make firmware" in err
     assert "Traceback" not in err
+
+
+@needs_firmware
+def test_a_fresh_clone_rehearses_with_nothing_compiled_yet(tmp_path):
+    """Regression: with numba's cache empty, the emulator's first scans compiled the ray
+    caster for longer than the scanner timeout and the first rehearsal failed. An empty
+    cache folder stands for a fresh clone."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache")}
+    done = subprocess.run(
+        [sys.executable, "-m", "reflex_gym.apps", "rehearse", "--max-steps", "1",
+         "--stop-s", "0.5", "--out", str(tmp_path / "reh")],
+        capture_output=True, text=True, env=env, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "no valid S300 telegram" not in done.stderr + done.stdout
+    summary = json.loads((tmp_path / "reh" / "summary.json").read_text())
+    assert summary["steps"] == 1 and summary["collisions"] == 0
+    end = next(x for x in done.stdout.splitlines() if x.startswith("the simulated robot ended"))
+    x_true = float(end.split("x ")[1].split(" m")[0])
+    x_loc = float(
+        (tmp_path / "reh" / "steps.csv").read_text().strip().splitlines()[-1].split(",")[1]
+    )
+    assert abs(x_true - x_loc) < 0.5
