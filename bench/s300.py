@@ -129,6 +129,34 @@ def _fuzz(cases: int) -> list[dict]:
                 "resync_failures": int(fail),
             }
         )
+    # 2b. 4-6 bit flips, many in a row: a fresh stream per telegram tries every size
+    #     convention's CRC (about 3 chances in 65536 to pass a corrupted one); a stream that
+    #     has shown its convention tests only that one (about 1 in 65536)
+    words = rng.integers(0, 0x3FFF, 541).astype(np.uint16)
+    for kept in (False, True):
+        s = TelegramStream()
+        s.feed(b"".join(encode_telegram(words, scan_number=k) for k in range(3)))
+        bad_acc = fail = 0
+        n = 3 * cases
+        for i in range(n):
+            good_i = encode_telegram(words, scan_number=2 * i + 10)
+            mid = bytearray(encode_telegram(words, scan_number=2 * i + 11))
+            for b in rng.choice(len(mid) * 8, int(rng.integers(4, 7)), replace=False):
+                mid[int(b) // 8] ^= 1 << (int(b) % 8)
+            if not kept:
+                s = TelegramStream()
+            got = s.feed(bytes(mid) + good_i)
+            bad_acc += sum(1 for t in got if t.scan_number == 2 * i + 11)
+            fail += not any(t.scan_number == 2 * i + 10 for t in got)
+        out.append(
+            {
+                "fuzz": "4-6 bit flips, "
+                + ("stream kept its convention" if kept else "fresh stream per telegram"),
+                "cases": n,
+                "corrupted_accepted": bad_acc,
+                "resync_failures": int(fail),
+            }
+        )
     # 3. truncations: a cut-off telegram followed by a good one
     fail = 0
     for _ in range(cases):

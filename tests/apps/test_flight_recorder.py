@@ -106,3 +106,26 @@ def test_the_run_facts_come_first(tmp_path, topic):
     first_topic, first, _ = next(iter(_messages(log)))
     assert first_topic == topic and first["fidelity"] == "fast" and first["world"] == "thesis-room"
     assert first["map_size_cells"] == env.map_size_cells
+
+
+def test_a_lost_port_ends_the_log_complete_and_keeps_the_map(tmp_path):
+    class PortLostAgent(ColourSequenceAgent):
+        def decide(self, view, memory):
+            if len(self.decision_times_s) >= 1:
+                raise ConnectionError("/dev/ttyUSB0: the port is gone")
+            return super().decide(view, memory)
+
+    env = ExploreEnv("thesis-corridor", fidelity="fast", render_mode="rgb_array")
+    log = tmp_path / "run.mcap"
+    with pytest.raises(ConnectionError, match="the port is gone"):
+        run_exploration(
+            env, PortLostAgent(), tmp_path / "run", seed=0, recorder=FlightRecorder(log)
+        )
+    from mcap.reader import make_reader
+
+    with open(log, "rb") as f:  # finished: the indexed reader finds its summary
+        assert make_reader(f).get_summary().statistics.message_count == log_info(log)["messages"]
+    result = replay(log)
+    assert len(result.steps) == 2
+    assert (result.grid.cells == env.system.grid.cells).all()
+    assert (tmp_path / "run" / "map.pgm").exists()
