@@ -165,6 +165,56 @@ def grid_search(ok: np.ndarray, sy: int, sx: int, gy: int, gx: int):
 _UNIFORM = np.ones((1, 1), dtype=np.float32)
 
 
+@numba.njit(cache=True, inline="always")
+def _heap_pop(heap_f, heap_i, size):
+    """Remove the binary min-heap's root: ``(its item, the new size)``."""
+    cur = heap_i[0]
+    size -= 1
+    if size > 0:  # sift the last element down from the root
+        lf = heap_f[size]
+        li = heap_i[size]
+        k = 0
+        while True:
+            c = 2 * k + 1
+            if c >= size:
+                break
+            if c + 1 < size and heap_f[c + 1] < heap_f[c]:
+                c += 1
+            if heap_f[c] >= lf:
+                break
+            heap_f[k] = heap_f[c]
+            heap_i[k] = heap_i[c]
+            k = c
+        heap_f[k] = lf
+        heap_i[k] = li
+    return cur, size
+
+
+@numba.njit(cache=True, inline="always")
+def _heap_push(heap_f, heap_i, size, f, item):
+    """Add ``item`` with key ``f``; the heap's arrays double when full. Returns
+    ``(heap_f, heap_i, size)`` (new arrays when they grew)."""
+    if size == heap_f.shape[0]:
+        grown_f = np.empty(2 * size)
+        grown_i = np.empty(2 * size, dtype=np.int64)
+        grown_f[:size] = heap_f[:size]
+        grown_i[:size] = heap_i[:size]
+        heap_f = grown_f
+        heap_i = grown_i
+    k = size
+    size += 1
+    while k > 0:  # sift up
+        pk = (k - 1) // 2
+        if heap_f[pk] <= f:
+            break
+        heap_f[k] = heap_f[pk]
+        heap_i[k] = heap_i[pk]
+        k = pk
+    heap_f[k] = f
+    heap_i[k] = item
+    return heap_f, heap_i, size
+
+
 @numba.njit(cache=True)
 def weighted_search(ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int, gx: int):
     """:func:`grid_search` where a step into a cell costs its length times ``cost[cell]``
@@ -273,7 +323,6 @@ def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched
     h, w = ok.shape
     uniform = cost.shape[0] == 1 and cost.shape[1] == 1
     has_goal = gy >= 0
-    cap = heap_f.shape[0]
     n_touched = 0
     start = sy * w + sx
     goal = gy * w + gx if has_goal else -1
@@ -290,25 +339,7 @@ def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched
     steps = np.array([1.0, 1.0, 1.0, 1.0, r2, r2, r2, r2])
     found = False
     while size > 0:
-        cur = heap_i[0]
-        size -= 1
-        if size > 0:  # sift the last element down from the root
-            lf = heap_f[size]
-            li = heap_i[size]
-            k = 0
-            while True:
-                c = 2 * k + 1
-                if c >= size:
-                    break
-                if c + 1 < size and heap_f[c + 1] < heap_f[c]:
-                    c += 1
-                if heap_f[c] >= lf:
-                    break
-                heap_f[k] = heap_f[c]
-                heap_i[k] = heap_i[c]
-                k = c
-            heap_f[k] = lf
-            heap_i[k] = li
+        cur, size = _heap_pop(heap_f, heap_i, size)
         if closed[cur]:
             continue
         closed[cur] = True
@@ -337,25 +368,7 @@ def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched
                 g[ni] = nc
                 parent[ni] = cur
                 f = nc + math.hypot(ny - gy, nx - gx) if has_goal else nc
-                if size == cap:
-                    cap *= 2
-                    grown_f = np.empty(cap)
-                    grown_i = np.empty(cap, dtype=np.int64)
-                    grown_f[:size] = heap_f[:size]
-                    grown_i[:size] = heap_i[:size]
-                    heap_f = grown_f
-                    heap_i = grown_i
-                k = size
-                size += 1
-                while k > 0:  # sift up
-                    pk = (k - 1) // 2
-                    if heap_f[pk] <= f:
-                        break
-                    heap_f[k] = heap_f[pk]
-                    heap_i[k] = heap_i[pk]
-                    k = pk
-                heap_f[k] = f
-                heap_i[k] = ni
+                heap_f, heap_i, size = _heap_push(heap_f, heap_i, size, f, ni)
     return found, heap_f, heap_i, touched, n_touched
 
 
@@ -419,31 +432,12 @@ def _expand_kernel(ok, g, closed, heap_f, heap_i, size, limit):
     """:func:`weighted_search`'s uniform Dijkstra, popping while the heap's top costs at most
     ``limit``; returns the heap (grown if it had to) and its size."""
     h, w = ok.shape
-    cap = heap_f.shape[0]
     dys = np.array([1, -1, 0, 0, 1, 1, -1, -1])
     dxs = np.array([0, 0, 1, -1, 1, -1, 1, -1])
     r2 = math.sqrt(2.0)
     steps = np.array([1.0, 1.0, 1.0, 1.0, r2, r2, r2, r2])
     while size > 0 and heap_f[0] <= limit:
-        cur = heap_i[0]
-        size -= 1
-        if size > 0:  # sift the last element down from the root
-            lf = heap_f[size]
-            li = heap_i[size]
-            k = 0
-            while True:
-                c = 2 * k + 1
-                if c >= size:
-                    break
-                if c + 1 < size and heap_f[c + 1] < heap_f[c]:
-                    c += 1
-                if heap_f[c] >= lf:
-                    break
-                heap_f[k] = heap_f[c]
-                heap_i[k] = heap_i[c]
-                k = c
-            heap_f[k] = lf
-            heap_i[k] = li
+        cur, size = _heap_pop(heap_f, heap_i, size)
         if closed[cur]:
             continue
         closed[cur] = True
@@ -460,25 +454,7 @@ def _expand_kernel(ok, g, closed, heap_f, heap_i, size, limit):
             nc = g[cur] + steps[m]
             if nc < g[ni]:
                 g[ni] = nc
-                if size == cap:
-                    cap *= 2
-                    grown_f = np.empty(cap)
-                    grown_i = np.empty(cap, dtype=np.int64)
-                    grown_f[:size] = heap_f[:size]
-                    grown_i[:size] = heap_i[:size]
-                    heap_f = grown_f
-                    heap_i = grown_i
-                k = size
-                size += 1
-                while k > 0:  # sift up
-                    pk = (k - 1) // 2
-                    if heap_f[pk] <= nc:
-                        break
-                    heap_f[k] = heap_f[pk]
-                    heap_i[k] = heap_i[pk]
-                    k = pk
-                heap_f[k] = nc
-                heap_i[k] = ni
+                heap_f, heap_i, size = _heap_push(heap_f, heap_i, size, nc, ni)
     return heap_f, heap_i, size
 
 
