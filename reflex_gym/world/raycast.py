@@ -284,26 +284,20 @@ def _cast_fan_grid_kernel(
     beyond it) when :func:`_cell_is_seen` says it is hidden. Every cell a beam crosses before
     its first hit is seen, and the cells a beam crosses are 4-connected, so the first hits
     are the same as over all the geometry."""
+    oi = int(math.floor((ox - gx0) / cell))
+    oj = int(math.floor((oy - gy0) / cell))
+    if oi < 0 or oi >= nx or oj < 0 or oj >= ny:
+        # outside the grid: everything
+        _cast_fan_kernel(
+            ox, oy, heading, angle_min, angle_step, max_range, segments, segment_kinds,
+            one_sided, circles, cos_buf, sin_buf, range_out, kind_out, index_out,
+        )  # fmt: skip
+        return
     n = range_out.shape[0]
     base = heading + angle_min
     _init_fan(base, angle_step, max_range, cos_buf, sin_buf, range_out, kind_out, index_out)
     fan_end = angle_step * (n - 1)
     inv_step = 1.0 / angle_step
-    oi = int(math.floor((ox - gx0) / cell))
-    oj = int(math.floor((oy - gy0) / cell))
-    if oi < 0 or oi >= nx or oj < 0 or oj >= ny:
-        # outside the grid: everything
-        for s in range(segments.shape[0]):
-            _hit_segment(
-                s, ox, oy, base, inv_step, fan_end, n, max_range, segments, segment_kinds,
-                one_sided, cos_buf, sin_buf, range_out, kind_out, index_out,
-            )  # fmt: skip
-        for c in range(circles.shape[0]):
-            _hit_circle(
-                c, ox, oy, base, inv_step, fan_end, n, max_range, circles, cos_buf, sin_buf,
-                range_out, kind_out, index_out,
-            )  # fmt: skip
-        return
     head = 0
     tail = 0
     queue[tail] = oj * nx + oi
