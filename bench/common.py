@@ -7,9 +7,12 @@ import platform
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from reflex_gym.agents import NearestFrontierAgent
+from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.world.generate import generate_world
 from reflex_gym.world.load import BUILTIN_WORLDS, load_world
 from reflex_gym.world.model import World
@@ -63,3 +66,42 @@ def best_of(fn: Callable[..., object], *args: object, repeats: int = 5) -> float
 def machine_line() -> str:
     """One line describing where the numbers come from."""
     return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}"
+
+
+def maps_while_exploring(world: World, steps: int) -> tuple[ExploreEnv, list[dict]]:
+    """``(env, observations)``: the reset's and every step's observation while the frontier
+    agent explores ``world`` (fast fidelity) for at most ``steps`` steps: the maps the
+    latency benches decide on."""
+    env = ExploreEnv(world, fidelity="fast", stop_on=("no_frontier", "stall"))
+    obs, _ = env.reset(seed=0)
+    maps = [obs]
+    driver = NearestFrontierAgent()
+    for k in range(steps):
+        a, _ = driver.predict(obs, None, np.array([k == 0]), True)
+        obs, _, term, trunc, _ = env.step(a)
+        maps.append(obs)
+        if term or trunc:
+            break
+    return env, maps
+
+
+def decision_times(agent: Any, maps: list[dict], repeats: int) -> dict[str, float]:
+    """p50 and p95 (ms) of ``agent`` deciding on every map ``repeats`` times, each decision
+    as the first of an episode."""
+    times = []
+    for o in maps:
+        for _ in range(repeats):
+            t = time.perf_counter()
+            agent.predict(o, None, np.array([True]), True)
+            times.append(time.perf_counter() - t)
+    return {
+        "p50_ms": 1e3 * float(np.percentile(times, 50)),
+        "p95_ms": 1e3 * float(np.percentile(times, 95)),
+        "decisions": len(times),
+    }
+
+
+def known_window_m(obs: dict, resolution_m: float) -> float:
+    """The larger side of the known part of an observation's map, metres."""
+    known = np.nonzero(obs["map"][0] != 128)
+    return float(max(np.ptp(known[0]), np.ptp(known[1])) * resolution_m)

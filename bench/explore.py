@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import tempfile
-import time
 from pathlib import Path
 
 import cv2
@@ -32,6 +31,8 @@ from reflex_gym.train.evaluation import run_episode
 from reflex_gym.world.generate import WORLD_KINDS, generate_world
 from reflex_gym.world.load import load_world
 from reflex_gym.world.rosmap import world_from_ros_map
+
+from .common import decision_times, known_window_m, maps_while_exploring
 
 OUT = Path("out/bench/explore")
 
@@ -195,40 +196,17 @@ def latency(quick: bool = False) -> dict:
     the map holds it: 1056 x 1056 cells) as the frontier agent explores it, every map decided
     on 3 times."""
     world = generate_world("obstacles", 7, num_obstacles=90, place=False)
-    env = ExploreEnv(world, fidelity="fast", stop_on=("no_frontier", "stall"))
-    obs, _ = env.reset(seed=0)
-    maps = [obs]
-    driver = NearestFrontierAgent()
-    for k in range(6 if quick else 30):
-        a, _ = driver.predict(obs, None, np.array([k == 0]), True)
-        obs, _, term, _, _ = env.step(a)
-        maps.append(obs)
-        if term:
-            break
+    _env, maps = maps_while_exploring(world, 6 if quick else 30)
     out = {}
     for name, agent in (
         ("reference", ColourSequenceAgent()),
         ("frontier", NearestFrontierAgent()),
         ("random", RandomAgent(seed=0)),
     ):
-        times = []
-        for o in maps:
-            for _ in range(3):
-                t = time.perf_counter()
-                agent.predict(o, None, np.array([True]), True)
-                times.append(time.perf_counter() - t)
         out[name] = {
-            "p50_ms": 1e3 * float(np.percentile(times, 50)),
-            "p95_ms": 1e3 * float(np.percentile(times, 95)),
-            "decisions": len(times),
+            **decision_times(agent, maps, 3),
             "map_cells": int(maps[-1]["map"].shape[-1]),
-            "known_window_m": float(
-                max(
-                    np.ptp(np.nonzero(maps[-1]["map"][0] != 128)[0]),
-                    np.ptp(np.nonzero(maps[-1]["map"][0] != 128)[1]),
-                )
-                * 0.05
-            ),
+            "known_window_m": known_window_m(maps[-1], 0.05),
         }
     return out
 

@@ -11,18 +11,15 @@ every map decided on twice by each agent.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from reflex_gym.agents import ColourSequenceAgent, NearestFrontierAgent
-from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.train.envs import suite_worlds
 from reflex_gym.train.evaluation import NOTHING_LEFT, evaluate, worlds_from_paths
 from reflex_gym.world.building import building_raster
 from reflex_gym.world.rosmap import world_from_solid
 
-from .common import MAPS_DIR
+from .common import MAPS_DIR, decision_times, known_window_m, maps_while_exploring
 
 
 def _agents() -> dict:
@@ -62,31 +59,14 @@ def latency(quick: bool = False) -> dict:
     """Decision times on the maps of a 40 m x 40 m building as it is explored."""
     b = building_raster(1, width_m=40.0, height_m=40.0)
     world = world_from_solid(b.cells != 0, b.frame, b.start, "building-40x40", b.description)
-    env = ExploreEnv(world, fidelity="fast", stop_on=("no_frontier", "stall"))
-    obs, _ = env.reset(seed=0)
-    maps = [obs]
-    driver = NearestFrontierAgent()
-    for k in range(8 if quick else 40):
-        a, _ = driver.predict(obs, None, np.array([k == 0]), True)
-        obs, _, term, trunc, _ = env.step(a)
-        maps.append(obs)
-        if term or trunc:
-            break
-    known = np.nonzero(maps[-1]["map"][0] != 128)
-    window_m = float(max(np.ptp(known[0]), np.ptp(known[1])) * env.map_resolution_m)
-    out = {"map_cells": env.map_size_cells, "known_window_m": window_m, "maps": len(maps)}
+    env, maps = maps_while_exploring(world, 8 if quick else 40)
+    out = {
+        "map_cells": env.map_size_cells,
+        "known_window_m": known_window_m(maps[-1], env.map_resolution_m),
+        "maps": len(maps),
+    }
     for name, agent in _agents().items():
-        times = []
-        for o in maps:
-            for _ in range(2):
-                t = time.perf_counter()
-                agent.predict(o, None, np.array([True]), True)
-                times.append(time.perf_counter() - t)
-        out[name] = {
-            "p50_ms": 1e3 * float(np.percentile(times, 50)),
-            "p95_ms": 1e3 * float(np.percentile(times, 95)),
-            "decisions": len(times),
-        }
+        out[name] = decision_times(agent, maps, 2)
     return out
 
 
