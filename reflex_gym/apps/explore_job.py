@@ -129,6 +129,14 @@ _MAP_LEGEND: list[LegendItem] = [
 _ROBOT = ("robot (heading tick)", (0, 0, 255), "ring")
 _PATH = ("path", (220, 0, 0), "line")
 _REFLECTORS = ("reflectors", (0, 80, 200), "box")
+#: the legend of a step's picture and of the frames along its drive
+_STEP_LEGEND: list[LegendItem] = [
+    _PATH,
+    _ROBOT,
+    ("target", (0, 170, 0), "square"),
+    _REFLECTORS,
+    *_MAP_LEGEND,
+]
 
 
 def step_picture(env: ExploreEnv, name: str, step: int, record: StepRecord | None) -> np.ndarray:
@@ -145,7 +153,7 @@ def step_picture(env: ExploreEnv, name: str, step: int, record: StepRecord | Non
     return annotate(
         frame,
         f"{name}: {what}",
-        [_PATH, _ROBOT, ("target", (0, 170, 0), "square"), _REFLECTORS, *_MAP_LEGEND],
+        _STEP_LEGEND,
         env.picture_pixels_per_m,
         subtitle=sub,
     )
@@ -186,7 +194,7 @@ def moving_pictures(
             annotate(
                 frame,
                 f"{name}: step {step}, driving",
-                [_PATH, _ROBOT, ("target", (0, 170, 0), "square"), _REFLECTORS, *_MAP_LEGEND],
+                _STEP_LEGEND,
                 env.picture_pixels_per_m,
                 subtitle=f"{s:.1f} m of {d[-1]:.1f} m",
             )

@@ -444,12 +444,12 @@ def _messages(path: Path) -> Iterator[tuple[str, dict[str, Any], int]]:
                         f"{path}: message {n} on {channel.topic} is not JSON: {exc}"
                     ) from exc
                 yield channel.topic, body, message.log_time
-        except McapError as exc:
+        except (McapError, EOFError) as exc:
             if n == 0:
-                raise LogError(f"{path}: not an MCAP log: {exc}") from exc
+                raise LogError(
+                    f"{path}: not an MCAP log: {str(exc) or 'the file ends at once'}"
+                ) from exc
             # cut short: the messages before the cut were delivered
-        except EOFError:
-            pass
 
 
 def log_info(path: str | Path) -> dict[str, Any]:

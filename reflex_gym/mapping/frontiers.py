@@ -102,11 +102,7 @@ def _frontier_parts(cells: np.ndarray, specks_filled: bool) -> tuple[np.ndarray,
     """(frontier cells, the unknown cells that count) of a map (module docstring)."""
     filled = cells if specks_filled else fill_specks(cells)
     unknown = without_obstacle_interiors(filled == UNKNOWN, filled == OCCUPIED)
-    near = np.zeros_like(unknown)
-    near[1:, :] |= unknown[:-1, :]
-    near[:-1, :] |= unknown[1:, :]
-    near[:, 1:] |= unknown[:, :-1]
-    near[:, :-1] |= unknown[:, 1:]
+    near = _beside(unknown)
     # a free cell touching a wall is part of the wall's band: the holes grazing beams leave
     # in a wall lead to nothing anyone can see (the reference planner seals them the same way)
     return (seal_walls(filled) == FREE) & near, unknown

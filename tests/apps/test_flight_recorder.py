@@ -91,6 +91,10 @@ def test_replay_refuses_what_is_not_a_flight_log(tmp_path, capsys):
     assert main(["replay", str(bad)]) == 2
     err = capsys.readouterr().err
     assert f"{bad}: not an MCAP log" in err and "Traceback" not in err
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    assert main(["replay", str(empty), "--info"]) == 2
+    assert f"{empty}: not an MCAP log" in capsys.readouterr().err
     assert main(["replay", str(tmp_path / "missing.mcap")]) == 2
     assert "cannot read" in capsys.readouterr().err
 
