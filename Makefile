@@ -1,7 +1,7 @@
 # reflex-gym: the two set-up commands (see README.md).
 #   make run   installs the package into .venv and runs the main job on the default world
-#   make test  installs the test tools (and the CPU torch + SB3 of the train extra) into .venv
-#              and runs the test suite
+#   make test  installs the test tools (and the CPU torch + SB3 of the train extra, Ray RLlib
+#              of the rllib extra) into .venv and runs the test suite
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -18,7 +18,7 @@ $(VENV)/.core: $(BIN)/python pyproject.toml
 	touch $@
 
 $(VENV)/.dev: $(VENV)/.core
-	$(BIN)/python -m pip install --quiet -e '.[dev,train]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,train,rllib]'
 	touch $@
 
 run: $(VENV)/.core

@@ -18,7 +18,11 @@ import numpy as np
 from reflex_gym.geometry import GridFrame
 from reflex_gym.robot import RobotParameters
 
-__all__ = ["MapAgent", "MapView", "set_non_negative"]
+__all__ = ["MapAgent", "MapView", "ModelLoadError", "set_non_negative"]
+
+
+class ModelLoadError(ValueError):
+    """A model file or its config could not be used; the message names the file and why."""
 
 
 @dataclass(frozen=True)

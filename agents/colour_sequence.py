@@ -160,6 +160,9 @@ class ColourSequenceAgent(MapAgent):
         max_candidates: unsearched points tried per decision, nearest first (points within
             ``nudge_m`` of one that failed are skipped without counting).
         blacklist_radius_m: unsearched points this close to a skipped one are skipped too.
+        failed_target_radius_m: targets this close to one that did not move the robot at
+            all (no room to turn, no path from where it stands) are not tried again (the
+            env's own radius for its "nothing reachable left" ending).
         min_white_run_px: shorter white runs do not count as white.
         sequences: the colour sequences (default: the thesis's four).
         at_frontiers: only unsearched points within ``frontier_radius_m`` of a frontier
@@ -180,6 +183,7 @@ class ColourSequenceAgent(MapAgent):
         nudge_m: float = 0.75,
         max_candidates: int = 25,
         blacklist_radius_m: float = 0.25,
+        failed_target_radius_m: float = 1.0,
         min_white_run_px: int = 3,
         sequences=THESIS_SEQUENCES,
         at_frontiers: bool = True,
@@ -193,6 +197,7 @@ class ColourSequenceAgent(MapAgent):
             square_side_m=square_side_m,
             nudge_m=nudge_m,
             blacklist_radius_m=blacklist_radius_m,
+            failed_target_radius_m=failed_target_radius_m,
         )
         self.max_candidates = int(max_candidates)
         self.at_frontiers = bool(at_frontiers)
@@ -203,6 +208,8 @@ class ColourSequenceAgent(MapAgent):
     def new_memory(self) -> dict[str, Any]:
         return {
             "blacklist": [],
+            "failed_targets": [],
+            "last_target": None,
             "last_point": None,
             "last_pose": None,
             "chosen": [],
@@ -282,6 +289,8 @@ class ColourSequenceAgent(MapAgent):
             lx, ly = memory["last_pose"]
             if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
                 memory["blacklist"].append(last)  # the target did not move the robot
+                if memory["last_target"] is not None:
+                    memory["failed_targets"].append(memory["last_target"])
             elif (
                 memory["last_known"] is not None
                 and known - memory["last_known"] < self.MIN_NEW_CELLS
@@ -291,6 +300,12 @@ class ColourSequenceAgent(MapAgent):
                 memory["blacklist"].append(last)
                 memory["blacklist"].extend(memory.get("last_cluster_xy", []))
         memory["last_known"] = known
+
+        def near_failed(xy: tuple[float, float]) -> bool:
+            return any(
+                math.dist(xy, f) <= self.failed_target_radius_m for f in memory["failed_targets"]
+            )
+
         reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
         rows, cols = reach.rows, reach.cols
         pts = unsearched_points(seal_walls(reach.cells), self.sequences, self.min_white_run_px)
@@ -333,7 +348,7 @@ class ColourSequenceAgent(MapAgent):
                 target = (
                     point if reach.is_target(*point) else reach.nearest_target(*point, self.nudge_m)
                 )
-                if target is None or not drive(target):
+                if target is None or near_failed(target) or not drive(target):
                     failed.append(b)
                     continue
                 if any(
@@ -344,6 +359,7 @@ class ColourSequenceAgent(MapAgent):
                     memory["blacklist"].append(b)
                 memory["chosen"].append(b)
                 memory["last_point"], memory["last_pose"] = b, here
+                memory["last_target"] = target
                 memory["last_cluster_xy"] = _cluster_points_near(clusters, reach, b)
                 explanation.update(
                     unsearched_xy=b,
@@ -365,14 +381,16 @@ class ColourSequenceAgent(MapAgent):
                 and not any(
                     math.dist(c.goal_xy, b) <= self.blacklist_radius_m for b in memory["blacklist"]
                 )
+                and not near_failed(c.goal_xy)
             )
             for _, g in goals[:8]:
                 if drive(g):
                     memory["last_point"], memory["last_pose"] = g, here
+                    memory["last_target"] = g
                     memory["last_cluster_xy"] = []
                     explanation.update(target_xy=g, how="no usable unsearched point: a frontier")
                     return view.action_for(*g), explanation
-        memory["last_point"], memory["last_pose"] = None, here
+        memory["last_point"], memory["last_pose"], memory["last_target"] = None, here, None
         explanation.update(target_xy=here, how="no usable unsearched point: stay")
         return view.action_for(*here), explanation
 

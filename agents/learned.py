@@ -19,8 +19,10 @@ the observation alone (so the same policy runs in simulation and on the robot):
 
 :func:`load_learned_agent` reads a model folder (``best_model.zip`` or ``model.zip`` with
 ``config.yaml``), a model ``.zip`` with ``config.yaml`` beside it or one folder up (a run's
-checkpoints), or ``"learned"`` (the
-policy shipped in ``agents/data/learned/``). Needs the ``train`` extra (SB3, CPU torch).
+checkpoints), an RLlib run folder (``config.yaml`` with ``engine: rllib`` and
+``checkpoint/``: :mod:`reflex_gym.agents.rllib_policy`), or ``"learned"`` (the policy
+shipped in ``agents/data/learned/``). Needs the ``train`` extra (SB3, CPU torch), or the
+``rllib`` extra for an RLlib run.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ import numpy as np
 import yaml
 from gymnasium import spaces
 
-from reflex_gym.agents.base import MapAgent, MapView
+from reflex_gym.agents.base import MapAgent, MapView, ModelLoadError
+from reflex_gym.agents.rllib_policy import load_rllib_policy
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map, normalize_pose
 from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
@@ -68,10 +71,6 @@ def update_blacklist(memory: dict[str, Any], here: tuple[float, float]) -> list:
     ):
         bl.append(last)
     return bl
-
-
-class ModelLoadError(ValueError):
-    """A model file or its config could not be used; the message names the file and why."""
 
 
 @dataclass(frozen=True)
@@ -266,17 +265,7 @@ def _find_files(path: Path) -> tuple[Path, Path]:
     raise ModelLoadError(f"model {path}: no such file or folder")
 
 
-def load_learned_agent(spec: str | Path, params: RobotParameters | None = None) -> LearnedAgent:
-    """A :class:`LearnedAgent` from a saved model (module docstring for what ``spec`` may be)."""
-    path = shipped_model_dir() if str(spec) == "learned" else Path(spec)
-    model_path, config_path = _find_files(path)
-    if not zipfile.is_zipfile(model_path):
-        raise ModelLoadError(f"model {model_path}: not a Stable-Baselines3 model (not a zip file)")
-    if not config_path.is_file():
-        raise ModelLoadError(
-            f"model {model_path}: no config.yaml beside it (written by `reflex train`; it says "
-            "which algorithm and observation interface the model uses)"
-        )
+def _read_config(config_path: Path) -> tuple[dict[str, Any], PolicyInterface]:
     try:
         config = yaml.safe_load(config_path.read_text(encoding="utf-8")) or {}
     except yaml.YAMLError as exc:
@@ -287,6 +276,35 @@ def load_learned_agent(spec: str | Path, params: RobotParameters | None = None) 
         interface = PolicyInterface.from_dict(config["interface"], f"{config_path}: interface")
     except (TypeError, ValueError) as exc:
         raise ModelLoadError(str(exc)) from exc
+    return config, interface
+
+
+def _load_rllib_run(path: Path, params: RobotParameters | None) -> LearnedAgent:
+    """A run folder of ``reflex train --engine rllib`` (:mod:`reflex_gym.agents.rllib_policy`)."""
+    config, interface = _read_config(path / "config.yaml")
+    if config.get("engine") != "rllib":
+        raise ModelLoadError(
+            f"{path / 'config.yaml'}: a checkpoint/ folder beside it, but engine is "
+            f"{config.get('engine')!r}, not 'rllib'"
+        )
+    policy = load_rllib_policy(path)
+    return LearnedAgent(policy, interface, params, source=policy.source)
+
+
+def load_learned_agent(spec: str | Path, params: RobotParameters | None = None) -> LearnedAgent:
+    """A :class:`LearnedAgent` from a saved model (module docstring for what ``spec`` may be)."""
+    path = shipped_model_dir() if str(spec) == "learned" else Path(spec)
+    if path.is_dir() and (path / "config.yaml").is_file() and (path / "checkpoint").is_dir():
+        return _load_rllib_run(path, params)
+    model_path, config_path = _find_files(path)
+    if not zipfile.is_zipfile(model_path):
+        raise ModelLoadError(f"model {model_path}: not a Stable-Baselines3 model (not a zip file)")
+    if not config_path.is_file():
+        raise ModelLoadError(
+            f"model {model_path}: no config.yaml beside it (written by `reflex train`; it says "
+            "which algorithm and observation interface the model uses)"
+        )
+    config, interface = _read_config(config_path)
     try:
         import stable_baselines3 as sb3
     except ImportError as exc:

@@ -12,8 +12,15 @@ default ending (the thesis's occupied map check or no reachable unsearched area;
 * final coverage, success of the occupied map check, path length, collisions, planner time
   per decision (wall clock).
 
+An agent may be trained with several seeds (``NAME=MODEL1,MODEL2,MODEL3``): each runs the
+suite, and its statistics are over runs x worlds. Beside the medians and quartiles, the
+interquartile mean of final coverage and T95 with 95 % bootstrap intervals over worlds (and
+runs), and each agent's median T95 over a baseline's with a paired interval
+(:mod:`reflex_gym.train.statistics`).
+
 Writes ``evaluation.md`` and ``evaluation.csv`` (a row per agent, medians over the worlds,
-with quartiles), ``episodes.csv`` (a row per agent and world), ``coverage_vs_path.png``
+with quartiles; intervals as value, low, high), ``episodes.csv`` (a row per agent, run and
+world), ``coverage_vs_path.png``
 (median coverage against metres driven per agent, with the interquartile band) and
 ``trajectories.png`` (one world's paths, one panel per agent).
 """
@@ -32,10 +39,11 @@ import numpy as np
 
 from reflex_gym.envs.explore import STOP_CONDITIONS, ExploreEnv
 from reflex_gym.train.envs import suite_worlds
+from reflex_gym.train.statistics import bootstrap_interval, paired_ratio_interval
 from reflex_gym.world.load import load_world
 from reflex_gym.world.model import World
 
-__all__ = ["COVERAGE_LEVELS", "evaluate", "run_episode", "worlds_from_paths"]
+__all__ = ["COVERAGE_LEVELS", "aggregate_table", "evaluate", "run_episode", "worlds_from_paths"]
 
 #: the env's termination reason when nothing reachable is left to search
 NOTHING_LEFT = "no reachable unsearched area left"
@@ -160,12 +168,15 @@ def evaluate(
     k_steps: tuple[int, ...] = (1, 3, 5, 10),
     d_metres: tuple[float, ...] = (10.0, 25.0, 50.0),
     progress: Callable[[int, int, str, dict[str, Any]], None] | None = None,
+    baseline: str | None = None,
 ) -> dict[str, Any]:
     """Run every agent on ``suite`` (a name in :data:`~reflex_gym.train.envs.SUITES`), or on
     ``worlds`` (then ``suite`` only labels them); write the tables and plots to ``out_dir``
-    (if given). ``max_steps=None`` gives each world its budget
-    (:meth:`ExploreEnv.step_budget`). ``progress(done, total, agent, episode)`` is called
-    after every episode."""
+    (if given). An agent may be a list: the same agent trained with several seeds, one run
+    of the suite each (its statistics are over runs x worlds). ``max_steps=None`` gives
+    each world its budget (:meth:`ExploreEnv.step_budget`). ``progress(done, total, agent,
+    episode)`` is called after every episode. ``baseline``: the agent the others' T95 is
+    compared with (default ``frontier`` when evaluated, else the first)."""
     if worlds is None:
         if suite is None:
             raise ValueError("give a suite name or worlds")
@@ -173,19 +184,33 @@ def evaluate(
     if not worlds:
         raise ValueError("no worlds to evaluate on")
     stop_on = ("no_frontier", "stall") if until == "explored" else STOP_CONDITIONS
+    if baseline is not None and baseline not in agents:
+        raise ValueError(f"baseline {baseline!r} is not among the agents {sorted(agents)}")
+    if baseline is None:
+        baseline = "frontier" if "frontier" in agents else next(iter(agents))
+    runs = {name: list(a) if isinstance(a, (list, tuple)) else [a] for name, a in agents.items()}
+    if any(not r for r in runs.values()):
+        raise ValueError("an agent given as a list needs at least one run")
     episodes: dict[str, list[dict[str, Any]]] = {}
-    total, done = len(agents) * len(worlds), 0
-    for name, agent in agents.items():
+    total, done = sum(len(r) for r in runs.values()) * len(worlds), 0
+    for name, agent_runs in runs.items():
         episodes[name] = []
-        for i, world in enumerate(worlds):
-            env = ExploreEnv(world, fidelity=fidelity, render_mode="rgb_array", stop_on=stop_on)
-            episodes[name].append(run_episode(env, agent, seed + i, max_steps))
-            done += 1
-            if progress is not None:
-                progress(done, total, name, episodes[name][-1])
+        for run, agent in enumerate(agent_runs):
+            for i, world in enumerate(worlds):
+                env = ExploreEnv(world, fidelity=fidelity, render_mode="rgb_array", stop_on=stop_on)
+                episodes[name].append(run_episode(env, agent, seed + i, max_steps) | {"run": run})
+                done += 1
+                if progress is not None:
+                    progress(done, total, name, episodes[name][-1])
+
+    def scores(name: str, key: str) -> np.ndarray:
+        """(runs, worlds) of one episode value."""
+        eps = episodes[name]
+        return np.array([[e[key] for e in eps if e["run"] == r] for r in range(len(runs[name]))])
+
     summary = {}
     for name, eps in episodes.items():
-        row: dict[str, Any] = {"agent": name, "worlds": len(eps)}
+        row: dict[str, Any] = {"agent": name, "worlds": len(worlds), "runs": len(runs[name])}
         for k in k_steps:
             row[f"coverage@{k} steps"] = _quartiles([_coverage_at(e["curve"], 0, k) for e in eps])
         for d in d_metres:
@@ -205,9 +230,18 @@ def evaluate(
         planner = np.concatenate([e["planner_ms"] for e in eps]) if eps else np.zeros(1)
         row["planner ms p50"] = float(np.percentile(planner, 50))
         row["planner ms p95"] = float(np.percentile(planner, 95))
+        # interquartile means with 95 % bootstrap intervals over worlds (and runs)
+        row["IQM coverage"] = list(bootstrap_interval(scores(name, "coverage")))
+        row["IQM T95_m"] = list(bootstrap_interval(scores(name, "T95_m")))
+        row["IQM T95_s"] = list(bootstrap_interval(scores(name, "T95_s")))
+        for unit in ("m", "s"):
+            row[f"T95_{unit} ratio"] = list(
+                paired_ratio_interval(scores(name, f"T95_{unit}"), scores(baseline, f"T95_{unit}"))
+            )
         summary[name] = row
     result = {
         "suite": suite or "worlds",
+        "baseline": baseline,
         "worlds": [w.name for w in worlds],
         "summary": summary,
         "episodes": episodes,
@@ -233,6 +267,13 @@ READING_THE_TABLES = """How to read these tables:
   unsearched area was left, and those stopped by the step limit instead.
 - Coverage at k steps or d metres is the share searched once the agent had taken k steps or
   driven d metres (its final value for an episode that ended sooner).
+- The interquartile mean (IQM) is the mean of the middle half of the episodes' values (a
+  quarter cut at each end; `inf` once more than a quarter never reached the level). Its
+  interval is a 95 % bootstrap interval: worlds drawn again with replacement (and, for an
+  agent trained with several seeds, runs within each world), 2000 times. "T95 m / baseline"
+  is the agent's median T95 over the baseline's on the same worlds, with a paired interval
+  (both agents on the same drawn worlds): below 1 means the agent gets to 95 % sooner. With
+  few worlds the intervals are wide; they say how far the numbers can be trusted.
 """
 
 
@@ -249,12 +290,14 @@ def markdown_table(result: dict[str, Any]) -> str:
     rows = list(result["summary"].values())
     n = len(result["worlds"])
     lines = [
-        f"Suite `{result['suite']}`: {n} worlds; medians over the worlds (25th-75th percentile).",
+        f"Suite `{result['suite']}`: {n} worlds; medians over the worlds (x runs, for an agent "
+        "trained with several seeds; 25th-75th percentile); counts out of the episodes.",
         "",
         "| agent | final coverage % | T90 m | T95 m | T99 m | T95 steps | T95 sim s | reached 95 % | ended: nothing left / step limit | map closed | path m | collisions | planner ms p50 / p95 |",
         "|---|---|---|---|---|---|---|---:|---:|---:|---|---:|---:|",
     ]
     for r in rows:
+        n = r["worlds"] * r["runs"]  # episodes: worlds x training seeds
         lines.append(
             f"| {r['agent']} | {_fmt(r['final coverage'], 100)} | {_fmt(r['T90_m'])} | {_fmt(r['T95_m'])} | "
             f"{_fmt(r['T99_m'])} | {_fmt(r['T95_steps'], digits=0)} | {_fmt(r['T95_s'], digits=0)} | "
@@ -262,10 +305,41 @@ def markdown_table(result: dict[str, Any]) -> str:
             f"{r['map closed']}/{n} | {_fmt(r['path_m'])} | {r['collisions']} | "
             f"{r['planner ms p50']:.1f} / {r['planner ms p95']:.1f} |"
         )
+    lines += ["", aggregate_table(result)]
     keys = [k for k in rows[0] if k.startswith("coverage@")] if rows else []
     lines += ["", "| agent | " + " | ".join(keys) + " |", "|---|" + "---|" * len(keys)]
     for r in rows:
         lines.append(f"| {r['agent']} | " + " | ".join(_fmt(r[k], 100) for k in keys) + " |")
+    return "\n".join(lines)
+
+
+def _interval(v: list[float], scale: float = 1.0, digits: int = 1) -> str:
+    point, lo, hi = (x * scale for x in v)
+
+    def f(x: float) -> str:
+        return "inf" if x == math.inf else ("n/a" if math.isnan(x) else f"{x:.{digits}f}")
+
+    return f"{f(point)} [{f(lo)}, {f(hi)}]"
+
+
+def aggregate_table(result: dict[str, Any]) -> str:
+    """The second table: interquartile means over worlds (and runs) with 95 % bootstrap
+    intervals, and each agent's median T95 over the baseline's with a paired interval
+    (:mod:`reflex_gym.train.statistics`)."""
+    base = result["baseline"]
+    lines = [
+        f"Interquartile mean over worlds x runs [95 % bootstrap interval]; median T95 over "
+        f"`{base}`'s on the same worlds [paired 95 % bootstrap interval].",
+        "",
+        f"| agent | runs | IQM final coverage % | IQM T95 m | IQM T95 sim s | T95 m / {base} | T95 sim s / {base} |",
+        "|---|---:|---|---|---|---|---|",
+    ]  # fmt: skip
+    for r in result["summary"].values():
+        lines.append(
+            f"| {r['agent']} | {r['runs']} | {_interval(r['IQM coverage'], 100)} | "
+            f"{_interval(r['IQM T95_m'])} | {_interval(r['IQM T95_s'], digits=0)} | "
+            f"{_interval(r['T95_m ratio'], digits=2)} | {_interval(r['T95_s ratio'], digits=2)} |"
+        )
     return "\n".join(lines)
 
 
@@ -280,12 +354,20 @@ def _write(
     rows = list(result["summary"].values())
     with open(out / "evaluation.csv", "w", newline="", encoding="utf-8") as f:
         fields = ["agent", "worlds"] + [k for k in rows[0] if k not in ("agent", "worlds")]
+        # quartile tuples give their median; [value, low, high] intervals three columns
+        header = []
+        for k in fields:
+            header += [k, f"{k} low", f"{k} high"] if isinstance(rows[0][k], list) else [k]
         w = csv.writer(f)
-        w.writerow(fields)
+        w.writerow(header)
         for r in rows:
-            w.writerow([r[k][1] if isinstance(r[k], tuple) else r[k] for k in fields])
+            cells: list[Any] = []
+            for k in fields:
+                v = r[k]
+                cells += v if isinstance(v, list) else [v[1] if isinstance(v, tuple) else v]
+            w.writerow(cells)
     with open(out / "episodes.csv", "w", newline="", encoding="utf-8") as f:
-        cols = ["agent", "world", "steps", "max_steps", "path_m", "sim_s", "coverage", "map_closed", "end", "collisions",
+        cols = ["agent", "run", "world", "steps", "max_steps", "path_m", "sim_s", "coverage", "map_closed", "end", "collisions",
                 "planner_ms_p50", "T90_steps", "T90_m", "T90_s", "T95_steps", "T95_m", "T95_s",
                 "T99_steps", "T99_m", "T99_s"]  # fmt: skip
         w = csv.writer(f)
@@ -334,7 +416,9 @@ def _plots(result: dict[str, Any], out: Path) -> None:
         n_worlds, len(names), figsize=(side * len(names), side * n_worlds), squeeze=False
     )
     for col, name in enumerate(names):
-        for row, e in enumerate(result["episodes"][name]):
+        # the first run of an agent trained with several seeds
+        first = [e for e in result["episodes"][name] if e.get("run", 0) == 0]
+        for row, e in enumerate(first):
             ax = axes[row][col]
             if e["render"] is not None:
                 ax.imshow(e["render"])

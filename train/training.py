@@ -72,9 +72,11 @@ def load_hyperparams(
     env_id: str = DEFAULT_ENV_ID,
     path: str | Path | None = None,
     overrides: list[str] | None = None,
+    required: tuple[str, ...] = ("n_timesteps", "policy", "env_kwargs", "interface"),
 ) -> dict[str, Any]:
     """The hyperparameter block of ``env_id`` in ``path`` (default
-    ``train/hyperparams/<algo>.yml``), with ``overrides`` applied."""
+    ``train/hyperparams/<algo>.yml``), with ``overrides`` applied; ``required`` keys must
+    be there."""
     file = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo.lower()}.yml"
     if not file.is_file():
         have = ", ".join(sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.yml")))
@@ -96,7 +98,7 @@ def load_hyperparams(
             if not isinstance(node, dict):
                 raise TrainConfigError(f"--set {o!r}: {k!r} is not a mapping")
         node[keys[-1]] = value
-    for key in ("n_timesteps", "policy", "env_kwargs", "interface"):
+    for key in required:
         if key not in hp:
             raise TrainConfigError(f"{file}: {env_id}: missing {key!r}")
     return hp

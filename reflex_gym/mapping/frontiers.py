@@ -5,8 +5,9 @@
   8-neighbour. Unseen specks inside free space (diverging beams leave them far from the
   scanner) are filled first; a free cell touching an occupied one belongs to that wall's band
   (:func:`seal_walls`: the holes grazing beams leave in walls lead nowhere), and the inside of
-  an obstacle (an enclosed unknown region whose border is at least half black, which nobody
-  can see) does not count as unknown.
+  an obstacle (an enclosed unknown region whose border is at least half black and open to
+  free space along fewer than 10 cells, which nobody can see) does not count as unknown; the
+  shadow a table casts on the wall behind it is open along its edges and counts.
 * **Cluster**: 8-connected frontier cells; clusters shorter than ``min_cluster_m`` (cells x
   resolution: a corner's shadow, a gap between wall pixels) are ignored, and so are gaps
   along a wall: clusters where more than 60 % of the unknown cells they touch lie within
@@ -58,12 +59,21 @@ DEFAULT_VIEW_M = 4.0
 #: a cluster is a gap along a wall when more than this share of the unknown cells it touches
 #: lie within 10 cm of an occupied cell
 WALL_GAP_FRACTION = 0.6
+#: an enclosed unknown region open to free space along this many cells (0.5 m at 5 cm, the
+#: shortest cluster) is unexplored space, not an obstacle's inside, however black the rest
+#: of its border is (the shadow of a table on the wall behind it)
+OPEN_BORDER_CELLS = 10
 
 
-def without_obstacle_interiors(unknown: np.ndarray, occupied: np.ndarray) -> np.ndarray:
-    """``unknown`` without the enclosed unknown regions whose border is at least half black:
-    the inside of an obstacle, which no one can see, and whose faces grazing beams leave
-    with holes. Regions reaching the array's edge lead outside and are kept."""
+def without_obstacle_interiors(
+    unknown: np.ndarray, occupied: np.ndarray, min_open_cells: int = OPEN_BORDER_CELLS
+) -> np.ndarray:
+    """``unknown`` without the enclosed unknown regions whose border is at least half black
+    and open in fewer than ``min_open_cells`` cells: the inside of an obstacle, which no one
+    can see, and whose faces grazing beams leave with holes. An open border cell is a free
+    cell without an occupied 8-neighbour (a hole in a face is next to the face's black cells;
+    the edge of a shadow cast by a table onto a wall is not). Regions reaching the array's
+    edge lead outside and are kept."""
     u8 = unknown.astype(np.uint8)
     n, labels = cv2.connectedComponents(u8, connectivity=8)
     if n <= 1:
@@ -81,9 +91,13 @@ def without_obstacle_interiors(unknown: np.ndarray, occupied: np.ndarray) -> np.
             lab[inside] = labels[ny[inside], nx[inside]]
             np.maximum(touching, lab, out=touching)
     total = np.bincount(touching, minlength=n)
-    black = np.bincount(touching[occupied[by]], minlength=n)
+    black_by = occupied[by]
+    black = np.bincount(touching[black_by], minlength=n)
+    near_black = cv2.dilate(occupied.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    open_by = ~black_by & ~near_black[by]
+    n_open = np.bincount(touching[open_by], minlength=n)
     edge_labels = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-    interior = (black >= 0.5 * np.maximum(total, 1)) & (total > 0)
+    interior = (black >= 0.5 * np.maximum(total, 1)) & (total > 0) & (n_open < min_open_cells)
     interior[0] = False
     interior[edge_labels] = False  # regions reaching the window's edge lead outside
     return unknown & ~interior[labels]

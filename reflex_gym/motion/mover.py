@@ -31,9 +31,9 @@ from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.clearance import with_free_disk
 from reflex_gym.mapping.grid_search import strip_is_clear, strip_occupied
 from reflex_gym.mapping.occupancy import FREE
-from reflex_gym.motion.paths import plan_path
+from reflex_gym.motion.paths import escape_points, plan_path
 from reflex_gym.motion.sensing import SensingClock
-from reflex_gym.motion.turns import facing_error, plan_turn
+from reflex_gym.motion.turns import facing_error, moves_fit, plan_turn
 from reflex_gym.robot import HEADING_TOLERANCE_RAD, SpaceNeeds, body_outline
 from reflex_gym.scan import S300_SCAN_PERIOD_S
 
@@ -46,6 +46,11 @@ _STAY_M = 0.05
 _MAX_REVERSE_M = 2.0
 #: a drive stops for an obstacle this close to the body's side of its way, metres
 _BLOCKED_MARGIN_M = 0.02
+#: the rest of a K-turn is planned again when, from where the robot is, its outline would
+#: come this close to an obstacle or unknown space, metres
+_DRIFT_MARGIN_M = 0.01
+#: how often one turn is planned again for drift (beyond its ``max_plans``)
+_MAX_DRIFT_REPLANS = 3
 
 
 @dataclass
@@ -205,11 +210,17 @@ class Mover:
         The car cannot turn on the spot: :func:`reflex_gym.motion.turns.plan_turn` finds a K-turn
         of short full-lock or straight moves whose swept body outline stays in the known free
         space; the moves are driven (the steering set by its limit switches or homed), and the
-        turn is re-planned from the reached pose up to ``max_plans`` times. Returns a reason.
+        turn is re-planned from the reached pose up to ``max_plans`` times. Before each move
+        the rest of the plan is checked from where the robot is (:func:`moves_fit`: timed
+        moves end off the plan); when it would bring the outline within 1 cm of an obstacle
+        or unknown space, the turn is planned again from there (up to 3 more times). Returns
+        a reason.
         """
         p = self.params
         err = facing_error(heading_rad, face, either_end)
-        for _ in range(max_plans):
+        plans, replans = 0, 0
+        while plans < max_plans:
+            plans += 1
             here = self.sensing.robot_pose_map()
             if err(here) <= _HEADING_TOLERANCE_RAD:
                 return "turned"
@@ -252,7 +263,21 @@ class Mover:
                     break
             if plan is None:
                 return "no room to turn"
-            for move in plan:
+            drifted = False
+            for k, move in enumerate(plan):
+                if k and not moves_fit(
+                    self.sensing.clearance(),
+                    (self.sensing.grid.origin_x_m, self.sensing.grid.origin_y_m),
+                    self.sensing.grid.resolution_m,
+                    p,
+                    self.sensing.robot_pose_map(),
+                    plan[k:],
+                    _DRIFT_MARGIN_M,
+                ):
+                    # the moves driven so far ended off the plan: the rest would graze
+                    # something from here, so it is planned again from where the robot is
+                    drifted = True
+                    break
                 if move.steer == 0:
                     self.home()
                 else:
@@ -277,6 +302,9 @@ class Mover:
                     )
                 if err(self.sensing.robot_pose_map()) <= _HEADING_TOLERANCE_RAD:
                     return "turned"
+            if drifted and replans < _MAX_DRIFT_REPLANS:
+                replans += 1
+                plans -= 1  # a plan cut short by drift does not count against max_plans
         return (
             "turned"
             if err(self.sensing.robot_pose_map()) <= _HEADING_TOLERANCE_RAD
@@ -400,6 +428,24 @@ class Mover:
             ok, self.sensing.grid.cells, self.sensing.grid.cell_of(r.x_m, r.y_m), rad
         )
 
+    def _escape_route(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
+        """Legs to ``target_xy`` that begin straight ahead of or behind the robot (no turn
+        needed) at the nearest point where it can turn and from which the rest of the way
+        can be driven, over the cells it may cross from here (those under it included);
+        ``None`` if there is no such point."""
+        here = self.sensing.robot_pose_map()
+        clr = self.sensing.clearance()
+        allowed = self.free_around_robot(clr >= self.needs.drive_m)
+        for xy in escape_points(
+            clr, self.sensing.grid.frame, (here.x_m, here.y_m), here.heading_rad, self.needs
+        ):
+            rest = plan_path(
+                self.sensing.grid, xy, target_xy, self.needs, clearance=clr, allowed=allowed
+            )
+            if rest is not None:
+                return [xy, *rest[1:]]
+        return None
+
     def plan_from_here(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
         """A path of straight legs between places to turn from the robot to ``target_xy``
         over the known free space (:func:`reflex_gym.motion.paths.plan_path`)."""
@@ -480,6 +526,7 @@ class Mover:
         reason = "reached"
         k = 0
         replans = 0
+        escaped = False
         driven = list(legs)
         while legs:
             leg = legs[0]
@@ -493,6 +540,14 @@ class Mover:
                 face=leg, either_end=reverse_ok, then_drive=True, then_stop=len(legs) == 1
             )
             if t != "turned":
+                if t == "no room to turn" and not escaped:
+                    # too tight to turn here: straight ahead or back first, to where it can
+                    escaped = True
+                    route = self._escape_route(target_xy)
+                    if route is not None:
+                        legs = route
+                        driven += legs
+                        continue
                 reason = t
                 break
             self.home()
@@ -504,6 +559,10 @@ class Mover:
                 # the turn moved the robot: the straight drive from here was never checked
                 path = self.plan_from_here(target_xy)
                 replans += 1
+                if path is None and not escaped:
+                    escaped = True
+                    route = self._escape_route(target_xy)
+                    path = None if route is None else [(here.x_m, here.y_m), *route]
                 if path is None or replans > 3:
                     reason = "no safe straight drive after turning"
                     break

@@ -23,7 +23,7 @@ from reflex_gym.geometry import Pose2D, wrap_angle
 from reflex_gym.mapping.grid_search import strip_clear
 from reflex_gym.robot import RobotParameters, SpaceNeeds, body_displacement, body_outline
 
-__all__ = ["FacingGoal", "Move", "facing_error", "plan_turn"]
+__all__ = ["FacingGoal", "Move", "facing_error", "moves_fit", "plan_turn"]
 
 
 @dataclass(frozen=True)
@@ -351,3 +351,42 @@ def plan_turn(
     if n < 0:
         return None
     return [Move(int(s), int(d), float(length)) for s, d, length in moves]
+
+
+def moves_fit(
+    clearance: np.ndarray,
+    origin_xy: tuple[float, float],
+    resolution_m: float,
+    params: RobotParameters,
+    start: Pose2D,
+    moves: list[Move],
+    margin_m: float,
+) -> bool:
+    """Do ``moves``, driven from ``start`` (map frame), keep every outline point of the
+    body on cells whose clearance exceeds ``margin_m`` (the test :func:`plan_turn` applies,
+    10 samples per move)? The mover asks before each move of a K-turn: driven moves end a
+    few centimetres from where the plan put them, and the rest of the plan is checked from
+    where the robot is."""
+    clr = np.ascontiguousarray(clearance, dtype=np.float32)
+    outline = body_outline(params)
+    x, y, th = start.x_m, start.y_m, start.heading_rad
+    for move in moves:
+        rel = _move_samples(params, move, 10)
+        out = np.empty_like(rel)
+        fitted = _sweep_kernel(
+            x,
+            y,
+            th,
+            rel,
+            outline,
+            clr,
+            float(origin_xy[0]),
+            float(origin_xy[1]),
+            float(resolution_m),
+            float(margin_m),
+            out,
+        )
+        if fitted < rel.shape[0]:
+            return False
+        x, y, th = out[-1]
+    return True

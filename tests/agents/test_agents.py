@@ -178,3 +178,24 @@ def test_frontier_agent_takes_a_big_frontier_further_away_over_a_small_near_one(
     assert west_d < east_d  # the west one is nearer, and it was settled first
     a, _ = agent.predict({"map": cells[None], "pose": np.array([-0.6, 0.0, 0.0])}, None, [True])
     assert a[0] * view.half_extent_m > 0.0  # sent east
+
+
+@pytest.mark.parametrize("radius_m, far", [(1.0, True), (0.0, False)])
+def test_reference_agent_tries_elsewhere_after_a_target_that_did_not_move_the_robot(radius_m, far):
+    # a long unseen stretch of the east wall and a gap in the west wall; the first target
+    # (east) did not move the robot (no room to turn, say): the next is not another point
+    # of the same stretch (before: 0.27 m along it, three times, and the env ended the
+    # episode as stalled); radius 0 is the old behaviour
+    view = open_room_view(known_half_m=2.0)
+    cells = view.cells.copy()
+    c = cells.shape[0] // 2
+    cells[c - 36 : c + 36, c + 40] = G  # 3.6 m of the east wall not seen yet
+    cells[c - 10 : c + 10, c - 41] = G  # a 1 m gap in the west wall
+    view = MapView(cells, 0.0, 0.0, 0.0, RES)
+    agent = ColourSequenceAgent(failed_target_radius_m=radius_m)
+    obs = {"map": view.cells[None], "pose": np.array([0.0, 0.0, 0.0], np.float32)}
+    half = cells.shape[0] * RES / 2
+    first, _ = agent.predict(obs, None, np.array([True]), True)
+    second, _ = agent.predict(obs, None, np.array([False]), True)
+    moved_m = float(np.hypot(*((second - first) * half)))
+    assert (moved_m > 1.0) == far

@@ -28,6 +28,29 @@ def test_obstacle_interiors_are_not_frontiers():
     assert kept[20:23, 4:7].all()
 
 
+def test_the_shadow_of_a_table_on_the_wall_behind_it_is_unexplored_space():
+    # a table 0.7 m from a wall: the strip between them is unknown, bounded by black on its
+    # two long sides (75 % of its border) and open to the room at both ends; it is not the
+    # inside of an obstacle (before: it was dropped, and episodes ended with it unseen)
+    cells = np.full((60, 60), 255, np.uint8)
+    cells[50, :] = 0  # the wall
+    cells[34:36, 15:46] = 0  # the table
+    cells[36:50, 15:46] = 128  # its shadow
+    kept = without_obstacle_interiors(cells == 128, cells == 0)
+    assert kept[36:50, 15:46].all()
+    frame = GridFrame.centred(60, 60, RES)
+    reach = Reachability(cells, frame, (0.0, -1.2), RobotParameters(), fill_specks=True)
+    x_ends = sorted(round(c.frontier_xy[0], 2) for c in frontier_clusters(reach))
+    assert x_ends == [round(frame.centre_of(0, 14)[0], 2), round(frame.centre_of(0, 46)[0], 2)]
+    # closed at one end, it is open along 12 cells of the other (fewer than 10 without a
+    # black neighbour would make it an obstacle's inside)
+    cells[36:50, 14] = 0
+    assert without_obstacle_interiors(cells == 128, cells == 0)[36:50, 15:46].all()
+    cells[36:50, 46] = 0
+    cells[41:44, 46] = 255  # a 3-cell hole in a box's face
+    assert not without_obstacle_interiors(cells == 128, cells == 0)[36:50, 15:46].any()
+
+
 RES = 0.05
 W, G, B = 255, 128, 0
 

@@ -5,7 +5,7 @@ import numpy as np
 
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.grid_search import strip_is_clear
-from reflex_gym.motion.turns import facing_error, plan_turn
+from reflex_gym.motion.turns import facing_error, moves_fit, plan_turn
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.sim.base import SimulatedBase
 from reflex_gym.world.model import World
@@ -125,3 +125,16 @@ def test_a_turn_towards_a_door_ends_where_the_drive_through_it_can_start():
             )  # fmt: skip
         assert ends[True], door_x
         assert not ends[False], door_x
+
+
+def test_moves_fit_checks_a_plan_from_where_the_robot_is():
+    clr, origin = box_clearance(2.0, 2.0)
+    err = facing_error(math.pi, None)
+    plan = plan_turn(clr, origin, 0.05, P, Pose2D(0, 0, 0), err, margin_m=0.03)
+    assert plan is not None
+    assert moves_fit(clr, origin, 0.05, P, Pose2D(0, 0, 0), plan, 0.03)
+    # it starts by backing: the same moves from 10 cm further back, or turned 10 degrees,
+    # graze a wall
+    assert not moves_fit(clr, origin, 0.05, P, Pose2D(-0.1, 0, 0), plan, 0.0)
+    assert not moves_fit(clr, origin, 0.05, P, Pose2D(0, 0, math.radians(10)), plan, 0.0)
+    assert moves_fit(clr, origin, 0.05, P, Pose2D(0, 0, 0), [], 0.03)

@@ -66,3 +66,33 @@ def test_a_label_given_twice_or_empty_is_refused(tmp_path, capsys):
     assert "agent label 'frontier' is given twice" in capsys.readouterr().err
     assert main(["evaluate", "x=", *args]) == 2
     assert "give NAME=AGENT" in capsys.readouterr().err
+
+
+def test_an_agent_with_several_runs_and_the_aggregate_table(tmp_path, capsys):
+    out = tmp_path / "eval"
+    code = main(
+        ["evaluate", "near=frontier", "seeds=random,random", "--worlds", str(MAPS),
+         "--max-steps", "2", "--baseline", "near", "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    assert "on 2 worlds (6 episodes)" in capsys.readouterr().err
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert sorted((r["agent"], r["run"]) for r in rows) == [
+        ("near", "0"), ("near", "0"), ("seeds", "0"), ("seeds", "0"), ("seeds", "1"), ("seeds", "1")
+    ]  # fmt: skip
+    md = (out / "evaluation.md").read_text()
+    assert "Interquartile mean over worlds x runs" in md and "| T95 m / near |" in md
+    summary = {r["agent"]: r for r in csv.DictReader(open(out / "evaluation.csv"))}
+    assert summary["seeds"]["runs"] == "2" and summary["near"]["runs"] == "1"
+    cov = [float(summary["near"][f"IQM coverage{s}"]) for s in ("", " low", " high")]
+    assert 0.0 < cov[1] <= cov[0] <= cov[2] <= 1.0
+    # the baseline compared with itself
+    assert summary["near"]["T95_m ratio"] in ("1.0", "nan")
+
+
+def test_an_unknown_baseline_is_refused(tmp_path, capsys):
+    args = ["--worlds", str(MAPS), "--max-steps", "1", "--out", str(tmp_path)]
+    assert main(["evaluate", "frontier", "--baseline", "reference", *args]) == 2
+    assert "--baseline 'reference': not among the agents frontier" in capsys.readouterr().err
+    assert main(["evaluate", "x=random,,random", *args]) == 2
+    assert "an empty model path between commas" in capsys.readouterr().err
