@@ -4,12 +4,14 @@ import numpy as np
 import pytest
 
 from reflex_gym.geometry import Pose2D
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED
 from reflex_gym.motion.robot_system import RobotSystem
 from reflex_gym.robot import RobotParameters
 from reflex_gym.sim.backend import SimBackend
 from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
 from reflex_gym.world.load import load_world
 from reflex_gym.world.model import World
+from reflex_gym.world.raster import rasterize_world
 
 
 def test_robot_system_lookaround_and_move_in_full_and_fast_fidelity():
@@ -124,3 +126,56 @@ def test_a_k_turn_driven_off_its_plan_is_planned_again_and_never_touches_a_wall(
     if side_m >= 1.9:
         assert reason == "turned"
         assert abs(math.remainder(rs.robot_pose_map().heading_rad - math.pi, 2 * math.pi)) < 0.05
+
+
+def _known_corridor_system(width_m: float) -> RobotSystem:
+    """A corridor ``width_m`` wide from x = -3 to 0 opening into a 3 m x 3 m room, the
+    robot in it at x = -0.6 facing the corridor's dead end, and the map filled in from the
+    ground truth (as if explored)."""
+    h = width_m / 2
+    walls = (np.array([[0, 1.5], [0, h], [-3, h], [-3, -h], [0, -h], [0, -1.5], [3, -1.5],
+                       [3, 1.5], [0, 1.5]], float),)  # fmt: skip
+    world = World("corridor", "", walls, start_pose=Pose2D(-0.6, 0, math.pi))
+    rs = RobotSystem(SimBackend(world, physics_dt_s=0.1, seed=0), fidelity="fast")
+    truth = rasterize_world(world, robot_radius_m=0.2)
+    g = rs.sensing.grid
+    iy, ix = np.mgrid[0 : g.shape[0], 0 : g.shape[1]]
+    wxy = rs.map_in_world.transform_points(
+        np.column_stack(g.frame.centre_of(iy.ravel(), ix.ravel()))
+    )
+    ty, tx = truth.frame.cells_of(wxy)
+    inside = (ty >= 0) & (ty < truth.shape[0]) & (tx >= 0) & (tx < truth.shape[1])
+    cells = g.cells.ravel()
+    free = np.zeros(len(cells), bool)
+    occ = np.zeros(len(cells), bool)
+    free[inside] = truth.free_connected[ty[inside], tx[inside]]
+    occ[inside] = truth.occupied[ty[inside], tx[inside]]
+    cells[free], cells[occ] = FREE, OCCUPIED
+    g.cells[...] = cells.reshape(g.shape)
+    g.version += 1
+    return rs
+
+
+def test_where_no_turn_fits_the_robot_first_drives_straight_to_where_one_does():
+    rs = _known_corridor_system(0.7)
+    target = tuple(rs.map_in_world.inverse().transform_points(np.array([[1.2, 0.8]]))[0])
+    turn_to = rs.mover.turn_to
+    calls = []
+
+    def tight_here(*args, **kwargs):
+        # the first turn, where the robot stands, finds no room (as in a tight spot)
+        calls.append(rs.robot_pose_map())
+        return "no room to turn" if len(calls) == 1 else turn_to(*args, **kwargs)
+
+    rs.mover.turn_to = tight_here
+    start = rs.robot_pose_map()
+    report = rs.move_to(target)
+    # before: the move ended at once with "no room to turn"
+    assert report.reached, report.reason
+    assert report.collisions == 0
+    # then the escape leg (straight back along the heading: nothing to turn), and the next
+    # turn after backing out of the corridor into the room
+    assert len(calls) >= 3 and calls[1] == start
+    backed = calls[2]
+    assert abs(math.remainder(backed.heading_rad - start.heading_rad, 2 * math.pi)) < 0.05
+    assert 0.2 < math.hypot(backed.x_m - start.x_m, backed.y_m - start.y_m) <= 1.5 + 0.05
