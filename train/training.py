@@ -9,7 +9,9 @@ for nested ones, e.g. ``--set reward.path_weight=0.1``). A run writes to its fol
   (what :func:`reflex_gym.agents.learned.load_learned_agent` reads to run the model);
 * ``model.zip`` (the last), ``best_model.zip`` (the best mean evaluation reward on the
   held-out suite), ``checkpoints/`` (every evaluation period), ``evaluations.npz``;
-* ``tb/``: TensorBoard logs (``tensorboard --logdir DIR/tb``).
+* ``tb/``: TensorBoard logs (``tensorboard --logdir DIR/tb``): SB3's scalars, the
+  evaluation reward, and per training episode the final coverage, path, T95 and whether 95 %
+  was reached (``explore/*``, :mod:`reflex_gym.train.episode_metrics`).
 
 ``resume`` continues from a checkpoint or model ``.zip`` into the same folder layout.
 """
@@ -34,6 +36,7 @@ import yaml
 import reflex_gym
 from reflex_gym.agents.learned import PolicyInterface
 from reflex_gym.train.envs import make_training_env, suite_worlds
+from reflex_gym.train.episode_metrics import exploration_metrics_callback
 
 __all__ = ["HYPERPARAMS_DIR", "TrainConfigError", "load_hyperparams", "train"]
 
@@ -198,6 +201,7 @@ def train(
         CheckpointCallback(
             max(every // n_envs, 1), str(out / "checkpoints"), name_prefix=algo.lower()
         ),
+        exploration_metrics_callback(),
     ]
     # a copy: SB3 adds objects to policy_kwargs (A2C its RMSprop class), which config.yaml
     # could not hold

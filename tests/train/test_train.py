@@ -191,3 +191,25 @@ def test_a2c_trains_from_its_file_and_the_model_loads_as_an_agent(tmp_path):
     agent = load_learned_agent(run)
     assert type(agent.model).__name__ == "A2C"
     assert agent.model.gamma == hp["gamma"] and agent.model.n_steps == hp["n_steps"]
+
+
+def test_training_logs_exploration_measures_per_episode_to_tensorboard(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run = train(
+        "ppo",
+        out_dir=tmp_path / "ppo",
+        overrides=["n_steps=64", "batch_size=32", "n_epochs=1"],
+        n_timesteps=64,
+        n_envs=1,
+        eval_every_steps=10**9,
+        progress_bar=False,
+    )
+    (events,) = (run / "tb").glob("*")
+    acc = EventAccumulator(str(events))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    for key in ("final_coverage", "path_m", "reached", "steps", "episodes"):
+        assert f"explore/{key}" in tags, key
+    (cov,) = acc.Scalars("explore/final_coverage")
+    assert 0.0 < cov.value <= 1.0
