@@ -46,9 +46,6 @@ _STAY_M = 0.05
 _MAX_REVERSE_M = 2.0
 #: a drive stops for an obstacle this close to the body's side of its way, metres
 _BLOCKED_MARGIN_M = 0.02
-#: the rest of a K-turn is planned again when, from where the robot is, its outline would
-#: come this close to an obstacle or unknown space, metres
-_DRIFT_MARGIN_M = 0.01
 #: how often one turn is planned again for drift (beyond its ``max_plans``)
 _MAX_DRIFT_REPLANS = 3
 
@@ -212,9 +209,9 @@ class Mover:
         space; the moves are driven (the steering set by its limit switches or homed), and the
         turn is re-planned from the reached pose up to ``max_plans`` times. Before each move
         the rest of the plan is checked from where the robot is (:func:`moves_fit`: timed
-        moves end off the plan); when it would bring the outline within 1 cm of an obstacle
-        or unknown space, the turn is planned again from there (up to 3 more times). Returns
-        a reason.
+        moves end off the plan); when it would bring the outline closer to an obstacle or
+        unknown space than the plan's margin, the turn is planned again from there (up to 3
+        more times). Returns a reason.
         """
         p = self.params
         err = facing_error(heading_rad, face, either_end)
@@ -258,6 +255,7 @@ class Mover:
                         then_front=bool(then[1]) if leg_start else False,
                     )
                     if plan is not None:
+                        plan_margin = m
                         break
                 if plan is not None:
                     break
@@ -272,10 +270,11 @@ class Mover:
                     p,
                     self.sensing.robot_pose_map(),
                     plan[k:],
-                    _DRIFT_MARGIN_M,
+                    plan_margin,
                 ):
-                    # the moves driven so far ended off the plan: the rest would graze
-                    # something from here, so it is planned again from where the robot is
+                    # the moves driven so far ended off the plan: from here the rest would
+                    # come closer to something than the plan allowed, so it is planned again
+                    # from where the robot is
                     drifted = True
                     break
                 if move.steer == 0:
