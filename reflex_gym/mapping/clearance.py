@@ -10,12 +10,16 @@ inflated by the robot.
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid, known_window
 
 __all__ = [
+    "CLEARANCE_CAP_M",
+    "ClearanceCache",
     "clearance_from_cells",
     "clearance_map",
     "fill_specks",
@@ -106,3 +110,81 @@ def fill_specks(cells: np.ndarray) -> np.ndarray:
     out = cells.copy()
     out[closed & (cells == UNKNOWN)] = FREE
     return out
+
+
+#: the largest clearance a :class:`ClearanceCache` reports, metres: what the robot system
+#: compares clearances with stays below it (0.45 m to turn, at most 0.73 m for the strip of
+#: the longest leg, 8 m, with its drift allowance), and capping it bounds how far a changed
+#: cell can change the map (the cache recomputes only that far round the change)
+CLEARANCE_CAP_M = 1.0
+
+
+class ClearanceCache:
+    """:func:`clearance_map` of a grid, capped at ``cap_m``, kept up to date as the grid
+    changes: after an update it recomputes only the cells within ``cap_m`` of the cells
+    that changed (:meth:`OccupancyGrid.changed_since`), from the map within ``2 cap_m`` of
+    them, which gives exactly the capped values of a full recomputation (every obstacle
+    nearer than ``cap_m`` to a recomputed cell lies in that window). A full recomputation
+    when the change is not known or the window would cover most of the known map.
+
+    Args:
+        grid: the map (its cells and version are read at each call).
+        cap_m: the largest clearance reported, metres.
+    """
+
+    def __init__(self, grid: OccupancyGrid, cap_m: float = CLEARANCE_CAP_M) -> None:
+        if not (math.isfinite(cap_m) and cap_m > 0):
+            raise ValueError(f"cap_m must be > 0, got {cap_m!r}")
+        self.grid = grid
+        self.cap_m = float(cap_m)
+        self._version: int | None = None
+        self._clearance: np.ndarray | None = None
+        self._known_cells = 0  # the known window's cells at the last full recomputation
+        #: full and partial recomputations so far
+        self.full_updates = 0
+        self.partial_updates = 0
+
+    def __call__(self) -> np.ndarray:
+        """The capped clearance map (H, W) float32, metres; do not modify it."""
+        grid = self.grid
+        if self._clearance is not None and self._version == grid.version:
+            return self._clearance
+        box = None
+        if self._clearance is not None and self._version is not None:
+            box = grid.changed_since(self._version)
+        if box is None or not self._partial(box):
+            rows, cols = grid.known_window(margin_cells=3)
+            self._known_cells = (rows.stop - rows.start) * (cols.stop - cols.start)
+            out = clearance_from_cells(grid.cells, grid.resolution_m, (rows, cols))
+            np.minimum(out, self.cap_m, out=out)
+            self._clearance = out
+            self.full_updates += 1
+        self._version = grid.version
+        return self._clearance
+
+    def _partial(self, box: tuple[int, int, int, int]) -> bool:
+        """Recompute round the changed cells in ``box``; False when a full one is cheaper."""
+        grid = self.grid
+        h, w = grid.cells.shape
+        cap_cells = int(math.ceil(self.cap_m / grid.resolution_m)) + 1
+        # the passable mask of a cell depends on cells 2 away (the 3 x 3 closing)
+        r0, r1, c0, c1 = box[0] - 2, box[1] + 2, box[2] - 2, box[3] + 2
+        # cells whose capped clearance may change, and the map that decides them (+2 more
+        # for the closing at the window's edge)
+        out_r = slice(max(r0 - cap_cells, 0), min(r1 + cap_cells + 1, h))
+        out_c = slice(max(c0 - cap_cells, 0), min(c1 + cap_cells + 1, w))
+        pad = 2 * cap_cells + 2
+        win_r = slice(max(r0 - pad, 0), min(r1 + pad + 1, h))
+        win_c = slice(max(c0 - pad, 0), min(c1 + pad + 1, w))
+        if (win_r.stop - win_r.start) * (win_c.stop - win_c.start) > 0.8 * self._known_cells:
+            return False  # about as much work as the whole known window
+        sub = clearance_from_cells(grid.cells[win_r, win_c], grid.resolution_m, (slice(None),) * 2)
+        np.minimum(sub, self.cap_m, out=sub)
+        # a new array: callers may still hold the previous one
+        self._clearance = self._clearance.copy()
+        self._clearance[out_r, out_c] = sub[
+            out_r.start - win_r.start : out_r.stop - win_r.start,
+            out_c.start - win_c.start : out_c.stop - win_c.start,
+        ]
+        self.partial_updates += 1
+        return True

@@ -21,6 +21,7 @@ in walls that the occupied map check (85 % black along the boundary) needs close
 
 from __future__ import annotations
 
+import collections
 import math
 
 import numba
@@ -42,6 +43,10 @@ OCCUPIED = np.uint8(0)
 UNKNOWN = np.uint8(128)
 FREE = np.uint8(255)
 
+#: how many updates' changed-cell boxes a grid remembers (:meth:`OccupancyGrid.changed_since`)
+_CHANGE_LOG_LENGTH = 256
+_BIG = 1 << 62
+
 # what a FREE write turns each cell value into
 _LUT_STICKY = np.full(256, 255, dtype=np.uint8)
 _LUT_STICKY[0] = 0
@@ -59,9 +64,18 @@ def _beam_directions(angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _line_free(
-    cells: np.ndarray, lut: np.ndarray, x0: int, y0: int, x1: int, y1: int, include_end: bool
-) -> None:
-    """Bresenham from (x0, y0) to (x1, y1), major axis stepping; cells become lut[cell]."""
+    cells: np.ndarray,
+    lut: np.ndarray,
+    x0: int,
+    y0: int,
+    x1: int,
+    y1: int,
+    include_end: bool,
+    box: np.ndarray,
+) -> int:
+    """Bresenham from (x0, y0) to (x1, y1), major axis stepping; cells become lut[cell].
+    Returns how many cells changed and widens ``box`` (row min, row max, col min, col max)
+    to hold them."""
     h, w = cells.shape
     dx = abs(x1 - x0)
     dy = abs(y1 - y0)
@@ -71,11 +85,17 @@ def _line_free(
     inside = 0 <= x0 < w and 0 <= y0 < h and 0 <= x1 < w and 0 <= y1 < h
     x = x0
     y = y0
+    changed = 0
     if dx >= dy:
         err = 2 * dy - dx
         for _ in range(n):
             if inside or (0 <= x < w and 0 <= y < h):
-                cells[y, x] = lut[cells[y, x]]
+                v = cells[y, x]
+                nv = lut[v]
+                if nv != v:
+                    cells[y, x] = nv
+                    changed += 1
+                    _widen(box, y, x)
             if err > 0:
                 y += sy
                 err -= 2 * dx
@@ -85,12 +105,30 @@ def _line_free(
         err = 2 * dx - dy
         for _ in range(n):
             if inside or (0 <= x < w and 0 <= y < h):
-                cells[y, x] = lut[cells[y, x]]
+                v = cells[y, x]
+                nv = lut[v]
+                if nv != v:
+                    cells[y, x] = nv
+                    changed += 1
+                    _widen(box, y, x)
             if err > 0:
                 x += sx
                 err -= 2 * dy
             err += 2 * dx
             y += sy
+    return changed
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _widen(box: np.ndarray, y: int, x: int) -> None:
+    if y < box[0]:
+        box[0] = y
+    if y > box[1]:
+        box[1] = y
+    if x < box[2]:
+        box[2] = x
+    if x > box[3]:
+        box[3] = x
 
 
 @numba.njit(cache=True, nogil=True)
@@ -109,7 +147,10 @@ def _update_kernel(
     lut: np.ndarray,
     hit_ix: np.ndarray,
     hit_iy: np.ndarray,
+    box: np.ndarray,
 ) -> int:
+    """Integrate one scan (:meth:`OccupancyGrid.update_ranges`); returns how many cells
+    changed, ``box`` widened to hold them."""
     h, w = cells.shape
     inv = 1.0 / res
     c0 = int(math.floor((sx - origin_x) * inv))
@@ -117,6 +158,7 @@ def _update_kernel(
     ch = math.cos(heading)
     sh = math.sin(heading)
     n_hits = 0
+    changed = 0
     for k in range(ranges.shape[0]):
         r = ranges[k]
         hit = r <= max_range  # False for inf and NaN
@@ -126,15 +168,17 @@ def _update_kernel(
         dy = sh * cos_a[k] + ch * sin_a[k]
         c1 = int(math.floor((sx + r * dx - origin_x) * inv))
         r1 = int(math.floor((sy + r * dy - origin_y) * inv))
-        _line_free(cells, lut, c0, r0, c1, r1, not hit)
+        changed += _line_free(cells, lut, c0, r0, c1, r1, not hit, box)
         if hit:
             hit_ix[n_hits] = c1
             hit_iy[n_hits] = r1
             n_hits += 1
     for i in range(n_hits):
-        if 0 <= hit_ix[i] < w and 0 <= hit_iy[i] < h:
+        if 0 <= hit_ix[i] < w and 0 <= hit_iy[i] < h and cells[hit_iy[i], hit_ix[i]] != 0:
             cells[hit_iy[i], hit_ix[i]] = 0
-    return n_hits
+            changed += 1
+            _widen(box, hit_iy[i], hit_ix[i])
+    return changed
 
 
 def bresenham_cells(x0: int, y0: int, x1: int, y1: int) -> list[tuple[int, int]]:
@@ -245,8 +289,13 @@ class OccupancyGrid:
             height_cells, width_cells, self.resolution_m, self.origin_x_m, self.origin_y_m
         )
         self.cells = np.full((height_cells, width_cells), UNKNOWN, dtype=np.uint8)
-        #: incremented by every update through this class (for caching what depends on the map)
+        #: incremented by every update through this class that changes a cell (for caching
+        #: what depends on the map)
         self.version = 0
+        # (version, row min, row max, col min, col max) of the last updates' changed cells
+        self._changes: collections.deque[tuple[int, int, int, int, int]] = collections.deque(
+            maxlen=_CHANGE_LOG_LENGTH
+        )
         self._hit_ix = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
         self._hit_iy = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
 
@@ -289,8 +338,8 @@ class OccupancyGrid:
         if len(ranges) > len(self._hit_ix):
             self._hit_ix = np.empty(len(ranges), dtype=np.int64)
             self._hit_iy = np.empty(len(ranges), dtype=np.int64)
-        self.version += 1
-        _update_kernel(
+        box = np.array([_BIG, -1, _BIG, -1], dtype=np.int64)
+        changed = _update_kernel(
             self.cells,
             ranges,
             cos_a,
@@ -305,7 +354,32 @@ class OccupancyGrid:
             _LUT_STICKY if self.sticky_occupied else _LUT_OVERWRITE,
             self._hit_ix,
             self._hit_iy,
+            box,
         )
+        if changed:
+            self._changed(int(box[0]), int(box[1]), int(box[2]), int(box[3]))
+
+    def _changed(self, r0: int, r1: int, c0: int, c1: int) -> None:
+        self.version += 1
+        self._changes.append((self.version, r0, r1, c0, c1))
+
+    def changed_since(self, version: int) -> tuple[int, int, int, int] | None:
+        """``(row min, row max, col min, col max)``, inclusive, holding every cell changed by
+        the updates after ``version``; ``None`` when that is not known (too many updates
+        since, or a change made outside this class's updates that bumped the version).
+        Call only with ``version < self.version``."""
+        if version >= self.version:
+            raise ValueError(f"version {version} is not older than the grid's {self.version}")
+        box = [_BIG, -1, _BIG, -1]
+        wanted = version + 1
+        for v, r0, r1, c0, c1 in self._changes:
+            if v < wanted:
+                continue
+            if v != wanted:
+                return None  # a version with no entry: changed some other way
+            box = [min(box[0], r0), max(box[1], r1), min(box[2], c0), max(box[3], c1)]
+            wanted += 1
+        return tuple(box) if wanted == self.version + 1 else None  # type: ignore[return-value]
 
     def mark_free_rectangle(
         self,
@@ -340,7 +414,15 @@ class OccupancyGrid:
             )
         )
         if n:
-            self.version += 1
+            # the rectangle's bounding box holds every changed cell
+            c, sn = math.cos(heading_rad), math.sin(heading_rad)
+            hl, hw = length_m / 2.0, width_m / 2.0
+            xs = [x_m + a * c - b * sn for a in (-hl, hl) for b in (-hw, hw)]
+            ys = [y_m + a * sn + b * c for a in (-hl, hl) for b in (-hw, hw)]
+            h, w = self.cells.shape
+            r0, c0 = self.frame.cell_of(min(xs), min(ys))
+            r1, c1 = self.frame.cell_of(max(xs), max(ys))
+            self._changed(max(r0, 0), min(r1, h - 1), max(c0, 0), min(c1, w - 1))
         return n
 
     # -- statistics ------------------------------------------------------------------------
@@ -359,6 +441,7 @@ class OccupancyGrid:
         other.cells = self.cells.copy()
         other._hit_ix = self._hit_ix.copy()
         other._hit_iy = self._hit_iy.copy()
+        other._changes = collections.deque(self._changes, maxlen=_CHANGE_LOG_LENGTH)
         return other
 
     def to_image(self) -> np.ndarray:

@@ -29,7 +29,7 @@ from reflex_gym.backend import Backend
 from reflex_gym.geometry import Pose2D
 from reflex_gym.localization import LocalizationStatus, LocalizerConfig, ReflectorLocalizer
 from reflex_gym.localization.matching import poses_differ
-from reflex_gym.mapping.clearance import clearance_map
+from reflex_gym.mapping.clearance import ClearanceCache
 from reflex_gym.mapping.occupancy import OccupancyGrid
 from reflex_gym.scan import S300_SCAN_PERIOD_S, Scan
 
@@ -134,7 +134,7 @@ class SensingClock:
         self.timings: dict[str, float] = dict.fromkeys(
             ("motion", "scans", "localization", "map"), 0.0
         )
-        self._clearance: tuple[int, np.ndarray] | None = None  # (grid version, map)
+        self._clearance = ClearanceCache(self.grid)
         self._footprint_pose: Pose2D | None = None
         self.trajectory: list[tuple[float, float]] = [self._path_xy()]
 
@@ -176,10 +176,10 @@ class SensingClock:
 
     def clearance(self) -> np.ndarray:
         """Clearance map of the current grid (:func:`~reflex_gym.mapping.clearance.
-        clearance_map`), cached until the map changes."""
-        if self._clearance is None or self._clearance[0] != self.grid.version:
-            self._clearance = (self.grid.version, clearance_map(self.grid))
-        return self._clearance[1]
+        clearance_map`) capped at :data:`~reflex_gym.mapping.clearance.CLEARANCE_CAP_M`,
+        kept up to date round the cells each update changes
+        (:class:`~reflex_gym.mapping.clearance.ClearanceCache`)."""
+        return self._clearance()
 
     # -- the clock ------------------------------------------------------------------------------
     def first_scan(self) -> None:

@@ -1,0 +1,67 @@
+import math
+
+import numpy as np
+import pytest
+
+from reflex_gym.geometry import Pose2D
+from reflex_gym.mapping.clearance import CLEARANCE_CAP_M, ClearanceCache, clearance_map
+from reflex_gym.mapping.occupancy import OccupancyGrid
+from reflex_gym.scan import S300_ANGLES_RAD
+from reflex_gym.sim.s300 import SimulatedS300
+from reflex_gym.world.load import load_world
+
+
+def _scans(world_name: str, poses: list[Pose2D]):
+    s300 = SimulatedS300(load_world(world_name))
+    for p in poses:
+        yield p, s300.scan_at(p, 0.0).ranges_m
+
+
+def test_changed_since_holds_every_changed_cell_and_a_repeat_scan_changes_nothing():
+    grid = OccupancyGrid(400, 400, 0.05)
+    poses = [Pose2D(-1.0, 0.5, 0.0), Pose2D(0.5, 0.5, 1.0), Pose2D(1.5, -0.5, 2.5)]
+    start = grid.version
+    history = [grid.cells.copy()]
+    for pose, ranges in _scans("thesis-room", poses):
+        grid.update_ranges(ranges, S300_ANGLES_RAD, pose)
+        history.append(grid.cells.copy())
+        last = (pose, ranges)
+    assert grid.version == start + 3
+    for k in range(3):
+        r0, r1, c0, c1 = grid.changed_since(start + k)
+        ys, xs = np.nonzero(history[k] != history[-1])
+        assert len(ys) and r0 <= ys.min() and ys.max() <= r1 and c0 <= xs.min() and xs.max() <= c1
+    # the same scan again changes no cell: the version stays (caches stay valid)
+    pose, ranges = last
+    grid.update_ranges(ranges, S300_ANGLES_RAD, pose)
+    assert grid.version == start + 3
+    with pytest.raises(ValueError, match="not older"):
+        grid.changed_since(grid.version)
+    # a change made by hand that bumps the version: not known
+    grid.cells[10, 10] = 0
+    grid.version += 1
+    assert grid.changed_since(start) is None
+
+
+def test_the_cache_gives_the_capped_clearance_of_a_full_recomputation():
+    grid = OccupancyGrid(400, 400, 0.05)
+    cache = ClearanceCache(grid)
+    rng = np.random.default_rng(0)
+    poses = [Pose2D(-2.0, 0.5, 0.0)] + [
+        Pose2D(
+            float(rng.uniform(-2.5, 2.5)), float(rng.uniform(0.5, 3.0)), float(rng.uniform(-3, 3))
+        )
+        for _ in range(12)
+    ]
+    for pose, ranges in _scans("thesis-room", poses):
+        # a narrow fan: each scan changes a small part of the map
+        keep = np.abs(S300_ANGLES_RAD) < math.radians(20)
+        grid.update_ranges(ranges[keep], S300_ANGLES_RAD[keep], pose)
+        full = np.minimum(clearance_map(grid), CLEARANCE_CAP_M)
+        got = cache()
+        assert got.max() <= CLEARANCE_CAP_M
+        np.testing.assert_allclose(got, full, rtol=0, atol=1e-6)
+    assert cache.partial_updates > 0 and cache.full_updates >= 1
+    # unchanged map: the same array, no work
+    before = (cache.partial_updates, cache.full_updates)
+    assert cache() is got and (cache.partial_updates, cache.full_updates) == before
