@@ -39,6 +39,7 @@ import yaml
 from gymnasium import spaces
 
 from reflex_gym.agents.base import MapAgent, MapView, ModelLoadError
+from reflex_gym.agents.candidates import CandidateInterface
 from reflex_gym.agents.rllib_policy import load_rllib_policy
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map, normalize_pose
 from reflex_gym.mapping.frontiers import (
@@ -50,25 +51,37 @@ from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
-__all__ = ["LearnedAgent", "ModelLoadError", "PolicyInterface", "load_learned_agent"]
+__all__ = [
+    "LearnedAgent",
+    "ModelLoadError",
+    "PolicyInterface",
+    "interface_from_dict",
+    "load_learned_agent",
+]
 
 SNAP_MODES = ("frontier", "frontier-geodesic", "reachable", "none")
 #: frontier goals this close to one that did not move the robot are skipped (as explore_lite)
 BLACKLIST_RADIUS_M = 0.5
+#: a goal the robot got this close to is not chosen again (the frontier agent's rule), metres
+ARRIVED_M = 0.25
 #: frontier goals checked, nearest the policy's point first, for a way the robot can drive
 MAX_DRIVE_CHECKS = 8
 
 
-def update_blacklist(memory: dict[str, Any], here: tuple[float, float]) -> list:
-    """Blacklist the previous goal when the robot did not move 5 cm towards anything since;
-    returns the blacklist (``memory`` holds ``last_goal``, ``last_pose``, ``blacklist``)."""
+def update_blacklist(
+    memory: dict[str, Any], here: tuple[float, float], arrived_m: float | None = None
+) -> list:
+    """Blacklist the previous goal when the robot did not move 5 cm towards anything since
+    (or, with ``arrived_m``, when it got within that of the goal: the frontier it was for is
+    not seen from there); returns the blacklist (``memory`` holds ``last_goal``,
+    ``last_pose``, ``blacklist``)."""
     bl = memory.setdefault("blacklist", [])
     last, pose = memory.get("last_goal"), memory.get("last_pose")
-    if (
-        last is not None
-        and pose is not None
-        and math.hypot(here[0] - pose[0], here[1] - pose[1]) < 0.05
-    ):
+    if last is None or pose is None:
+        return bl
+    stuck = math.hypot(here[0] - pose[0], here[1] - pose[1]) < 0.05
+    arrived = arrived_m is not None and math.dist(here, last) <= arrived_m
+    if stuck or arrived:
         bl.append(last)
     return bl
 
@@ -233,6 +246,8 @@ class LearnedAgent(MapAgent):
             "map": view.cells[None],
             "pose": np.array([view.x_m, view.y_m, view.heading_rad], np.float32),
         }
+        if isinstance(self.interface, CandidateInterface):
+            return self._choose(obs, view, memory)
         policy_action, _ = self.model.predict(self.interface.observe(obs), deterministic=True)
         here = (view.x_m, view.y_m)
         avoid = update_blacklist(memory, here)
@@ -243,6 +258,20 @@ class LearnedAgent(MapAgent):
             "policy_point_xy": wanted,
             "how": how,
         }
+
+    def _choose(
+        self, obs: dict[str, np.ndarray], view: MapView, memory: dict[str, Any]
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """A candidate-choosing policy's decision (:mod:`reflex_gym.agents.candidates`)."""
+        here = (view.x_m, view.y_m)
+        avoid = update_blacklist(memory, here, arrived_m=ARRIVED_M)
+        cands = self.interface.candidates(obs, self.params, avoid)
+        policy_obs = self.interface.observe(obs, cands)
+        mask = self.interface.action_mask(policy_obs)
+        action, _ = self.model.predict(policy_obs, deterministic=True, action_masks=mask)
+        target, how = self.interface.target(obs, cands, action)
+        memory["last_goal"], memory["last_pose"] = target, here
+        return view.action_for(*target), {"target_xy": target, "how": how, "candidates": len(cands)}
 
 
 def shipped_model_dir() -> Path:
@@ -265,7 +294,7 @@ def _find_files(path: Path) -> tuple[Path, Path]:
     raise ModelLoadError(f"model {path}: no such file or folder")
 
 
-def _read_config(config_path: Path) -> tuple[dict[str, Any], PolicyInterface]:
+def _read_config(config_path: Path) -> tuple[dict[str, Any], PolicyInterface | CandidateInterface]:
     try:
         config = yaml.safe_load(config_path.read_text(encoding="utf-8")) or {}
     except yaml.YAMLError as exc:
@@ -273,10 +302,22 @@ def _read_config(config_path: Path) -> tuple[dict[str, Any], PolicyInterface]:
     if not isinstance(config, dict) or "algo" not in config or "interface" not in config:
         raise ModelLoadError(f"{config_path}: needs the keys 'algo' and 'interface'")
     try:
-        interface = PolicyInterface.from_dict(config["interface"], f"{config_path}: interface")
+        interface = interface_from_dict(config["interface"], f"{config_path}: interface")
     except (TypeError, ValueError) as exc:
         raise ModelLoadError(str(exc)) from exc
     return config, interface
+
+
+def interface_from_dict(
+    d: dict[str, Any], where: str = "interface"
+) -> PolicyInterface | CandidateInterface:
+    """A policy interface from its config mapping: a :class:`CandidateInterface` when
+    ``kind: candidates``, else a :class:`PolicyInterface`."""
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: must be a mapping, got {type(d).__name__}")
+    if d.get("kind") == "candidates":
+        return CandidateInterface.from_dict(d, where)
+    return PolicyInterface.from_dict(d, where)
 
 
 def _load_rllib_run(path: Path, params: RobotParameters | None) -> LearnedAgent:
@@ -313,6 +354,15 @@ def load_learned_agent(spec: str | Path, params: RobotParameters | None = None) 
         ) from exc
     algo = str(config["algo"]).upper()
     cls = getattr(sb3, algo, None)
+    if cls is None and algo == "MASKABLE_PPO":
+        try:
+            from sb3_contrib import MaskablePPO
+        except ImportError as exc:
+            raise ModelLoadError(
+                f"model {model_path}: loading MaskablePPO needs sb3-contrib: pip install "
+                "'reflex-gym[train]'"
+            ) from exc
+        cls = MaskablePPO
     if cls is None:
         raise ModelLoadError(f"{config_path}: unknown algorithm {config['algo']!r}")
     try:

@@ -20,7 +20,13 @@ import numpy as np
 
 from reflex_gym.geometry import Pose2D
 
-__all__ = ["RobotParameters", "SpaceNeeds", "body_displacement", "body_outline"]
+__all__ = [
+    "OUTLINE_SPACING_M",
+    "RobotParameters",
+    "SpaceNeeds",
+    "body_displacement",
+    "body_outline",
+]
 
 
 @dataclass(frozen=True)
@@ -122,13 +128,22 @@ def body_displacement(
     return (sx * vx - cx * vy, cx * vx + sx * vy, dth)
 
 
+#: the most the points of :func:`body_outline` lie apart along the body's sides, metres: an
+#: obstacle's corner between two of them comes at most half this nearer to the body than the
+#: points' clearance says (1.25 cm; with the 3 cm margins the checks keep, never touching)
+OUTLINE_SPACING_M = 0.025
+
+
 def body_outline(params: RobotParameters) -> np.ndarray:
-    """(16, 2) points on the body's rectangle in the robot frame, metres: five along each
-    long side, two more on each short side (what the turn planner and the safety checks test
-    against the clearance map)."""
+    """(N, 2) points on the body's rectangle in the robot frame, metres, at most
+    :data:`OUTLINE_SPACING_M` apart along each side, corners included (what the turn
+    planner and the safety checks test against the clearance map; 72 points for the
+    0.50 m x 0.40 m body)."""
     hl, hw = params.length_m / 2, params.width_m / 2
-    xs = np.linspace(-hl, hl, 5)
-    ys = np.linspace(-hw, hw, 4)
+    nx = int(math.ceil(params.length_m / OUTLINE_SPACING_M)) + 1
+    ny = int(math.ceil(params.width_m / OUTLINE_SPACING_M)) + 1
+    xs = np.linspace(-hl, hl, nx)
+    ys = np.linspace(-hw, hw, ny)
     pts = [(x, -hw) for x in xs] + [(x, hw) for x in xs]
     pts += [(-hl, y) for y in ys[1:-1]] + [(hl, y) for y in ys[1:-1]]
     return np.array(pts)

@@ -22,7 +22,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from reflex_gym.agents.learned import PolicyInterface, update_blacklist
+from reflex_gym.agents.candidates import CandidateInterface
+from reflex_gym.agents.learned import ARRIVED_M, PolicyInterface, update_blacklist
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.robot import RobotParameters
 from reflex_gym.world.generate import WORLD_KINDS, generate_world
@@ -33,6 +34,7 @@ __all__ = [
     "HELD_OUT_SEED0",
     "SUITES",
     "TRAIN_SEEDS",
+    "CandidateInterfaceWrapper",
     "CoverageReward",
     "PolicyInterfaceWrapper",
     "make_training_env",
@@ -108,6 +110,59 @@ class PolicyInterfaceWrapper(gym.Wrapper):
         return self.interface.observe(obs), reward, terminated, truncated, info
 
 
+class CandidateInterfaceWrapper(gym.Wrapper):
+    """The env seen through a :class:`~reflex_gym.agents.candidates.CandidateInterface`:
+    the policy picks one of ``k`` frontier candidates (``Discrete(k)``); :meth:`action_masks`
+    gives the valid ones (sb3-contrib's MaskablePPO asks for it). ``info["target_m"]`` is
+    the chosen goal, ``info["choice"]`` how it was chosen."""
+
+    def __init__(
+        self,
+        env: gym.Env,
+        interface: CandidateInterface,
+        params: RobotParameters | None = None,
+    ) -> None:
+        super().__init__(env)
+        self.interface = interface
+        self.params = params or RobotParameters()
+        self.observation_space = interface.observation_space()
+        self.action_space = interface.action_space()
+        self._raw: dict[str, np.ndarray] | None = None
+        self._cands: list = []
+        self._policy_obs: dict[str, np.ndarray] | None = None
+
+    def _observe(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        self._raw = obs
+        x, y = (float(v) for v in obs["pose"][:2])
+        avoid = update_blacklist(self._memory, (x, y), arrived_m=ARRIVED_M)
+        self._cands = self.interface.candidates(obs, self.params, avoid)
+        self._policy_obs = self.interface.observe(obs, self._cands)
+        return self._policy_obs
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._memory: dict[str, Any] = {}
+        return self._observe(obs), info
+
+    def action_masks(self) -> np.ndarray:
+        """The valid choices of the current observation (bool, k)."""
+        if self._policy_obs is None:
+            raise RuntimeError("call reset() before action_masks()")
+        return self.interface.action_mask(self._policy_obs)
+
+    def step(self, action):
+        if self._raw is None:
+            raise RuntimeError("call reset() before step()")
+        target, how = self.interface.target(self._raw, self._cands, action)
+        x, y = (float(v) for v in self._raw["pose"][:2])
+        self._memory["last_goal"], self._memory["last_pose"] = target, (x, y)
+        obs, reward, terminated, truncated, info = self.env.step(
+            self.interface.env_action(self._raw, target)
+        )
+        info = {**info, "choice": how}
+        return self._observe(obs), reward, terminated, truncated, info
+
+
 class CoverageReward(gym.Wrapper):
     """The training reward and the end at ``done_at`` coverage (module docstring)."""
 
@@ -151,7 +206,7 @@ class CoverageReward(gym.Wrapper):
 
 def make_training_env(
     env_kwargs: dict[str, Any],
-    interface: PolicyInterface,
+    interface: PolicyInterface | CandidateInterface,
     reward_kwargs: dict[str, Any] | None = None,
     max_episode_steps: int = 30,
     world: str | World | None = None,
@@ -168,4 +223,6 @@ def make_training_env(
     env: gym.Env = ExploreEnv(**kwargs)
     env = gym.wrappers.TimeLimit(env, max_episode_steps=max_episode_steps)
     env = CoverageReward(env, **(reward_kwargs or {}))
+    if isinstance(interface, CandidateInterface):
+        return CandidateInterfaceWrapper(env, interface)
     return PolicyInterfaceWrapper(env, interface)

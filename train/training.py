@@ -34,7 +34,7 @@ import numpy
 import yaml
 
 import reflex_gym
-from reflex_gym.agents.learned import PolicyInterface
+from reflex_gym.agents.learned import interface_from_dict
 from reflex_gym.train.envs import make_training_env, suite_worlds
 from reflex_gym.train.episode_metrics import exploration_metrics_callback
 
@@ -162,6 +162,16 @@ def train(
         ) from exc
 
     algo_cls = getattr(sb3, algo.upper(), None)
+    maskable = algo.lower() == "maskable_ppo"
+    if maskable:
+        try:
+            from sb3_contrib import MaskablePPO
+            from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback
+        except ImportError as exc:
+            raise TrainConfigError(
+                "maskable_ppo needs sb3-contrib: pip install 'reflex-gym[train]'"
+            ) from exc
+        algo_cls, EvalCallback = MaskablePPO, MaskableEvalCallback
     if algo_cls is None:
         raise TrainConfigError(
             f"unknown algorithm {algo!r} (Stable-Baselines3 has no {algo.upper()})"
@@ -172,7 +182,7 @@ def train(
     if n_envs is not None:
         hp["n_envs"] = int(n_envs)
     n_envs = int(hp.get("n_envs", os.cpu_count() or 1))
-    interface = PolicyInterface.from_dict(hp["interface"], "interface")
+    interface = interface_from_dict(hp["interface"], "interface")
     env_kwargs = dict(hp["env_kwargs"])
     reward = dict(hp.get("reward", {}))
     max_steps = int(hp.get("max_episode_steps", 30))
