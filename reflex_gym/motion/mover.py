@@ -46,6 +46,10 @@ _STAY_M = 0.05
 _MAX_REVERSE_M = 2.0
 #: a drive stops for an obstacle this close to the body's side of its way, metres
 _BLOCKED_MARGIN_M = 0.02
+#: the rest of a K-turn is planned again when, from where the robot is, its outline would
+#: come closer than this (or than the plan's own margin, if smaller) to an obstacle or
+#: unknown space, metres
+_DRIFT_MARGIN_M = 0.01
 #: how often one turn is planned again for drift (beyond its ``max_plans``)
 _MAX_DRIFT_REPLANS = 3
 
@@ -270,7 +274,7 @@ class Mover:
                     p,
                     self.sensing.robot_pose_map(),
                     plan[k:],
-                    plan_margin,
+                    min(plan_margin, _DRIFT_MARGIN_M),
                 ):
                     # the moves driven so far ended off the plan: from here the rest would
                     # come closer to something than the plan allowed, so it is planned again
