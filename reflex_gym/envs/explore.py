@@ -89,7 +89,7 @@ from gymnasium import spaces
 
 from reflex_gym.backend import Backend
 from reflex_gym.geometry import Pose2D
-from reflex_gym.mapping.frontiers import reachable_frontier_exists
+from reflex_gym.mapping.frontiers import frontier_clusters, open_cluster_exists
 from reflex_gym.mapping.occupancy import FREE, known_window
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.mapping.termination import occupied_map_check
@@ -461,41 +461,34 @@ class ExploreEnv(gym.Env):
     def _map_statistics(self) -> dict[str, Any]:
         """Searched area, occupied map check, frontier reachability and coverage; cached
         while neither the map nor the robot's pose changed (a refused target changes
-        neither)."""
+        neither: only the failed and visited points are applied again to the clusters)."""
         grid = self.system.grid
         r = self.system.robot_pose_map()
-        key = (
-            grid.version,
-            round(r.x_m, 4),
-            round(r.y_m, 4),
-            round(r.heading_rad, 4),
-            len(self.failed_targets),
-            len(self.stop_points),
-        )
+        key = (grid.version, round(r.x_m, 4), round(r.y_m, 4), round(r.heading_rad, 4))
         if self._stats_key != key:
+            reach = Reachability(
+                grid.cells, grid.frame, (r.x_m, r.y_m), self.params, fill_specks=True
+            )
             self._stats = {
                 "searched_m2": self._searched_m2(),
                 "check": occupied_map_check(grid, self._environment_area()),
-                "frontier_reachable": reachable_frontier_exists(
-                    Reachability(
-                        grid.cells,
-                        grid.frame,
-                        (r.x_m, r.y_m),
-                        self.params,
-                        fill_specks=True,
-                    ),
-                    failed_xy=self.failed_targets,
-                    failed_radius_m=FAILED_TARGET_RADIUS_M,
-                    visited_xy=self.stop_points,
-                    visited_radius_m=VISITED_RADIUS_M,
-                    drivable=DriveCheck(
-                        grid.cells, grid.frame, (r.x_m, r.y_m), self._needs, r.heading_rad
-                    ),
+                "clusters": frontier_clusters(reach, ground_distance=False),
+                "drivable": DriveCheck(
+                    grid.cells, grid.frame, (r.x_m, r.y_m), self._needs, r.heading_rad
                 ),
                 "coverage": self.coverage_report(),
             }
             self._stats_key = key
-        return self._stats
+        stats = self._stats
+        stats["frontier_reachable"] = open_cluster_exists(
+            stats["clusters"],
+            failed_xy=self.failed_targets,
+            failed_radius_m=FAILED_TARGET_RADIUS_M,
+            visited_xy=self.stop_points,
+            visited_radius_m=VISITED_RADIUS_M,
+            drivable=stats["drivable"],
+        )
+        return stats
 
     def _info(
         self, report, new_m2: float, terms: dict[str, float], termination: str, check, cov

@@ -45,6 +45,7 @@ __all__ = [
     "FrontierCluster",
     "frontier_clusters",
     "frontier_mask",
+    "open_cluster_exists",
     "reachable_frontier_exists",
     "seal_walls",
     "without_obstacle_interiors",
@@ -260,6 +261,27 @@ def reachable_frontier_exists(
     clusters = frontier_clusters(
         reach, min_cluster_m=min_cluster_m, approach_m=approach_m, ground_distance=False
     )
+    return open_cluster_exists(
+        clusters,
+        failed_xy=failed_xy,
+        failed_radius_m=failed_radius_m,
+        drivable=drivable,
+        visited_xy=visited_xy,
+        visited_radius_m=visited_radius_m,
+    )
+
+
+def open_cluster_exists(
+    clusters: Sequence[FrontierCluster],
+    *,
+    failed_xy: Sequence[tuple[float, float]] = (),
+    failed_radius_m: float = 1.0,
+    drivable: Callable[[tuple[float, float]], bool] | None = None,
+    visited_xy: Sequence[tuple[float, float]] = (),
+    visited_radius_m: float = 0.25,
+) -> bool:
+    """:func:`reachable_frontier_exists` on clusters computed already (the same map and
+    robot position, other failed or visited points)."""
     for c in clusters:
         if c.goal_xy is None:
             continue
