@@ -246,6 +246,7 @@ def test_the_wheel_holds_reflex_gym_only_with_every_package_and_its_data(tmp_pat
         "reflex_gym/train/hyperparams/ppo.yml",
         "reflex_gym/train/hyperparams/a2c.yml",
         "reflex_gym/train/hyperparams/rllib-ppo.yml",
+        "reflex_gym/train/hyperparams/maskable_ppo.yml",
     ):
         assert data in names
     assert not any(n.startswith(("bench/", "tests/")) for n in names)

@@ -11,6 +11,7 @@ from reflex_gym.agents import ColourSequenceAgent, RandomAgent
 from reflex_gym.agents.learned import (
     ModelLoadError,
     PolicyInterface,
+    interface_from_dict,
     load_learned_agent,
     shipped_model_dir,
 )
@@ -162,7 +163,7 @@ HYPERPARAMETER_FILES = sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.yml"))
 
 
 def test_both_algorithms_and_the_rllib_engine_have_a_hyperparameter_file():
-    assert HYPERPARAMETER_FILES == ["a2c", "ppo", "rllib-ppo"]
+    assert HYPERPARAMETER_FILES == ["a2c", "maskable_ppo", "ppo", "rllib-ppo"]
 
 
 @pytest.mark.parametrize("algo", HYPERPARAMETER_FILES)
@@ -170,7 +171,7 @@ def test_every_hyperparameter_file_loads_for_every_env_it_names(algo):
     doc = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text())
     for env_id in doc:
         hp = load_hyperparams(algo, env_id, required=("n_timesteps", "env_kwargs", "interface"))
-        PolicyInterface.from_dict(hp["interface"])  # the interface it names is valid
+        interface_from_dict(hp["interface"])  # the interface it names is valid
         assert hp["n_timesteps"] > 0 and hp["env_kwargs"]["fidelity"] in ("full", "fast")
 
 
