@@ -13,6 +13,7 @@ steering angle turns the rear wheels to the left, which turns the robot to the r
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -153,6 +154,8 @@ def body_outline(params: RobotParameters) -> np.ndarray:
 HEADING_TOLERANCE_RAD = math.radians(2.0)
 #: extra room kept from anything the robot may not touch, metres
 SAFETY_MARGIN_M = 0.05
+#: the margin kept while leaving a tight spot (:meth:`SpaceNeeds.tight`), metres
+TIGHT_MARGIN_M = 0.02
 #: extra room a K-turn needs beyond the circumscribed circle and the margin, metres: with the
 #: 30 degree lock a 90 or 180 degree turn needs 0.45 m of clearance at the centre (measured
 #: with the turn planner in circular pockets and in corridors: 0.43 m in a 0.9 m corridor)
@@ -215,6 +218,21 @@ class SpaceNeeds:
             front_m=params.length_m / 2,
             drift_per_m=math.tan(heading_tolerance_rad),
             drift_per_m2=math.tan(params.home_tolerance_rad / 2) / params.wheelbase_m / 2,
+        )
+
+    def tight(self) -> SpaceNeeds:
+        """The needs for a move no route serves with the usual margin (chairs and table legs
+        seen on arrival can narrow every way out of a corner or a room below the usual
+        strip): 2 cm kept instead of the margin, everything else as it is. The mover plans
+        and drives such a move with them, and :class:`~reflex_gym.motion.paths.DriveCheck`
+        answers with them for a goal it cannot reach otherwise."""
+        margin = self.drive_m - self.half_width_m
+        cut = max(margin - TIGHT_MARGIN_M, 0.0)
+        return dataclasses.replace(
+            self,
+            drive_m=self.drive_m - cut,
+            turn_m=self.turn_m - cut,
+            nudge_sway_m=max(self.nudge_sway_m - cut, 0.0),
         )
 
     @property

@@ -493,7 +493,30 @@ class Mover:
         )
 
     def move_to(self, target_xy: tuple[float, float], goal_tolerance_m: float = 0.15) -> MoveReport:
-        """Go to ``target_xy`` (map frame) the thesis's way; never raises for bad targets."""
+        """Go to ``target_xy`` (map frame) the thesis's way; never raises for bad targets.
+        When no route leads to a target with room to turn there, the move is planned and
+        driven with :meth:`~reflex_gym.robot.SpaceNeeds.tight` needs (2 cm kept instead of
+        5: chairs and table legs seen on arrival can narrow every way out of a corner or a
+        room below the usual strip)."""
+        normal = self.needs
+        here = self.sensing.robot_pose_map()
+        grid = self.sensing.grid
+        hc, tc = grid.cell_of(here.x_m, here.y_m), grid.cell_of(*target_xy)
+        clr = self.sensing.clearance()
+        if (
+            grid.frame.contains(*hc)
+            and grid.frame.contains(*tc)
+            and clr[tc] >= normal.turn_m
+            and not self.segment_is_safe((here.x_m, here.y_m), target_xy)
+            and self.plan_from_here(target_xy) is None
+        ):
+            self.needs = normal.tight()
+        try:
+            return self._move_to(target_xy, goal_tolerance_m)
+        finally:
+            self.needs = normal
+
+    def _move_to(self, target_xy: tuple[float, float], goal_tolerance_m: float) -> MoveReport:
         t0, d0, c0 = self.sensing.time_s, self.odometry.distance_m, self.odometry.collisions
         here = self.sensing.robot_pose_map()
         h, w = self.sensing.grid.shape

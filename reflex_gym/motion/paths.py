@@ -341,7 +341,9 @@ def can_drive(
 class DriveCheck:
     """:func:`can_drive` from one place on one map, for many targets: the clearance map is
     computed once (on the known part of ``cells``, a map in the three values at ``frame``)
-    and the answers are remembered.
+    and the answers are remembered. A target with room to turn that no route reaches with
+    ``needs`` is checked again with ``needs.tight()`` (2 cm kept): the mover drives such a
+    move with those (:meth:`reflex_gym.motion.mover.Mover.move_to`).
 
     Args:
         cells: (H, W) uint8 map, row 0 the lowest y.
@@ -372,12 +374,16 @@ class DriveCheck:
         self.clearance = clearance_from_cells(crop, frame.resolution_m, (slice(None), slice(None)))
         self._answers: dict[tuple[int, int], bool] = {}
         self._search_cache: dict = {}
+        self._tight_cache: dict = {}
+        # a goal with room to turn that no route serves with the usual margin is checked
+        # again with the tight needs (the mover drives such a move with them: Mover.move_to)
+        self._tight: SpaceNeeds | None = needs.tight()
 
     def __call__(self, xy: tuple[float, float]) -> bool:
         """Can the robot drive to ``xy`` (map frame, metres)?"""
         key = self.frame.cell_of(*xy)
         if key not in self._answers:
-            self._answers[key] = can_drive(
+            ok = can_drive(
                 self.clearance,
                 self.frame,
                 self.window,
@@ -387,4 +393,21 @@ class DriveCheck:
                 self.heading_rad,
                 self._search_cache,
             )
+            if (
+                not ok
+                and self._tight is not None
+                and self.frame.contains(*key)
+                and self.clearance[key] >= self.needs.turn_m
+            ):
+                ok = can_drive(
+                    self.clearance,
+                    self.frame,
+                    self.window,
+                    self.start_xy,
+                    xy,
+                    self._tight,
+                    self.heading_rad,
+                    self._tight_cache,
+                )
+            self._answers[key] = ok
         return self._answers[key]

@@ -6,10 +6,11 @@ import math
 import numpy as np
 import pytest
 
+from reflex_gym.geometry import GridFrame
 from reflex_gym.mapping.clearance import clearance_map
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, OccupancyGrid
 from reflex_gym.mapping.reachability import Reachability
-from reflex_gym.motion.paths import plan_path
+from reflex_gym.motion.paths import DriveCheck, plan_path
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 PARAMS = RobotParameters()
@@ -142,3 +143,41 @@ def test_drive_check_on_the_known_window_answers_as_on_the_whole_map():
     assert sub.shape == (60, 30)
     assert sub.centre_of(0, 0) == pytest.approx(frame.centre_of(150, 40), abs=1e-12)
     assert sub.cell_of(*frame.centre_of(170, 55)) == (20, 15)
+
+
+def test_tight_needs_keep_2_cm_and_nothing_else_changes():
+    normal = SpaceNeeds.of(RobotParameters())
+    tight = normal.tight()
+    assert tight.drive_m == pytest.approx(normal.half_width_m + 0.02)
+    assert tight.turn_m == pytest.approx(normal.turn_m - 0.03)
+    assert (tight.front_m, tight.drift_per_m, tight.half_width_m) == (
+        normal.front_m, normal.drift_per_m, normal.half_width_m
+    )  # fmt: skip
+    assert tight.tight() == tight  # already at 2 cm
+
+
+def _rooms_with_a_door(door_cells: int):
+    """Two walled rooms side by side (a 2-cell wall between) with a door in the wall."""
+    cells = np.full((160, 160), 128, np.uint8)
+    cells[40:120, 20:140] = OCCUPIED
+    cells[42:118, 22:78] = FREE
+    cells[42:118, 80:138] = FREE
+    h = door_cells // 2
+    cells[80 - h : 80 - h + door_cells, 78:80] = FREE
+    return cells
+
+
+def test_drive_check_takes_a_door_only_the_tight_needs_pass():
+    # with a 10 cm margin the usual needs refuse an 11-12 cell door that the tight needs
+    # (2 cm) pass: the robot system then leaves a room it could not leave before, as the
+    # mover does (Mover.move_to)
+    frame = GridFrame.centred(160, 160, 0.05)
+    needs = SpaceNeeds.of(RobotParameters(), margin_m=0.10)
+    start, goal = frame.centre_of(80, 50), frame.centre_of(80, 110)
+    for door, usual, tight in ((10, False, False), (12, False, True), (14, True, True)):
+        cells = _rooms_with_a_door(door)
+        check = DriveCheck(cells, frame, start, needs, 0.0)
+        assert check(goal) == tight, door
+        plain = DriveCheck(cells, frame, start, needs, 0.0)
+        plain._tight = None  # the check without its fallback
+        assert plain(goal) == usual, door
