@@ -499,22 +499,31 @@ class Mover:
         5: chairs and table legs seen on arrival can narrow every way out of a corner or a
         room below the usual strip)."""
         normal = self.needs
-        here = self.sensing.robot_pose_map()
-        grid = self.sensing.grid
-        hc, tc = grid.cell_of(here.x_m, here.y_m), grid.cell_of(*target_xy)
-        clr = self.sensing.clearance()
-        if (
-            grid.frame.contains(*hc)
-            and grid.frame.contains(*tc)
-            and clr[tc] >= normal.turn_m
-            and not self.segment_is_safe((here.x_m, here.y_m), target_xy)
-            and self.plan_from_here(target_xy) is None
-        ):
-            self.needs = normal.tight()
         try:
             return self._move_to(target_xy, goal_tolerance_m)
         finally:
-            self.needs = normal
+            self.needs = normal  # _first_legs may have made them tight for this move
+
+    def _first_legs(
+        self, here: Pose2D, target_xy: tuple[float, float]
+    ) -> list[tuple[float, float]] | None:
+        """The legs a move starts with: the straight drive, or the planned route; when
+        neither exists and the target has room to turn, the same with the tight needs, which
+        then stay for the whole move (:meth:`move_to`). ``None``: no way there."""
+        xy = (here.x_m, here.y_m)
+        if self.segment_is_safe(xy, target_xy):
+            return [tuple(target_xy)]
+        path = self.plan_from_here(target_xy)
+        if path is None:
+            grid = self.sensing.grid
+            hc, tc = grid.cell_of(*xy), grid.cell_of(*target_xy)
+            if not (grid.frame.contains(*hc) and self.sensing.clearance()[tc] >= self.needs.turn_m):
+                return None
+            self.needs = self.needs.tight()
+            if self.segment_is_safe(xy, target_xy):
+                return [tuple(target_xy)]
+            path = self.plan_from_here(target_xy)
+        return None if path is None else [tuple(q) for q in path[1:]]
 
     def _move_to(self, target_xy: tuple[float, float], goal_tolerance_m: float) -> MoveReport:
         t0, d0, c0 = self.sensing.time_s, self.odometry.distance_m, self.odometry.collisions
@@ -542,13 +551,9 @@ class Mover:
                 self.sensing.time_s - t0,
                 self.odometry.collisions - c0,
             )
-        if self.segment_is_safe((here.x_m, here.y_m), target_xy):
-            legs = [tuple(target_xy)]
-        else:
-            path = self.plan_from_here(target_xy)
-            if path is None:
-                return MoveReport(False, "no path over known free space")
-            legs = [tuple(q) for q in path[1:]]
+        legs = self._first_legs(here, target_xy)
+        if legs is None:
+            return MoveReport(False, "no path over known free space")
         reason = "reached"
         k = 0
         replans = 0
