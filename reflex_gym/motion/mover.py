@@ -31,7 +31,7 @@ from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.clearance import with_free_disk
 from reflex_gym.mapping.grid_search import strip_is_clear, strip_occupied
 from reflex_gym.mapping.occupancy import FREE
-from reflex_gym.motion.paths import escape_points, plan_path
+from reflex_gym.motion.paths import plan_escape, plan_path
 from reflex_gym.motion.sensing import SensingClock
 from reflex_gym.motion.turns import facing_error, moves_fit, plan_turn
 from reflex_gym.robot import HEADING_TOLERANCE_RAD, SpaceNeeds, body_outline
@@ -438,16 +438,18 @@ class Mover:
         ``None`` if there is no such point."""
         here = self.sensing.robot_pose_map()
         clr = self.sensing.clearance()
-        allowed = self.free_around_robot(clr >= self.needs.drive_m)
-        for xy in escape_points(
-            clr, self.sensing.grid.frame, (here.x_m, here.y_m), here.heading_rad, self.needs
-        ):
-            rest = plan_path(
-                self.sensing.grid, xy, target_xy, self.needs, clearance=clr, allowed=allowed
-            )
-            if rest is not None:
-                return [xy, *rest[1:]]
-        return None
+        grid = self.sensing.grid
+        route = plan_escape(
+            clr,
+            grid.frame,
+            grid.known_window(margin_cells=0),
+            (here.x_m, here.y_m),
+            target_xy,
+            self.needs,
+            here.heading_rad,
+            allowed=self.free_around_robot(clr >= self.needs.drive_m),
+        )
+        return None if route is None else route[1:]
 
     def plan_from_here(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
         """A path of straight legs between places to turn from the robot to ``target_xy``

@@ -178,7 +178,39 @@ def plan_legs(
     )
     if route is not None or start_heading_rad is None:
         return route
-    for xy in escape_points(clearance, frame, start_xy, start_heading_rad, needs):
+    return plan_escape(
+        clearance,
+        frame,
+        window,
+        start_xy,
+        goal_xy,
+        needs,
+        start_heading_rad,
+        allowed=allowed,
+        max_leg_m=max_leg_m,
+        search_cache=search_cache,
+    )
+
+
+def plan_escape(
+    clearance: np.ndarray,
+    frame: GridFrame,
+    window: tuple[slice, slice],
+    start_xy: tuple[float, float],
+    goal_xy: tuple[float, float],
+    needs: SpaceNeeds,
+    heading_rad: float,
+    *,
+    allowed: np.ndarray | None = None,
+    max_leg_m: float = 2.0,
+    search_cache: dict | None = None,
+) -> list[tuple[float, float]] | None:
+    """A route that leaves ``start_xy`` straight ahead or back along ``heading_rad`` to the
+    nearest of the :func:`escape_points` from which :func:`plan_legs` (without escape)
+    reaches ``goal_xy``: ``[start, escape point, ...]``, or ``None``. What
+    :func:`plan_legs` falls back to, and what the mover drives when the first turn of a
+    move finds no room."""
+    for xy in escape_points(clearance, frame, start_xy, heading_rad, needs):
         rest = _plan_legs_from(
             clearance, frame, window, xy, goal_xy, needs, allowed, max_leg_m, search_cache
         )
