@@ -11,14 +11,26 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
+from reflex_gym.envs.wrappers import downsample_map, egocentric_map
 from reflex_gym.geometry import GridFrame
 from reflex_gym.robot import RobotParameters
 
-__all__ = ["MapAgent", "MapView", "ModelLoadError", "set_non_negative"]
+__all__ = [
+    "MapAgent",
+    "MapView",
+    "ModelLoadError",
+    "check_positive",
+    "dataclass_from_dict",
+    "env_action",
+    "policy_map_images",
+    "set_non_negative",
+]
+
+T = TypeVar("T")
 
 
 class ModelLoadError(ValueError):
@@ -69,6 +81,44 @@ class MapView:
         """The env action (float32, [-1, 1]^2) for target ``(x_m, y_m)``."""
         a = np.array([x_m, y_m], dtype=np.float64) / self.half_extent_m
         return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
+def check_positive(obj: object, *names: str) -> None:
+    """``ValueError`` naming the first of the attributes ``names`` of ``obj`` that is not
+    finite and > 0 (the policy interfaces' metre and cell-size fields)."""
+    for name in names:
+        v = getattr(obj, name)
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be > 0, got {v!r}")
+
+
+def dataclass_from_dict(cls: type[T], d: dict[str, Any], where: str) -> T:
+    """``cls(**d)`` for a config dataclass; unknown keys are refused with their names."""
+    known = set(cls.__dataclass_fields__)  # type: ignore[attr-defined]
+    bad = sorted(set(d) - known)
+    if bad:
+        raise ValueError(f"{where}: unknown key(s) {bad}; known: {sorted(known)}")
+    return cls(**d)
+
+
+def policy_map_images(
+    obs: dict[str, np.ndarray], size: int, extent_m: float, resolution_m: float, whole_map: bool
+) -> np.ndarray:
+    """``(C, size, size)`` uint8 map images a policy sees: the egocentric window of
+    ``extent_m`` (robot at the centre facing up) and, with ``whole_map``, the whole map
+    downsampled (north up)."""
+    maps = [egocentric_map(obs["map"], obs["pose"], size, extent_m, resolution_m)]
+    if whole_map:
+        maps.append(downsample_map(obs["map"], size))
+    return np.concatenate(maps, axis=0)
+
+
+def env_action(
+    obs: dict[str, np.ndarray], target_xy: tuple[float, float], resolution_m: float
+) -> np.ndarray:
+    """The env's action for a map-frame target, given the env's observation
+    (:meth:`MapView.action_for`)."""
+    return MapView(obs["map"][0], 0.0, 0.0, 0.0, resolution_m).action_for(*target_xy)
 
 
 def set_non_negative(obj: object, **values: float) -> None:

@@ -35,8 +35,14 @@ import numba
 import numpy as np
 from gymnasium import spaces
 
-from reflex_gym.agents.base import MapView
-from reflex_gym.envs.wrappers import downsample_map, egocentric_map, normalize_pose
+from reflex_gym.agents.base import (
+    MapView,
+    check_positive,
+    dataclass_from_dict,
+    env_action,
+    policy_map_images,
+)
+from reflex_gym.envs.wrappers import normalize_pose
 from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
@@ -136,19 +142,12 @@ class CandidateInterface:
             raise ValueError(f"k must be >= 1, got {self.k}")
         if self.global_map and self.size < 36:
             raise ValueError(f"size must be >= 36 for SB3's CNN, got {self.size}")
-        for name in ("extent_m", "gain_range_m", "map_resolution_m"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be > 0, got {v!r}")
+        check_positive(self, "extent_m", "gain_range_m", "map_resolution_m")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], where: str = "interface") -> CandidateInterface:
         """From a config mapping; unknown keys are refused with their name."""
-        known = set(cls.__dataclass_fields__)
-        bad = sorted(set(d) - known)
-        if bad:
-            raise ValueError(f"{where}: unknown key(s) {bad}; known: {sorted(known)}")
-        return cls(**d)
+        return dataclass_from_dict(cls, d, where)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -224,13 +223,9 @@ class CandidateInterface:
         half = obs["map"].shape[2] * self.map_resolution_m / 2.0
         out = {"candidates": feats, "action_mask": mask, "pose": normalize_pose(obs["pose"], half)}
         if self.global_map:
-            maps = [
-                egocentric_map(
-                    obs["map"], obs["pose"], self.size, self.extent_m, self.map_resolution_m
-                ),
-                downsample_map(obs["map"], self.size),
-            ]
-            out["map"] = np.concatenate(maps, axis=0)
+            out["map"] = policy_map_images(
+                obs, self.size, self.extent_m, self.map_resolution_m, whole_map=True
+            )
         return out
 
     @staticmethod
@@ -242,8 +237,7 @@ class CandidateInterface:
 
     def env_action(self, obs: dict[str, np.ndarray], target_xy: tuple[float, float]) -> np.ndarray:
         """The env's action for a map-frame target."""
-        half = obs["map"].shape[2] * self.map_resolution_m / 2.0
-        return np.clip(np.asarray(target_xy, np.float64) / half, -1, 1).astype(np.float32)
+        return env_action(obs, target_xy, self.map_resolution_m)
 
     def target(
         self, obs: dict[str, np.ndarray], cands: list[Candidate], action: Any

@@ -38,10 +38,18 @@ import numpy as np
 import yaml
 from gymnasium import spaces
 
-from reflex_gym.agents.base import MapAgent, MapView, ModelLoadError
+from reflex_gym.agents.base import (
+    MapAgent,
+    MapView,
+    ModelLoadError,
+    check_positive,
+    dataclass_from_dict,
+    env_action,
+    policy_map_images,
+)
 from reflex_gym.agents.candidates import CandidateInterface
 from reflex_gym.agents.rllib_policy import load_rllib_policy
-from reflex_gym.envs.wrappers import downsample_map, egocentric_map, normalize_pose
+from reflex_gym.envs.wrappers import normalize_pose
 from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
@@ -111,19 +119,12 @@ class PolicyInterface:
             raise ValueError(f"size must be >= 36 for SB3's CNN, got {self.size}")
         if self.snap not in SNAP_MODES:
             raise ValueError(f"snap must be one of {SNAP_MODES}, got {self.snap!r}")
-        for name in ("extent_m", "range_m", "map_resolution_m"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be > 0, got {v!r}")
+        check_positive(self, "extent_m", "range_m", "map_resolution_m")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], where: str = "interface") -> PolicyInterface:
         """From a config mapping; unknown keys are refused with their name."""
-        known = set(cls.__dataclass_fields__)
-        bad = sorted(set(d) - known)
-        if bad:
-            raise ValueError(f"{where}: unknown key(s) {bad}; known: {sorted(known)}")
-        return cls(**d)
+        return dataclass_from_dict(cls, d, where)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -143,13 +144,11 @@ class PolicyInterface:
 
     def observe(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Env observation -> policy observation."""
-        maps = [
-            egocentric_map(obs["map"], obs["pose"], self.size, self.extent_m, self.map_resolution_m)
-        ]
-        if self.global_map:
-            maps.append(downsample_map(obs["map"], self.size))
+        maps = policy_map_images(
+            obs, self.size, self.extent_m, self.map_resolution_m, self.global_map
+        )
         half = obs["map"].shape[2] * self.map_resolution_m / 2.0
-        return {"map": np.concatenate(maps, axis=0), "pose": normalize_pose(obs["pose"], half)}
+        return {"map": maps, "pose": normalize_pose(obs["pose"], half)}
 
     def target(
         self,
@@ -214,8 +213,7 @@ class PolicyInterface:
 
     def env_action(self, obs: dict[str, np.ndarray], target_xy: tuple[float, float]) -> np.ndarray:
         """The env's action for a map-frame target."""
-        half = obs["map"].shape[2] * self.map_resolution_m / 2.0
-        return np.clip(np.asarray(target_xy, np.float64) / half, -1, 1).astype(np.float32)
+        return env_action(obs, target_xy, self.map_resolution_m)
 
 
 class LearnedAgent(MapAgent):
