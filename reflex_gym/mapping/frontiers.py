@@ -67,14 +67,18 @@ OPEN_BORDER_CELLS = 10
 
 
 def without_obstacle_interiors(
-    unknown: np.ndarray, occupied: np.ndarray, min_open_cells: int = OPEN_BORDER_CELLS
+    unknown: np.ndarray,
+    occupied: np.ndarray,
+    min_open_cells: int = OPEN_BORDER_CELLS,
+    near_occupied: np.ndarray | None = None,
 ) -> np.ndarray:
     """``unknown`` without the enclosed unknown regions whose border is at least half black
     and open in fewer than ``min_open_cells`` cells: the inside of an obstacle, which no one
     can see, and whose faces grazing beams leave with holes. An open border cell is a free
     cell without an occupied 8-neighbour (a hole in a face is next to the face's black cells;
     the edge of a shadow cast by a table onto a wall is not). Regions reaching the array's
-    edge lead outside and are kept."""
+    edge lead outside and are kept. ``near_occupied``: the occupied cells and their
+    8-neighbours, if the caller has them (:func:`_near_occupied`)."""
     u8 = unknown.astype(np.uint8)
     n, labels = cv2.connectedComponents(u8, connectivity=8)
     if n <= 1:
@@ -94,8 +98,8 @@ def without_obstacle_interiors(
     total = np.bincount(touching, minlength=n)
     black_by = occupied[by]
     black = np.bincount(touching[black_by], minlength=n)
-    near_black = cv2.dilate(occupied.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-    open_by = ~black_by & ~near_black[by]
+    near_black = _near_occupied(occupied) if near_occupied is None else near_occupied
+    open_by = ~near_black[by]  # neither black nor beside a black cell
     n_open = np.bincount(touching[open_by], minlength=n)
     edge_labels = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
     interior = (black >= 0.5 * np.maximum(total, 1)) & (total > 0) & (n_open < min_open_cells)
@@ -104,23 +108,28 @@ def without_obstacle_interiors(
     return unknown & ~interior[labels]
 
 
+def _near_occupied(occupied: np.ndarray) -> np.ndarray:
+    """The occupied cells and their 8-neighbours."""
+    return cv2.dilate(occupied.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+
+
 def seal_walls(cells: np.ndarray) -> np.ndarray:
     """A copy of ``cells`` where white pixels with a black 8-neighbour are black."""
-    black = (cells == OCCUPIED).astype(np.uint8)
-    near = cv2.dilate(black, np.ones((3, 3), np.uint8)) > 0
     out = cells.copy()
-    out[near & (cells == FREE)] = OCCUPIED
+    out[_near_occupied(cells == OCCUPIED) & (cells == FREE)] = OCCUPIED
     return out
 
 
 def _frontier_parts(cells: np.ndarray, specks_filled: bool) -> tuple[np.ndarray, np.ndarray]:
     """(frontier cells, the unknown cells that count) of a map (module docstring)."""
     filled = cells if specks_filled else fill_specks(cells)
-    unknown = without_obstacle_interiors(filled == UNKNOWN, filled == OCCUPIED)
-    near = _beside(unknown)
-    # a free cell touching a wall is part of the wall's band: the holes grazing beams leave
-    # in a wall lead to nothing anyone can see (the reference planner seals them the same way)
-    return (seal_walls(filled) == FREE) & near, unknown
+    occupied = filled == OCCUPIED
+    near_black = _near_occupied(occupied)
+    unknown = without_obstacle_interiors(filled == UNKNOWN, occupied, near_occupied=near_black)
+    # a free cell touching a wall is part of the wall's band (seal_walls): the holes grazing
+    # beams leave in a wall lead to nothing anyone can see (the reference planner seals them
+    # the same way)
+    return (filled == FREE) & ~near_black & _beside(unknown), unknown
 
 
 def frontier_mask(cells: np.ndarray, specks_filled: bool = False) -> np.ndarray:
