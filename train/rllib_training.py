@@ -8,7 +8,7 @@ actors: on a cluster they spread over its machines) and learns in the driver, or
 (:func:`reflex_gym.agents.rllib_policy.flatten_observation`) through RLlib's default MLP.
 
 A run writes to its folder ``config.yaml`` (``engine: rllib``, every hyperparameter, the
-interface, the Ray address, the command, versions, steps and wall time), ``checkpoint/``
+interface, the Ray address, the command, git commit, versions, steps and wall time), ``checkpoint/``
 (``Algorithm.save_to_path``; what ``reflex explore --agent DIR`` loads) and
 ``progress.csv`` (one row per training iteration: env steps, episode return, episode
 length, wall time). ``ray_address=None`` starts a local Ray instance with the machine's
@@ -18,10 +18,7 @@ cores; ``"auto"`` or ``ray://HOST:10001`` joins a running cluster.
 from __future__ import annotations
 
 import csv
-import datetime as _dt
 import os
-import platform
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -31,11 +28,15 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
-import reflex_gym
 from reflex_gym.agents.learned import PolicyInterface
 from reflex_gym.agents.rllib_policy import flat_observation_space, flatten_observation
 from reflex_gym.train.envs import make_training_env
-from reflex_gym.train.training import DEFAULT_ENV_ID, TrainConfigError, load_hyperparams
+from reflex_gym.train.training import (
+    DEFAULT_ENV_ID,
+    TrainConfigError,
+    load_hyperparams,
+    run_provenance,
+)
 
 __all__ = ["RLLIB_ENV_NAME", "FlatObservation", "train_rllib"]
 
@@ -83,20 +84,6 @@ def _make_env(env_config: dict[str, Any]) -> gym.Env:
     return FlatObservation(env, interface)
 
 
-def _versions() -> dict[str, str]:
-    import ray
-    import torch
-
-    return {
-        "python": platform.python_version(),
-        "reflex_gym": str(reflex_gym.__version__),
-        "ray": str(ray.__version__),
-        "torch": str(torch.__version__),
-        "gymnasium": str(gym.__version__),
-        "numpy": str(np.__version__),
-    }
-
-
 def _metric(result: dict[str, Any], *keys: str) -> float:
     node: Any = result
     for k in keys:
@@ -133,9 +120,12 @@ def train_rllib(
         raise TrainConfigError(
             "training with RLlib needs the rllib extra: pip install 'reflex-gym[rllib]'"
         ) from exc
-    file = hyperparams if hyperparams is not None else None
     hp = load_hyperparams(
-        "rllib-ppo", env_id, file, overrides, required=("n_timesteps", "env_kwargs", "interface")
+        "rllib-ppo",
+        env_id,
+        hyperparams,
+        overrides,
+        required=("n_timesteps", "env_kwargs", "interface"),
     )
     if n_timesteps is not None:
         hp["n_timesteps"] = int(n_timesteps)
@@ -181,10 +171,7 @@ def train_rllib(
         "interface": interface.to_dict(),
         "seed": seed,
         "ray_address": ray_address or "local",
-        "command": shlex.join(command or sys.argv),
-        "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "versions": _versions(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        **run_provenance(command, "ray"),
     }
     (out / "config.yaml").write_text(yaml.safe_dump(record, sort_keys=False), encoding="utf-8")
     t0 = time.perf_counter()

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import datetime as _dt
+import importlib
 import os
 import platform
 import shlex
@@ -38,7 +39,7 @@ from reflex_gym.agents.learned import interface_from_dict
 from reflex_gym.train.envs import make_training_env, suite_worlds
 from reflex_gym.train.episode_metrics import exploration_metrics_callback
 
-__all__ = ["HYPERPARAMS_DIR", "TrainConfigError", "load_hyperparams", "train"]
+__all__ = ["HYPERPARAMS_DIR", "TrainConfigError", "load_hyperparams", "run_provenance", "train"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 DEFAULT_ENV_ID = "reflex_gym/ExploreGenerated-v0"
@@ -120,17 +121,28 @@ def _git_commit() -> str:
         return "unknown"
 
 
-def _versions() -> dict[str, str]:
-    import stable_baselines3  # the train extra: imported when training runs
+def run_provenance(command: list[str] | None, engine: str) -> dict[str, Any]:
+    """What a run's ``config.yaml`` records of how it was made: the command line, the start
+    time (UTC), the git commit, the versions of Python, reflex_gym, the training ``engine``
+    (the module name: ``stable_baselines3``, ``ray``), torch, gymnasium and numpy, and the
+    machine. Imports the engine (the extra is installed when a run starts)."""
     import torch
 
-    return {  # str(): torch's version is a str subclass that YAML cannot represent
-        "python": platform.python_version(),
-        "reflex_gym": str(reflex_gym.__version__),
-        "stable_baselines3": str(stable_baselines3.__version__),
-        "torch": str(torch.__version__),
-        "gymnasium": str(gymnasium.__version__),
-        "numpy": str(numpy.__version__),
+    engine_module = importlib.import_module(engine)
+    return {
+        "command": shlex.join(command or sys.argv),
+        "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "git_commit": _git_commit(),
+        # str(): torch's version is a str subclass that YAML cannot represent
+        "versions": {
+            "python": platform.python_version(),
+            "reflex_gym": str(reflex_gym.__version__),
+            engine: str(engine_module.__version__),
+            "torch": str(torch.__version__),
+            "gymnasium": str(gymnasium.__version__),
+            "numpy": str(numpy.__version__),
+        },
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
     }
 
 
@@ -235,11 +247,7 @@ def train(
         "seed": seed,
         "n_envs": n_envs,
         "resumed_from": str(resume) if resume else None,
-        "command": shlex.join(command or sys.argv),
-        "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "git_commit": _git_commit(),
-        "versions": _versions(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        **run_provenance(command, "stable_baselines3"),
     }
     (out / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
     t0 = time.perf_counter()
