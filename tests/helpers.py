@@ -7,6 +7,7 @@ import os
 import numpy as np
 import pytest
 
+from reflex_gym.agents import ColourSequenceAgent
 from reflex_gym.geometry import Pose2D
 from reflex_gym.hardware.arduino.simavr import firmware_built
 from reflex_gym.world.model import Reflector, World
@@ -43,3 +44,12 @@ needs_firmware = pytest.mark.skipif(
     not firmware_built() and not os.environ.get("REFLEX_REQUIRE_FIRMWARE"),
     reason="firmware not built: make -C hardware/firmware firmware harness",
 )
+
+
+class InterruptedAgent(ColourSequenceAgent):
+    """The reference agent, with Ctrl-C pressed during its second decision."""
+
+    def decide(self, view, memory):
+        if len(self.decision_times_s) >= 1:
+            raise KeyboardInterrupt
+        return super().decide(view, memory)

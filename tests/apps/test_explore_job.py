@@ -10,6 +10,8 @@ from reflex_gym.apps.explore_job import run_exploration
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.mapping.map_files import load_map_server
 
+from ..helpers import InterruptedAgent
+
 
 def test_reflex_explore_writes_every_output_and_prints_the_step_table(tmp_path, capsys):
     out = tmp_path / "run"
@@ -51,12 +53,6 @@ def test_reflex_explore_writes_every_output_and_prints_the_step_table(tmp_path, 
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_what_was_written(tmp_path):
-    class InterruptedAgent(ColourSequenceAgent):
-        def decide(self, view, memory):
-            if len(self.decision_times_s) >= 1:
-                raise KeyboardInterrupt
-            return super().decide(view, memory)
-
     env = ExploreEnv("thesis-corridor", fidelity="fast", render_mode="rgb_array")
     summary = run_exploration(env, InterruptedAgent(), tmp_path, seed=0)
     assert summary["stopped"] == "interrupted (Ctrl-C)" and summary["steps"] == 1

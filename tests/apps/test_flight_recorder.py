@@ -10,6 +10,8 @@ from reflex_gym.apps.explore_job import run_exploration
 from reflex_gym.apps.flight_recorder import FlightRecorder, log_info, replay
 from reflex_gym.envs.explore import ExploreEnv
 
+from ..helpers import InterruptedAgent
+
 
 def _explore_and_replay(tmp_path, capsys, *options):
     run, log, rep = tmp_path / "run", tmp_path / "run.mcap", tmp_path / "rep"
@@ -62,12 +64,6 @@ def test_a_full_fidelity_run_replays_its_localization_exactly(tmp_path, capsys):
 
 
 def test_a_log_cut_short_or_ended_by_ctrl_c_is_readable_up_to_its_last_message(tmp_path):
-    class InterruptedAgent(ColourSequenceAgent):
-        def decide(self, view, memory):
-            if len(self.decision_times_s) >= 1:
-                raise KeyboardInterrupt
-            return super().decide(view, memory)
-
     env = ExploreEnv("thesis-corridor", fidelity="fast", render_mode="rgb_array")
     log = tmp_path / "run.mcap"
     summary = run_exploration(
