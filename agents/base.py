@@ -20,6 +20,7 @@ from reflex_gym.geometry import GridFrame
 from reflex_gym.robot import RobotParameters
 
 __all__ = [
+    "ARRIVED_M",
     "MapAgent",
     "MapView",
     "ModelLoadError",
@@ -28,6 +29,7 @@ __all__ = [
     "env_action",
     "policy_map_images",
     "set_non_negative",
+    "update_blacklist",
 ]
 
 T = TypeVar("T")
@@ -81,6 +83,29 @@ class MapView:
         """The env action (float32, [-1, 1]^2) for target ``(x_m, y_m)``."""
         a = np.array([x_m, y_m], dtype=np.float64) / self.half_extent_m
         return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
+#: a goal the robot got this close to is not chosen again: the frontier it was for is not
+#: seen from there (the frontier agent's rule, and the learned agents'), metres
+ARRIVED_M = 0.25
+
+
+def update_blacklist(
+    memory: dict[str, Any], here: tuple[float, float], arrived_m: float | None = None
+) -> list:
+    """Blacklist the previous goal when the robot did not move 5 cm towards anything since
+    (or, with ``arrived_m``, when it got within that of the goal: the frontier it was for is
+    not seen from there); returns the blacklist (``memory`` holds ``last_goal``,
+    ``last_pose``, ``blacklist``)."""
+    bl = memory.setdefault("blacklist", [])
+    last, pose = memory.get("last_goal"), memory.get("last_pose")
+    if last is None or pose is None:
+        return bl
+    stuck = math.hypot(here[0] - pose[0], here[1] - pose[1]) < 0.05
+    arrived = arrived_m is not None and math.dist(here, last) <= arrived_m
+    if stuck or arrived:
+        bl.append(last)
+    return bl
 
 
 def check_positive(obj: object, *names: str) -> None:

@@ -36,11 +36,13 @@ import numpy as np
 from gymnasium import spaces
 
 from reflex_gym.agents.base import (
+    ARRIVED_M,
     MapView,
     check_positive,
     dataclass_from_dict,
     env_action,
     policy_map_images,
+    update_blacklist,
 )
 from reflex_gym.envs.wrappers import normalize_pose
 from reflex_gym.mapping.frontiers import (
@@ -205,6 +207,17 @@ class CandidateInterface:
                 )
             )
         return out
+
+    def look(
+        self, obs: dict[str, np.ndarray], params: RobotParameters, memory: dict[str, Any]
+    ) -> tuple[list[Candidate], dict[str, np.ndarray]]:
+        """The candidates of an env observation and the policy's observation of them; the
+        previous goal (``memory["last_goal"]``, from ``memory["last_pose"]``) is blacklisted
+        first when it did not move the robot or the robot got to it."""
+        x, y = (float(v) for v in obs["pose"][:2])
+        avoid = update_blacklist(memory, (x, y), arrived_m=ARRIVED_M)
+        cands = self.candidates(obs, params, avoid)
+        return cands, self.observe(obs, cands)
 
     def observe(self, obs: dict[str, np.ndarray], cands: list[Candidate]) -> dict[str, np.ndarray]:
         """Env observation and its candidates -> policy observation."""

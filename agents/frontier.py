@@ -27,7 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from reflex_gym.agents.base import MapAgent, MapView, set_non_negative
+from reflex_gym.agents.base import (
+    ARRIVED_M,
+    MapAgent,
+    MapView,
+    set_non_negative,
+    update_blacklist,
+)
 from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
@@ -82,7 +88,7 @@ class NearestFrontierAgent(MapAgent):
         return {"blacklist": [], "last_goal": None, "last_pose": None}
 
     #: the robot stands this close to its last goal: it got there
-    ARRIVED_M = 0.25
+    ARRIVED_M = ARRIVED_M
 
     def frontiers(self, reach: Reachability) -> list[FrontierCluster]:
         """The frontier clusters with their goals
@@ -145,16 +151,9 @@ class NearestFrontierAgent(MapAgent):
 
     def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         here = (view.x_m, view.y_m)
-        if memory["last_goal"] is not None and memory["last_pose"] is not None:
-            lx, ly = memory["last_pose"]
-            gx, gy = memory["last_goal"]
-            # no progress, or there already: the frontier it was for is not seen from there
-            # (a goal the robot got to is not worth a second visit)
-            if (
-                math.hypot(here[0] - lx, here[1] - ly) < 0.05
-                or math.hypot(here[0] - gx, here[1] - gy) <= self.ARRIVED_M
-            ):
-                memory["blacklist"].append(memory["last_goal"])
+        # no progress, or there already: the frontier it was for is not seen from there (a
+        # goal the robot got to is not worth a second visit)
+        update_blacklist(memory, here, arrived_m=self.ARRIVED_M)
         reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
         clusters = self.frontiers(reach)
         open_clusters = [

@@ -46,6 +46,7 @@ from reflex_gym.agents.base import (
     dataclass_from_dict,
     env_action,
     policy_map_images,
+    update_blacklist,
 )
 from reflex_gym.agents.candidates import CandidateInterface
 from reflex_gym.agents.rllib_policy import load_rllib_policy
@@ -70,28 +71,8 @@ __all__ = [
 SNAP_MODES = ("frontier", "frontier-geodesic", "reachable", "none")
 #: frontier goals this close to one that did not move the robot are skipped (as explore_lite)
 BLACKLIST_RADIUS_M = 0.5
-#: a goal the robot got this close to is not chosen again (the frontier agent's rule), metres
-ARRIVED_M = 0.25
 #: frontier goals checked, nearest the policy's point first, for a way the robot can drive
 MAX_DRIVE_CHECKS = 8
-
-
-def update_blacklist(
-    memory: dict[str, Any], here: tuple[float, float], arrived_m: float | None = None
-) -> list:
-    """Blacklist the previous goal when the robot did not move 5 cm towards anything since
-    (or, with ``arrived_m``, when it got within that of the goal: the frontier it was for is
-    not seen from there); returns the blacklist (``memory`` holds ``last_goal``,
-    ``last_pose``, ``blacklist``)."""
-    bl = memory.setdefault("blacklist", [])
-    last, pose = memory.get("last_goal"), memory.get("last_pose")
-    if last is None or pose is None:
-        return bl
-    stuck = math.hypot(here[0] - pose[0], here[1] - pose[1]) < 0.05
-    arrived = arrived_m is not None and math.dist(here, last) <= arrived_m
-    if stuck or arrived:
-        bl.append(last)
-    return bl
 
 
 @dataclass(frozen=True)
@@ -262,9 +243,7 @@ class LearnedAgent(MapAgent):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """A candidate-choosing policy's decision (:mod:`reflex_gym.agents.candidates`)."""
         here = (view.x_m, view.y_m)
-        avoid = update_blacklist(memory, here, arrived_m=ARRIVED_M)
-        cands = self.interface.candidates(obs, self.params, avoid)
-        policy_obs = self.interface.observe(obs, cands)
+        cands, policy_obs = self.interface.look(obs, self.params, memory)
         mask = self.interface.action_mask(policy_obs)
         action, _ = self.model.predict(policy_obs, deterministic=True, action_masks=mask)
         target, how = self.interface.target(obs, cands, action)

@@ -23,7 +23,7 @@ import gymnasium as gym
 import numpy as np
 
 from reflex_gym.agents.candidates import CandidateInterface
-from reflex_gym.agents.learned import ARRIVED_M, PolicyInterface, update_blacklist
+from reflex_gym.agents.learned import PolicyInterface, update_blacklist
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.robot import RobotParameters
 from reflex_gym.world.generate import WORLD_KINDS, generate_world
@@ -133,10 +133,7 @@ class CandidateInterfaceWrapper(gym.Wrapper):
 
     def _observe(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         self._raw = obs
-        x, y = (float(v) for v in obs["pose"][:2])
-        avoid = update_blacklist(self._memory, (x, y), arrived_m=ARRIVED_M)
-        self._cands = self.interface.candidates(obs, self.params, avoid)
-        self._policy_obs = self.interface.observe(obs, self._cands)
+        self._cands, self._policy_obs = self.interface.look(obs, self.params, self._memory)
         return self._policy_obs
 
     def reset(self, **kwargs):
