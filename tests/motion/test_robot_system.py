@@ -13,6 +13,8 @@ from reflex_gym.world.load import load_world
 from reflex_gym.world.model import World
 from reflex_gym.world.raster import rasterize_world
 
+from ..helpers import square_room
+
 
 def test_robot_system_lookaround_and_move_in_full_and_fast_fidelity():
     world = load_world("thesis-room")
@@ -102,12 +104,6 @@ def test_cells_wholly_under_the_body_are_never_obstacles(fidelity):
     assert grid.cells[near_edge] == (255 if fidelity == "fast" else 0)
 
 
-def _walled_box(side_m: float) -> World:
-    h = side_m / 2
-    ring = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
-    return World("box", "a square room", (np.array(ring, float),), start_pose=Pose2D(0, 0, 0))
-
-
 @pytest.mark.parametrize(
     "side_m, speed_factor", [(1.9, 1.1), (1.9, 1.25), (2.0, 1.25), (1.8, 1.25)]
 )
@@ -117,7 +113,7 @@ def test_a_k_turn_driven_off_its_plan_is_planned_again_and_never_touches_a_wall(
     # the base drives faster than commanded (a worn encoder, a light load): each timed move
     # of a K-turn in a tight room ends off the plan; the rest of the plan is checked from
     # where the robot is before each move (before: a collision in each of these rooms)
-    backend = SimBackend(_walled_box(side_m), physics_dt_s=0.1, seed=0)
+    backend = SimBackend(square_room(side_m / 2), physics_dt_s=0.1, seed=0)
     set_drive = backend.base.set_drive
     backend.base.set_drive = lambda v: set_drive(v * speed_factor)
     rs = RobotSystem(backend, fidelity="fast")
