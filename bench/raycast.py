@@ -1,8 +1,9 @@
 """Ray casting throughput: exact-geometry S300 scans per second on one core.
 
 Compares, on the same poses, the shipped caster (:class:`~reflex_gym.world.raycast.FanCaster`:
-the polar z-buffer, over the grid cells a fan can see on floors of >= 256 segments and
-circles), the z-buffer over all the geometry (:func:`~reflex_gym.world.raycast.cast_fans`), a
+on map-derived floors the walls cast on their pixels, :mod:`reflex_gym.world.pixel_raycast`;
+elsewhere the polar z-buffer, over the grid cells a fan can see on floors of >= 256 segments
+and circles), the binned z-buffer on the map-derived floors too, the z-buffer over all the geometry (:func:`~reflex_gym.world.raycast.cast_fans`), a
 brute-force kernel that tests every beam against every segment (also numba-compiled) and a
 vectorised numpy brute force, so the method choice is justified by ratios from one run.
 The floors (two SLAM maps, two generated buildings) carry automatically placed reflectors.
@@ -89,18 +90,29 @@ def run(quick: bool = False) -> list[dict]:
             circ,
             world.segment_one_sided,
         )
-        caster = FanCaster(seg, kinds, circ, world.segment_one_sided)
+        caster = FanCaster(seg, kinds, circ, world.segment_one_sided, pixels=world.pixel_walls)
+        binned = FanCaster(seg, kinds, circ, world.segment_one_sided)
         fan = args[:4]
         caster.cast_many(poses[:2], *fan)  # compile / load cache
+        binned.cast_many(poses[:2], *fan)
         cast_fans(poses[:2], *args)
         t_fast = best_of(caster.cast_many, poses, *fan, repeats=3 if quick else 5) / n_scans
+        t_binned = (
+            best_of(binned.cast_many, poses, *fan, repeats=3 if quick else 5) / n_scans
+            if caster.pixel_scene is not None
+            else t_fast
+        )
         t_plain = best_of(cast_fans, poses, *args, repeats=3 if quick else 5) / n_scans
         sub = poses[: max(50, n_scans // 20)]
         out = np.empty((len(sub), S300_NUM_BEAMS))
         _brute_numba(sub[:1], seg, circ, out[:1])
         t_brute = best_of(_brute_numba, sub, seg, circ, out, repeats=3) / len(sub)
-        fast_r, _, _ = caster.cast_many(sub, *fan)
+        fast_r, fast_k, fast_i = caster.cast_many(sub, *fan)
         agree = float(np.max(np.abs(fast_r - out)))
+        # the hit's segment or reflector, against the z-buffer over everything (a corner is
+        # two surfaces at one range: either may be named)
+        plain_r, plain_k, plain_i = cast_fans(sub, *args)
+        same = (fast_k == plain_k) & ((fast_i == plain_i) | (np.abs(fast_r - plain_r) < 1e-9))
         sub_np = poses[:20]
         t_numpy = best_of(_brute_numpy, sub_np, seg, repeats=2) / len(sub_np)
         rows.append(
@@ -111,7 +123,11 @@ def run(quick: bool = False) -> list[dict]:
                 "scans_per_s": 1.0 / t_fast,
                 "mrays_per_s": S300_NUM_BEAMS / t_fast / 1e6,
                 "us_per_scan": t_fast * 1e6,
-                "uses_grid": caster.uses_grid,
+                "method": "pixels"
+                if caster.pixel_scene is not None
+                else ("binned z-buffer" if caster.uses_grid else "z-buffer"),
+                "binned_us": t_binned * 1e6,
+                "same_hit_fraction": float(same.mean()),
                 "plain_us": t_plain * 1e6,
                 "brute_numba_us": t_brute * 1e6,
                 "speedup_vs_brute_numba": t_brute / t_fast,
@@ -125,13 +141,13 @@ def run(quick: bool = False) -> list[dict]:
 def format_table(rows: list[dict]) -> str:
     """Markdown table of :func:`run`'s rows."""
     lines = [
-        "| world | segments | reflectors | scans/s | M rays/s | us/scan | grid | z-buffer over all us/scan | brute numba us/scan | speed-up | numpy brute us/scan | max diff (m) |",
-        "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|",
+        "| world | segments | reflectors | method | scans/s | M rays/s | us/scan | binned z-buffer us/scan | z-buffer over all us/scan | brute numba us/scan | speed-up | numpy brute us/scan | max diff (m) | same hit |",
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['world']} | {r['segments']} | {r['reflectors']} | {r['scans_per_s']:,.0f} | {r['mrays_per_s']:.1f} | "
-            f"{r['us_per_scan']:.1f} | {'yes' if r['uses_grid'] else 'no'} | {r['plain_us']:.1f} | {r['brute_numba_us']:.0f} | {r['speedup_vs_brute_numba']:.1f}x | "
-            f"{r['brute_numpy_us']:.0f} | {r['max_abs_diff_m']:.1e} |"
+            f"| {r['world']} | {r['segments']} | {r['reflectors']} | {r['method']} | {r['scans_per_s']:,.0f} | {r['mrays_per_s']:.1f} | "
+            f"{r['us_per_scan']:.1f} | {r['binned_us']:.1f} | {r['plain_us']:.1f} | {r['brute_numba_us']:.0f} | {r['speedup_vs_brute_numba']:.1f}x | "
+            f"{r['brute_numpy_us']:.0f} | {r['max_abs_diff_m']:.1e} | {r['same_hit_fraction']:.4f} |"
         )
     return "\n".join(lines)

@@ -121,7 +121,11 @@ class SimulatedS300:
         self.scan_number = 0
         self.robot_pose = world.start_pose
         self._caster = FanCaster(
-            world.segments, world.segment_kinds, world.reflector_circles, world.segment_one_sided
+            world.segments,
+            world.segment_kinds,
+            world.reflector_circles,
+            world.segment_one_sided,
+            pixels=world.pixel_walls,
         )
 
     def sensor_pose(self, robot_pose: Pose2D | None = None) -> Pose2D:

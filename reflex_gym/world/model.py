@@ -15,6 +15,7 @@ from functools import cached_property
 import numpy as np
 
 from reflex_gym.geometry import Pose2D, polygon_area_m2, polygon_to_segments, polyline_to_segments
+from reflex_gym.world.pixel_raycast import PixelWalls
 from reflex_gym.world.raycast import HIT_SHINY, HIT_SURFACE
 
 __all__ = ["DEFAULT_REFLECTOR_DIAMETER_M", "ReferencePose", "Reflector", "World"]
@@ -66,6 +67,10 @@ class World:
             free space on its right (the pixel edges of a map, :mod:`reflex_gym.world.rosmap`),
             so the ray caster skips the ones a beam would meet from behind; not written to
             world files (a file's walls are two-sided).
+        pixel_walls: for a world made from a map, the solid pixels whose boundary the walls
+            are, so the simulated scanner casts on the raster
+            (:class:`~reflex_gym.world.raycast.FanCaster`); ``None`` for drawn worlds. Not
+            written to world files.
     """
 
     name: str
@@ -79,6 +84,7 @@ class World:
     reference_poses: tuple[ReferencePose, ...] = ()
     source: str = ""
     walls_one_sided: bool = False
+    pixel_walls: PixelWalls | None = None
 
     def __post_init__(self) -> None:
         for group in ("walls", "obstacles", "shiny"):

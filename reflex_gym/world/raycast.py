@@ -20,6 +20,13 @@ import math
 import numba
 import numpy as np
 
+from reflex_gym.world.fan_kernels import BEARING_ERROR_RAD as _BEARING_ERROR_RAD
+from reflex_gym.world.fan_kernels import beams_in_arc as _beams_in_arc
+from reflex_gym.world.fan_kernels import bearing as _bearing
+from reflex_gym.world.fan_kernels import hit_circle as _hit_circle
+from reflex_gym.world.fan_kernels import hit_segment as _hit_segment
+from reflex_gym.world.fan_kernels import init_fan as _init_fan
+from reflex_gym.world.pixel_raycast import PixelScene, PixelWalls
 from reflex_gym.world.segment_index import bin_boxes
 
 __all__ = [
@@ -39,165 +46,6 @@ HIT_SHINY = 1
 HIT_REFLECTOR = 2
 
 _TWO_PI = 2.0 * math.pi
-
-
-#: the largest error of :func:`_bearing`, rad (measured: 1.0e-5; the arcs are widened by it)
-_BEARING_ERROR_RAD = 2e-5
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _bearing(y: float, x: float) -> float:
-    """``atan2(y, x)`` to within :data:`_BEARING_ERROR_RAD`, several times faster: a segment's
-    arc of beams needs its end bearings only roughly, the hit test per beam is exact."""
-    ax = abs(x)
-    ay = abs(y)
-    if ax == 0.0 and ay == 0.0:
-        return 0.0
-    swap = ay > ax
-    a = ax / ay if swap else ay / ax
-    s = a * a
-    r = ((((0.0208351 * s - 0.085133) * s + 0.180141) * s - 0.3302995) * s + 0.999866) * a
-    if swap:
-        r = 0.5 * math.pi - r
-    if x < 0.0:
-        r = math.pi - r
-    return -r if y < 0.0 else r
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _beams_in_arc(
-    lo: float, span: float, inv_step: float, fan_end: float, n: int
-) -> tuple[int, int]:
-    """Beam indices ``k0..k1`` (empty when k1 < k0) covering the arc ``[lo, lo + span]``.
-
-    Angles are relative to the first beam; one beam of margin each side is included, and the
-    caller's exact intersection test rejects the beams that miss.
-    """
-    hi = lo + span
-    if hi < 0.0 or lo > fan_end:
-        return 0, -1
-    k0 = int(math.floor(lo * inv_step))
-    k1 = int(math.ceil(hi * inv_step))
-    return max(k0, 0), min(k1, n - 1)
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _init_fan(base, angle_step, max_range, cos_buf, sin_buf, range_out, kind_out, index_out):
-    n = range_out.shape[0]
-    # beam directions by rotation recurrence, re-seeded with exact trig every 32 beams
-    cs = math.cos(angle_step)
-    ss = math.sin(angle_step)
-    c = 1.0
-    sn = 0.0
-    for k in range(n):
-        if k % 32 == 0:
-            a = base + angle_step * k
-            c = math.cos(a)
-            sn = math.sin(a)
-        else:
-            c, sn = c * cs - sn * ss, sn * cs + c * ss
-        cos_buf[k] = c
-        sin_buf[k] = sn
-        range_out[k] = max_range
-        kind_out[k] = -1
-        index_out[k] = -1
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _hit_segment(
-    s, ox, oy, base, inv_step, fan_end, n, max_range, segments, segment_kinds, one_sided,
-    cos_buf, sin_buf, range_out, kind_out, index_out,
-):  # fmt: skip
-    """Intersect segment ``s`` with the beams of its arc (the z-buffer's inner loop)."""
-    px = segments[s, 0] - ox
-    py = segments[s, 1] - oy
-    ex = segments[s, 2] - segments[s, 0]
-    ey = segments[s, 3] - segments[s, 1]
-    cross_pe = px * ey - py * ex
-    if cross_pe == 0.0:
-        return  # origin on the segment's line: beams graze it, measure zero
-    if one_sided[s] and cross_pe > 0.0:
-        return  # back face of a counter-clockwise obstacle: its front face is nearer
-    # range cull: distance from origin to the segment
-    ee = ex * ex + ey * ey
-    if ee > 0.0:
-        t = -(px * ex + py * ey) / ee
-        if t < 0.0:
-            t = 0.0
-        elif t > 1.0:
-            t = 1.0
-        cx = px + t * ex
-        cy = py + t * ey
-        if cx * cx + cy * cy > max_range * max_range:
-            return
-    else:
-        return
-    a1 = _bearing(py, px) - base
-    a2 = _bearing(py + ey, px + ex) - base
-    d = a2 - a1
-    d = d - _TWO_PI * math.floor((d + math.pi) / _TWO_PI)  # wrap to [-pi, pi)
-    if d < 0.0:
-        start = a2
-        span = -d
-    else:
-        start = a1
-        span = d
-    # widen by the bearings' error (the exact test below rejects the beams that miss)
-    start -= _BEARING_ERROR_RAD
-    span += 2.0 * _BEARING_ERROR_RAD
-    start = start - _TWO_PI * math.floor(start / _TWO_PI)  # [0, 2pi)
-    kind = segment_kinds[s]
-    for shift in (-_TWO_PI, 0.0):
-        k0, k1 = _beams_in_arc(start + shift, span, inv_step, fan_end, n)
-        for k in range(k0, k1 + 1):
-            dx = cos_buf[k]
-            dy = sin_buf[k]
-            den = dx * ey - dy * ex
-            if den == 0.0:
-                continue
-            r = cross_pe / den
-            if r <= 0.0 or r >= range_out[k]:
-                continue
-            u = (px * dy - py * dx) / den
-            if u < 0.0 or u > 1.0:
-                continue
-            range_out[k] = r
-            kind_out[k] = kind
-            index_out[k] = s
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _hit_circle(
-    c, ox, oy, base, inv_step, fan_end, n, max_range, circles, cos_buf, sin_buf, range_out,
-    kind_out, index_out,
-):  # fmt: skip
-    """Intersect reflector ``c`` with the beams of its arc."""
-    cx = circles[c, 0] - ox
-    cy = circles[c, 1] - oy
-    rad = circles[c, 2]
-    dist2 = cx * cx + cy * cy
-    if dist2 <= rad * rad:
-        return  # origin inside the reflector
-    dist = math.sqrt(dist2)
-    if dist - rad > max_range:
-        return
-    half = math.asin(rad / dist)
-    start = math.atan2(cy, cx) - base - half
-    start = start - _TWO_PI * math.floor(start / _TWO_PI)  # [0, 2pi)
-    cc = dist2 - rad * rad
-    for shift in (-_TWO_PI, 0.0):
-        k0, k1 = _beams_in_arc(start + shift, 2.0 * half, inv_step, fan_end, n)
-        for k in range(k0, k1 + 1):
-            b = cos_buf[k] * cx + sin_buf[k] * cy
-            disc = b * b - cc
-            if disc < 0.0 or b <= 0.0:
-                continue
-            r = b - math.sqrt(disc)
-            if r <= 0.0 or r >= range_out[k]:
-                continue
-            range_out[k] = r
-            kind_out[k] = 2
-            index_out[k] = c
 
 
 @numba.njit(cache=True, fastmath=False, nogil=True)
@@ -548,7 +396,15 @@ class FanCaster:
     surfaces are hit at exactly the same range (a corner), the reported index may name the
     other one.
 
-    Args: as :func:`cast_fan` (``segments``, ``segment_kinds``, ``circles``, ``one_sided``).
+    With ``pixels`` (a map-derived world: its walls are the boundary of these solid pixels,
+    :attr:`World.pixel_walls <reflex_gym.world.model.World.pixel_walls>`) the walls are cast
+    on the raster instead (:mod:`reflex_gym.world.pixel_raycast`: the same ranges to about
+    1e-12 m, at a cost that follows the beams' lengths, not the number of pixel edges); a
+    fan from outside the free pixels falls back to the segments.
+
+    Args: as :func:`cast_fan` (``segments``, ``segment_kinds``, ``circles``, ``one_sided``),
+    and ``pixels``. Raises ValueError when ``pixels`` is given and the segments are not
+    exactly its one-sided, plain boundary.
     """
 
     def __init__(
@@ -560,12 +416,18 @@ class FanCaster:
         *,
         cell_m: float = 1.0,
         grid_from_items: int = 256,
+        pixels: PixelWalls | None = None,
     ) -> None:
         if not cell_m > 0:
             raise ValueError(f"cell_m must be > 0, got {cell_m!r}")
         self.segments, self.kinds, self.circles, self.one_sided = _as_geometry(
             segments, segment_kinds, circles, one_sided
         )
+        self.pixel_scene: PixelScene | None = None
+        if pixels is not None:
+            if (self.kinds != HIT_SURFACE).any() or not self.one_sided.all():
+                raise ValueError("pixel walls are plain one-sided segments only")
+            self.pixel_scene = PixelScene(pixels, self.segments, self.circles)
         self.uses_grid = len(self.segments) + len(self.circles) >= grid_from_items
         self._buffers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         if not self.uses_grid:
@@ -599,6 +461,10 @@ class FanCaster:
         return self._buffers[n]
 
     def _cast_into(self, x, y, heading, angle_min, angle_step, max_range, rng, kind, idx) -> None:
+        if self.pixel_scene is not None and self.pixel_scene.cast_into(
+            x, y, heading + angle_min, angle_step, max_range, rng, kind, idx
+        ):
+            return
         cos_buf, sin_buf = self._fan_buffers(rng.shape[0])
         if not self.uses_grid:
             _cast_fan_kernel(
@@ -651,7 +517,13 @@ class FanCaster:
         rng = np.empty((p, num_beams))
         kind = np.empty((p, num_beams), dtype=np.int8)
         idx = np.empty((p, num_beams), dtype=np.int32)
-        for i in range(p):
+        done = np.zeros(p, dtype=bool)
+        if self.pixel_scene is not None:
+            done = self.pixel_scene.cast_many_into(
+                poses, float(angle_min_rad), float(angle_step_rad), float(max_range_m), rng,
+                kind, idx,
+            )  # fmt: skip
+        for i in np.flatnonzero(~done):
             self._cast_into(
                 poses[i, 0], poses[i, 1], poses[i, 2], float(angle_min_rad),
                 float(angle_step_rad), float(max_range_m), rng[i], kind[i], idx[i],

@@ -27,6 +27,7 @@ from reflex_gym.geometry import GridFrame, Pose2D
 from reflex_gym.mapping.map_files import MapFormatError, read_map_server_yaml
 from reflex_gym.world.format import _Ctx, _pose
 from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M, Reflector, World
+from reflex_gym.world.pixel_raycast import PixelWalls
 from reflex_gym.world.placement import place_reflectors as _place
 
 __all__ = ["boundary_segments", "world_from_ros_map", "world_from_solid"]
@@ -88,6 +89,7 @@ def world_from_solid(
         start_pose=start,
         source=name,
         walls_one_sided=segments is None or one_sided,
+        pixel_walls=PixelWalls(solid, frame) if segments is None or one_sided else None,
     )
 
 
