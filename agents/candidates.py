@@ -190,7 +190,7 @@ class CandidateInterface:
         ]
         clusters.sort(key=lambda c: c.distance_m)
         clusters = clusters[: self.k]
-        drive = DriveCheck(view.cells, view.frame, (x, y), SpaceNeeds.of(params), th)
+        drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
         range_cells = max(int(round(self.gain_range_m / self.map_resolution_m)), 1)
         out = []
         for c in clusters:

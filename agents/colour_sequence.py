@@ -332,8 +332,8 @@ class ColourSequenceAgent(MapAgent):
                 d = np.where(near_bl, np.inf, d)
             order = np.argsort(d, kind="stable")
             # a target must be one the robot system can drive to (turning where it has room)
-            drive = DriveCheck(
-                view.cells, view.frame, here, SpaceNeeds.of(self.params), view.heading_rad
+            drive = DriveCheck.from_reachability(
+                reach, SpaceNeeds.of(self.params), view.heading_rad
             )
             failed: list[tuple[float, float]] = []
             tried = 0
@@ -370,8 +370,8 @@ class ColourSequenceAgent(MapAgent):
                 return view.action_for(*target), explanation
         if self.at_frontiers:
             # frontiers without a usable colour-sequence point: the nearest one's goal
-            drive = DriveCheck(
-                view.cells, view.frame, here, SpaceNeeds.of(self.params), view.heading_rad
+            drive = DriveCheck.from_reachability(
+                reach, SpaceNeeds.of(self.params), view.heading_rad
             )
             goals = sorted(
                 (math.dist(here, c.goal_xy), c.goal_xy)

@@ -166,9 +166,7 @@ class NearestFrontierAgent(MapAgent):
             )
         ]
         # the cheapest goal the robot system can actually drive to (turns where it can)
-        drive = DriveCheck(
-            view.cells, view.frame, here, SpaceNeeds.of(self.params), view.heading_rad
-        )
+        drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(self.params), view.heading_rad)
         best, best_cost, best_distance_m = None, math.inf, math.inf
         for cost, distance_m, c in self._cheapest(reach, open_clusters, self.max_drive_checks):
             if drive(c.goal_xy):

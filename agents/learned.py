@@ -179,9 +179,7 @@ class PolicyInterface:
                     + (c.distance_m if geodesic else 0.0)
                     for c in clusters
                 ]
-                drive = DriveCheck(
-                    view.cells, view.frame, (x, y), SpaceNeeds.of(params), view.heading_rad
-                )
+                drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
                 order = np.argsort(d, kind="stable")
                 for k in order[:MAX_DRIVE_CHECKS]:
                     if drive(clusters[int(k)].goal_xy):

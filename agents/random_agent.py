@@ -59,9 +59,7 @@ class RandomAgent(MapAgent):
         if len(ys) == 0:
             here = (view.x_m, view.y_m)
             return view.action_for(*here), {"target_xy": here, "how": "nowhere to go: stay"}
-        drive = DriveCheck(
-            view.cells, view.frame, view.robot_xy, SpaceNeeds.of(self.params), view.heading_rad
-        )
+        drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(self.params), view.heading_rad)
         for _ in range(self.max_draws):  # one the robot system can drive to
             k = int(self.rng.integers(len(ys)))
             target = reach.to_map(ys[k], xs[k])

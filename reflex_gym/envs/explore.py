@@ -473,9 +473,7 @@ class ExploreEnv(gym.Env):
                 "searched_m2": self._searched_m2(),
                 "check": occupied_map_check(grid, self._environment_area()),
                 "clusters": frontier_clusters(reach, ground_distance=False),
-                "drivable": DriveCheck(
-                    grid.cells, grid.frame, (r.x_m, r.y_m), self._needs, r.heading_rad
-                ),
+                "drivable": DriveCheck.from_reachability(reach, self._needs, r.heading_rad),
                 "coverage": self.coverage_report(),
             }
             self._stats_key = key

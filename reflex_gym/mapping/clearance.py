@@ -63,13 +63,15 @@ def clearance_from_cells(
     cells: np.ndarray,
     resolution_m: float,
     window: tuple[slice, slice] | None = None,
+    specks_filled: bool = False,
 ) -> np.ndarray:
     """:func:`clearance_map` of a bare (H, W) uint8 map in the three values (0 / 128 / 255).
     ``window`` limits the work to the known part (:func:`known_window`, computed when not
-    given)."""
+    given); ``specks_filled``: the map's specks are filled already (:func:`fill_specks`,
+    the same clearances)."""
     rows, cols = known_window(cells, 3) if window is None else window
     sub = cells[rows, cols]
-    dist = passable_distance_cells(sub)
+    dist = passable_distance_cells(sub, specks_filled=specks_filled)
     if dist is None:
         return np.zeros(cells.shape, dtype=np.float32)
     # centre-to-centre distance minus half a cell, in metres (in place: these are big arrays)

@@ -31,6 +31,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import cv2
+import numba
 import numpy as np
 
 from reflex_gym.mapping.clearance import fill_specks
@@ -83,29 +84,50 @@ def without_obstacle_interiors(
     n, labels = cv2.connectedComponents(u8, connectivity=8)
     if n <= 1:
         return unknown
-    # the known cells that touch an unknown one, and the label of the unknown region each
-    # touches (the largest, if several)
-    by = np.nonzero((cv2.dilate(u8, np.ones((3, 3), np.uint8)) > 0) & ~unknown)
-    h, w = unknown.shape
-    touching = np.zeros(len(by[0]), np.int64)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            ny, nx = by[0] + dy, by[1] + dx
-            inside = (ny >= 0) & (ny < h) & (nx >= 0) & (nx < w)
-            lab = np.zeros(len(ny), np.int64)
-            lab[inside] = labels[ny[inside], nx[inside]]
-            np.maximum(touching, lab, out=touching)
-    total = np.bincount(touching, minlength=n)
-    black_by = occupied[by]
-    black = np.bincount(touching[black_by], minlength=n)
     near_black = _near_occupied(occupied) if near_occupied is None else near_occupied
-    open_by = ~near_black[by]  # neither black nor beside a black cell
-    n_open = np.bincount(touching[open_by], minlength=n)
-    edge_labels = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-    interior = (black >= 0.5 * np.maximum(total, 1)) & (total > 0) & (n_open < min_open_cells)
-    interior[0] = False
-    interior[edge_labels] = False  # regions reaching the window's edge lead outside
-    return unknown & ~interior[labels]
+    # the largest label round every cell (labels are exact in float32 up to 2**24 regions)
+    largest = cv2.dilate(labels.astype(np.float32), np.ones((3, 3), np.uint8))
+    out = np.empty_like(unknown, dtype=np.bool_)
+    _drop_interiors_kernel(
+        labels, largest, n, np.ascontiguousarray(occupied, dtype=np.bool_),
+        np.ascontiguousarray(near_black, dtype=np.bool_), int(min_open_cells), out,
+    )  # fmt: skip
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _drop_interiors_kernel(labels, largest, n, occupied, near_black, min_open_cells, out):
+    """:func:`without_obstacle_interiors` after the labelling, in two passes: each known cell
+    with an unknown 8-neighbour counts for the region of the largest label round it
+    (``largest``, the labels' 3 x 3 dilation) as border, black border, open border; then
+    the regions found to be interiors are dropped."""
+    h, w = labels.shape
+    total = np.zeros(n, np.int64)
+    black = np.zeros(n, np.int64)
+    n_open = np.zeros(n, np.int64)
+    for y in range(h):
+        for x in range(w):
+            m = int(largest[y, x])
+            if m == 0 or labels[y, x] != 0:
+                continue  # no unknown region round it, or unknown itself
+            total[m] += 1
+            if occupied[y, x]:
+                black[m] += 1
+            if not near_black[y, x]:
+                n_open[m] += 1
+    interior = np.zeros(n, np.bool_)
+    for k in range(1, n):
+        interior[k] = total[k] > 0 and black[k] >= 0.5 * total[k] and n_open[k] < min_open_cells
+    for x in range(w):  # regions reaching the window's edge lead outside
+        interior[labels[0, x]] = False
+        interior[labels[h - 1, x]] = False
+    for y in range(h):
+        interior[labels[y, 0]] = False
+        interior[labels[y, w - 1]] = False
+    for y in range(h):
+        for x in range(w):
+            k = labels[y, x]
+            out[y, x] = k != 0 and not interior[k]
 
 
 def _near_occupied(occupied: np.ndarray) -> np.ndarray:

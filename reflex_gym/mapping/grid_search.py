@@ -9,6 +9,7 @@ with a goal. Cells are ``(iy, ix)``.
 from __future__ import annotations
 
 import math
+import threading
 
 import numba
 import numpy as np
@@ -249,6 +250,24 @@ class SearchWorkspace:
         self.heap_f = np.empty(1024)
         self.heap_i = np.empty(1024, dtype=np.int64)
         self.touched = np.empty(1024, dtype=np.int64)
+
+    @classmethod
+    def shared(cls, shape: tuple[int, int]) -> SearchWorkspace:
+        """A workspace of ``shape`` kept for this thread: every search leaves its workspace
+        as it found it, so planners deciding on map after map (of the same known window)
+        reuse one instead of filling fresh arrays (about 1.5 ms on 800 x 800 cells)."""
+        key = (int(shape[0]), int(shape[1]))
+        pool = _SHARED.__dict__.setdefault("pool", {})
+        if key not in pool:
+            if len(pool) >= _SHARED_SHAPES:
+                pool.pop(next(iter(pool)))
+            pool[key] = cls(key)
+        return pool[key]
+
+
+#: the per-thread pool of :meth:`SearchWorkspace.shared`, and how many shapes it keeps
+_SHARED = threading.local()
+_SHARED_SHAPES = 4
 
 
 def astar_path(

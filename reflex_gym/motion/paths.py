@@ -18,6 +18,7 @@ at (or the goal), preferring legs of at most ``max_leg_m``.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -27,6 +28,9 @@ from reflex_gym.mapping.clearance import clearance_from_cells, clearance_map
 from reflex_gym.mapping.grid_search import SearchWorkspace, astar_path, strip_clear, strip_is_clear
 from reflex_gym.mapping.occupancy import OccupancyGrid, known_window
 from reflex_gym.robot import SpaceNeeds
+
+if TYPE_CHECKING:
+    from reflex_gym.mapping.reachability import Reachability
 
 __all__ = ["DriveCheck", "can_drive", "plan_legs", "plan_path"]
 
@@ -219,6 +223,10 @@ def plan_escape(
     return None
 
 
+#: the extra cost of a step into a cell where the robot could not turn, at its narrowest
+#: (times the step's length): the route planned first, then one keeping to open space more
+_NARROW_PENALTIES = (4.0, 24.0)
+
 #: how far a robot in a tight spot may drive straight along its heading to turn, m
 ESCAPE_M = 1.5
 
@@ -286,14 +294,18 @@ def _plan_legs_from(
         span = max(needs.turn_m - needs.drive_m, 1e-6)
         narrow = np.clip((needs.turn_m - sub_clr) / span, 0.0, 1.0)
         # steps into cells where the robot could not turn cost up to 1 + penalty times more
-        costs = [(1.0 + penalty * narrow).astype(np.float32) for penalty in (4.0, 24.0)]
-        cache[key] = (sub_ok, sub_clr, costs, SearchWorkspace(sub_ok.shape))
-    base_ok, sub_clr, costs, workspace = cache[key]
+        # (the second, stronger one made only when the first route cannot be driven)
+        costs: dict[float, np.ndarray] = {}
+        cache[key] = (sub_ok, sub_clr, narrow, costs, SearchWorkspace.shared(sub_ok.shape))
+    base_ok, sub_clr, narrow, costs, workspace = cache[key]
     sub_ok = base_ok.copy()
     sub_ok[s[0] - r0, s[1] - c0] = True
     res = frame.resolution_m
     sw = sub_ok.shape[1]
-    for cost in costs:
+    for penalty in _NARROW_PENALTIES:
+        if penalty not in costs:
+            costs[penalty] = (1.0 + penalty * narrow).astype(np.float32)
+        cost = costs[penalty]
         flat = astar_path(sub_ok, cost, (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0), workspace)
         if len(flat) == 0:
             return None
@@ -394,16 +406,46 @@ class DriveCheck:
         needs: SpaceNeeds,
         heading_rad: float | None = None,
     ) -> None:
-        self.start_xy = (float(start_xy[0]), float(start_xy[1]))
-        self.heading_rad = None if heading_rad is None else float(heading_rad)
-        self.needs = needs
         # on the known part of the map and 3 unknown cells round it, in a frame of its own:
         # the answers are those on the whole map (outside, the clearance is 0 there)
         rows, cols = known_window(cells, margin_cells=3)
-        crop = cells[rows, cols]
-        self.frame = frame.window(rows, cols)
+        self._setup(cells[rows, cols], frame.window(rows, cols), start_xy, needs, heading_rad)
+
+    @classmethod
+    def from_reachability(
+        cls, reach: Reachability, needs: SpaceNeeds, heading_rad: float | None = None
+    ) -> DriveCheck:
+        """The check from where ``reach``'s robot stands on ``reach``'s map: the answers of
+        ``DriveCheck(cells, frame, reach.robot_xy, needs, heading_rad)`` on the map it was
+        made from, without finding the known window and filling the specks again."""
+        check = cls.__new__(cls)
+        check._setup(
+            reach.cells,
+            reach.frame.window(reach.rows, reach.cols),
+            reach.robot_xy,
+            needs,
+            heading_rad,
+            specks_filled=reach.specks_filled,
+        )
+        return check
+
+    def _setup(
+        self,
+        crop: np.ndarray,
+        crop_frame: GridFrame,
+        start_xy: tuple[float, float],
+        needs: SpaceNeeds,
+        heading_rad: float | None,
+        specks_filled: bool = False,
+    ) -> None:
+        self.start_xy = (float(start_xy[0]), float(start_xy[1]))
+        self.heading_rad = None if heading_rad is None else float(heading_rad)
+        self.needs = needs
+        self.frame = crop_frame
         self.window = known_window(crop, 0)
-        self.clearance = clearance_from_cells(crop, frame.resolution_m, (slice(None), slice(None)))
+        self.clearance = clearance_from_cells(
+            crop, crop_frame.resolution_m, (slice(None), slice(None)), specks_filled
+        )
         self._answers: dict[tuple[int, int], bool] = {}
         self._search_cache: dict = {}
         self._tight_cache: dict = {}

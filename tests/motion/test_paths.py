@@ -145,6 +145,34 @@ def test_drive_check_on_the_known_window_answers_as_on_the_whole_map():
     assert sub.cell_of(*frame.centre_of(170, 55)) == (20, 15)
 
 
+@pytest.mark.parametrize("fill", [True, False])
+def test_a_drive_check_from_a_reachability_answers_as_one_from_the_map(fill):
+    """Made from the Reachability of the same map and pose (its window, its filled cells),
+    the check has the same clearance and the same answers, with and without the
+    specks filled; unseen specks in the free space make the filling matter."""
+    from reflex_gym.mapping.occupancy import UNKNOWN
+
+    g, start, _ = door_map(0.8, 30.0)
+    big = np.full((400, 360), UNKNOWN, np.uint8)
+    big[150 : 150 + g.cells.shape[0], 40 : 40 + g.cells.shape[1]] = g.cells
+    rng = np.random.default_rng(4)
+    free = np.argwhere(big == FREE)
+    specks = free[rng.choice(len(free), 60, replace=False)]
+    big[specks[:, 0], specks[:, 1]] = UNKNOWN
+    frame = GridFrame(400, 360, 0.05, g.frame.origin_x_m - 2.0, g.frame.origin_y_m - 7.5)
+    reach = Reachability(big, frame, start, RobotParameters(), fill_specks=fill)
+    direct = DriveCheck(big, frame, start, NEEDS, 0.3)
+    shared = DriveCheck.from_reachability(reach, NEEDS, 0.3)
+    # OpenCV's exact distance transform varies in its last bit from call to call (the
+    # alignment of its buffers picks the vector path): equal to a micrometre, not the bit
+    np.testing.assert_allclose(shared.clearance, direct.clearance, rtol=0, atol=1e-6)
+    assert shared.window == direct.window and shared.frame == direct.frame
+    targets = rng.uniform([-4.0, -4.0], [4.0, 4.0], size=(120, 2))
+    answers = [direct((x, y)) for x, y in targets]
+    assert [shared((x, y)) for x, y in targets] == answers
+    assert 10 < sum(answers) < 110
+
+
 def test_tight_needs_keep_2_cm_and_nothing_else_changes():
     normal = SpaceNeeds.of(RobotParameters())
     tight = normal.tight()
