@@ -214,23 +214,23 @@ def frontier_clusters(
     # unknown cells within 10 cm of an occupied one: behind a wall's band, not an opening
     k5 = np.ones((5, 5), np.uint8)
     by_wall = unknown & (cv2.dilate((reach.cells == OCCUPIED).astype(np.uint8), k5) > 0)
+    # every cluster's cells (row-major), and the unknown cells it touches, all by a wall or not
+    flat = labels.ravel()
+    members = np.flatnonzero(flat)
+    members = members[np.argsort(flat[members], kind="stable")]
+    first = np.searchsorted(flat[members], np.arange(n + 1))
+    n_touched, n_by_wall = _touched_kernel(labels, members, first, unknown, by_wall)
     out = []
     for k in range(1, n):
         size_m = float(stats[k, cv2.CC_STAT_AREA]) * res
         if size_m < min_cluster_m:
             continue
-        # the cluster's cells, from its bounding box (row-major, as over the whole window)
         x0, y0 = int(stats[k, cv2.CC_STAT_LEFT]), int(stats[k, cv2.CC_STAT_TOP])
         x1 = x0 + int(stats[k, cv2.CC_STAT_WIDTH])
         y1 = y0 + int(stats[k, cv2.CC_STAT_HEIGHT])
-        ys, xs = np.nonzero(labels[y0:y1, x0:x1] == k)
-        ys, xs = ys + y0, xs + x0
-        # the unknown cells the cluster touches: a gap along a wall when most lie by a wall
-        ry = slice(max(y0 - 1, 0), y1 + 1)
-        rx = slice(max(x0 - 1, 0), x1 + 1)
-        touched = _beside(labels[ry, rx] == k) & unknown[ry, rx]
-        n_touched = int(touched.sum())
-        if n_touched and (touched & by_wall[ry, rx]).sum() > WALL_GAP_FRACTION * n_touched:
+        ys, xs = np.divmod(members[first[k] : first[k + 1]], w)
+        # a gap along a wall: most of the unknown cells the cluster touches lie by a wall
+        if n_touched[k] and n_by_wall[k] > WALL_GAP_FRACTION * n_touched[k]:
             continue
         cx, cy = centroids[k]
         j = int(np.argmin((xs - cx) ** 2 + (ys - cy) ** 2))
@@ -268,6 +268,34 @@ def frontier_clusters(
             )
         )
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _touched_kernel(labels, members, first, unknown, by_wall):
+    """For every cluster ``k`` (cells ``members[first[k]:first[k + 1]]``, flat indices):
+    how many unknown cells are 4-neighbours of it, and how many of those lie by a wall."""
+    h, w = labels.shape
+    n = first.shape[0] - 1
+    n_touched = np.zeros(n, np.int64)
+    n_by_wall = np.zeros(n, np.int64)
+    stamp = np.zeros(h * w, np.int32)  # the last cluster that counted a cell
+    for k in range(1, n):
+        for q in range(first[k], first[k + 1]):
+            y = members[q] // w
+            x = members[q] % w
+            for m in range(4):
+                ny = y + (1 if m == 0 else (-1 if m == 1 else 0))
+                nx = x + (1 if m == 2 else (-1 if m == 3 else 0))
+                if ny < 0 or ny >= h or nx < 0 or nx >= w or not unknown[ny, nx]:
+                    continue
+                c = ny * w + nx
+                if stamp[c] == k:
+                    continue
+                stamp[c] = k
+                n_touched[k] += 1
+                if by_wall[ny, nx]:
+                    n_by_wall[k] += 1
+    return n_touched, n_by_wall
 
 
 def reachable_frontier_exists(
