@@ -55,7 +55,8 @@ the reachable free area searched, from the ground truth), ``total_path_m``, ``si
 :class:`World` (one after the other, an episode each: a fixed evaluation suite), or
 ``"generate:rooms"`` / ``"generate:corridor"`` / ``"generate:obstacles"`` /
 ``"generate:building"`` / ``"generate:any"`` (one of the first three) for a procedural world
-drawn with the env's ``np_random`` at every reset (fast fidelity: without reflectors, as a
+drawn with the env's ``np_random`` at every reset; ``"generate:rooms,building"`` (any kinds,
+comma-separated) draws each listed kind equally often (fast fidelity: without reflectors, as a
 ROS map is loaded then). ``fidelity``:
 ``"full"`` or ``"fast"`` (see :mod:`reflex_gym.motion.robot_system`). ``map_size_cells``
 (cells per side of the square map centred on the first sensor pose; default ``None``: the
@@ -219,6 +220,8 @@ class ExploreEnv(gym.Env):
                     "compares the map with the area held in memory)"
                 )
         self._world_spec = world
+        #: the kinds a ``generate:`` world is drawn from, each equally often
+        self._generated_kinds: tuple[str, ...] = ()
         self._fixed_world: World | None = None
         self._world_cycle: list[World] | None = None
         self.fidelity = fidelity
@@ -272,7 +275,7 @@ class ExploreEnv(gym.Env):
         if requested is None:
             if worlds:
                 return map_size_cells_for(worlds, resolution_m, mount)
-            if isinstance(self._world_spec, str) and self._world_spec == "generate:building":
+            if "building" in self._generated_kinds:
                 return map_size_cells_for_reach(MAX_BUILDING_REACH_M, resolution_m)
             return DEFAULT_MAP_SIZE_CELLS
         for w in worlds:
@@ -298,11 +301,17 @@ class ExploreEnv(gym.Env):
         elif isinstance(world, World):
             self._fixed_world = world
         elif isinstance(world, str) and world.startswith("generate:"):
-            kind = world.split(":", 1)[1]
-            if kind not in (*ALL_WORLD_KINDS, "any"):
-                raise ValueError(
-                    f"world {world!r}: use generate:rooms|corridor|obstacles|building|any"
-                )
+            names = [k.strip() for k in world.split(":", 1)[1].split(",")]
+            kinds: list[str] = []
+            for name in names:
+                if name not in (*ALL_WORLD_KINDS, "any"):
+                    raise ValueError(
+                        f"world {world!r}: {name!r} is no world kind; use generate:KIND or "
+                        f"generate:KIND,KIND,... with kinds from "
+                        f"{', '.join((*ALL_WORLD_KINDS, 'any'))}"
+                    )
+                kinds += list(WORLD_KINDS) if name == "any" else [name]
+            self._generated_kinds = tuple(kinds)
         else:
             # fast fidelity does not localize: a ROS map needs no reflectors placed
             self._fixed_world = load_world(world, place_reflectors=self.fidelity == "full")
@@ -314,9 +323,8 @@ class ExploreEnv(gym.Env):
         if self._world_cycle is not None:
             self._cycle_index = (self._cycle_index + 1) % len(self._world_cycle)
             return self._world_cycle[self._cycle_index]
-        kind = self._world_spec.split(":", 1)[1]
-        if kind == "any":
-            kind = WORLD_KINDS[int(self.np_random.integers(len(WORLD_KINDS)))]
+        kinds = self._generated_kinds
+        kind = kinds[int(self.np_random.integers(len(kinds)))] if len(kinds) > 1 else kinds[0]
         # fast fidelity does not localize: the reflectors (costly to place) are not needed
         lo, hi = self.world_seeds
         return generate_world(

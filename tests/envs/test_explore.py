@@ -202,3 +202,26 @@ def test_render_frames_have_one_size_and_record_video_writes_them(tmp_path):
     assert sizes == {(640, 640, 3)}  # the known window grew; the frames did not
     videos = list(tmp_path.glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
+
+
+def test_generated_worlds_are_drawn_from_the_listed_kinds():
+    """``generate:rooms,building`` draws both kinds (and a map that holds a building),
+    ``generate:any`` only the three small kinds; a kind not known is refused by name."""
+    from reflex_gym.envs.explore import DEFAULT_MAP_SIZE_CELLS
+
+    mixed = ExploreEnv("generate:rooms,building", fidelity="fast", world_seeds=(0, 1000))
+    assert mixed.map_size_cells > DEFAULT_MAP_SIZE_CELLS
+    seen = set()
+    for seed in range(6):
+        mixed.reset(seed=seed)
+        seen.add(mixed.world.source.split(":")[1])
+    assert seen == {"rooms", "building"}
+    small = ExploreEnv("generate:any", fidelity="fast")
+    assert small.map_size_cells == DEFAULT_MAP_SIZE_CELLS
+    kinds = set()
+    for seed in range(12):
+        small.reset(seed=seed)
+        kinds.add(small.world.source.split(":")[1])
+    assert kinds <= {"rooms", "corridor", "obstacles"} and len(kinds) >= 2
+    with pytest.raises(ValueError, match="'house' is no world kind"):
+        ExploreEnv("generate:rooms,house")
