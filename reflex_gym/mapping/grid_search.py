@@ -401,8 +401,13 @@ def ground_distance_cells(ok: np.ndarray, start: tuple[int, int]) -> np.ndarray:
 class GroundDistanceSearch:
     """:func:`ground_distance_cells` grown outward on demand: :meth:`expand` settles every
     cell up to a given cost, so a caller that needs only the nearest few targets stops early.
-    The settled costs are exactly those of the full search (the same pops, in the same
-    order, paused).
+    The settled costs are exactly those of the full search.
+
+    A Dijkstra search over a bucket queue (Dial's): a step costs 1 or sqrt(2), so with
+    buckets one cell-cost wide a cell settled from bucket ``b`` puts its neighbours into
+    bucket ``b + 1`` or ``b + 2`` only, never its own: the cells of a bucket have their final
+    costs when it is reached, in whatever order they are taken, and three buckets in a ring
+    hold the whole wavefront. No heap, so about twice as fast as the binary-heap search.
 
     Args:
         ok: (H, W) bool: the cells the search may cross.
@@ -420,16 +425,15 @@ class GroundDistanceSearch:
         h, w = self._ok.shape
         self._g = np.full(h * w, np.inf)
         self._closed = np.zeros(h * w, dtype=np.bool_)
-        self._heap_f = np.empty(1024)
-        self._heap_i = np.empty(1024, dtype=np.int64)
-        self._size = 0
+        self._buckets = np.empty((3, 1024), dtype=np.int64)  # bucket b is row b % 3
+        self._counts = np.zeros(3, dtype=np.int64)
+        self._bucket = np.zeros(1, dtype=np.int64)  # the lowest bucket that may hold cells
         if start is not None:
             if not (0 <= start[0] < h and 0 <= start[1] < w):
                 raise ValueError(f"start {start} lies outside the {h} x {w} grid")
             self._g[start[0] * w + start[1]] = 0.0
-            self._heap_f[0] = 0.0
-            self._heap_i[0] = start[0] * w + start[1]
-            self._size = 1
+            self._buckets[0, 0] = start[0] * w + start[1]
+            self._counts[0] = 1
         self.cost_cells = self._g.reshape(h, w)
         self.settled = self._closed.reshape(h, w)
 
@@ -437,44 +441,85 @@ class GroundDistanceSearch:
     def frontier_cells(self) -> float:
         """Every cell not settled yet costs at least this much (``inf`` when the search is
         done)."""
-        return float(self._heap_f[0]) if self._size else math.inf
+        return float(
+            _lowest_waiting(self._g, self._closed, self._buckets, self._counts, self._bucket)
+        )
 
     def expand(self, limit_cells: float = math.inf) -> None:
         """Settle every reachable cell whose cost is at most ``limit_cells``."""
-        self._heap_f, self._heap_i, self._size = _expand_kernel(
-            self._ok, self._g, self._closed, self._heap_f, self._heap_i, self._size, limit_cells
-        )
+        self._buckets = _expand_kernel(
+            self._ok, self._g, self._closed, self._buckets, self._counts, self._bucket,
+            float(limit_cells),
+        )  # fmt: skip
 
 
-@numba.njit(cache=True)
-def _expand_kernel(ok, g, closed, heap_f, heap_i, size, limit):
-    """:func:`weighted_search`'s uniform Dijkstra, popping while the heap's top costs at most
-    ``limit``; returns the heap (grown if it had to) and its size."""
+@numba.njit(cache=True, nogil=True)
+def _lowest_waiting(g, closed, buckets, counts, bucket):
+    """The lowest cost of a cell waiting in the buckets (``inf`` when none waits)."""
+    for r in range(3):
+        slot = (bucket[0] + r) % 3
+        best = np.inf
+        for i in range(counts[slot]):
+            c = buckets[slot, i]
+            if not closed[c] and g[c] < best:
+                best = g[c]
+        if best < np.inf:
+            return best
+    return np.inf
+
+
+@numba.njit(cache=True, nogil=True)
+def _expand_kernel(ok, g, closed, buckets, counts, bucket, limit):
+    """:class:`GroundDistanceSearch`'s uniform Dijkstra over its ring of buckets, settling
+    cells while their cost is at most ``limit``; returns the buckets (grown if they had
+    to)."""
     h, w = ok.shape
     dys = np.array([1, -1, 0, 0, 1, 1, -1, -1])
     dxs = np.array([0, 0, 1, -1, 1, -1, 1, -1])
     r2 = math.sqrt(2.0)
     steps = np.array([1.0, 1.0, 1.0, 1.0, r2, r2, r2, r2])
-    while size > 0 and heap_f[0] <= limit:
-        cur, size = _heap_pop(heap_f, heap_i, size)
-        if closed[cur]:
-            continue
-        closed[cur] = True
-        y = cur // w
-        x = cur % w
-        for m in range(8):
-            ny = y + dys[m]
-            nx = x + dxs[m]
-            if ny < 0 or ny >= h or nx < 0 or nx >= w or not ok[ny, nx]:
+    while counts[0] + counts[1] + counts[2] > 0:
+        b = bucket[0]
+        if b > limit:
+            break
+        slot = b % 3
+        kept = 0
+        i = 0
+        while i < counts[slot]:  # pushes go to the two next buckets, never this one
+            cur = buckets[slot, i]
+            i += 1
+            if closed[cur]:
+                continue  # settled from an earlier bucket: a stale entry
+            if g[cur] > limit:
+                buckets[slot, kept] = cur  # waits for a higher limit
+                kept += 1
                 continue
-            if dys[m] != 0 and dxs[m] != 0 and not (ok[y, nx] and ok[ny, x]):
-                continue
-            ni = ny * w + nx
-            nc = g[cur] + steps[m]
-            if nc < g[ni]:
-                g[ni] = nc
-                heap_f, heap_i, size = _heap_push(heap_f, heap_i, size, nc, ni)
-    return heap_f, heap_i, size
+            closed[cur] = True
+            y = cur // w
+            x = cur % w
+            for m in range(8):
+                ny = y + dys[m]
+                nx = x + dxs[m]
+                if ny < 0 or ny >= h or nx < 0 or nx >= w or not ok[ny, nx]:
+                    continue
+                if dys[m] != 0 and dxs[m] != 0 and not (ok[y, nx] and ok[ny, x]):
+                    continue
+                ni = ny * w + nx
+                nc = g[cur] + steps[m]
+                if nc < g[ni]:
+                    g[ni] = nc
+                    into = int(nc) % 3
+                    if counts[into] == buckets.shape[1]:
+                        grown = np.empty((3, 2 * buckets.shape[1]), dtype=np.int64)
+                        grown[:, : buckets.shape[1]] = buckets
+                        buckets = grown
+                    buckets[into, counts[into]] = ni
+                    counts[into] += 1
+        counts[slot] = kept
+        if kept:
+            break  # the limit falls inside this bucket
+        bucket[0] = b + 1
+    return buckets
 
 
 @numba.njit(cache=True, nogil=True)

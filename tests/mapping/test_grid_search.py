@@ -49,6 +49,25 @@ def test_a_ground_distance_search_grown_in_steps_settles_the_costs_of_the_full_s
     assert search.frontier_cells == math.inf
 
 
+def test_the_bucket_search_at_bucket_edges_with_a_wide_wavefront():
+    """Limits on the buckets' edges (whole costs) and on diagonal costs, a start on a cell
+    it may not cross, and a front of thousands of cells (the buckets grow): the same costs
+    as the full search, settled exactly up to each limit."""
+    ok = np.ones((300, 300), bool)
+    ok[150, 150] = False  # the start: it may start there, not come back
+    ok[100:110, 50:250] = False
+    full = ground_distance_cells(ok, (150, 150))
+    search = GroundDistanceSearch(ok, (150, 150))
+    for limit in (0.0, 1.0, math.sqrt(2.0), 2.0, 3 * math.sqrt(2.0), 7.0, 7.0 + 1e-12, 120.0):
+        search.expand(limit)
+        np.testing.assert_array_equal(search.settled, full <= limit)
+        np.testing.assert_array_equal(search.cost_cells[search.settled], full[full <= limit])
+        assert (full[~search.settled] >= search.frontier_cells).all()
+    search.expand()
+    np.testing.assert_array_equal(search.cost_cells, full)
+    assert np.isfinite(full).sum() > 80_000
+
+
 def test_a_ground_distance_search_from_nowhere_reaches_nothing():
     search = GroundDistanceSearch(np.ones((4, 4), bool), None)
     search.expand()
