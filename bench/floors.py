@@ -6,14 +6,15 @@ Coverage part: ``reflex evaluate reference frontier --suite buildings --until ex
 and the same with ``--worlds bench/maps``: per agent, how many floors were searched to 95 %,
 how many ended with "no reachable unsearched area left", collisions. Latency part: the maps
 a frontier agent sees exploring a generated building of 40 m x 40 m (the first 40 steps),
-every map decided on twice by each agent.
+every map decided on twice by each agent (and by the shipped learned policy, where torch is
+installed).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from reflex_gym.agents import ColourSequenceAgent, NearestFrontierAgent
+from reflex_gym.agents import ColourSequenceAgent, ModelLoadError, NearestFrontierAgent, make_agent
 from reflex_gym.train.envs import suite_worlds
 from reflex_gym.train.evaluation import NOTHING_LEFT, evaluate, worlds_from_paths
 from reflex_gym.world.building import building_raster
@@ -65,7 +66,13 @@ def latency(quick: bool = False) -> dict:
         "known_window_m": known_window_m(maps[-1], env.map_resolution_m),
         "maps": len(maps),
     }
-    for name, agent in _agents().items():
+    agents = _agents()
+    try:  # the shipped learned policy, where the train extra (torch) is installed
+        agents["learned"] = make_agent("learned")
+    except ModelLoadError as exc:  # no torch or SB3 here
+        out["learned_missing"] = f"{type(exc).__name__}: {exc}"
+    for name, agent in agents.items():
+        agent.predict(maps[0], None, np.array([True]), True)  # compiled code loaded
         out[name] = decision_times(agent, maps, 2)
     return out
 
@@ -98,7 +105,10 @@ def format_table(result: dict) -> str:
         "| agent | p50 ms | p95 ms | decisions |",
         "|---|---:|---:|---:|",
     ]
-    for name in ("reference", "frontier"):
-        r = lat[name]
-        lines.append(f"| {name} | {r['p50_ms']:.1f} | {r['p95_ms']:.1f} | {r['decisions']} |")
+    for name in ("reference", "frontier", "learned"):
+        if name in lat:
+            r = lat[name]
+            lines.append(f"| {name} | {r['p50_ms']:.1f} | {r['p95_ms']:.1f} | {r['decisions']} |")
+    if "learned_missing" in lat:
+        lines.append(f"\n(learned: not timed, {lat['learned_missing']})")
     return "\n".join(lines)
