@@ -156,14 +156,19 @@ class PolicyInterface:
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
         reach = Reachability(view.cells, view.frame, view.robot_xy, params, fill_specks=True)
         if self.snap in ("frontier", "frontier-geodesic"):
+            geodesic = self.snap == "frontier-geodesic"
             clusters = [
                 c
-                # the frontier baseline's clusters, with every goal's ground distance
+                # the frontier baseline's clusters; their goals are cells the robot reaches
+                # (Reachability.reachable), and only "frontier-geodesic" needs how far
                 for c in frontier_clusters(
-                    reach, min_cluster_m=DEFAULT_MIN_CLUSTER_M, approach_m=DEFAULT_APPROACH_M
+                    reach,
+                    min_cluster_m=DEFAULT_MIN_CLUSTER_M,
+                    approach_m=DEFAULT_APPROACH_M,
+                    ground_distance=geodesic,
                 )
                 if c.goal_xy is not None
-                and math.isfinite(c.distance_m)
+                and (math.isfinite(c.distance_m) or not geodesic)
                 and not any(
                     math.hypot(c.goal_xy[0] - b[0], c.goal_xy[1] - b[1]) <= BLACKLIST_RADIUS_M
                     for b in avoid or ()
@@ -173,7 +178,6 @@ class PolicyInterface:
                 # "frontier": the goal nearest the named point; "frontier-geodesic": plus the
                 # ground distance from the robot, so action 0 is the nearest frontier by path;
                 # the nearest the robot system can drive to (turning where it has room)
-                geodesic = self.snap == "frontier-geodesic"
                 d = [
                     math.hypot(c.goal_xy[0] - wanted[0], c.goal_xy[1] - wanted[1])
                     + (c.distance_m if geodesic else 0.0)
