@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from reflex_gym.geometry import GridFrame
-from reflex_gym.mapping.clearance import fill_specks, passable_distance_cells, with_free_disk
+from reflex_gym.mapping.clearance import clearance_from_cells, fill_specks, with_free_disk
 from reflex_gym.mapping.grid_search import GroundDistanceSearch
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, known_window
 from reflex_gym.robot import RobotParameters, SpaceNeeds
@@ -79,17 +79,16 @@ class Reachability:
         #: the window's unseen specks are filled (:attr:`cells`)
         self.specks_filled = fill_specks
         res = frame.resolution_m
-        # the 5 x 5 chamfer distance (5x faster than the exact one the robot system uses;
-        # within 2 %), with 2 % more margin so every cell it admits is admitted there too;
-        # thresholded in cells: clearance (d - 0.5) * res >= need
-        dist = passable_distance_cells(self.cells, precise=False, specks_filled=fill_specks)
+        # the exact clearance the robot system plans with (and the drive check reuses:
+        # DriveCheck.from_reachability), so both admit the same cells
+        #: (h, w) float32: clearance of each cell of the window, metres
+        #: (:func:`~reflex_gym.mapping.clearance.clearance_from_cells`)
+        self.clearance_m = clearance_from_cells(
+            self.cells, res, (slice(None), slice(None)), specks_filled=fill_specks
+        )
         free = self.cells == FREE
-        if dist is None:
-            strip = np.zeros(self.cells.shape, np.bool_)
-            self.turnable = np.zeros(self.cells.shape, np.bool_)
-        else:
-            strip = (dist >= self.needs.drive_m * 1.02 / res + 0.5) & free
-            self.turnable = (dist >= self.needs.turn_m * 1.02 / res + 0.5) & free
+        strip = (self.clearance_m >= self.needs.drive_m) & free
+        self.turnable = (self.clearance_m >= self.needs.turn_m) & free
         #: kept for the agents that read it: where the planners may send the robot
         self.traversable = self.turnable
         iy, ix = frame.cell_of(*self.robot_xy)

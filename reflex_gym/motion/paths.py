@@ -417,7 +417,7 @@ class DriveCheck:
     ) -> DriveCheck:
         """The check from where ``reach``'s robot stands on ``reach``'s map: the answers of
         ``DriveCheck(cells, frame, reach.robot_xy, needs, heading_rad)`` on the map it was
-        made from, without finding the known window and filling the specks again."""
+        made from, with its clearance (the same, computed once) instead of a second one."""
         check = cls.__new__(cls)
         check._setup(
             reach.cells,
@@ -425,7 +425,7 @@ class DriveCheck:
             reach.robot_xy,
             needs,
             heading_rad,
-            specks_filled=reach.specks_filled,
+            clearance=reach.clearance_m,
         )
         return check
 
@@ -436,15 +436,17 @@ class DriveCheck:
         start_xy: tuple[float, float],
         needs: SpaceNeeds,
         heading_rad: float | None,
-        specks_filled: bool = False,
+        clearance: np.ndarray | None = None,
     ) -> None:
         self.start_xy = (float(start_xy[0]), float(start_xy[1]))
         self.heading_rad = None if heading_rad is None else float(heading_rad)
         self.needs = needs
         self.frame = crop_frame
         self.window = known_window(crop, 0)
-        self.clearance = clearance_from_cells(
-            crop, crop_frame.resolution_m, (slice(None), slice(None)), specks_filled
+        self.clearance = (
+            clearance_from_cells(crop, crop_frame.resolution_m, (slice(None), slice(None)))
+            if clearance is None
+            else clearance
         )
         self._answers: dict[tuple[int, int], bool] = {}
         self._search_cache: dict = {}
