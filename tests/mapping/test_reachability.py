@@ -66,3 +66,32 @@ def test_reachable_cells_are_exactly_those_with_a_finite_ground_distance():
     finite = np.isfinite(reach.geodesic_m()) & reach.traversable
     assert np.array_equal(reach.reachable, finite)
     assert not reach.reachable[15, 15] and reach.reachable[2, 2]
+
+
+def test_reachability_admits_exactly_the_cells_the_robot_system_does():
+    """Where the robot may stand and turn (and where its strip passes) is decided on the
+    exact clearance the robot system plans with, which the reachability keeps for the drive
+    check (``clearance_m``): no cell one admits and the other refuses."""
+    from reflex_gym.mapping.clearance import clearance_from_cells
+    from reflex_gym.robot import SpaceNeeds
+
+    rng = np.random.default_rng(3)
+    cells = np.full((160, 160), W, np.uint8)
+    cells[[0, -1], :] = B
+    cells[:, [0, -1]] = B
+    for _ in range(40):  # posts and stretches of wall
+        y, x = rng.integers(5, 150, 2)
+        cells[y : y + rng.integers(1, 9), x : x + rng.integers(1, 9)] = B
+    view = MapView(cells, 0.1, 0.1, 0.0, RES)
+    params = RobotParameters()
+    reach = Reachability(cells, view.frame, view.robot_xy, params)
+    needs = SpaceNeeds.of(params)
+    clr = clearance_from_cells(reach.cells, RES, (slice(None), slice(None)))
+    free = reach.cells == FREE
+    np.testing.assert_allclose(reach.clearance_m, clr, rtol=0, atol=1e-6)
+    assert np.array_equal(reach.turnable, (reach.clearance_m >= needs.turn_m) & free)
+    strip = (reach.clearance_m >= needs.drive_m) & free
+    ry, rx = reach.robot_cell
+    far = np.ones_like(strip)
+    far[ry - 8 : ry + 9, rx - 8 : rx + 9] = False  # away from the robot's own free disk
+    assert np.array_equal(reach.passable & far, strip & far)
