@@ -265,9 +265,10 @@ class SearchWorkspace:
         return pool[key]
 
 
-#: the per-thread pool of :meth:`SearchWorkspace.shared`, and how many shapes it keeps
+#: the per-thread pool of :meth:`SearchWorkspace.shared`, and how many shapes it keeps (a
+#: workspace of an 800 x 800 window holds about 11 MB)
 _SHARED = threading.local()
-_SHARED_SHAPES = 4
+_SHARED_SHAPES = 2
 
 
 def astar_path(
