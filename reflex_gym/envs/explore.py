@@ -219,7 +219,6 @@ class ExploreEnv(gym.Env):
                     "a hardware backend needs environment_area_m2 (the occupied map check "
                     "compares the map with the area held in memory)"
                 )
-        self._world_spec = world
         #: the kinds a ``generate:`` world is drawn from, each equally often
         self._generated_kinds: tuple[str, ...] = ()
         self._fixed_world: World | None = None

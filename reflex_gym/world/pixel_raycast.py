@@ -137,6 +137,19 @@ def quadrant_squares(solid: np.ndarray) -> np.ndarray:
     return out
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _own_run(table, line, a, b, s) -> bool:
+    """Mark the edges ``min(a, b) .. max(a, b) - 1`` along lattice line ``line`` of
+    ``table`` (lines by edges) as segment ``s``'s; False when they lie outside it."""
+    lo = min(a, b)
+    hi = max(a, b)
+    if line < 0 or line >= table.shape[0] or lo < 0 or hi > table.shape[1]:
+        return False
+    for e in range(lo, hi):
+        table[line, e] = s
+    return True
+
+
 @numba.njit(cache=True, nogil=True)
 def _edge_tables_kernel(segments, x0, y0, res, h_lines, v_lines) -> int:
     """Fill the owner tables of the lattice edges (padded coordinates); returns how many
@@ -159,21 +172,9 @@ def _edge_tables_kernel(segments, x0, y0, res, h_lines, v_lines) -> int:
         ibx = int(rbx)
         iby = int(rby)
         if iay == iby and iax != ibx:  # horizontal: line y = iay, columns between
-            lo = min(iax, ibx)
-            hi = max(iax, ibx)
-            if iay < 0 or iay >= h_lines.shape[0] or lo < 0 or hi > h_lines.shape[1]:
-                bad += 1
-                continue
-            for c in range(lo, hi):
-                h_lines[iay, c] = s
+            bad += not _own_run(h_lines, iay, iax, ibx, s)
         elif iax == ibx and iay != iby:  # vertical: line x = iax, rows between
-            lo = min(iay, iby)
-            hi = max(iay, iby)
-            if iax < 0 or iax >= v_lines.shape[1] or lo < 0 or hi > v_lines.shape[0]:
-                bad += 1
-                continue
-            for r in range(lo, hi):
-                v_lines[r, iax] = s
+            bad += not _own_run(v_lines.T, iax, iay, iby, s)
         else:
             bad += 1
     return bad
@@ -372,6 +373,12 @@ class PixelScene:
         self.resolution_m = float(f.resolution_m)
         self._work: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
+    def _work_for(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The kernel's scratch arrays for fans of ``n`` beams, made once."""
+        if n not in self._work:
+            self._work[n] = (np.empty((4, n)), np.empty((4, n), dtype=np.int32))
+        return self._work[n]
+
     def cast_into(
         self,
         x: float,
@@ -386,10 +393,7 @@ class PixelScene:
         """Cast the fan whose first beam points at ``base`` (world frame, rad) from ``(x, y)``
         (metres) into the output arrays; False when the origin is not in a free pixel (then
         nothing is written)."""
-        n = range_out.shape[0]
-        if n not in self._work:
-            self._work[n] = (np.empty((4, n)), np.empty((4, n), dtype=np.int32))
-        work_f, work_i = self._work[n]
+        work_f, work_i = self._work_for(range_out.shape[0])
         ok = _cast_pixels_kernel(
             x, y, base, angle_step, max_range, self.squares, self.h_lines, self.v_lines,
             self.origin[0], self.origin[1], self.resolution_m, self.circles, work_f, work_i,
@@ -410,10 +414,7 @@ class PixelScene:
         """:meth:`cast_into` for (P, 3) sensor poses ``[x_m, y_m, heading_rad]`` (world frame)
         into (P, n) outputs, in one call; returns (P,) bool, False where the origin is not in
         a free pixel (that row is not written)."""
-        n = range_out.shape[1]
-        if n not in self._work:
-            self._work[n] = (np.empty((4, n)), np.empty((4, n), dtype=np.int32))
-        work_f, work_i = self._work[n]
+        work_f, work_i = self._work_for(range_out.shape[1])
         done = np.zeros(poses_xyt.shape[0], dtype=np.bool_)
         _cast_pixels_many_kernel(
             poses_xyt, angle_min, angle_step, max_range, self.squares, self.h_lines,
