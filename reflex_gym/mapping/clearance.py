@@ -38,9 +38,7 @@ def clearance_map(grid: OccupancyGrid) -> np.ndarray:
     return clearance_from_cells(grid.cells, grid.resolution_m, grid.known_window(margin_cells=3))
 
 
-def passable_distance_cells(
-    cells: np.ndarray, precise: bool = True, specks_filled: bool = False
-) -> np.ndarray | None:
+def passable_distance_cells(cells: np.ndarray, specks_filled: bool = False) -> np.ndarray | None:
     """(H, W) float32: distance in cells, centre to centre, from each cell to the nearest
     non-passable one (:func:`clearance_map`'s rule); ``None`` when no cell is free. The
     clearance in metres is ``(d - 0.5) * resolution``. ``specks_filled``: the map's specks
@@ -54,9 +52,7 @@ def passable_distance_cells(
         else cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     )
     closed[cells == OCCUPIED] = 0  # passable: closed free space, never an occupied cell
-    return cv2.distanceTransform(
-        closed, cv2.DIST_L2, cv2.DIST_MASK_PRECISE if precise else cv2.DIST_MASK_5
-    )
+    return cv2.distanceTransform(closed, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
 
 
 def clearance_from_cells(
