@@ -17,6 +17,7 @@ import numpy as np
 
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map
 from reflex_gym.geometry import GridFrame
+from reflex_gym.motion.mover import RETRACE_MOVES
 from reflex_gym.robot import RobotParameters
 
 __all__ = [
@@ -28,6 +29,7 @@ __all__ = [
     "dataclass_from_dict",
     "env_action",
     "policy_map_images",
+    "remember_position",
     "set_non_negative",
     "update_blacklist",
 ]
@@ -106,6 +108,22 @@ def update_blacklist(
     if stuck or arrived:
         bl.append(last)
     return bl
+
+
+#: how many earlier positions an agent remembers for the way back
+#: (:data:`reflex_gym.motion.mover.RETRACE_MOVES`: the robot system drives back along that
+#: many of its moves)
+CAME_FROM_KEPT = RETRACE_MOVES
+
+
+def remember_position(memory: dict[str, Any], here: tuple[float, float]) -> list:
+    """Where the robot stood at the previous decisions, newest first, without those within
+    15 cm of ``here`` (the ``came_from`` of :class:`~reflex_gym.motion.paths.DriveCheck`:
+    places the robot system can drive back to the way it came); records ``here``."""
+    prev = memory.get("came_from", [])
+    came = [p for p in prev if math.dist(p, here) > 0.15]
+    memory["came_from"] = [here, *(p for p in prev if math.dist(p, here) > 0.02)][:CAME_FROM_KEPT]
+    return came
 
 
 def check_positive(obj: object, *names: str) -> None:

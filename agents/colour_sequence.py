@@ -56,8 +56,10 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
   along walls and at slivers nobody can see into, and the thesis has no rule for stopping
   other than the occupied map check. Only points within 0.3 m of a frontier cluster (the
   shared definition the env's "nothing reachable left" uses) count; when none is usable,
-  the nearest cluster's goal is taken (``at_frontiers=False``: the thesis's points as they
-  are).
+  the nearest cluster's goal is taken, one the robot system can drive to from here or, when
+  there is none, from where the robot stood at its last decisions (it drives back the way it
+  came: :meth:`reflex_gym.motion.mover.Mover.retrace_route`) (``at_frontiers=False``: the
+  thesis's points as they are).
 * *The environment area for the occupied map check* is held by the env (the world's area),
   not the agent: the agent only proposes points.
 
@@ -74,7 +76,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from reflex_gym.agents.base import MapAgent, MapView, set_non_negative
+from reflex_gym.agents.base import MapAgent, MapView, remember_position, set_non_negative
 from reflex_gym.mapping.frontiers import frontier_clusters, seal_walls
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
@@ -300,6 +302,7 @@ class ColourSequenceAgent(MapAgent):
                 memory["blacklist"].append(last)
                 memory["blacklist"].extend(memory.get("last_cluster_xy", []))
         memory["last_known"] = known
+        came_from = remember_position(memory, here)
 
         def near_failed(xy: tuple[float, float]) -> bool:
             return any(
@@ -369,10 +372,8 @@ class ColourSequenceAgent(MapAgent):
                 )
                 return view.action_for(*target), explanation
         if self.at_frontiers:
-            # frontiers without a usable colour-sequence point: the nearest one's goal
-            drive = DriveCheck.from_reachability(
-                reach, SpaceNeeds.of(self.params), view.heading_rad
-            )
+            # frontiers without a usable colour-sequence point: the nearest one's goal; when
+            # the robot can drive to none, one it can drive to the way it came
             goals = sorted(
                 (math.dist(here, c.goal_xy), c.goal_xy)
                 for c in clusters
@@ -383,13 +384,20 @@ class ColourSequenceAgent(MapAgent):
                 )
                 and not near_failed(c.goal_xy)
             )
-            for _, g in goals[:8]:
-                if drive(g):
-                    memory["last_point"], memory["last_pose"] = g, here
-                    memory["last_target"] = g
-                    memory["last_cluster_xy"] = []
-                    explanation.update(target_xy=g, how="no usable unsearched point: a frontier")
-                    return view.action_for(*g), explanation
+            for back in ((), came_from) if came_from else ((),):
+                drive = DriveCheck.from_reachability(
+                    reach, SpaceNeeds.of(self.params), view.heading_rad, came_from=back
+                )
+                for _, g in goals[:8]:
+                    if drive(g):
+                        memory["last_point"], memory["last_pose"] = g, here
+                        memory["last_target"] = g
+                        memory["last_cluster_xy"] = []
+                        how = "no usable unsearched point: a frontier"
+                        explanation.update(
+                            target_xy=g, how=how + (", the way back first" if back else "")
+                        )
+                        return view.action_for(*g), explanation
         memory["last_point"], memory["last_pose"], memory["last_target"] = None, here, None
         explanation.update(target_xy=here, how="no usable unsearched point: stay")
         return view.action_for(*here), explanation

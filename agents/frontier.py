@@ -9,7 +9,9 @@
   ``potential_scale`` 3.0 and ``gain_scale`` 1.0, with its Euclidean distance replaced by
   the distance over the known free space, so a frontier behind a wall is not "near"). The
   cheapest goal the robot system can drive to (straight legs, turning only where it has
-  room: :class:`reflex_gym.motion.paths.DriveCheck`) is chosen.
+  room: :class:`reflex_gym.motion.paths.DriveCheck`) is chosen; when it can drive to none,
+  the cheapest it can drive to from where the robot stood at its last decisions (the robot
+  system drives back the way it came: :meth:`reflex_gym.motion.mover.Mover.retrace_route`).
 * **Blacklist**: a goal whose step did not move the robot (refused, or no progress), and a
   goal the robot got to (its frontier was not seen from there: a second visit would not see
   it either), is blacklisted for the episode, with ``blacklist_radius_m`` around it, like
@@ -31,6 +33,7 @@ from reflex_gym.agents.base import (
     ARRIVED_M,
     MapAgent,
     MapView,
+    remember_position,
     set_non_negative,
     update_blacklist,
 )
@@ -165,12 +168,20 @@ class NearestFrontierAgent(MapAgent):
                 for b in memory["blacklist"]
             )
         ]
-        # the cheapest goal the robot system can actually drive to (turns where it can)
-        drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(self.params), view.heading_rad)
+        # the cheapest goal the robot system can actually drive to (turns where it can); when
+        # none, the cheapest it can drive to the way it came (back along its last moves)
+        came_from = remember_position(memory, here)
         best, best_cost, best_distance_m = None, math.inf, math.inf
-        for cost, distance_m, c in self._cheapest(reach, open_clusters, self.max_drive_checks):
-            if drive(c.goal_xy):
-                best, best_cost, best_distance_m = c, cost, distance_m
+        needs = SpaceNeeds.of(self.params)
+        way_back = False
+        for back in ((), came_from) if came_from else ((),):
+            drive = DriveCheck.from_reachability(reach, needs, view.heading_rad, came_from=back)
+            for cost, distance_m, c in self._cheapest(reach, open_clusters, self.max_drive_checks):
+                if drive(c.goal_xy):
+                    best, best_cost, best_distance_m = c, cost, distance_m
+                    break
+            if best is not None:
+                way_back = bool(back)
                 break
         memory["last_pose"] = here
         if best is None:
@@ -186,5 +197,6 @@ class NearestFrontierAgent(MapAgent):
             "frontier_xy": best.frontier_xy,
             "target_xy": best.goal_xy,
             "cost": best_cost,
-            "how": f"cost {best_cost:.2f} (distance {best_distance_m:.2f} m, size {best.size_m:.2f} m)",
+            "how": f"cost {best_cost:.2f} (distance {best_distance_m:.2f} m, size {best.size_m:.2f} m)"
+            + (", the way back first" if way_back else ""),
         }

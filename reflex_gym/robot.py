@@ -235,6 +235,12 @@ class SpaceNeeds:
             nudge_sway_m=max(self.nudge_sway_m - cut, 0.0),
         )
 
+    def along_heading(self) -> SpaceNeeds:
+        """These needs for a straight drive along a line the robot has driven before, back
+        the way it came: without the lateral drift of a turn's heading tolerance
+        (``drift_per_m`` 0), the homing residual's kept."""
+        return dataclasses.replace(self, drift_per_m=0.0)
+
     @property
     def front_clear_m(self) -> float:
         """How far ahead of the centre, at the end of a drive, the cells must be passable:

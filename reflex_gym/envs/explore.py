@@ -33,7 +33,8 @@ per step (defaults 1.0 per m^2, 0.1 per m, 5.0 per collision); the terms are in
 * Terminated: the occupied map check (thesis 3.5.2.5) says the map is closed; or no
   unsearched area is reachable: no frontier cluster has a goal the robot can reach
   (:mod:`reflex_gym.mapping.frontiers`, the definition every agent uses) and the robot
-  system can drive to, not counting clusters within 1 m of a target the robot was sent to
+  system can drive to (from where it stands, or back the way it came along its last moves:
+  :meth:`reflex_gym.motion.mover.Mover.retrace_route`), not counting clusters within 1 m of a target the robot was sent to
   and did not get any nearer to (no path, no room to turn, or a stay where it stood:
   ``info["failed_targets"]``); or
   the episode stalled: the robot did
@@ -482,17 +483,30 @@ class ExploreEnv(gym.Env):
                 "clusters": frontier_clusters(reach, ground_distance=False),
                 "drivable": DriveCheck.from_reachability(reach, self._needs, r.heading_rad),
                 "coverage": self.coverage_report(),
+                "reach": reach,
             }
             self._stats_key = key
         stats = self._stats
-        stats["frontier_reachable"] = open_cluster_exists(
-            stats["clusters"],
+        kwargs = dict(
             failed_xy=self.failed_targets,
             failed_radius_m=FAILED_TARGET_RADIUS_M,
             visited_xy=self.stop_points,
             visited_radius_m=VISITED_RADIUS_M,
-            drivable=stats["drivable"],
         )
+        stats["frontier_reachable"] = open_cluster_exists(
+            stats["clusters"], drivable=stats["drivable"], **kwargs
+        )
+        if not stats["frontier_reachable"]:
+            # the robot system can also drive back the way it came (Mover.retrace_route)
+            came_from = self.system.mover.retrace_points()
+            if came_from:
+                if "drivable_back" not in stats:
+                    stats["drivable_back"] = DriveCheck.from_reachability(
+                        stats["reach"], self._needs, r.heading_rad, came_from=came_from
+                    )
+                stats["frontier_reachable"] = open_cluster_exists(
+                    stats["clusters"], drivable=stats["drivable_back"], **kwargs
+                )
         return stats
 
     def _info(

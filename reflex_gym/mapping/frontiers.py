@@ -15,12 +15,19 @@
   nothing to see behind it; an open door's unknown side is mostly far from its jambs).
 * **Goal** of a cluster: where the robot goes to look at it. The frontier cell nearest the
   cluster's centroid, moved to the nearest cell the robot can reach and stand on
-  (:class:`~reflex_gym.mapping.reachability.Reachability`) within ``approach_m``; when there
-  is none near that cell, the reachable cell nearest any of the cluster's cells within
-  ``approach_m``; when there is none either, a view point: the reachable cell nearest the
-  frontier cell within ``view_m`` (4 m) that sees it over known free cells (a doorway seen
-  only in part, an opening the robot cannot pass yet: the robot goes there and looks). A
-  cluster without a goal cannot be searched from where the robot can go.
+  (:class:`~reflex_gym.mapping.reachability.Reachability`) within ``approach_m``, if no
+  occupied cell lies between them (a cell behind a wall does not look at the frontier;
+  else the nearest that sees it over known free cells); when there is none near that cell,
+  the same for the cluster's cell nearest a reachable one within ``approach_m``; when there
+  is none either, a view point: the reachable cell nearest the frontier cell within
+  ``view_m`` (4 m) that sees it over known free cells (a doorway seen only in part, an
+  opening the robot cannot pass yet: the robot goes there and looks); when there is no view
+  point, a drive-in goal: a cell without room to turn, at most ``drive_in_m`` (1 m) along a
+  clear straight drive from a reachable cell, near the cluster or in sight of it (a doorway
+  into a room seen only as a wedge, the mouth of an aisle: the robot drives in, scans and
+  backs out the way it came, :data:`reflex_gym.motion.paths.ESCAPE_M`), offered only while
+  the robot stands where it can turn. A cluster without a goal cannot be searched from
+  where the robot can go.
 * **Nothing reachable left**: no cluster has a goal (:func:`reachable_frontier_exists`).
 """
 
@@ -35,12 +42,13 @@ import numba
 import numpy as np
 
 from reflex_gym.mapping.clearance import fill_specks
-from reflex_gym.mapping.grid_search import view_cell
+from reflex_gym.mapping.grid_search import strip_is_clear, view_cell
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 
 __all__ = [
     "DEFAULT_APPROACH_M",
+    "DEFAULT_DRIVE_IN_M",
     "DEFAULT_MIN_CLUSTER_M",
     "DEFAULT_VIEW_M",
     "FrontierCluster",
@@ -58,6 +66,12 @@ DEFAULT_MIN_CLUSTER_M = 0.5
 DEFAULT_APPROACH_M = 1.0
 #: how far a view point may lie from the frontier it looks at, metres
 DEFAULT_VIEW_M = 4.0
+#: how far a drive-in view point may lie from the nearest place where the robot can turn,
+#: along the straight drive there (it backs out the same way: within
+#: :data:`reflex_gym.motion.paths.ESCAPE_M`), metres
+DEFAULT_DRIVE_IN_M = 1.0
+#: how many drive-in candidates are checked per cluster, nearest the frontier first
+_DRIVE_IN_TRIES = 4
 #: a cluster is a gap along a wall when more than this share of the unknown cells it touches
 #: lie within 10 cm of an occupied cell
 WALL_GAP_FRACTION = 0.6
@@ -200,17 +214,24 @@ def frontier_clusters(
     approach_m: float = DEFAULT_APPROACH_M,
     ground_distance: bool = True,
     view_m: float = DEFAULT_VIEW_M,
+    drive_in_m: float = DEFAULT_DRIVE_IN_M,
 ) -> list[FrontierCluster]:
     """The frontier clusters of ``reach``'s map with their goals (module docstring).
     ``ground_distance``: also compute each goal's ground distance from the robot (a search
-    over the whole window; skip it when only the goals matter)."""
+    over the whole window; skip it when only the goals matter). ``drive_in_m``: how far
+    past the last place to turn a drive-in view point may lie (0: none)."""
     res = reach.frame.resolution_m
     h, w = reach.cells.shape
     frontier, unknown = _frontier_parts(reach.cells, reach.specks_filled)
     mask = frontier.astype(np.uint8)
     n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
     geo = reach.geodesic_m() if ground_distance else None
-    free_known = None
+    free_known: np.ndarray | None = None
+    # drive-in goals only from where the robot can turn: from one drive-in goal to the next
+    # it could thread a passage it cannot drive back through
+    ry, rx = reach.robot_cell
+    robot_can_turn = reach.inside(ry, rx) and bool(reach.turnable[ry, rx])
+    not_occupied = np.zeros((0, 0), bool)  # made with free_known
     # unknown cells within 10 cm of an occupied one: behind a wall's band, not an opening
     k5 = np.ones((5, 5), np.uint8)
     by_wall = unknown & (cv2.dilate((reach.cells == OCCUPIED).astype(np.uint8), k5) > 0)
@@ -235,7 +256,10 @@ def frontier_clusters(
         cx, cy = centroids[k]
         j = int(np.argmin((xs - cx) ** 2 + (ys - cy) ** 2))
         fx, fy = reach.to_map(ys[j], xs[j])
-        goal = reach.nearest_target(fx, fy, approach_m)
+        if free_known is None:
+            free_known = reach.cells == FREE
+            not_occupied = reach.cells != OCCUPIED
+        goal = _goal_in_sight(reach, not_occupied, ys[j], xs[j], approach_m)
         if goal is None:
             # not near the cluster's middle: from anywhere along it
             # the distance of each of its cells to the nearest reachable one, in a box round
@@ -249,15 +273,15 @@ def frontier_clusters(
                 d = near[ys - by0, xs - bx0]
             i = int(np.argmin(d))
             if d[i] <= approach_m:
-                goal = reach.nearest_target(*reach.to_map(ys[i], xs[i]), approach_m)
+                goal = _goal_in_sight(reach, not_occupied, ys[i], xs[i], approach_m)
         if goal is None and view_m > approach_m:
             # a view point: somewhere the robot can stand that sees the frontier's middle
             # over known free cells (a partly seen doorway, an opening it cannot pass yet)
-            if free_known is None:
-                free_known = reach.cells == FREE
             vy, vx = view_cell(free_known, reach.reachable, ys[j], xs[j], view_m / res)
             if vy >= 0:
                 goal = reach.to_map(vy, vx)
+            elif drive_in_m > 0.0 and robot_can_turn:
+                goal = _drive_in_goal(reach, free_known, ys, xs, j, approach_m, view_m, drive_in_m)
         dist = math.inf
         if goal is not None and geo is not None:
             gy, gx = reach.to_local(*goal)
@@ -268,6 +292,106 @@ def frontier_clusters(
             )
         )
     return out
+
+
+def _goal_in_sight(
+    reach: Reachability, not_occupied: np.ndarray, fy: int, fx: int, within_m: float
+) -> tuple[float, float] | None:
+    """The reachable cell nearest the local cell ``(fy, fx)`` within ``within_m`` with no
+    occupied cell between them (``not_occupied``: the window's cells that are not; a goal on
+    the far side of a wall does not look at the frontier). Map frame; ``None``: none."""
+    goal = reach.nearest_target(*reach.to_map(fy, fx), within_m)
+    if goal is None or not reach.occupied_between(goal, reach.to_map(fy, fx)):
+        return goal
+    if not math.isfinite(within_m):
+        return None
+    res = reach.frame.resolution_m
+    vy, vx = view_cell(not_occupied, reach.reachable, int(fy), int(fx), within_m / res)
+    return None if vy < 0 else reach.to_map(vy, vx)
+
+
+def _drive_in_goal(
+    reach: Reachability,
+    free_known: np.ndarray,
+    ys: np.ndarray,
+    xs: np.ndarray,
+    j: int,
+    approach_m: float,
+    view_m: float,
+    drive_in_m: float,
+) -> tuple[float, float] | None:
+    """A drive-in goal of the cluster with cells ``(ys, xs)`` (local; ``j`` the one nearest
+    its centroid), map frame: a free cell without room to turn that the robot's centre can
+    reach (:attr:`Reachability.connected`), within ``drive_in_m`` of a reachable cell from
+    which the straight drive to it, the body's front included, is clear (the robot drives
+    in, scans and backs out the same way): a doorway into a room seen only as a wedge, the
+    mouth of an aisle. The one nearest any of the cluster's cells within ``approach_m``,
+    with no occupied cell between them; else the one nearest the middle cell that sees it
+    over known free cells within ``view_m``. ``None``: none."""
+    res = reach.frame.resolution_m
+    h, w = reach.cells.shape
+    reach_r = max(approach_m, view_m)
+    pad = int(math.ceil(reach_r / res)) + int(math.ceil(drive_in_m / res)) + 2
+    y0, y1 = max(int(ys.min()) - pad, 0), min(int(ys.max()) + pad + 1, h)
+    x0, x1 = max(int(xs.min()) - pad, 0), min(int(xs.max()) + pad + 1, w)
+    reach_box = reach.reachable[y0:y1, x0:x1]
+    if not reach_box.any():
+        return None
+    k = int(math.ceil(drive_in_m / res))
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
+    near_turn = cv2.dilate(reach_box.astype(np.uint8), disk) > 0
+    free_box = np.ascontiguousarray(free_known[y0:y1, x0:x1])
+    # room for the drift of a straight drive that long: the strip to it is likely clear
+    roomy = reach.clearance_m[y0:y1, x0:x1] >= reach.needs.drive_need_m(drive_in_m)
+    allowed = near_turn & roomy & reach.connected[y0:y1, x0:x1] & ~reach.turnable[y0:y1, x0:x1]
+    allowed &= free_box
+    if not allowed.any():
+        return None
+    by, bx = ys - y0, xs - x0
+
+    def drivable_in(vy: int, vx: int) -> bool:
+        # a reachable cell within drive_in_m, nearest first, with a clear straight drive
+        ty0, tx0 = max(vy - k, 0), max(vx - k, 0)
+        ty, tx = np.nonzero(reach_box[ty0 : vy + k + 1, tx0 : vx + k + 1])
+        ty, tx = ty + ty0, tx + tx0
+        d2 = (ty - vy) ** 2 + (tx - vx) ** 2
+        for i in np.argsort(d2, kind="stable")[:_DRIVE_IN_TRIES]:
+            if d2[i] * res * res > drive_in_m * drive_in_m:
+                return False
+            if strip_is_clear(
+                reach.clearance_m,
+                (int(ty[i]) + y0, int(tx[i]) + x0),
+                (vy + y0, vx + x0),
+                reach.needs,
+                res,
+                front=True,
+            ):
+                return True
+        return False
+
+    # near the cluster: the allowed cell nearest one of its cells (those nearest an allowed
+    # cell first) with no occupied cell between them
+    clear_box = np.ascontiguousarray(reach.cells[y0:y1, x0:x1] != OCCUPIED)
+    far = cv2.distanceTransform((~allowed).astype(np.uint8), cv2.DIST_L2, 5) * res
+    d = far[by, bx]
+    for i in np.argsort(d, kind="stable")[:_DRIVE_IN_TRIES]:
+        if d[i] > approach_m:
+            break
+        vy, vx = view_cell(clear_box, allowed, int(by[i]), int(bx[i]), approach_m / res)
+        if vy < 0:
+            continue
+        if drivable_in(int(vy), int(vx)):
+            return reach.to_map(int(vy) + y0, int(vx) + x0)
+        allowed[vy, vx] = False
+    # else somewhere in the doorway that sees the cluster's middle
+    for _ in range(_DRIVE_IN_TRIES):
+        vy, vx = view_cell(free_box, allowed, int(by[j]), int(bx[j]), view_m / res)
+        if vy < 0:
+            return None
+        allowed[vy, vx] = False
+        if drivable_in(int(vy), int(vx)):
+            return reach.to_map(int(vy) + y0, int(vx) + x0)
+    return None
 
 
 @numba.njit(cache=True, nogil=True)

@@ -425,6 +425,45 @@ class OccupancyGrid:
             self._changed(max(r0, 0), min(r1, h - 1), max(c0, 0), min(c1, w - 1))
         return n
 
+    def mark_unknown_ring_occupied(
+        self,
+        x_m: float,
+        y_m: float,
+        heading_rad: float,
+        length_m: float,
+        width_m: float,
+        ring_m: float,
+    ) -> int:
+        """Mark the UNKNOWN cells whose centres lie within ``ring_m`` outside a rectangle
+        (centre ``x_m, y_m`` and ``heading_rad`` in the map frame, ``length_m`` along the
+        heading, ``width_m`` across) as OCCUPIED. Used after a collision: something the
+        scanner has not seen (behind it, in its blind quarter) touches the body, and the next
+        plans must keep away from it. Returns cells changed."""
+        vals = (x_m, y_m, heading_rad, length_m, width_m, ring_m)
+        if not all(math.isfinite(v) for v in vals) or min(length_m, width_m, ring_m) < 0:
+            raise ValueError(f"rectangle and ring must be finite with sizes >= 0, got {vals}")
+        reach = math.hypot(length_m / 2 + ring_m, width_m / 2 + ring_m)
+        h, w = self.cells.shape
+        r0, c0 = self.frame.cell_of(x_m - reach, y_m - reach)
+        r1, c1 = self.frame.cell_of(x_m + reach, y_m + reach)
+        r0, c0, r1, c1 = max(r0, 0), max(c0, 0), min(r1, h - 1), min(c1, w - 1)
+        if r0 > r1 or c0 > c1:
+            return 0
+        iy, ix = np.mgrid[r0 : r1 + 1, c0 : c1 + 1]
+        cx, cy = self.frame.centre_of(iy, ix)
+        c, sn = math.cos(heading_rad), math.sin(heading_rad)
+        along = np.abs((cx - x_m) * c + (cy - y_m) * sn)
+        across = np.abs(-(cx - x_m) * sn + (cy - y_m) * c)
+        near = (along <= length_m / 2 + ring_m) & (across <= width_m / 2 + ring_m)
+        inside = (along < length_m / 2) & (across < width_m / 2)
+        block = self.cells[r0 : r1 + 1, c0 : c1 + 1]
+        hit = near & ~inside & (block == UNKNOWN)
+        n = int(hit.sum())
+        if n:
+            block[hit] = OCCUPIED
+            self._changed(r0, r1, c0, c1)
+        return n
+
     # -- statistics ------------------------------------------------------------------------
     def counts(self) -> dict[str, int]:
         """Number of cells per state."""

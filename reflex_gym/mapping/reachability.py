@@ -55,8 +55,10 @@ class Reachability:
         passable: (h, w) bool: cells the centre can cross driving straight, and the free
             cells under the robot (it stands there already).
         turnable: (h, w) bool: cells where the robot can stand and turn.
+        connected: (h, w) bool: the passable cells connected to the robot (4-connected):
+            where its centre can go, turning or not.
         reachable: (h, w) bool: the turnable cells the robot can drive to from where it
-            stands: where the planners may send it.
+            stands (``connected & turnable``): where the planners may send it.
     """
 
     def __init__(
@@ -107,9 +109,10 @@ class Reachability:
             # 4-connected: the ground-distance search moves diagonally only where both cells
             # beside the step are passable, which connects exactly the 4-connected components
             _, labels = cv2.connectedComponents(ok.astype(np.uint8), connectivity=4)
-            self.reachable = (labels == labels[ry, rx]) & self.turnable
+            self.connected = labels == labels[ry, rx]
         else:
-            self.reachable = np.zeros_like(ok)
+            self.connected = np.zeros_like(ok)
+        self.reachable = self.connected & self.turnable
         self._geodesic: np.ndarray | None = None
         self._search: GroundDistanceSearch | None = None
         self._nearest: tuple[np.ndarray, ...] | None = None

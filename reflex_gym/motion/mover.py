@@ -6,8 +6,14 @@ full-lock moves found by a search whose swept body outline stays in the known fr
 straight, stop 5 s while the map updates. Targets a straight drive cannot reach safely
 (occupied or unknown space within the robot's half width of the segment, plus the drift the
 heading tolerance and the homing residual allow) get a path over the known free space
-inflated by the robot's radius (:mod:`reflex_gym.motion.paths`), driven leg by leg; with none
-the move ends without moving, with the reason. The look-around at the start: home, drive 1 m
+inflated by the robot's radius (:mod:`reflex_gym.motion.paths`), driven leg by leg. With
+none, the way back: the robot drives back along its last moves (:attr:`Mover.recent_routes`,
+up to :data:`RETRACE_MOVES`) to the nearest of their stops with room to turn from which a
+route leads on (:meth:`Mover.retrace_route`: a pocket whose way in obstacles seen on arrival
+narrowed below what a planned drive needs is left the way the robot came); with neither the
+move ends without moving, with the reason. A collision marks the unknown cells round the
+body occupied (:meth:`~reflex_gym.motion.sensing.SensingClock.mark_contact`: what it touched
+stood where the scanner had not looked). The look-around at the start: home, drive 1 m
 ahead, turn 90 degrees clockwise, stop.
 
 The mover commands the backend's base and reads its odometry; time passes, and scans are
@@ -22,6 +28,7 @@ taken, localized and mapped, through the :class:`~reflex_gym.motion.sensing.Sens
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +49,9 @@ __all__ = ["MoveReport", "Mover"]
 _HEADING_TOLERANCE_RAD = HEADING_TOLERANCE_RAD
 #: a target this close to the robot is where it stands: the step is a stay, metres
 _STAY_M = 0.05
+#: how many of its last moves the robot may drive back along to leave a place from which no
+#: route leads on (obstacles it saw on arrival narrowed the way in below what it plans with)
+RETRACE_MOVES = 8
 #: the longest leg the robot backs along (it cannot see behind), metres
 _MAX_REVERSE_M = 2.0
 #: a drive stops for an obstacle this close to the body's side of its way, metres
@@ -107,6 +117,11 @@ class Mover:
         self.stop_s = stop_s
         self.map_while_moving = map_while_moving
         self._ticks_moving = 0
+        #: the last moves' stops (map frame, metres): where each began, where each leg
+        #: ended; oldest first (:meth:`retrace_route`)
+        self.recent_routes: deque[list[tuple[float, float]]] = deque(maxlen=RETRACE_MOVES)
+        self._normal_needs = self.needs
+        self._retracing: list[tuple[float, float]] = []
 
     def stop_and_map(self, duration_s: float, map_update: bool = True) -> None:
         """Stop the drive and stand for ``duration_s`` (the thesis's stops) while the map
@@ -298,11 +313,10 @@ class Mover:
                 )
                 self.base.set_drive(0.0)
                 if not ok:
-                    return (
-                        "collision while turning"
-                        if self.odometry.last_error == "collision"
-                        else "turn timed out"
-                    )
+                    if self.odometry.last_error == "collision":
+                        self.sensing.mark_contact()
+                        return "collision while turning"
+                    return "turn timed out"
                 if err(self.sensing.robot_pose_map()) <= _HEADING_TOLERANCE_RAD:
                     return "turned"
             if drifted and replans < _MAX_DRIFT_REPLANS:
@@ -388,11 +402,10 @@ class Mover:
         if self.sensing.lost():
             return "localization lost"
         if not ok:
-            return (
-                "collision while driving"
-                if self.odometry.last_error == "collision"
-                else "drive timed out"
-            )
+            if self.odometry.last_error == "collision":
+                self.sensing.mark_contact()  # what it touched, so the next plans avoid it
+                return "collision while driving"
+            return "drive timed out"
         if stop["blocked"]:
             return "obstacle ahead"
         return "reached"
@@ -419,6 +432,20 @@ class Mover:
             self.needs,
             grid.resolution_m,
             front=stop_at_b and not roomy,
+            start_free_m=self.needs.body_radius_m,
+        )
+
+    def _retrace_leg_is_safe(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """:meth:`segment_is_safe` for a stretch of the way back along a move the robot made
+        (:meth:`retrace_route`): the tight needs, less the heading tolerance's drift."""
+        grid = self.sensing.grid
+        return strip_is_clear(
+            self.sensing.clearance(),
+            grid.cell_of(*a),
+            grid.cell_of(*b),
+            self._normal_needs.tight().along_heading(),
+            grid.resolution_m,
+            front=False,
             start_free_m=self.needs.body_radius_m,
         )
 
@@ -501,10 +528,13 @@ class Mover:
         5: chairs and table legs seen on arrival can narrow every way out of a corner or a
         room below the usual strip)."""
         normal = self.needs
+        self._normal_needs = normal
+        self._retracing: list[tuple[float, float]] = []
         try:
             return self._move_to(target_xy, goal_tolerance_m)
         finally:
             self.needs = normal  # _first_legs may have made them tight for this move
+            self._retracing = []
 
     def _first_legs(
         self, here: Pose2D, target_xy: tuple[float, float]
@@ -520,12 +550,76 @@ class Mover:
             grid = self.sensing.grid
             hc, tc = grid.cell_of(*xy), grid.cell_of(*target_xy)
             if not (grid.frame.contains(*hc) and self.sensing.clearance()[tc] >= self.needs.turn_m):
-                return None
+                return self._retraced_legs(target_xy)
             self.needs = self.needs.tight()
             if self.segment_is_safe(xy, target_xy):
                 return [tuple(target_xy)]
             path = self.plan_from_here(target_xy)
+            if path is None:
+                self.needs = self._normal_needs
+                return self._retraced_legs(target_xy)
         return None if path is None else [tuple(q) for q in path[1:]]
+
+    def retrace_points(self) -> list[tuple[float, float]]:
+        """The stops of the last moves back from where the robot stands, newest first, as
+        long as each move ended where the next began: where :meth:`retrace_route` may drive
+        back to (map frame, metres)."""
+        here = self.sensing.robot_pose_map()
+        end = (here.x_m, here.y_m)
+        out: list[tuple[float, float]] = []
+        for route in reversed(self.recent_routes):
+            if math.dist(route[-1], end) > 0.15:
+                break
+            out.extend(reversed(route[:-1]))
+            end = route[0]
+        return out
+
+    def retrace_route(
+        self, target_xy: tuple[float, float]
+    ) -> tuple[list[tuple[float, float]], list[tuple[float, float]]] | None:
+        """The way back along the robot's last moves (:attr:`recent_routes`, newest first) to
+        the nearest of their stops from which a route (:func:`plan_path`) leads to
+        ``target_xy``: ``(back, on)``, the stops driven back through (ending at the first
+        with room to turn from which that route exists) and the route's legs from there, or
+        ``None``. Each stretch back is one the robot drove;
+        it is checked again on the map as it is now with the tight needs, less the drift of a
+        turn's heading tolerance (the robot returns along the line it came by)."""
+        grid = self.sensing.grid
+        clr = self.sensing.clearance()
+        here = self.sensing.robot_pose_map()
+        end = (here.x_m, here.y_m)
+        back: list[tuple[float, float]] = []
+        along = self._normal_needs.tight().along_heading()
+        for route in reversed(self.recent_routes):
+            if math.dist(route[-1], end) > 0.15:
+                break  # the robot is not where that move left it
+            for q in reversed(route[:-1]):
+                a, b = grid.cell_of(*end), grid.cell_of(*q)
+                if not (grid.frame.contains(*a) and grid.frame.contains(*b)):
+                    return None
+                if not strip_is_clear(
+                    clr, a, b, along, grid.resolution_m, front=False,
+                    start_free_m=self.needs.body_radius_m,
+                ):  # fmt: skip
+                    return None  # something seen since stands in the way back
+                back.append(q)
+                end = q
+                qc = grid.cell_of(*q)
+                if clr[qc] < self._normal_needs.turn_m:
+                    continue  # it cannot turn there: further back
+                path = plan_path(grid, q, target_xy, self._normal_needs, clearance=clr)
+                if path is not None:
+                    return back, [tuple(p) for p in path[1:]]
+        return None
+
+    def _retraced_legs(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
+        """The legs of :meth:`retrace_route` (back, then on), or ``None``."""
+        found = self.retrace_route(target_xy)
+        if found is None:
+            return None
+        back, on = found
+        self._retracing = list(back)
+        return [*back, *on]
 
     def _move_to(self, target_xy: tuple[float, float], goal_tolerance_m: float) -> MoveReport:
         t0, d0, c0 = self.sensing.time_s, self.odometry.distance_m, self.odometry.collisions
@@ -561,14 +655,20 @@ class Mover:
         replans = 0
         escaped = False
         driven = list(legs)
+        retraced = bool(self._retracing)
+        stops = [(here.x_m, here.y_m)]
         while legs:
             leg = legs[0]
             r = self.sensing.robot_pose_map()
+            back = bool(self._retracing) and leg == self._retracing[0]
             if math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) < 0.05:
                 legs.pop(0)
+                if back:
+                    self._retracing.pop(0)
                 continue
-            # a short leg behind the robot may be backed along (a smaller turn, or none)
-            reverse_ok = math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) <= _MAX_REVERSE_M
+            # a short leg behind the robot may be backed along (a smaller turn, or none), and
+            # so may the way back along a move it made
+            reverse_ok = back or math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) <= _MAX_REVERSE_M
             t = self.turn_to(
                 face=leg, either_end=reverse_ok, then_drive=True, then_stop=len(legs) == 1
             )
@@ -588,7 +688,11 @@ class Mover:
                 self.stop_and_map(self.stop_s)  # the thesis's stop after turning and homing
             k += 1
             here = self.sensing.robot_pose_map()
-            if not self.segment_is_safe((here.x_m, here.y_m), leg, stop_at_b=len(legs) == 1):
+            if back:
+                safe = self._retrace_leg_is_safe((here.x_m, here.y_m), leg)
+            else:
+                safe = self.segment_is_safe((here.x_m, here.y_m), leg, stop_at_b=len(legs) == 1)
+            if not safe:
                 # the turn moved the robot: the straight drive from here was never checked
                 path = self.plan_from_here(target_xy)
                 replans += 1
@@ -617,9 +721,19 @@ class Mover:
                 reason = d
                 break
             legs.pop(0)
+            if back:
+                self._retracing.pop(0)
+            now = self.sensing.robot_pose_map()
+            stops.append((now.x_m, now.y_m))
         self.base.set_drive(0.0)
         self.stop_and_map(self.stop_s)  # the thesis's stop at the point
         end = self.sensing.robot_pose_map()
+        if math.dist(stops[-1], (end.x_m, end.y_m)) > 0.02:
+            stops.append((end.x_m, end.y_m))
+        if retraced:
+            self.recent_routes.clear()  # driven back along them: this move's stops replace them
+        if len(stops) > 1:
+            self.recent_routes.append(stops)
         reached = math.hypot(target_xy[0] - end.x_m, target_xy[1] - end.y_m) <= goal_tolerance_m
         if reason == "reached" and not reached:
             reason = "stopped short of the target"

@@ -18,6 +18,7 @@ at (or the goal), preferring legs of at most ``max_leg_m``.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numba
@@ -302,15 +303,9 @@ def _plan_legs_from(
     sub_ok[s[0] - r0, s[1] - c0] = True
     res = frame.resolution_m
     sw = sub_ok.shape[1]
-    for penalty in _NARROW_PENALTIES:
-        if penalty not in costs:
-            costs[penalty] = (1.0 + penalty * narrow).astype(np.float32)
-        cost = costs[penalty]
-        flat = astar_path(sub_ok, cost, (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0), workspace)
-        if len(flat) == 0:
-            return None
-        flat = flat[::-1]
-        py, px = (flat // sw).astype(np.int64), (flat % sw).astype(np.int64)
+    start_l, goal_l = (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0)
+
+    def legs_of(py: np.ndarray, px: np.ndarray) -> list[tuple[float, float]] | None:
         legs = _legs_kernel(
             py,
             px,
@@ -330,12 +325,138 @@ def _plan_legs_from(
             # the first leg may start closer to a wall than the strip: the robot stands there
             needs.body_radius_m / res,
         )
-        if len(legs):
-            pts = [frame.centre_of(int(py[k]) + r0, int(px[k]) + c0) for k in legs]
-            pts[0] = (float(start_xy[0]), float(start_xy[1]))
-            pts[-1] = (float(goal_xy[0]), float(goal_xy[1]))
-            return [(float(x), float(y)) for x, y in pts]
+        if not len(legs):
+            return None
+        pts = [frame.centre_of(int(py[k]) + r0, int(px[k]) + c0) for k in legs]
+        pts[0] = (float(start_xy[0]), float(start_xy[1]))
+        pts[-1] = (float(goal_xy[0]), float(goal_xy[1]))
+        return [(float(x), float(y)) for x, y in pts]
+
+    paths = []
+    for penalty in _NARROW_PENALTIES:
+        if penalty not in costs:
+            costs[penalty] = (1.0 + penalty * narrow).astype(np.float32)
+        cost = costs[penalty]
+        flat = astar_path(sub_ok, cost, start_l, goal_l, workspace)
+        if len(flat) == 0:
+            return None
+        flat = flat[::-1]
+        py, px = (flat // sw).astype(np.int64), (flat % sw).astype(np.int64)
+        route = legs_of(py, px)
+        if route is not None:
+            return route
+        paths.append((py, px, cost))
+    # a narrow stretch the search's path enters at a slant: across it on a straight line
+    # from a place to turn before it to one after it (a door, a gap between furniture)
+    for py, px, cost in paths[:1]:
+        for crossing in _straight_crossings(py, px, sub_clr, sub_ok, needs, res):
+            a, b = crossing[0], crossing[-1]
+            head = astar_path(sub_ok, cost, start_l, a, workspace)[::-1]
+            tail = astar_path(sub_ok, cost, b, goal_l, workspace)[::-1]
+            if (a != start_l and not len(head)) or (b != goal_l and not len(tail)):
+                continue
+            cells = [head[:-1] if len(head) else np.zeros(0, np.int64)]
+            cells.append(np.array([y * sw + x for y, x in crossing], np.int64))
+            cells.append(tail[1:] if len(tail) else np.zeros(0, np.int64))
+            flat = np.concatenate(cells)
+            route = legs_of((flat // sw).astype(np.int64), (flat % sw).astype(np.int64))
+            if route is not None:
+                return route
     return None
+
+
+#: how far before and after a narrow stretch its straight crossing may begin and end, m
+CROSSING_REACH_M = 1.5
+#: how many narrow stretches of one path are tried to be crossed straight
+_MAX_CROSSINGS = 3
+
+
+def _straight_crossings(
+    py: np.ndarray,
+    px: np.ndarray,
+    clearance: np.ndarray,
+    ok: np.ndarray,
+    needs: SpaceNeeds,
+    res: float,
+) -> list[list[tuple[int, int]]]:
+    """For the narrow stretches of the path ``(py, px)`` (runs of cells where the robot
+    cannot turn, not at its start), the cells of a straight line along the stretch (from its
+    first to its last cell) extended both ways to the nearest cells where the robot can turn
+    (within :data:`CROSSING_REACH_M`; at the path's end, the goal), over cells it may pass:
+    lines the legs can follow through the stretch without bending."""
+    n = len(py)
+    narrow = clearance[py, px] < needs.turn_m
+    out: list[list[tuple[int, int]]] = []
+    reach = int(math.ceil(CROSSING_REACH_M / res))
+    i = 1
+    while i < n and narrow[0] and narrow[i]:
+        i += 1  # where the robot stands narrowly: escape_points is for that
+    while i < n and len(out) < _MAX_CROSSINGS:
+        if not narrow[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and narrow[j + 1]:
+            j += 1
+        a, b = (int(py[i]), int(px[i])), (int(py[j]), int(px[j]))
+        length = math.hypot(b[0] - a[0], b[1] - a[1])
+        if length >= 2.0:
+            u = ((b[0] - a[0]) / length, (b[1] - a[1]) / length)
+            first = _turn_cell_along(a, u, -1.0, reach, clearance, ok, needs.turn_m)
+            last = (
+                (int(py[-1]), int(px[-1]))
+                if j == n - 1
+                else _turn_cell_along(b, u, 1.0, reach, clearance, ok, needs.turn_m)
+            )
+            if first is not None and last is not None:
+                line = _line_cells(first, last)
+                if all(ok[y, x] for y, x in line):
+                    out.append(line)
+        i = j + 1
+    return out
+
+
+def _turn_cell_along(
+    cell: tuple[int, int],
+    direction: tuple[float, float],
+    sign: float,
+    reach_cells: int,
+    clearance: np.ndarray,
+    ok: np.ndarray,
+    turn_clr: float,
+) -> tuple[int, int] | None:
+    """The first cell with ``turn_clr`` of clearance on the ray from ``cell`` along
+    ``sign * direction`` (unit, ``(dy, dx)``) within ``reach_cells``, over ``ok`` cells."""
+    h, w = clearance.shape
+    for k in range(1, reach_cells + 1):
+        y = int(round(cell[0] + sign * k * direction[0]))
+        x = int(round(cell[1] + sign * k * direction[1]))
+        if not (0 <= y < h and 0 <= x < w) or not ok[y, x]:
+            return None
+        if clearance[y, x] >= turn_clr:
+            return (y, x)
+    return None
+
+
+def _line_cells(a: tuple[int, int], b: tuple[int, int]) -> list[tuple[int, int]]:
+    """The cells ``(iy, ix)`` of the Bresenham line from ``a`` to ``b``, both included."""
+    (y0, x0), (y1, x1) = a, b
+    dx, dy = abs(x1 - x0), abs(y1 - y0)
+    sx, sy = (1 if x1 >= x0 else -1), (1 if y1 >= y0 else -1)
+    err = dx - dy
+    out = []
+    x, y = x0, y0
+    while True:
+        out.append((y, x))
+        if x == x1 and y == y1:
+            return out
+        e2 = 2 * err
+        if e2 > -dy:
+            err -= dy
+            x += sx
+        if e2 < dx:
+            err += dx
+            y += sy
 
 
 def can_drive(
@@ -396,6 +517,10 @@ class DriveCheck:
         needs: the room the robot needs.
         heading_rad: the robot's heading (map frame), if known: a robot in a tight spot may
             then leave it straight ahead or back (:func:`plan_legs`).
+        came_from: where the robot stood before its last moves (map frame, newest first): a
+            target no route leads to from ``start_xy`` counts when one leads there from one of
+            these, with room to turn (the robot drives back the way it came:
+            :meth:`reflex_gym.motion.mover.Mover.retrace_route`).
     """
 
     def __init__(
@@ -405,19 +530,26 @@ class DriveCheck:
         start_xy: tuple[float, float],
         needs: SpaceNeeds,
         heading_rad: float | None = None,
+        came_from: Sequence[tuple[float, float]] = (),
     ) -> None:
         # on the known part of the map and 3 unknown cells round it, in a frame of its own:
         # the answers are those on the whole map (outside, the clearance is 0 there)
         rows, cols = known_window(cells, margin_cells=3)
         self._setup(cells[rows, cols], frame.window(rows, cols), start_xy, needs, heading_rad)
+        self.came_from = [(float(x), float(y)) for x, y in came_from]
 
     @classmethod
     def from_reachability(
-        cls, reach: Reachability, needs: SpaceNeeds, heading_rad: float | None = None
+        cls,
+        reach: Reachability,
+        needs: SpaceNeeds,
+        heading_rad: float | None = None,
+        came_from: Sequence[tuple[float, float]] = (),
     ) -> DriveCheck:
         """The check from where ``reach``'s robot stands on ``reach``'s map: the answers of
-        ``DriveCheck(cells, frame, reach.robot_xy, needs, heading_rad)`` on the map it was
-        made from, with its clearance (the same, computed once) instead of a second one."""
+        ``DriveCheck(cells, frame, reach.robot_xy, needs, heading_rad, came_from)`` on the
+        map it was made from, with its clearance (the same, computed once) instead of a
+        second one."""
         check = cls.__new__(cls)
         check._setup(
             reach.cells,
@@ -427,6 +559,7 @@ class DriveCheck:
             heading_rad,
             clearance=reach.clearance_m,
         )
+        check.came_from = [(float(x), float(y)) for x, y in came_from]
         return check
 
     def _setup(
@@ -451,6 +584,8 @@ class DriveCheck:
         self._answers: dict[tuple[int, int], bool] = {}
         self._search_cache: dict = {}
         self._tight_cache: dict = {}
+        self._came_from_caches: dict[tuple[int, int], dict] = {}
+        self.came_from: list[tuple[float, float]] = []
         # a goal with room to turn that no route serves with the usual margin is checked
         # again with the tight needs (the mover drives such a move with them: Mover.move_to)
         self._tight: SpaceNeeds | None = needs.tight()
@@ -485,5 +620,14 @@ class DriveCheck:
                     self.heading_rad,
                     self._tight_cache,
                 )
+            for p in self.came_from if not ok else ():
+                pc = self.frame.cell_of(*p)
+                if self.frame.contains(*pc) and self.clearance[pc] >= self.needs.turn_m:
+                    cache = self._came_from_caches.setdefault(pc, {})
+                    ok = can_drive(
+                        self.clearance, self.frame, self.window, p, xy, self.needs, None, cache
+                    )
+                    if ok:
+                        break
             self._answers[key] = ok
         return self._answers[key]

@@ -40,6 +40,8 @@ FIDELITIES = ("full", "fast")
 
 #: how far the localized pose may be off when cells under the body are cleared, m
 FOOTPRINT_POSE_MARGIN_M = 0.05
+#: after a collision, unknown cells this close to the body's outline are marked occupied, m
+CONTACT_RING_M = 0.1
 
 
 def mark_footprint(grid: OccupancyGrid, robot_pose: Pose2D, params, fidelity: str) -> None:
@@ -253,6 +255,16 @@ class SensingClock:
                 self.sensor_pose_map(), self.odometry_sensor_pose_map(), self.time_s
             )
         mark_footprint(self.grid, pose, self.params, self.fidelity)
+
+    def mark_contact(self) -> int:
+        """After a collision: the unknown cells within :data:`CONTACT_RING_M` of the body's
+        outline become occupied (what the body touched is where the scanner has not looked:
+        behind it). Returns how many cells."""
+        pose = self.robot_pose_map()
+        p = self.params
+        return self.grid.mark_unknown_ring_occupied(
+            pose.x_m, pose.y_m, pose.heading_rad, p.length_m, p.width_m, CONTACT_RING_M
+        )
 
     def tick(self, scan: bool, map_update: bool) -> None:
         """Advance one scanner period; scan, localize and map as asked."""

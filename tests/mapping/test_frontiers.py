@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,8 @@ from reflex_gym.mapping.frontiers import (
     without_obstacle_interiors,
 )
 from reflex_gym.mapping.reachability import Reachability
-from reflex_gym.robot import RobotParameters
+from reflex_gym.motion.paths import DriveCheck
+from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 
 def test_obstacle_interiors_are_not_frontiers():
@@ -135,3 +138,68 @@ def test_a_frontier_whose_goal_the_robot_scanned_from_does_not_count():
     near = (c.goal_xy[0] + 0.3, c.goal_xy[1])
     assert not reachable_frontier_exists(reach, visited_xy=[near], visited_radius_m=0.5)
     assert reachable_frontier_exists(reach, visited_xy=[near], visited_radius_m=0.2)
+
+
+def test_a_goal_never_lies_on_the_far_side_of_a_wall():
+    # the robot's corridor (2 m wide) and, beyond a one-cell wall, a passage 0.4 m wide it
+    # cannot enter, whose east side is unexplored: the nearest cell the robot can reach is
+    # 0.9 m from that frontier, but behind the wall; looking from there shows nothing of it
+    # (before: that cell was the cluster's goal, the robot went there, and the frontier
+    # stayed unseen in the buildings suite)
+    n, c = 140, 70
+    cells = np.full((n, n), G, np.uint8)
+    cells[c - 41 : c + 42, c - 41 : c + 10] = B
+    cells[c - 40 : c + 41, c - 40 : c] = W  # the corridor, cols c-40 .. c-1
+    cells[c - 40 : c + 41, c + 1 : c + 9] = W  # the passage, cols c+1 .. c+8
+    cells[c - 40 : c + 41, c + 9] = G  # its east side: unexplored
+    frame = GridFrame.centred(n, n, RES)
+    reach, found = clusters(cells, frame, robot_xy=frame.centre_of(c, c - 20))
+    (side,) = [f for f in found if f.frontier_xy[0] > frame.centre_of(0, c)[0]]
+    assert reach.nearest_target(*side.frontier_xy, 1.0) is not None  # the cell behind the wall
+    assert side.goal_xy is None
+    assert not reachable_frontier_exists(reach)
+
+
+def room_with_passage(length_m: float) -> tuple[np.ndarray, GridFrame]:
+    """A known free 4 x 4 m room around the map origin, walled, with a 0.8 m door in its
+    east wall, and beyond it a known free passage as wide, ``length_m`` long, walled along
+    its sides, unexplored at its far end."""
+    n = 240
+    cells = np.full((n, n), G, np.uint8)
+    c, k = n // 2, 40
+    cells[c - k - 1 : c + k + 1, c - k - 1 : c + k + 1] = B
+    cells[c - k : c + k, c - k : c + k] = W
+    end = c + k + 1 + int(round(length_m / RES))
+    cells[c - 9 : c + 9, c + k : end] = B
+    cells[c - 8 : c + 8, c + k : end] = W
+    return cells, GridFrame.centred(n, n, RES)
+
+
+def test_a_frontier_seen_down_a_passage_gets_a_goal_the_robot_drives_into_and_backs_out_of():
+    # the passage's far end is 1.9 m from the nearest place to turn: no goal within the
+    # approach, and (with view points of at most 1.5 m) none in view; the robot can still
+    # drive straight into the passage from the room, look and back out
+    cells, frame = room_with_passage(1.4)
+    reach = Reachability(cells, frame, (0.0, 0.0), RobotParameters(), fill_specks=True)
+    (end,) = frontier_clusters(reach, view_m=1.5, drive_in_m=0.0)
+    assert end.goal_xy is None
+    (end,) = frontier_clusters(reach, view_m=1.5)
+    assert end.goal_xy is not None
+    gx, gy = end.goal_xy
+    assert 2.0 < gx < end.frontier_xy[0] - 0.3 and abs(gy) < 0.15  # in the passage, ahead
+    assert not reach.is_target(gx, gy)  # no room to turn there: drive in, back out
+    ly, lx = reach.to_local(gx, gy)
+    assert reach.connected[ly, lx]
+    turn_here = reach.nearest_target(gx, gy, 1.0)
+    assert turn_here is not None and math.dist(turn_here, end.goal_xy) <= 1.0
+    drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(RobotParameters()), 0.0)
+    assert drive(end.goal_xy)
+    # with view points of 4 m (the default) a place to turn in the room that sees the far
+    # end comes first
+    (end,) = frontier_clusters(reach)
+    assert end.goal_xy is not None and reach.is_target(*end.goal_xy)
+    # a passage too long to back out of: more than 1 m past the last place to turn
+    cells, frame = room_with_passage(2.6)
+    reach = Reachability(cells, frame, (0.0, 0.0), RobotParameters(), fill_specks=True)
+    (end,) = frontier_clusters(reach, view_m=1.5)
+    assert end.goal_xy is None

@@ -5,8 +5,9 @@ import pytest
 
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED
+from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.motion.robot_system import RobotSystem
-from reflex_gym.robot import RobotParameters
+from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.sim.backend import SimBackend
 from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
 from reflex_gym.world.load import load_world
@@ -124,14 +125,17 @@ def test_a_k_turn_driven_off_its_plan_is_planned_again_and_never_touches_a_wall(
         assert abs(math.remainder(rs.robot_pose_map().heading_rad - math.pi, 2 * math.pi)) < 0.05
 
 
-def _known_corridor_system(width_m: float) -> RobotSystem:
+_IN_THE_CORRIDOR = Pose2D(-0.6, 0, math.pi)
+
+
+def _known_corridor_system(width_m: float, start: Pose2D = _IN_THE_CORRIDOR) -> RobotSystem:
     """A corridor ``width_m`` wide from x = -3 to 0 opening into a 3 m x 3 m room, the
-    robot in it at x = -0.6 facing the corridor's dead end, and the map filled in from the
-    ground truth (as if explored)."""
+    robot at ``start`` (by default in the corridor at x = -0.6 facing its dead end), and the
+    map filled in from the ground truth (as if explored)."""
     h = width_m / 2
     walls = (np.array([[0, 1.5], [0, h], [-3, h], [-3, -h], [0, -h], [0, -1.5], [3, -1.5],
                        [3, 1.5], [0, 1.5]], float),)  # fmt: skip
-    world = World("corridor", "", walls, start_pose=Pose2D(-0.6, 0, math.pi))
+    world = World("corridor", "", walls, start_pose=start)
     rs = RobotSystem(SimBackend(world, physics_dt_s=0.1, seed=0), fidelity="fast")
     truth = rasterize_world(world, robot_radius_m=0.2)
     g = rs.sensing.grid
@@ -175,3 +179,70 @@ def test_where_no_turn_fits_the_robot_first_drives_straight_to_where_one_does():
     backed = calls[2]
     assert abs(math.remainder(backed.heading_rad - start.heading_rad, 2 * math.pi)) < 0.05
     assert 0.2 < math.hypot(backed.x_m - start.x_m, backed.y_m - start.y_m) <= 1.5 + 0.05
+
+
+def test_what_the_robot_backs_into_unseen_is_marked_and_kept_away_from():
+    # a post 10 cm behind the body, in the quarter the scanner cannot see: backing up hits it
+    # (before: the cells stayed unknown, and the next moves hit it again, step after step)
+    post = np.array([[-0.45, -0.05], [-0.35, -0.05], [-0.35, 0.05], [-0.45, 0.05], [-0.45, -0.05]])
+    world = World("post", "", (square_room(2.0).walls[0], post), start_pose=Pose2D(0, 0, 0))
+    rs = RobotSystem(SimBackend(world, physics_dt_s=0.1, seed=0), fidelity="fast")
+    g = rs.sensing.grid
+    post_cells = [g.cell_of(-0.4, y) for y in (-0.025, 0.025)]
+    assert all(g.cells[c] != OCCUPIED for c in post_cells)  # unseen
+    reason = rs.mover.drive_to((-0.6, 0.0), backward=True)
+    assert reason == "collision while driving" and rs.backend.odometry.collisions >= 1
+    here = rs.robot_pose_map()
+    # the unknown cells round the body's rear are obstacles now, the post's among them
+    assert any(g.cells[c] == OCCUPIED for c in post_cells)
+    ahead = g.cell_of(here.x_m + 0.35, here.y_m)
+    assert g.cells[ahead] == FREE  # what the scanner saw stays free
+    assert not rs.mover.segment_is_safe((here.x_m, here.y_m), (-1.0, 0.0))
+
+
+def test_a_robot_whose_way_in_narrowed_drives_back_the_way_it_came():
+    # in along a 0.7 m corridor, then posts seen on arrival narrow it to 0.5 m on the map:
+    # no route leads out (no room to turn, and none for a turn's drift on a straight drive),
+    # but the robot can back out along the line it came in by (before: "no path", and
+    # episodes in the buildings suite ended in such pockets at 69-84 %)
+    rs = _known_corridor_system(0.7, start=Pose2D(1.0, 0.0, math.pi))
+    to_map = rs.map_in_world.inverse()
+
+    def m(x: float, y: float) -> tuple[float, float]:
+        return tuple(float(v) for v in to_map.transform_points(np.array([[x, y]]))[0])
+
+    inside = rs.move_to(m(-1.4, 0.0))
+    assert inside.reached and inside.collisions == 0, inside.reason
+    assert len(rs.mover.recent_routes) == 1
+    g = rs.sensing.grid
+    for x in np.arange(-2.9, -0.05, 0.05):  # the corridor's sides, 25 cm from its middle
+        for y in (-0.275, 0.275):
+            g.cells[g.cell_of(*m(x, y))] = OCCUPIED
+    g.version += 1
+    room = m(1.5, 0.8)
+    saved = list(rs.mover.recent_routes)
+    rs.mover.recent_routes.clear()
+    assert rs.mover.retrace_route(room) is None
+    refused = rs.move_to(room)
+    assert not refused.reached and refused.reason == "no path over known free space"
+    rs.mover.recent_routes.extend(saved)
+    back, on = rs.mover.retrace_route(room)
+    assert math.dist(back[-1], m(1.0, 0.0)) < 0.1 and on[-1] == room
+    out = rs.move_to(room)
+    assert out.reached and out.collisions == 0, out.reason
+    end = rs.backend.odometry.pose
+    assert math.hypot(end.x_m - 1.5, end.y_m - 0.8) < 0.2
+    # the drive check of the agents and the env says so too, given where it came from
+    rs2 = _known_corridor_system(0.7, start=Pose2D(1.0, 0.0, math.pi))
+    assert rs2.move_to(m(-1.4, 0.0)).reached
+    g2 = rs2.sensing.grid
+    g2.cells[...] = g.cells
+    g2.version += 1
+    here = rs2.robot_pose_map()
+    needs = SpaceNeeds.of(rs2.params)
+    cut = DriveCheck(g2.cells, g2.frame, (here.x_m, here.y_m), needs, here.heading_rad)
+    assert not cut(room)
+    came = DriveCheck(
+        g2.cells, g2.frame, (here.x_m, here.y_m), needs, here.heading_rad, came_from=[m(1.0, 0.0)]
+    )
+    assert came(room)
