@@ -332,7 +332,6 @@ def _plan_legs_from(
         pts[-1] = (float(goal_xy[0]), float(goal_xy[1]))
         return [(float(x), float(y)) for x, y in pts]
 
-    paths = []
     for penalty in _NARROW_PENALTIES:
         if penalty not in costs:
             costs[penalty] = (1.0 + penalty * narrow).astype(np.float32)
@@ -341,122 +340,10 @@ def _plan_legs_from(
         if len(flat) == 0:
             return None
         flat = flat[::-1]
-        py, px = (flat // sw).astype(np.int64), (flat % sw).astype(np.int64)
-        route = legs_of(py, px)
+        route = legs_of((flat // sw).astype(np.int64), (flat % sw).astype(np.int64))
         if route is not None:
             return route
-        paths.append((py, px, cost))
-    # a narrow stretch the search's path enters at a slant: across it on a straight line
-    # from a place to turn before it to one after it (a door, a gap between furniture)
-    for py, px, cost in paths[:1]:
-        for crossing in _straight_crossings(py, px, sub_clr, sub_ok, needs, res):
-            a, b = crossing[0], crossing[-1]
-            head = astar_path(sub_ok, cost, start_l, a, workspace)[::-1]
-            tail = astar_path(sub_ok, cost, b, goal_l, workspace)[::-1]
-            if (a != start_l and not len(head)) or (b != goal_l and not len(tail)):
-                continue
-            cells = [head[:-1] if len(head) else np.zeros(0, np.int64)]
-            cells.append(np.array([y * sw + x for y, x in crossing], np.int64))
-            cells.append(tail[1:] if len(tail) else np.zeros(0, np.int64))
-            flat = np.concatenate(cells)
-            route = legs_of((flat // sw).astype(np.int64), (flat % sw).astype(np.int64))
-            if route is not None:
-                return route
     return None
-
-
-#: how far before and after a narrow stretch its straight crossing may begin and end, m
-CROSSING_REACH_M = 1.5
-#: how many narrow stretches of one path are tried to be crossed straight
-_MAX_CROSSINGS = 3
-
-
-def _straight_crossings(
-    py: np.ndarray,
-    px: np.ndarray,
-    clearance: np.ndarray,
-    ok: np.ndarray,
-    needs: SpaceNeeds,
-    res: float,
-) -> list[list[tuple[int, int]]]:
-    """For the narrow stretches of the path ``(py, px)`` (runs of cells where the robot
-    cannot turn, not at its start), the cells of a straight line along the stretch (from its
-    first to its last cell) extended both ways to the nearest cells where the robot can turn
-    (within :data:`CROSSING_REACH_M`; at the path's end, the goal), over cells it may pass:
-    lines the legs can follow through the stretch without bending."""
-    n = len(py)
-    narrow = clearance[py, px] < needs.turn_m
-    out: list[list[tuple[int, int]]] = []
-    reach = int(math.ceil(CROSSING_REACH_M / res))
-    i = 1
-    while i < n and narrow[0] and narrow[i]:
-        i += 1  # where the robot stands narrowly: escape_points is for that
-    while i < n and len(out) < _MAX_CROSSINGS:
-        if not narrow[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < n and narrow[j + 1]:
-            j += 1
-        a, b = (int(py[i]), int(px[i])), (int(py[j]), int(px[j]))
-        length = math.hypot(b[0] - a[0], b[1] - a[1])
-        if length >= 2.0:
-            u = ((b[0] - a[0]) / length, (b[1] - a[1]) / length)
-            first = _turn_cell_along(a, u, -1.0, reach, clearance, ok, needs.turn_m)
-            last = (
-                (int(py[-1]), int(px[-1]))
-                if j == n - 1
-                else _turn_cell_along(b, u, 1.0, reach, clearance, ok, needs.turn_m)
-            )
-            if first is not None and last is not None:
-                line = _line_cells(first, last)
-                if all(ok[y, x] for y, x in line):
-                    out.append(line)
-        i = j + 1
-    return out
-
-
-def _turn_cell_along(
-    cell: tuple[int, int],
-    direction: tuple[float, float],
-    sign: float,
-    reach_cells: int,
-    clearance: np.ndarray,
-    ok: np.ndarray,
-    turn_clr: float,
-) -> tuple[int, int] | None:
-    """The first cell with ``turn_clr`` of clearance on the ray from ``cell`` along
-    ``sign * direction`` (unit, ``(dy, dx)``) within ``reach_cells``, over ``ok`` cells."""
-    h, w = clearance.shape
-    for k in range(1, reach_cells + 1):
-        y = int(round(cell[0] + sign * k * direction[0]))
-        x = int(round(cell[1] + sign * k * direction[1]))
-        if not (0 <= y < h and 0 <= x < w) or not ok[y, x]:
-            return None
-        if clearance[y, x] >= turn_clr:
-            return (y, x)
-    return None
-
-
-def _line_cells(a: tuple[int, int], b: tuple[int, int]) -> list[tuple[int, int]]:
-    """The cells ``(iy, ix)`` of the Bresenham line from ``a`` to ``b``, both included."""
-    (y0, x0), (y1, x1) = a, b
-    dx, dy = abs(x1 - x0), abs(y1 - y0)
-    sx, sy = (1 if x1 >= x0 else -1), (1 if y1 >= y0 else -1)
-    err = dx - dy
-    out = []
-    x, y = x0, y0
-    while True:
-        out.append((y, x))
-        if x == x1 and y == y1:
-            return out
-        e2 = 2 * err
-        if e2 > -dy:
-            err -= dy
-            x += sx
-        if e2 < dx:
-            err += dx
-            y += sy
 
 
 def can_drive(
