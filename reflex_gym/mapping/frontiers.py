@@ -231,7 +231,6 @@ def frontier_clusters(
     # it could thread a passage it cannot drive back through
     ry, rx = reach.robot_cell
     robot_can_turn = reach.inside(ry, rx) and bool(reach.turnable[ry, rx])
-    not_occupied = np.zeros((0, 0), bool)  # made with free_known
     # unknown cells within 10 cm of an occupied one: behind a wall's band, not an opening
     k5 = np.ones((5, 5), np.uint8)
     by_wall = unknown & (cv2.dilate((reach.cells == OCCUPIED).astype(np.uint8), k5) > 0)
@@ -256,10 +255,7 @@ def frontier_clusters(
         cx, cy = centroids[k]
         j = int(np.argmin((xs - cx) ** 2 + (ys - cy) ** 2))
         fx, fy = reach.to_map(ys[j], xs[j])
-        if free_known is None:
-            free_known = reach.cells == FREE
-            not_occupied = reach.cells != OCCUPIED
-        goal = _goal_in_sight(reach, not_occupied, ys[j], xs[j], approach_m)
+        goal = _goal_in_sight(reach, ys[j], xs[j], approach_m)
         if goal is None:
             # not near the cluster's middle: from anywhere along it
             # the distance of each of its cells to the nearest reachable one, in a box round
@@ -273,10 +269,12 @@ def frontier_clusters(
                 d = near[ys - by0, xs - bx0]
             i = int(np.argmin(d))
             if d[i] <= approach_m:
-                goal = _goal_in_sight(reach, not_occupied, ys[i], xs[i], approach_m)
+                goal = _goal_in_sight(reach, ys[i], xs[i], approach_m)
         if goal is None and view_m > approach_m:
             # a view point: somewhere the robot can stand that sees the frontier's middle
             # over known free cells (a partly seen doorway, an opening it cannot pass yet)
+            if free_known is None:
+                free_known = reach.cells == FREE
             vy, vx = view_cell(free_known, reach.reachable, ys[j], xs[j], view_m / res)
             if vy >= 0:
                 goal = reach.to_map(vy, vx)
@@ -295,19 +293,57 @@ def frontier_clusters(
 
 
 def _goal_in_sight(
-    reach: Reachability, not_occupied: np.ndarray, fy: int, fx: int, within_m: float
+    reach: Reachability, fy: int, fx: int, within_m: float
 ) -> tuple[float, float] | None:
     """The reachable cell nearest the local cell ``(fy, fx)`` within ``within_m`` with no
-    occupied cell between them (``not_occupied``: the window's cells that are not; a goal on
-    the far side of a wall does not look at the frontier). Map frame; ``None``: none."""
+    occupied cell between them (a goal on the far side of a wall does not look at the
+    frontier). Map frame; ``None``: none."""
     goal = reach.nearest_target(*reach.to_map(fy, fx), within_m)
-    if goal is None or not reach.occupied_between(goal, reach.to_map(fy, fx)):
+    if goal is None:
+        return None
+    gy, gx = reach.to_local(*goal)
+    if _line_avoids(reach.cells, OCCUPIED, gy, gx, int(fy), int(fx)):
         return goal
     if not math.isfinite(within_m):
         return None
     res = reach.frame.resolution_m
-    vy, vx = view_cell(not_occupied, reach.reachable, int(fy), int(fx), within_m / res)
-    return None if vy < 0 else reach.to_map(vy, vx)
+    r = int(math.ceil(within_m / res)) + 1
+    h, w = reach.cells.shape
+    y0, x0 = max(int(fy) - r, 0), max(int(fx) - r, 0)
+    box = (slice(y0, min(int(fy) + r + 1, h)), slice(x0, min(int(fx) + r + 1, w)))
+    vy, vx = view_cell(
+        np.ascontiguousarray(reach.cells[box] != OCCUPIED),
+        np.ascontiguousarray(reach.reachable[box]),
+        int(fy) - y0,
+        int(fx) - x0,
+        within_m / res,
+    )
+    return None if vy < 0 else reach.to_map(vy + y0, vx + x0)
+
+
+@numba.njit(cache=True, nogil=True)
+def _line_avoids(cells, value, y0, x0, y1, x1):
+    """No cell of the Bresenham line from ``(y0, x0)`` to ``(y1, x1)`` holds ``value``, and
+    none lies outside ``cells``."""
+    h, w = cells.shape
+    dx = abs(x1 - x0)
+    dy = abs(y1 - y0)
+    sx = 1 if x1 >= x0 else -1
+    sy = 1 if y1 >= y0 else -1
+    err = dx - dy
+    x, y = x0, y0
+    while True:
+        if not (0 <= x < w and 0 <= y < h) or cells[y, x] == value:
+            return False
+        if x == x1 and y == y1:
+            return True
+        e2 = 2 * err
+        if e2 > -dy:
+            err -= dy
+            x += sx
+        if e2 < dx:
+            err += dx
+            y += sy
 
 
 def _drive_in_goal(
@@ -338,8 +374,8 @@ def _drive_in_goal(
     if not reach_box.any():
         return None
     k = int(math.ceil(drive_in_m / res))
-    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
-    near_turn = cv2.dilate(reach_box.astype(np.uint8), disk) > 0
+    to_turn = cv2.distanceTransform((~reach_box).astype(np.uint8), cv2.DIST_L2, 5) * res
+    near_turn = to_turn <= drive_in_m
     free_box = np.ascontiguousarray(free_known[y0:y1, x0:x1])
     # room for the drift of a straight drive that long: the strip to it is likely clear
     roomy = reach.clearance_m[y0:y1, x0:x1] >= reach.needs.drive_need_m(drive_in_m)
