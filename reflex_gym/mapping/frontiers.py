@@ -42,7 +42,7 @@ import numba
 import numpy as np
 
 from reflex_gym.mapping.clearance import fill_specks
-from reflex_gym.mapping.grid_search import strip_is_clear, view_cell
+from reflex_gym.mapping.grid_search import line_avoids, strip_is_clear, view_cell
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 
@@ -302,7 +302,7 @@ def _goal_in_sight(
     if goal is None:
         return None
     gy, gx = reach.to_local(*goal)
-    if _line_avoids(reach.cells, OCCUPIED, gy, gx, int(fy), int(fx)):
+    if line_avoids(reach.cells, OCCUPIED, gy, gx, int(fy), int(fx)):
         return goal
     if not math.isfinite(within_m):
         return None
@@ -319,31 +319,6 @@ def _goal_in_sight(
         within_m / res,
     )
     return None if vy < 0 else reach.to_map(vy + y0, vx + x0)
-
-
-@numba.njit(cache=True, nogil=True)
-def _line_avoids(cells, value, y0, x0, y1, x1):
-    """No cell of the Bresenham line from ``(y0, x0)`` to ``(y1, x1)`` holds ``value``, and
-    none lies outside ``cells``."""
-    h, w = cells.shape
-    dx = abs(x1 - x0)
-    dy = abs(y1 - y0)
-    sx = 1 if x1 >= x0 else -1
-    sy = 1 if y1 >= y0 else -1
-    err = dx - dy
-    x, y = x0, y0
-    while True:
-        if not (0 <= x < w and 0 <= y < h) or cells[y, x] == value:
-            return False
-        if x == x1 and y == y1:
-            return True
-        e2 = 2 * err
-        if e2 > -dy:
-            err -= dy
-            x += sx
-        if e2 < dx:
-            err += dx
-            y += sy
 
 
 def _drive_in_goal(

@@ -23,6 +23,7 @@ __all__ = [
     "astar_path",
     "grid_search",
     "ground_distance_cells",
+    "line_avoids",
     "segment_is_clear",
     "strip_is_clear",
     "strip_occupied",
@@ -30,9 +31,12 @@ __all__ = [
 ]
 
 
-@numba.njit(cache=True)
-def _segment_clear(ok: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> bool:
-    h, w = ok.shape
+@numba.njit(cache=True, nogil=True)
+def line_avoids(cells: np.ndarray, value, y0: int, x0: int, y1: int, x1: int) -> bool:
+    """No cell of the Bresenham line from ``(y0, x0)`` to ``(y1, x1)`` (both included) holds
+    ``value``, and none lies outside ``cells``. With a bool mask and ``value`` False: every
+    cell of the line is in the mask."""
+    h, w = cells.shape
     dx = abs(x1 - x0)
     dy = abs(y1 - y0)
     sx = 1 if x1 >= x0 else -1
@@ -40,7 +44,7 @@ def _segment_clear(ok: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> bool:
     err = dx - dy
     x, y = x0, y0
     while True:
-        if not (0 <= x < w and 0 <= y < h) or not ok[y, x]:
+        if not (0 <= x < w and 0 <= y < h) or cells[y, x] == value:
             return False
         if x == x1 and y == y1:
             return True
@@ -55,7 +59,7 @@ def _segment_clear(ok: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> bool:
 
 def segment_is_clear(ok: np.ndarray, a_cell: tuple[int, int], b_cell: tuple[int, int]) -> bool:
     """True when every cell on the line ``a -> b`` (``(iy, ix)``) is traversable in ``ok``."""
-    return bool(_segment_clear(ok, a_cell[1], a_cell[0], b_cell[1], b_cell[0]))
+    return bool(line_avoids(ok, False, a_cell[0], a_cell[1], b_cell[0], b_cell[1]))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -602,27 +606,6 @@ def view_cell(
                     n += 1
     order = np.argsort(ds[:n])
     for k in order:
-        y0, x0 = ys[k], xs[k]
-        dx = abs(tx - x0)
-        dy = abs(ty - y0)
-        sx = 1 if tx >= x0 else -1
-        sy = 1 if ty >= y0 else -1
-        err = dx - dy
-        x, y = x0, y0
-        seen = True
-        while True:
-            if not free[y, x]:
-                seen = False
-                break
-            if x == tx and y == ty:
-                break
-            e2 = 2 * err
-            if e2 > -dy:
-                err -= dy
-                x += sx
-            if e2 < dx:
-                err += dx
-                y += sy
-        if seen:
-            return y0, x0
+        if line_avoids(free, False, ys[k], xs[k], ty, tx):
+            return ys[k], xs[k]
     return -1, -1
