@@ -529,7 +529,7 @@ class Mover:
         room below the usual strip)."""
         normal = self.needs
         self._normal_needs = normal
-        self._retracing: list[tuple[float, float]] = []
+        self._retracing = []
         try:
             return self._move_to(target_xy, goal_tolerance_m)
         finally:
@@ -589,27 +589,16 @@ class Mover:
         here = self.sensing.robot_pose_map()
         end = (here.x_m, here.y_m)
         back: list[tuple[float, float]] = []
-        along = self._normal_needs.tight().along_heading()
-        for route in reversed(self.recent_routes):
-            if math.dist(route[-1], end) > 0.15:
-                break  # the robot is not where that move left it
-            for q in reversed(route[:-1]):
-                a, b = grid.cell_of(*end), grid.cell_of(*q)
-                if not (grid.frame.contains(*a) and grid.frame.contains(*b)):
-                    return None
-                if not strip_is_clear(
-                    clr, a, b, along, grid.resolution_m, front=False,
-                    start_free_m=self.needs.body_radius_m,
-                ):  # fmt: skip
-                    return None  # something seen since stands in the way back
-                back.append(q)
-                end = q
-                qc = grid.cell_of(*q)
-                if clr[qc] < self._normal_needs.turn_m:
-                    continue  # it cannot turn there: further back
-                path = plan_path(grid, q, target_xy, self._normal_needs, clearance=clr)
-                if path is not None:
-                    return back, [tuple(p) for p in path[1:]]
+        for q in self.retrace_points():
+            if not self._retrace_leg_is_safe(end, q):
+                return None  # something seen since stands in the way back (or off the map)
+            back.append(q)
+            end = q
+            if clr[grid.cell_of(*q)] < self._normal_needs.turn_m:
+                continue  # it cannot turn there: further back
+            path = plan_path(grid, q, target_xy, self._normal_needs, clearance=clr)
+            if path is not None:
+                return back, [tuple(p) for p in path[1:]]
         return None
 
     def _retraced_legs(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
