@@ -415,15 +415,23 @@ class OccupancyGrid:
         )
         if n:
             # the rectangle's bounding box holds every changed cell
-            c, sn = math.cos(heading_rad), math.sin(heading_rad)
-            hl, hw = length_m / 2.0, width_m / 2.0
-            xs = [x_m + a * c - b * sn for a in (-hl, hl) for b in (-hw, hw)]
-            ys = [y_m + a * sn + b * c for a in (-hl, hl) for b in (-hw, hw)]
-            h, w = self.cells.shape
-            r0, c0 = self.frame.cell_of(min(xs), min(ys))
-            r1, c1 = self.frame.cell_of(max(xs), max(ys))
-            self._changed(max(r0, 0), min(r1, h - 1), max(c0, 0), min(c1, w - 1))
+            self._changed(*self._rectangle_box(x_m, y_m, heading_rad, length_m, width_m))
         return n
+
+    def _rectangle_box(
+        self, x_m: float, y_m: float, heading_rad: float, length_m: float, width_m: float
+    ) -> tuple[int, int, int, int]:
+        """``(r0, r1, c0, c1)``: the grid's cells (inclusive, clipped to the grid; empty when
+        ``r0 > r1`` or ``c0 > c1``) of the bounding box of a rectangle (centre, heading and
+        sizes as :meth:`mark_free_rectangle` takes them)."""
+        c, sn = math.cos(heading_rad), math.sin(heading_rad)
+        hl, hw = length_m / 2.0, width_m / 2.0
+        xs = [x_m + a * c - b * sn for a in (-hl, hl) for b in (-hw, hw)]
+        ys = [y_m + a * sn + b * c for a in (-hl, hl) for b in (-hw, hw)]
+        h, w = self.cells.shape
+        r0, c0 = self.frame.cell_of(min(xs), min(ys))
+        r1, c1 = self.frame.cell_of(max(xs), max(ys))
+        return max(r0, 0), min(r1, h - 1), max(c0, 0), min(c1, w - 1)
 
     def mark_unknown_ring_occupied(
         self,
@@ -442,11 +450,9 @@ class OccupancyGrid:
         vals = (x_m, y_m, heading_rad, length_m, width_m, ring_m)
         if not all(math.isfinite(v) for v in vals) or min(length_m, width_m, ring_m) < 0:
             raise ValueError(f"rectangle and ring must be finite with sizes >= 0, got {vals}")
-        reach = math.hypot(length_m / 2 + ring_m, width_m / 2 + ring_m)
-        h, w = self.cells.shape
-        r0, c0 = self.frame.cell_of(x_m - reach, y_m - reach)
-        r1, c1 = self.frame.cell_of(x_m + reach, y_m + reach)
-        r0, c0, r1, c1 = max(r0, 0), max(c0, 0), min(r1, h - 1), min(c1, w - 1)
+        r0, r1, c0, c1 = self._rectangle_box(
+            x_m, y_m, heading_rad, length_m + 2 * ring_m, width_m + 2 * ring_m
+        )
         if r0 > r1 or c0 > c1:
             return 0
         iy, ix = np.mgrid[r0 : r1 + 1, c0 : c1 + 1]
