@@ -12,7 +12,13 @@ cells the body's strip fits through, on the known part of the map, with steps in
 where the robot could not turn costing up to 5 times more (so paths keep to open space,
 cross narrow passages where they must, and run down their middle). Then the legs: from each
 waypoint, the farthest later cell of the path that the robot can drive to straight and turn
-at (or the goal), preferring legs of at most ``max_leg_m``.
+at (or the goal), preferring legs of at most ``max_leg_m``; when no leg leads on from a
+waypoint, the next farthest before it (depth first, a bounded number of strip checks: the
+way through a chicane bends where the robot cannot turn, and stopping a little earlier
+lets it nudge through). When no chain of legs drives the path, the narrow place it failed
+at (the cells without room to turn round the narrowest point after the last waypoint) is
+closed and the search runs again, up to :data:`ROUTE_REPAIRS` times: the shortest way
+through two narrow passages may be the one that cannot be driven.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
+import cv2
 import numba
 import numpy as np
 
@@ -37,6 +44,9 @@ __all__ = ["DriveCheck", "can_drive", "plan_legs", "plan_path"]
 
 #: the longest leg drawn when no shorter one works, metres
 _HARD_MAX_LEG_M = 8.0
+#: how many strips the legs of one path may check, backing up included (the first chain
+#: tried, farthest waypoints first, takes a few dozen)
+_LEG_CHECKS = 3000
 
 
 @numba.njit(cache=True)
@@ -57,24 +67,42 @@ def _legs_kernel(
     max_leg_cells: float,
     hard_max_cells: float,
     start_free_cells: float,
-) -> np.ndarray:
-    """Indices into the path ``(py, px)`` of the waypoints (module docstring); empty when
-    some stretch cannot be driven. A waypoint needs ``turn_clr`` of clearance, or less where
+    max_checks: int,
+) -> tuple[np.ndarray, int]:
+    """Indices into the path ``(py, px)`` of the waypoints (module docstring), and -1; when
+    no chain of legs drives the path, an empty array and the farthest waypoint no leg
+    leads on from. A waypoint needs ``turn_clr`` of clearance, or less where
     the path bends there by at most ``nudge_rad`` (its direction a metre on against the
     leg's): what the rectangle reaches across its way while turning, plus ``sway``
     (:meth:`reflex_gym.robot.SpaceNeeds.nudge_need_m`). On the first leg the cells within
-    ``start_free_cells`` of the start need only be passable (the robot stands there)."""
+    ``start_free_cells`` of the start need only be passable (the robot stands there).
+
+    From each waypoint the farthest later cell that works is taken first; when no leg leads
+    on from a waypoint, the search backs up and takes the next farthest before it (depth
+    first; a waypoint found to lead nowhere is not tried again: what follows it does not
+    depend on how the robot got there), up to ``max_checks`` strip checks in all."""
     n = py.shape[0]
-    out = np.empty(n, dtype=np.int64)
-    out[0] = 0
-    m = 1
-    i = 0
     look = max(int(1.0 / res), 1)
-    while i < n - 1:
-        best = -1
-        for limit in (max_leg_cells, hard_max_cells):
-            j = n - 1
+    node = np.empty(n, dtype=np.int64)  # the chain of waypoints so far
+    phase = np.empty(n, dtype=np.int64)  # per waypoint: 0 legs up to max_leg_cells, 1 longer
+    cursor = np.empty(n, dtype=np.int64)  # per waypoint: the next candidate to try
+    dead = np.zeros(n, dtype=np.bool_)
+    node[0] = 0
+    phase[0] = 0
+    cursor[0] = n - 1
+    depth = 0
+    checks = 0
+    farthest = 0
+    while depth >= 0:
+        i = node[depth]
+        found = -1
+        while phase[depth] < 2 and found < 0:
+            limit = max_leg_cells if phase[depth] == 0 else hard_max_cells
+            j = cursor[depth]
             while j > i:
+                if dead[j]:
+                    j -= 1
+                    continue
                 d = math.hypot(py[j] - py[i], px[j] - px[i])
                 last = j == n - 1
                 c = clearance[py[j], px[j]]
@@ -94,6 +122,7 @@ def _legs_kernel(
                     # the body's front beyond the goal, unless it could turn there
                     ext = front_cells if last and not roomy else 0.0
                     free0 = start_free_cells if i == 0 else 0.0
+                    checks += 1
                     if strip_clear(
                         clearance,
                         px[i],
@@ -108,17 +137,32 @@ def _legs_kernel(
                         res,
                         free0,
                     ):
-                        best = j
+                        found = j
+                        j -= 1
                         break
+                    if checks >= max_checks:
+                        return np.empty(0, dtype=np.int64), farthest
                 j -= 1
-            if best >= 0:
-                break
-        if best < 0:
-            return np.empty(0, dtype=np.int64)
-        out[m] = best
-        m += 1
-        i = best
-    return out[:m]
+            cursor[depth] = j
+            if found < 0:
+                phase[depth] += 1
+                cursor[depth] = n - 1
+        if found < 0:
+            # no leg leads on from here: back up to the waypoint before it
+            dead[i] = True
+            farthest = max(farthest, i)
+            depth -= 1
+            continue
+        if found == n - 1:
+            out = np.empty(depth + 2, dtype=np.int64)
+            out[: depth + 1] = node[: depth + 1]
+            out[depth + 1] = found
+            return out, -1
+        depth += 1
+        node[depth] = found
+        phase[depth] = 0
+        cursor[depth] = n - 1
+    return np.empty(0, dtype=np.int64), farthest
 
 
 def plan_path(
@@ -305,8 +349,8 @@ def _plan_legs_from(
     sw = sub_ok.shape[1]
     start_l, goal_l = (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0)
 
-    def legs_of(py: np.ndarray, px: np.ndarray) -> list[tuple[float, float]] | None:
-        legs = _legs_kernel(
+    def legs_of(py: np.ndarray, px: np.ndarray) -> tuple[list[tuple[float, float]] | None, int]:
+        legs, stuck = _legs_kernel(
             py,
             px,
             sub_clr,
@@ -324,26 +368,88 @@ def _plan_legs_from(
             max(_HARD_MAX_LEG_M, max_leg_m) / res,
             # the first leg may start closer to a wall than the strip: the robot stands there
             needs.body_radius_m / res,
+            _LEG_CHECKS,
         )
         if not len(legs):
-            return None
+            return None, int(stuck)
         pts = [frame.centre_of(int(py[k]) + r0, int(px[k]) + c0) for k in legs]
         pts[0] = (float(start_xy[0]), float(start_xy[1]))
         pts[-1] = (float(goal_xy[0]), float(goal_xy[1]))
-        return [(float(x), float(y)) for x, y in pts]
+        return [(float(x), float(y)) for x, y in pts], -1
 
     for penalty in _NARROW_PENALTIES:
         if penalty not in costs:
             costs[penalty] = (1.0 + penalty * narrow).astype(np.float32)
         cost = costs[penalty]
-        flat = astar_path(sub_ok, cost, start_l, goal_l, workspace)
-        if len(flat) == 0:
-            return None
-        flat = flat[::-1]
-        route = legs_of((flat // sw).astype(np.int64), (flat % sw).astype(np.int64))
-        if route is not None:
-            return route
+        ok = sub_ok
+        for repair in range(ROUTE_REPAIRS + 1):
+            flat = astar_path(ok, cost, start_l, goal_l, workspace)
+            if len(flat) == 0:
+                if repair == 0:
+                    return None  # no way at all
+                break  # none round the places closed so far: the next penalty
+            flat = flat[::-1]
+            py, px = (flat // sw).astype(np.int64), (flat % sw).astype(np.int64)
+            route, stuck = legs_of(py, px)
+            if route is not None:
+                return route
+            if repair == ROUTE_REPAIRS:
+                break
+            # the shortest way leads through a place the robot cannot drive (a chicane, a
+            # bend too tight to turn in): close it and search round it
+            ok = ok.copy() if ok is sub_ok else ok
+            if not _close_narrow_place(ok, sub_clr, py, px, stuck, needs, res, start_l, goal_l):
+                break
     return None
+
+
+#: how many times a route through a place the robot cannot drive is searched again with
+#: that place closed (:func:`_close_narrow_place`), per narrow-cell penalty
+ROUTE_REPAIRS = 3
+#: how far round the narrowest cell after a stuck waypoint the narrow cells are closed, m
+_CLOSE_RADIUS_M = 1.0
+
+
+def _close_narrow_place(
+    ok: np.ndarray,
+    clearance: np.ndarray,
+    py: np.ndarray,
+    px: np.ndarray,
+    stuck: int,
+    needs: SpaceNeeds,
+    res: float,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+) -> bool:
+    """Close (in ``ok``, in place) the narrow place a path cannot be driven through: from
+    path index ``stuck`` on, the cell of least clearance within the longest leg
+    (:data:`_HARD_MAX_LEG_M`), and every cell without room to turn connected to it within
+    :data:`_CLOSE_RADIUS_M`, except those within a body radius of ``start`` and ``goal``
+    (the robot may stand in a narrow spot). Cells are local to ``ok``. False when there is
+    nothing to close (the path stays where the robot could turn)."""
+    n = len(py)
+    end = min(n, stuck + 1 + int(math.ceil(_HARD_MAX_LEG_M / res * 1.5)))
+    if stuck < 0 or stuck + 1 >= end:
+        return False
+    seg = clearance[py[stuck + 1 : end], px[stuck + 1 : end]]
+    k = int(np.argmin(seg))
+    if seg[k] >= needs.turn_m:
+        return False
+    cy, cx = int(py[stuck + 1 + k]), int(px[stuck + 1 + k])
+    r = int(math.ceil(_CLOSE_RADIUS_M / res))
+    h, w = ok.shape
+    y0, y1, x0, x1 = max(cy - r, 0), min(cy + r + 1, h), max(cx - r, 0), min(cx + r + 1, w)
+    narrow = ((clearance[y0:y1, x0:x1] < needs.turn_m) & ok[y0:y1, x0:x1]).astype(np.uint8)
+    _, labels = cv2.connectedComponents(narrow, connectivity=8)
+    place = labels == labels[cy - y0, cx - x0]
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    keep_r2 = (needs.body_radius_m / res + 1.0) ** 2
+    for sy, sx in (start, goal):
+        place &= (yy - sy) ** 2 + (xx - sx) ** 2 > keep_r2
+    if not place.any():
+        return False
+    ok[y0:y1, x0:x1] &= ~place
+    return True
 
 
 def can_drive(

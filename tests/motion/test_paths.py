@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from reflex_gym.geometry import GridFrame
-from reflex_gym.mapping.clearance import clearance_map
+from reflex_gym.mapping.clearance import clearance_from_cells, clearance_map
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, OccupancyGrid
 from reflex_gym.mapping.reachability import Reachability
-from reflex_gym.motion.paths import DriveCheck, plan_path
+from reflex_gym.motion.paths import DriveCheck, plan_legs, plan_path
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 PARAMS = RobotParameters()
@@ -209,3 +209,66 @@ def test_drive_check_takes_a_door_only_the_tight_needs_pass():
         plain = DriveCheck(cells, frame, start, needs, 0.0)
         plain._tight = None  # the check without its fallback
         assert plain(goal) == usual, door
+
+
+def clearance_map_of(cells: np.ndarray) -> np.ndarray:
+    """The clearance (m) of a whole 5 cm map."""
+    return clearance_from_cells(cells, 0.05, (slice(None), slice(None)))
+
+
+def _chicane() -> np.ndarray:
+    """A 1.3 m corridor, 8 m long, with a ledge 0.4 m deep from its left wall and, 0.85 m
+    further on, a 0.5 m pillar right of its middle, leaving a 0.6 m gap to the left: the
+    way through bends twice where the robot cannot turn (as a corridor of
+    ``gen-building-900004`` does)."""
+    cells = np.full((160, 30), OCCUPIED, np.uint8)
+    cells[1:-1, 2:28] = FREE
+    cells[90:100, 2:10] = OCCUPIED  # the ledge
+    cells[61:73, 14:24] = OCCUPIED  # the pillar
+    return cells
+
+
+def test_a_chicane_is_driven_by_backing_up_to_a_nearer_waypoint():
+    # the legs take the farthest waypoint that works first; before, when no leg led on
+    # from there, the route failed ("no path"), although stopping nearer let the robot nudge
+    # through (an episode on that building ended at 72 % with everything beyond it refused)
+    cells = _chicane()
+    frame = GridFrame(160, 30, 0.05, 0.0, 0.0)
+    start, goal = (0.75, 7.0), (0.75, 1.0)
+    assert DriveCheck(cells, frame, start, NEEDS, -math.pi / 2)(goal)
+    clr = clearance_map_of(cells)
+    window = (slice(0, 160), slice(0, 30))
+    route = plan_legs(clr, frame, window, start, goal, NEEDS.tight())
+    assert route is not None and route[0] == start and route[-1] == goal
+    for (x0, y0), (x1, y1) in itertools.pairwise(route):  # each leg keeps its strip
+        for t in np.linspace(0.0, 1.0, 40):
+            c = frame.cell_of(x0 + t * (x1 - x0), y0 + t * (y1 - y0))
+            assert clr[c] >= NEEDS.tight().drive_m - 1e-6
+    assert min(x for x, _ in route) < 0.55  # through the gap left of the pillar
+    assert plan_legs(clr, frame, window, start, goal, NEEDS) is None  # 5 cm: no way
+
+
+def test_a_route_whose_shortest_way_cannot_be_driven_takes_another():
+    # two 0.6 m passages through a block: the shorter zigzags (no room to turn at its
+    # bends), the other runs straight but longer through the block; both narrow, so however
+    # strongly narrow cells cost, the search takes the zigzag. The zigzag is closed and
+    # the search runs again (before: "no path")
+    cells = np.full((120, 200), OCCUPIED, np.uint8)
+    cells[2:-2, 2:-2] = FREE
+    cells[2:-2, 80:120] = OCCUPIED
+    cells[2:30, 66:134] = OCCUPIED
+    cells[54:66, 80:104] = FREE  # the zigzag
+    cells[54:82, 92:104] = FREE
+    cells[70:82, 92:120] = FREE
+    cells[10:22, 66:134] = FREE  # the straight one
+    frame = GridFrame(120, 200, 0.05, 0.0, 0.0)
+    start, goal = (2.0, 3.0), (8.0, 3.0)
+    assert DriveCheck(cells, frame, start, NEEDS, 0.0)(goal)
+    route = plan_legs(
+        clearance_map_of(cells), frame, (slice(0, 120), slice(0, 200)), start, goal, NEEDS
+    )
+    assert route is not None
+    in_block = [y for x, y in route if 3.3 <= x <= 6.7]
+    assert in_block and max(in_block) < 1.5  # through the straight passage (y 0.5-1.1)
+    cells[10:22, 66:134] = OCCUPIED  # without it: no way
+    assert not DriveCheck(cells, frame, start, NEEDS, 0.0)(goal)
