@@ -7,16 +7,20 @@ and the same with ``--worlds bench/maps``: per agent, how many floors were searc
 how many ended with "no reachable unsearched area left", collisions. Latency part: the maps
 a frontier agent sees exploring a generated building of 40 m x 40 m (the first 40 steps),
 every map decided on twice by each agent (and by the shipped learned policy, where torch is
-installed).
+installed). Full-fidelity part: the reference agent on a 30 m floor in full and in fast
+fidelity, with the status of every localized scan and the largest localization error.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from reflex_gym.agents import ColourSequenceAgent, ModelLoadError, NearestFrontierAgent, make_agent
+from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.train.envs import suite_worlds
-from reflex_gym.train.evaluation import NOTHING_LEFT, evaluate, worlds_from_paths
+from reflex_gym.train.evaluation import NOTHING_LEFT, evaluate, run_episode, worlds_from_paths
 from reflex_gym.world.building import building_raster
 from reflex_gym.world.rosmap import world_from_solid
 
@@ -77,9 +81,37 @@ def latency(quick: bool = False) -> dict:
     return out
 
 
+def full_fidelity(quick: bool = False) -> dict:
+    """The reference agent on a 30 m x 24 m building (``gen-building-900000``, reflectors
+    placed automatically) in full fidelity (every scan localized) and in fast fidelity, until
+    nothing reachable is left: coverage, and the localization of every scan."""
+    world = suite_worlds("buildings", reflectors=True)[0]
+    out: dict = {"world": world.name}
+    for fidelity in ("full", "fast"):
+        env = ExploreEnv(world, fidelity=fidelity, stop_on=("no_frontier", "stall"))
+        t = time.perf_counter()
+        ep = run_episode(env, ColourSequenceAgent(), 0, 6 if quick else None)
+        sensing = env.system.sensing
+        out[fidelity] = {
+            "coverage": ep["coverage"],
+            "steps": ep["steps"],
+            "end": ep["end"],
+            "path_m": ep["path_m"],
+            "collisions": ep["collisions"],
+            "wall_s": time.perf_counter() - t,
+            "scans_localized": dict(sensing.localization_counts),
+            "max_localization_error_m": sensing.max_localization_error_m,
+        }
+    return out
+
+
 def run(quick: bool = False) -> dict:
-    """Both parts."""
-    return {"coverage": coverage(quick), "latency": latency(quick)}
+    """All three parts."""
+    return {
+        "coverage": coverage(quick),
+        "latency": latency(quick),
+        "full_fidelity": full_fidelity(quick),
+    }
 
 
 def format_table(result: dict) -> str:
@@ -111,4 +143,21 @@ def format_table(result: dict) -> str:
             lines.append(f"| {name} | {r['p50_ms']:.1f} | {r['p95_ms']:.1f} | {r['decisions']} |")
     if "learned_missing" in lat:
         lines.append(f"\n(learned: not timed, {lat['learned_missing']})")
+    ff = result.get("full_fidelity")
+    if ff:
+        lines += [
+            "",
+            f"Full against fast fidelity, reference agent on {ff['world']}:",
+            "",
+            "| fidelity | searched | steps | ended | path m | collisions | scans localized (status: count) | largest localization error m | wall s |",
+            "|---|---:|---:|---|---:|---:|---|---:|---:|",
+        ]
+        for fid in ("full", "fast"):
+            r = ff[fid]
+            counts = ", ".join(f"{k}: {v}" for k, v in sorted(r["scans_localized"].items()))
+            lines.append(
+                f"| {fid} | {100 * r['coverage']:.1f} % | {r['steps']} | {r['end']} | "
+                f"{r['path_m']:.0f} | {r['collisions']} | {counts or '-'} | "
+                f"{r['max_localization_error_m']:.3f} | {r['wall_s']:.0f} |"
+            )
     return "\n".join(lines)

@@ -99,6 +99,10 @@ class SensingClock:
         trajectory: the robot centre's path in the map frame, a point per centimetre or more
             (the truth in simulation, the localized path on the robot).
         timings: wall-clock seconds spent per stage (motion, scans, localization, map).
+        localization_counts: full fidelity: scans localized per status ("ok", "degraded",
+            "lost", ...).
+        max_localization_error_m: the largest distance between the localized sensor
+            position and the odometry's (the truth in simulation), metres.
     """
 
     def __init__(
@@ -133,6 +137,8 @@ class SensingClock:
         self._to_map = self.map_in_world.inverse()
         self.last_localization = None
         self.scans_taken = 0
+        self.localization_counts: dict[str, int] = {}
+        self.max_localization_error_m = 0.0
         self.timings: dict[str, float] = dict.fromkeys(
             ("motion", "scans", "localization", "map"), 0.0
         )
@@ -191,9 +197,19 @@ class SensingClock:
             t = time.perf_counter()
             self.last_localization = self.localizer.update(scan)
             self.timings["localization"] += time.perf_counter() - t
+            self._count_localization()
             if self.recorder is not None:
                 self.recorder.localized(self._scan_index, None, self.last_localization, self.time_s)
         self.map(scan)
+
+    def _count_localization(self) -> None:
+        """Count the last localization's status and its distance from the odometry's pose."""
+        status = self.last_localization.status.value
+        self.localization_counts[status] = self.localization_counts.get(status, 0) + 1
+        if self.localizer.pose is not None and self.odometry.exact:
+            got, true = self.localizer.pose, self.odometry_sensor_pose_map()
+            err = math.hypot(got.x_m - true.x_m, got.y_m - true.y_m)
+            self.max_localization_error_m = max(self.max_localization_error_m, err)
 
     def scan(self) -> Scan:
         """Read the lidar's next scan."""
@@ -279,6 +295,7 @@ class SensingClock:
             motion = mount.inverse().compose(commanded).compose(mount)
             self.last_localization = self.localizer.update(s, motion)
             self.timings["localization"] += time.perf_counter() - t
+            self._count_localization()
             if self.recorder is not None:
                 self.recorder.localized(
                     self._scan_index, motion, self.last_localization, self.time_s

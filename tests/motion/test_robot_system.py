@@ -47,6 +47,13 @@ def test_robot_system_lookaround_and_move_in_full_and_fast_fidelity():
             truth = rs.odometry_sensor_pose_map()
             est = rs.sensor_pose_map()
             assert math.hypot(truth.x_m - est.x_m, truth.y_m - est.y_m) < 0.03
+            # every localized scan is counted by its status, with the largest error seen
+            counts = rs.sensing.localization_counts
+            assert set(counts) <= {"ok", "degraded"} and counts.get("ok", 0) > 100
+            assert sum(counts.values()) <= rs.sensing.scans_taken
+            assert 0.0 < rs.sensing.max_localization_error_m < 0.05
+        else:
+            assert rs.sensing.localization_counts == {}
 
 
 def test_bad_targets_end_the_move_without_moving():
