@@ -231,7 +231,8 @@ def _chicane() -> np.ndarray:
 def test_a_chicane_is_driven_by_backing_up_to_a_nearer_waypoint():
     # the legs take the farthest waypoint that works first; before, when no leg led on
     # from there, the route failed ("no path"), although stopping nearer let the robot nudge
-    # through (an episode on that building ended at 72 % with everything beyond it refused)
+    # through (on that building, with the reference agent's blacklist threshold raised to
+    # 100 cells, an episode ended at 72 %: every goal beyond the chicane was refused)
     cells = _chicane()
     frame = GridFrame(160, 30, 0.05, 0.0, 0.0)
     start, goal = (0.75, 7.0), (0.75, 1.0)
