@@ -341,13 +341,19 @@ def _plan_legs_from(
         # steps into cells where the robot could not turn cost up to 1 + penalty times more
         # (the second, stronger one made only when the first route cannot be driven)
         costs: dict[float, np.ndarray] = {}
-        cache[key] = (sub_ok, sub_clr, narrow, costs, SearchWorkspace.shared(sub_ok.shape))
-    base_ok, sub_clr, narrow, costs, workspace = cache[key]
+        # 8-connected parts of the crossable cells: a goal in none of the start's has no
+        # path, which a search would find out only after visiting all the start's part
+        parts = cv2.connectedComponents(sub_ok.view(np.uint8), connectivity=8)[1]
+        work = SearchWorkspace.shared(sub_ok.shape)
+        cache[key] = (sub_ok, sub_clr, narrow, costs, work, parts)
+    base_ok, sub_clr, narrow, costs, workspace, parts = cache[key]
+    start_l, goal_l = (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0)
+    if not _may_connect(parts, start_l, goal_l):
+        return None
     sub_ok = base_ok.copy()
-    sub_ok[s[0] - r0, s[1] - c0] = True
+    sub_ok[start_l] = True
     res = frame.resolution_m
     sw = sub_ok.shape[1]
-    start_l, goal_l = (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0)
 
     def legs_of(py: np.ndarray, px: np.ndarray) -> tuple[list[tuple[float, float]] | None, int]:
         legs, stuck = _legs_kernel(
@@ -400,7 +406,26 @@ def _plan_legs_from(
             ok = ok.copy() if ok is sub_ok else ok
             if not _close_narrow_place(ok, sub_clr, py, px, stuck, needs, res, start_l, goal_l):
                 break
+            closed_parts = cv2.connectedComponents(ok.view(np.uint8), connectivity=8)[1]
+            if not _may_connect(closed_parts, start_l, goal_l):
+                break  # no way round it
     return None
+
+
+def _may_connect(parts: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> bool:
+    """Whether ``goal`` lies in an 8-connected part (``parts``: labels, 0 not crossable) of
+    ``start``'s cell or of a crossable neighbour of it (the robot's own cell need not be
+    crossable). A search without corner cutting connects no more: False means no path."""
+    g = parts[goal]
+    if g == 0:
+        return False
+    h, w = parts.shape
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            y, x = start[0] + dy, start[1] + dx
+            if 0 <= y < h and 0 <= x < w and parts[y, x] == g:
+                return True
+    return False
 
 
 #: how many times a route through a place the robot cannot drive is searched again with

@@ -273,3 +273,27 @@ def test_a_route_whose_shortest_way_cannot_be_driven_takes_another():
     assert in_block and max(in_block) < 1.5  # through the straight passage (y 0.5-1.1)
     cells[10:22, 66:134] = OCCUPIED  # without it: no way
     assert not DriveCheck(cells, frame, start, NEEDS, 0.0)(goal)
+
+
+def test_a_goal_in_a_part_of_the_map_the_start_is_not_in_is_refused_without_a_search(
+    monkeypatch,
+):
+    # a full search visits every cell the robot could reach before it gives up: 10 ms on
+    # the env's map, for each such goal and for each narrow place closed
+    import reflex_gym.motion.paths as paths
+
+    cells = _rooms_with_a_door(0)  # no door: two parts
+    frame = GridFrame.centred(160, 160, 0.05)
+    start, goal = frame.centre_of(80, 50), frame.centre_of(80, 110)
+    clr = clearance_map_of(cells)
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("searched")
+
+    monkeypatch.setattr(paths, "astar_path", no_search)
+    assert plan_legs(clr, frame, (slice(0, 160), slice(0, 160)), start, goal, NEEDS) is None
+    cells = _rooms_with_a_door(16)
+    with pytest.raises(AssertionError, match="searched"):  # one part: it searches
+        plan_legs(
+            clearance_map_of(cells), frame, (slice(0, 160), slice(0, 160)), start, goal, NEEDS
+        )
