@@ -58,7 +58,9 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
   shared definition the env's "nothing reachable left" uses) count; when none is usable,
   the nearest cluster's goal is taken, one the robot system can drive to from here or, when
   there is none, from where the robot stood at its last decisions (it drives back the way it
-  came: :meth:`reflex_gym.motion.mover.Mover.retrace_route`) (``at_frontiers=False``: the
+  came: :meth:`reflex_gym.motion.mover.Mover.retrace_route`), and when the robot stands in a
+  pocket whose way in narrowed on the map, one seen from those places
+  (:func:`reflex_gym.motion.way_back.goals_from_earlier_stops`) (``at_frontiers=False``: the
   thesis's points as they are).
 * *The environment area for the occupied map check* is held by the env (the world's area),
   not the agent: the agent only proposes points.
@@ -81,6 +83,7 @@ from reflex_gym.mapping.frontiers import frontier_clusters, seal_walls
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import DriveCheck
+from reflex_gym.motion.way_back import goals_from_earlier_stops
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 __all__ = [
@@ -374,30 +377,50 @@ class ColourSequenceAgent(MapAgent):
         if self.at_frontiers:
             # frontiers without a usable colour-sequence point: the nearest one's goal; when
             # the robot can drive to none, one it can drive to the way it came
-            goals = sorted(
-                (math.dist(here, c.goal_xy), c.goal_xy)
-                for c in clusters
-                if c.goal_xy is not None
-                and math.dist(here, c.goal_xy) >= 0.05
-                and not any(
-                    math.dist(c.goal_xy, b) <= self.blacklist_radius_m for b in memory["blacklist"]
+            def usable(c) -> bool:
+                return (
+                    c.goal_xy is not None
+                    and math.dist(here, c.goal_xy) >= 0.05
+                    and not any(
+                        math.dist(c.goal_xy, b) <= self.blacklist_radius_m
+                        for b in memory["blacklist"]
+                    )
+                    and not near_failed(c.goal_xy)
                 )
-                and not near_failed(c.goal_xy)
-            )
+
+            def nearest_goals(cs) -> list[tuple[float, float]]:
+                return [
+                    g
+                    for _, g in sorted(
+                        (math.dist(here, c.goal_xy), c.goal_xy) for c in cs if usable(c)
+                    )
+                ]
+
+            def take(g: tuple[float, float], back: bool) -> tuple[np.ndarray, dict[str, Any]]:
+                memory["last_point"], memory["last_pose"] = g, here
+                memory["last_target"] = g
+                memory["last_cluster_xy"] = []
+                how = "no usable unsearched point: a frontier"
+                explanation.update(target_xy=g, how=how + (", the way back first" if back else ""))
+                return view.action_for(*g), explanation
+
+            goals = nearest_goals(clusters)
             for back in ((), came_from) if came_from else ((),):
                 drive = DriveCheck.from_reachability(
                     reach, SpaceNeeds.of(self.params), view.heading_rad, came_from=back
                 )
-                for _, g in goals[:8]:
+                for g in goals[:8]:
                     if drive(g):
-                        memory["last_point"], memory["last_pose"] = g, here
-                        memory["last_target"] = g
-                        memory["last_cluster_xy"] = []
-                        how = "no usable unsearched point: a frontier"
-                        explanation.update(
-                            target_xy=g, how=how + (", the way back first" if back else "")
-                        )
-                        return view.action_for(*g), explanation
+                        return take(g, bool(back))
+            if came_from:
+                # a pocket (its way in narrowed on the map): the goals seen from where the
+                # robot stood before, which it drives back to first
+                for earlier in goals_from_earlier_stops(
+                    view.cells, view.frame, came_from, self.params, here=reach
+                ):
+                    for g in nearest_goals(earlier.clusters)[:8]:
+                        if earlier.drivable(g):
+                            return take(g, True)
         memory["last_point"], memory["last_pose"], memory["last_target"] = None, here, None
         explanation.update(target_xy=here, how="no usable unsearched point: stay")
         return view.action_for(*here), explanation

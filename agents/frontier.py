@@ -11,7 +11,10 @@
   cheapest goal the robot system can drive to (straight legs, turning only where it has
   room: :class:`reflex_gym.motion.paths.DriveCheck`) is chosen; when it can drive to none,
   the cheapest it can drive to from where the robot stood at its last decisions (the robot
-  system drives back the way it came: :meth:`reflex_gym.motion.mover.Mover.retrace_route`).
+  system drives back the way it came: :meth:`reflex_gym.motion.mover.Mover.retrace_route`);
+  when the robot stands in a pocket (its way in narrowed on the map, so no cluster has a goal
+  it reaches), the cheapest goal seen from those earlier places
+  (:func:`reflex_gym.motion.way_back.goals_from_earlier_stops`).
 * **Blacklist**: a goal whose step did not move the robot (refused, or no progress), and a
   goal the robot got to (its frontier was not seen from there: a second visit would not see
   it either), is blacklisted for the episode, with ``blacklist_radius_m`` around it, like
@@ -45,6 +48,7 @@ from reflex_gym.mapping.frontiers import (
 )
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import DriveCheck
+from reflex_gym.motion.way_back import goals_from_earlier_stops
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 __all__ = ["NearestFrontierAgent"]
@@ -152,6 +156,13 @@ class NearestFrontierAgent(MapAgent):
                 further = max(want + 1.0, further)
             search.expand(further)
 
+    def _blacklisted(self, xy: tuple[float, float], memory: dict[str, Any]) -> bool:
+        """Is ``xy`` within ``blacklist_radius_m`` of a blacklisted goal?"""
+        return any(
+            math.hypot(xy[0] - b[0], xy[1] - b[1]) <= self.blacklist_radius_m
+            for b in memory["blacklist"]
+        )
+
     def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         here = (view.x_m, view.y_m)
         # no progress, or there already: the frontier it was for is not seen from there (a
@@ -162,11 +173,7 @@ class NearestFrontierAgent(MapAgent):
         open_clusters = [
             c
             for c in clusters
-            if c.goal_xy is not None
-            and not any(
-                math.hypot(c.goal_xy[0] - b[0], c.goal_xy[1] - b[1]) <= self.blacklist_radius_m
-                for b in memory["blacklist"]
-            )
+            if c.goal_xy is not None and not self._blacklisted(c.goal_xy, memory)
         ]
         # the cheapest goal the robot system can actually drive to (turns where it can); when
         # none, the cheapest it can drive to the way it came (back along its last moves)
@@ -183,6 +190,32 @@ class NearestFrontierAgent(MapAgent):
             if best is not None:
                 way_back = bool(back)
                 break
+        if best is None and came_from:
+            # a pocket (its way in narrowed on the map): the goals seen from where the robot
+            # stood before, which it drives back to first
+            earlier_stops = goals_from_earlier_stops(
+                view.cells,
+                view.frame,
+                came_from,
+                self.params,
+                here=reach,
+                clusters_of=self.frontiers,
+            )
+            for earlier in earlier_stops:
+                open_there = [
+                    c
+                    for c in earlier.clusters
+                    if c.goal_xy is not None and not self._blacklisted(c.goal_xy, memory)
+                ]
+                for cost, distance_m, c in self._cheapest(
+                    earlier.reach, open_there, self.max_drive_checks
+                ):
+                    if earlier.drivable(c.goal_xy):
+                        best, best_cost, best_distance_m = c, cost, distance_m
+                        way_back = True
+                        break
+                if best is not None:
+                    break
         memory["last_pose"] = here
         if best is None:
             memory["last_goal"] = None

@@ -82,6 +82,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Iterator
 from typing import Any, ClassVar
 
 import cv2
@@ -97,6 +98,7 @@ from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.mapping.termination import occupied_map_check
 from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.motion.robot_system import RobotSystem
+from reflex_gym.motion.way_back import EarlierStop, goals_from_earlier_stops
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.sim.backend import SimBackend
 from reflex_gym.world.building import MAX_REACH_M as MAX_BUILDING_REACH_M
@@ -507,7 +509,28 @@ class ExploreEnv(gym.Env):
                 stats["frontier_reachable"] = open_cluster_exists(
                     stats["clusters"], drivable=stats["drivable_back"], **kwargs
                 )
+                if not stats["frontier_reachable"]:
+                    # a pocket: the goals seen from the stops it can drive back to
+                    stats["frontier_reachable"] = any(
+                        open_cluster_exists(e.clusters, drivable=e.drivable, **kwargs)
+                        for e in self._earlier_stops(stats, came_from)
+                    )
         return stats
+
+    def _earlier_stops(self, stats: dict[str, Any], came_from: list) -> Iterator[EarlierStop]:
+        """:func:`~reflex_gym.motion.way_back.goals_from_earlier_stops` from ``came_from``,
+        each kept in ``stats`` (the same map and pose) once computed."""
+        if "earlier_stops" not in stats:
+            grid = self.system.grid
+            fresh = goals_from_earlier_stops(
+                grid.cells, grid.frame, came_from, self.params, here=stats["reach"]
+            )
+            stats["earlier_stops"] = ([], fresh)
+        kept, fresh = stats["earlier_stops"]
+        yield from list(kept)
+        for e in fresh:
+            kept.append(e)
+            yield e
 
     def _info(
         self, report, new_m2: float, terms: dict[str, float], termination: str, check, cov
