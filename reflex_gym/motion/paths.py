@@ -341,14 +341,15 @@ def _plan_legs_from(
         # steps into cells where the robot could not turn cost up to 1 + penalty times more
         # (the second, stronger one made only when the first route cannot be driven)
         costs: dict[float, np.ndarray] = {}
-        # 8-connected parts of the crossable cells: a goal in none of the start's has no
-        # path, which a search would find out only after visiting all the start's part
-        parts = cv2.connectedComponents(sub_ok.view(np.uint8), connectivity=8)[1]
+        # the 8-connected parts of the crossable cells, labelled once a search found no way
+        # (it visited every cell of the start's part): a goal in none of the start's parts
+        # has none either, which the next searches would find out the same slow way
+        parts: dict[str, np.ndarray] = {}
         work = SearchWorkspace.shared(sub_ok.shape)
         cache[key] = (sub_ok, sub_clr, narrow, costs, work, parts)
     base_ok, sub_clr, narrow, costs, workspace, parts = cache[key]
     start_l, goal_l = (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0)
-    if not _may_connect(parts, start_l, goal_l):
+    if "labels" in parts and not _may_connect(parts["labels"], start_l, goal_l):
         return None
     sub_ok = base_ok.copy()
     sub_ok[start_l] = True
@@ -392,6 +393,8 @@ def _plan_legs_from(
             flat = astar_path(ok, cost, start_l, goal_l, workspace)
             if len(flat) == 0:
                 if repair == 0:
+                    if "labels" not in parts:
+                        parts["labels"] = _parts_of(base_ok)
                     return None  # no way at all
                 break  # none round the places closed so far: the next penalty
             flat = flat[::-1]
@@ -406,10 +409,14 @@ def _plan_legs_from(
             ok = ok.copy() if ok is sub_ok else ok
             if not _close_narrow_place(ok, sub_clr, py, px, stuck, needs, res, start_l, goal_l):
                 break
-            closed_parts = cv2.connectedComponents(ok.view(np.uint8), connectivity=8)[1]
-            if not _may_connect(closed_parts, start_l, goal_l):
+            if not _may_connect(_parts_of(ok), start_l, goal_l):
                 break  # no way round it
     return None
+
+
+def _parts_of(ok: np.ndarray) -> np.ndarray:
+    """(H, W) int32 labels of the 8-connected parts of ``ok`` (0: not crossable)."""
+    return cv2.connectedComponents(ok.view(np.uint8), connectivity=8)[1]
 
 
 def _may_connect(parts: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> bool:

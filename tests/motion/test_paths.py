@@ -275,25 +275,34 @@ def test_a_route_whose_shortest_way_cannot_be_driven_takes_another():
     assert not DriveCheck(cells, frame, start, NEEDS, 0.0)(goal)
 
 
-def test_a_goal_in_a_part_of_the_map_the_start_is_not_in_is_refused_without_a_search(
+def test_after_one_search_found_no_way_goals_in_other_parts_are_refused_without_one(
     monkeypatch,
 ):
-    # a full search visits every cell the robot could reach before it gives up: 10 ms on
-    # the env's map, for each such goal and for each narrow place closed
+    # a search that finds no way visits every cell the robot could reach (10 ms on the env's
+    # map); after the first, the crossable cells' parts are labelled and the next goals in
+    # another part than the start's are refused at once, for every start on that map
     import reflex_gym.motion.paths as paths
 
     cells = _rooms_with_a_door(0)  # no door: two parts
     frame = GridFrame.centred(160, 160, 0.05)
     start, goal = frame.centre_of(80, 50), frame.centre_of(80, 110)
     clr = clearance_map_of(cells)
+    window = (slice(0, 160), slice(0, 160))
+    cache: dict = {}
+    searches = []
+    search = paths.astar_path
 
-    def no_search(*args, **kwargs):
-        raise AssertionError("searched")
+    def counted(*args, **kwargs):
+        searches.append(args[2:4])
+        return search(*args, **kwargs)
 
-    monkeypatch.setattr(paths, "astar_path", no_search)
-    assert plan_legs(clr, frame, (slice(0, 160), slice(0, 160)), start, goal, NEEDS) is None
-    cells = _rooms_with_a_door(16)
-    with pytest.raises(AssertionError, match="searched"):  # one part: it searches
-        plan_legs(
-            clearance_map_of(cells), frame, (slice(0, 160), slice(0, 160)), start, goal, NEEDS
-        )
+    monkeypatch.setattr(paths, "astar_path", counted)
+    assert plan_legs(clr, frame, window, start, goal, NEEDS, search_cache=cache) is None
+    assert len(searches) == 1
+    other_goal, other_start = frame.centre_of(60, 120), frame.centre_of(100, 40)
+    assert plan_legs(clr, frame, window, start, other_goal, NEEDS, search_cache=cache) is None
+    assert plan_legs(clr, frame, window, other_start, goal, NEEDS, search_cache=cache) is None
+    assert len(searches) == 1  # refused without a search
+    near = frame.centre_of(60, 60)  # in the start's part: searched, and found
+    assert plan_legs(clr, frame, window, start, near, NEEDS, search_cache=cache) is not None
+    assert len(searches) == 2
