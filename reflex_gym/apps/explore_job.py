@@ -48,6 +48,7 @@ __all__ = [
     "StepRecord",
     "Terminated",
     "format_step",
+    "raise_if_terminated",
     "run_exploration",
     "terminate_like_ctrl_c",
 ]
@@ -266,22 +267,41 @@ class Terminated(KeyboardInterrupt):
     stops as on Ctrl-C (motors stopped, everything so far written)."""
 
 
+#: set by :func:`terminate_like_ctrl_c`'s handler: a SIGTERM arrived
+_TERMINATE_REQUESTED = threading.Event()
+
+
 @contextlib.contextmanager
 def terminate_like_ctrl_c() -> Iterator[None]:
     """Within the block, SIGTERM stops the run as Ctrl-C does (:class:`Terminated`); the
-    previous handler is restored after. Only in the main thread (elsewhere a no-op)."""
+    previous handler is restored after. Only in the main thread (elsewhere a no-op).
+
+    The handler raises where the main thread happens to be; when that is a destructor
+    (numba's compiler frees LLVM objects while it compiles a kernel the first time), Python
+    prints the exception and goes on, so the handler also leaves a mark that
+    :func:`raise_if_terminated` turns into :class:`Terminated` at the next step."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def _raise(signum, frame) -> None:
+        _TERMINATE_REQUESTED.set()
         raise Terminated()
 
+    _TERMINATE_REQUESTED.clear()
     previous = signal.signal(signal.SIGTERM, _raise)
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+        _TERMINATE_REQUESTED.clear()
+
+
+def raise_if_terminated() -> None:
+    """Raise :class:`Terminated` if a SIGTERM arrived within :func:`terminate_like_ctrl_c`
+    (its own exception may have been lost in a destructor)."""
+    if _TERMINATE_REQUESTED.is_set():
+        raise Terminated()
 
 
 def run_exploration(
@@ -347,6 +367,7 @@ def run_exploration(
             csv_file.flush()
         # the look-around runs in reset(): inside the try, so Ctrl-C there keeps the map too
         obs, info = env.reset(seed=seed)
+        raise_if_terminated()
         if max_steps is None:
             max_steps = env.step_budget()
 
@@ -392,6 +413,7 @@ def run_exploration(
             t = time.perf_counter()
             action, _ = agent.predict(obs, None, np.array([episode_start]), True)
             planner_s = time.perf_counter() - t
+            raise_if_terminated()
             episode_start = False
             explanation = {}
             if hasattr(agent, "last_explanations") and agent.last_explanations:
@@ -405,6 +427,7 @@ def run_exploration(
             if out is not None:
                 frames.extend(moving_pictures(env, title(), step, cells_before, path_start))
             record(step, obs, info, target, str(explanation.get("how", "")), planner_s)
+            raise_if_terminated()
             if terminated:
                 stopped = info["termination"]
                 break

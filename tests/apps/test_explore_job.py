@@ -189,3 +189,35 @@ def test_figures_have_titles_scale_bars_and_legends_and_the_video_is_h264(tmp_pa
     assert n_frames >= held + 0.5 * driven / VIDEO_FRAME_SPACING_M
     mvt = cv2.imread(str(tmp_path / "map_vs_truth.png"))
     assert mvt.shape[0] > 60 and (mvt[:20, :300] < 100).any()
+
+
+def test_a_sigterm_whose_exception_a_destructor_swallowed_still_stops_the_run(
+    tmp_path, monkeypatch
+):
+    # the handler raises where the main thread is; inside a destructor (numba's compiler
+    # freeing LLVM objects on a fresh clone) Python prints "Exception ignored" and goes on:
+    # the run went on to its end (CI, test_sigterm_stops_a_run_as_ctrl_c_does, returncode 0)
+    import signal
+
+    from reflex_gym.apps.explore_job import terminate_like_ctrl_c
+
+    class SignalledWhileFreed:
+        def __del__(self):
+            signal.getsignal(signal.SIGTERM)(signal.SIGTERM, None)
+
+    step = ExploreEnv.step
+
+    def step_then_signal(self, action):
+        out = step(self, action)
+        SignalledWhileFreed()  # freed at once: its exception is printed and ignored
+        return out
+
+    monkeypatch.setattr(ExploreEnv, "step", step_then_signal)
+    env = ExploreEnv("thesis-corridor", fidelity="fast", render_mode="rgb_array")
+    before = signal.getsignal(signal.SIGTERM)
+    with terminate_like_ctrl_c():
+        summary = run_exploration(env, ColourSequenceAgent(), tmp_path, seed=0)
+    assert summary["stopped"] == "interrupted (SIGTERM)"
+    assert summary["steps"] == 1  # the step it arrived in was written, then the run stopped
+    assert (tmp_path / "map.pgm").exists()
+    assert signal.getsignal(signal.SIGTERM) is before  # the previous handler is back
