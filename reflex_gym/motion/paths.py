@@ -75,7 +75,9 @@ def _legs_kernel(
     the path bends there by at most ``nudge_rad`` (its direction a metre on against the
     leg's): what the rectangle reaches across its way while turning, plus ``sway``
     (:meth:`reflex_gym.robot.SpaceNeeds.nudge_need_m`). On the first leg the cells within
-    ``start_free_cells`` of the start need only be passable (the robot stands there).
+    ``start_free_cells`` of the start need only be passable (the robot stands there), and
+    it ends two cells or more from the start (or at the goal): the mover skips a leg shorter
+    than 5 cm and would drive the next one from the start.
 
     From each waypoint the farthest later cell that works is taken first; when no leg leads
     on from a waypoint, the search backs up and takes the next farthest before it (depth
@@ -105,6 +107,11 @@ def _legs_kernel(
                     continue
                 d = math.hypot(py[j] - py[i], px[j] - px[i])
                 last = j == n - 1
+                if i == 0 and d < 2.0 and not last:
+                    # a first leg to a neighbouring cell is within the mover's 5 cm of where
+                    # the robot stands: it would skip it and drive the next leg from there
+                    j -= 1
+                    continue
                 c = clearance[py[j], px[j]]
                 roomy = c >= turn_clr
                 fits = last or roomy

@@ -2,6 +2,7 @@
 
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -306,3 +307,23 @@ def test_after_one_search_found_no_way_goals_in_other_parts_are_refused_without_
     near = frame.centre_of(60, 60)  # in the start's part: searched, and found
     assert plan_legs(clr, frame, window, start, near, NEEDS, search_cache=cache) is not None
     assert len(searches) == 2
+
+
+def test_a_first_leg_is_never_one_the_mover_would_skip():
+    # the mover skips a leg shorter than 5 cm and drives the next one from where the robot
+    # stands; a first leg to the neighbouring cell was such a leg, and the next one was not
+    # clear from the robot's own cell: every move from there ended "no safe straight drive
+    # after turning" without moving, and the episode stalled at 90.3 % (gen-building-900000
+    # from another start, reference agent). The map: 6 m x 6 m of that episode's, round the
+    # robot, as it was then.
+    import cv2
+
+    png = Path(__file__).parent / "data" / "first_leg_gen-building-900000.png"
+    cells = np.ascontiguousarray(cv2.imread(str(png), cv2.IMREAD_UNCHANGED)[::-1])
+    frame = GridFrame(*cells.shape, 0.05, 0.0, 0.0)
+    clr = clearance_map_of(cells)
+    start, heading = (1.513537308449708, 3.0003822359399734), -0.32187279978371275
+    window = (slice(0, cells.shape[0]), slice(0, cells.shape[1]))
+    route = plan_legs(clr, frame, window, start, (3.32, 4.43), NEEDS, start_heading_rad=heading)
+    assert route is not None and len(route) > 2
+    assert math.dist(route[0], route[1]) >= 0.05  # the mover drives it
