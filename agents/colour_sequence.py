@@ -79,7 +79,7 @@ import cv2
 import numpy as np
 
 from reflex_gym.agents.base import MapAgent, MapView, remember_position, set_non_negative
-from reflex_gym.mapping.frontiers import frontier_clusters, seal_walls
+from reflex_gym.mapping.frontiers import FrontierCluster, frontier_clusters, seal_walls
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import DriveCheck
@@ -377,7 +377,7 @@ class ColourSequenceAgent(MapAgent):
         if self.at_frontiers:
             # frontiers without a usable colour-sequence point: the nearest one's goal; when
             # the robot can drive to none, one it can drive to the way it came
-            def usable(c) -> bool:
+            def usable(c: FrontierCluster) -> bool:
                 return (
                     c.goal_xy is not None
                     and math.dist(here, c.goal_xy) >= 0.05
@@ -388,7 +388,7 @@ class ColourSequenceAgent(MapAgent):
                     and not near_failed(c.goal_xy)
                 )
 
-            def nearest_goals(cs) -> list[tuple[float, float]]:
+            def nearest_goals(cs: list[FrontierCluster]) -> list[tuple[float, float]]:
                 return [
                     g
                     for _, g in sorted(
