@@ -405,13 +405,13 @@ class ColourSequenceAgent(MapAgent):
                 return view.action_for(*g), explanation
 
             goals = nearest_goals(clusters)
-            for back in ((), came_from) if came_from else ((),):
-                drive = DriveCheck.from_reachability(
-                    reach, SpaceNeeds.of(self.params), view.heading_rad, came_from=back
-                )
+            drive = DriveCheck.from_reachability(
+                reach, SpaceNeeds.of(self.params), view.heading_rad
+            )
+            for check in (drive, drive.with_came_from(came_from)) if came_from else (drive,):
                 for g in goals[:8]:
-                    if drive(g):
-                        return take(g, bool(back))
+                    if check(g):
+                        return take(g, check is not drive)
             if came_from:
                 # a pocket (its way in narrowed on the map): the goals seen from where the
                 # robot stood before, which it drives back to first

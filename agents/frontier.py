@@ -181,14 +181,14 @@ class NearestFrontierAgent(MapAgent):
         best, best_cost, best_distance_m = None, math.inf, math.inf
         needs = SpaceNeeds.of(self.params)
         way_back = False
-        for back in ((), came_from) if came_from else ((),):
-            drive = DriveCheck.from_reachability(reach, needs, view.heading_rad, came_from=back)
+        drive = DriveCheck.from_reachability(reach, needs, view.heading_rad)
+        for check in (drive, drive.with_came_from(came_from)) if came_from else (drive,):
             for cost, distance_m, c in self._cheapest(reach, open_clusters, self.max_drive_checks):
-                if drive(c.goal_xy):
+                if check(c.goal_xy):
                     best, best_cost, best_distance_m = c, cost, distance_m
                     break
             if best is not None:
-                way_back = bool(back)
+                way_back = check is not drive
                 break
         if best is None and came_from:
             # a pocket (its way in narrowed on the map): the goals seen from where the robot

@@ -503,9 +503,7 @@ class ExploreEnv(gym.Env):
             came_from = self.system.mover.retrace_points()
             if came_from:
                 if "drivable_back" not in stats:
-                    stats["drivable_back"] = DriveCheck.from_reachability(
-                        stats["reach"], self._needs, r.heading_rad, came_from=came_from
-                    )
+                    stats["drivable_back"] = stats["drivable"].with_came_from(came_from)
                 stats["frontier_reachable"] = open_cluster_exists(
                     stats["clusters"], drivable=stats["drivable_back"], **kwargs
                 )

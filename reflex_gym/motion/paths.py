@@ -23,6 +23,7 @@ through two narrow passages may be the one that cannot be driven.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
@@ -567,8 +568,8 @@ class DriveCheck:
         # on the known part of the map and 3 unknown cells round it, in a frame of its own:
         # the answers are those on the whole map (outside, the clearance is 0 there)
         rows, cols = known_window(cells, margin_cells=3)
-        self._setup(cells[rows, cols], frame.window(rows, cols), start_xy, needs, heading_rad)
-        self.came_from = [(float(x), float(y)) for x, y in came_from]
+        crop_frame = frame.window(rows, cols)
+        self._setup(cells[rows, cols], crop_frame, start_xy, needs, heading_rad, came_from)
 
     @classmethod
     def from_reachability(
@@ -589,10 +590,19 @@ class DriveCheck:
             reach.robot_xy,
             needs,
             heading_rad,
+            came_from,
             clearance=reach.clearance_m,
         )
-        check.came_from = [(float(x), float(y)) for x, y in came_from]
         return check
+
+    def with_came_from(self, came_from: Sequence[tuple[float, float]]) -> DriveCheck:
+        """This check, also counting targets reached from ``came_from`` (see the class):
+        it shares this one's clearance, search caches and answers from ``start_xy``, so a
+        target already found unreachable from there is not searched for again."""
+        other = copy.copy(self)
+        other.came_from = [(float(x), float(y)) for x, y in came_from]
+        other._answers = {}
+        return other
 
     def _setup(
         self,
@@ -601,6 +611,7 @@ class DriveCheck:
         start_xy: tuple[float, float],
         needs: SpaceNeeds,
         heading_rad: float | None,
+        came_from: Sequence[tuple[float, float]],
         clearance: np.ndarray | None = None,
     ) -> None:
         self.start_xy = (float(start_xy[0]), float(start_xy[1]))
@@ -613,11 +624,14 @@ class DriveCheck:
             if clearance is None
             else clearance
         )
+        self.came_from = [(float(x), float(y)) for x, y in came_from]
         self._answers: dict[tuple[int, int], bool] = {}
+        # from start_xy alone (shared with the checks with_came_from makes)
+        self._from_start: dict[tuple[int, int], bool] = {}
+        # the searches' cost arrays do not depend on where a route starts: one cache serves
+        # start_xy, the escape points and the came_from points
         self._search_cache: dict = {}
         self._tight_cache: dict = {}
-        self._came_from_caches: dict[tuple[int, int], dict] = {}
-        self.came_from: list[tuple[float, float]] = []
         # a goal with room to turn that no route serves with the usual margin is checked
         # again with the tight needs (the mover drives such a move with them: Mover.move_to)
         self._tight: SpaceNeeds | None = needs.tight()
@@ -626,40 +640,53 @@ class DriveCheck:
         """Can the robot drive to ``xy`` (map frame, metres)?"""
         key = self.frame.cell_of(*xy)
         if key not in self._answers:
+            ok = self._from_start.get(key)
+            if ok is None:
+                ok = self._from_start[key] = self._drive_from_start(xy, key)
+            for p in self.came_from if not ok else ():
+                pc = self.frame.cell_of(*p)
+                if self.frame.contains(*pc) and self.clearance[pc] >= self.needs.turn_m:
+                    ok = can_drive(
+                        self.clearance,
+                        self.frame,
+                        self.window,
+                        p,
+                        xy,
+                        self.needs,
+                        None,
+                        self._search_cache,
+                    )
+                    if ok:
+                        break
+            self._answers[key] = ok
+        return self._answers[key]
+
+    def _drive_from_start(self, xy: tuple[float, float], key: tuple[int, int]) -> bool:
+        """:func:`can_drive` from ``start_xy``, with the tight needs after the usual ones."""
+        ok = can_drive(
+            self.clearance,
+            self.frame,
+            self.window,
+            self.start_xy,
+            xy,
+            self.needs,
+            self.heading_rad,
+            self._search_cache,
+        )
+        if (
+            not ok
+            and self._tight is not None
+            and self.frame.contains(*key)
+            and self.clearance[key] >= self.needs.turn_m
+        ):
             ok = can_drive(
                 self.clearance,
                 self.frame,
                 self.window,
                 self.start_xy,
                 xy,
-                self.needs,
+                self._tight,
                 self.heading_rad,
-                self._search_cache,
+                self._tight_cache,
             )
-            if (
-                not ok
-                and self._tight is not None
-                and self.frame.contains(*key)
-                and self.clearance[key] >= self.needs.turn_m
-            ):
-                ok = can_drive(
-                    self.clearance,
-                    self.frame,
-                    self.window,
-                    self.start_xy,
-                    xy,
-                    self._tight,
-                    self.heading_rad,
-                    self._tight_cache,
-                )
-            for p in self.came_from if not ok else ():
-                pc = self.frame.cell_of(*p)
-                if self.frame.contains(*pc) and self.clearance[pc] >= self.needs.turn_m:
-                    cache = self._came_from_caches.setdefault(pc, {})
-                    ok = can_drive(
-                        self.clearance, self.frame, self.window, p, xy, self.needs, None, cache
-                    )
-                    if ok:
-                        break
-            self._answers[key] = ok
-        return self._answers[key]
+        return ok

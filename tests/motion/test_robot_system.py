@@ -253,3 +253,6 @@ def test_a_robot_whose_way_in_narrowed_drives_back_the_way_it_came():
         g2.cells, g2.frame, (here.x_m, here.y_m), needs, here.heading_rad, came_from=[m(1.0, 0.0)]
     )
     assert came(room)
+    # the same from the check without came_from, which keeps its own answer
+    twin = cut.with_came_from([m(1.0, 0.0)])
+    assert twin(room) and not cut(room)
