@@ -194,13 +194,18 @@ class SensingClock:
         """The first scan: it fixes the localizer's map frame and starts the map."""
         scan = self.scan()
         if self.fidelity == "full":
-            t = time.perf_counter()
-            self.last_localization = self.localizer.update(scan)
-            self.timings["localization"] += time.perf_counter() - t
-            self._count_localization()
-            if self.recorder is not None:
-                self.recorder.localized(self._scan_index, None, self.last_localization, self.time_s)
+            self._localize(scan, None)
         self.map(scan)
+
+    def _localize(self, scan: Scan, motion: Pose2D | None) -> None:
+        """Localize ``scan`` (``motion``: the sensor's displacement since the last scan),
+        timed, counted by status and told to the recorder."""
+        t = time.perf_counter()
+        self.last_localization = self.localizer.update(scan, motion)
+        self.timings["localization"] += time.perf_counter() - t
+        self._count_localization()
+        if self.recorder is not None:
+            self.recorder.localized(self._scan_index, motion, self.last_localization, self.time_s)
 
     def _count_localization(self) -> None:
         """Count the last localization's status and its distance from the odometry's pose."""
@@ -290,16 +295,8 @@ class SensingClock:
             return
         s = self.scan()
         if self.fidelity == "full":
-            t = time.perf_counter()
             mount = self.params.sensor_mount
-            motion = mount.inverse().compose(commanded).compose(mount)
-            self.last_localization = self.localizer.update(s, motion)
-            self.timings["localization"] += time.perf_counter() - t
-            self._count_localization()
-            if self.recorder is not None:
-                self.recorder.localized(
-                    self._scan_index, motion, self.last_localization, self.time_s
-                )
+            self._localize(s, mount.inverse().compose(commanded).compose(mount))
         if map_update:
             self.map(s)
 
