@@ -10,7 +10,9 @@ import pytest
 from reflex_gym.agents import ColourSequenceAgent
 from reflex_gym.geometry import Pose2D
 from reflex_gym.hardware.arduino.simavr import firmware_built
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED
 from reflex_gym.world.model import Reflector, World
+from reflex_gym.world.raster import rasterize_world
 
 
 def square_room(half_m: float = 2.0, reflectors: tuple[Reflector, ...] = ()) -> World:
@@ -24,6 +26,29 @@ def square_room(half_m: float = 2.0, reflectors: tuple[Reflector, ...] = ()) -> 
         reflectors=reflectors,
         start_pose=Pose2D(0.0, 0.0, 0.0),
     )
+
+
+def fill_map_from_truth(rs, world: World) -> np.ndarray:
+    """Fill the map of robot system ``rs`` with ``world``'s ground truth, as if explored: its
+    free space reachable from the start FREE, its walls OCCUPIED, the rest as it was. Returns
+    the world-frame centres (N, 2) of the map's cells, row-major."""
+    truth = rasterize_world(world, robot_radius_m=0.2)
+    g = rs.sensing.grid
+    iy, ix = np.mgrid[0 : g.shape[0], 0 : g.shape[1]]
+    wxy = rs.map_in_world.transform_points(
+        np.column_stack(g.frame.centre_of(iy.ravel(), ix.ravel()))
+    )
+    ty, tx = truth.frame.cells_of(wxy)
+    inside = (ty >= 0) & (ty < truth.shape[0]) & (tx >= 0) & (tx < truth.shape[1])
+    cells = g.cells.ravel()
+    free = np.zeros(len(cells), bool)
+    occ = np.zeros(len(cells), bool)
+    free[inside] = truth.free_connected[ty[inside], tx[inside]]
+    occ[inside] = truth.occupied[ty[inside], tx[inside]]
+    cells[free], cells[occ] = FREE, OCCUPIED
+    g.cells[...] = cells.reshape(g.shape)
+    g.version += 1
+    return wxy
 
 
 def square_room_ranges(

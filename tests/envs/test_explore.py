@@ -227,16 +227,16 @@ def test_generated_worlds_are_drawn_from_the_listed_kinds():
         ExploreEnv("generate:rooms,house")
 
 
-def _pocket_env() -> tuple[ExploreEnv, tuple[float, float]]:
+def _pocket_env() -> ExploreEnv:
     """A 6 m x 4 m room (x 0..6) with a 0.7 m corridor west of it (x -3..0), the map filled
     in from the ground truth except a strip along the room's south wall (unseen: a
-    frontier); after its look-around, the robot
-    driven into the corridor, whose sides the map then shows 0.5 m apart (posts seen on
-    arrival). Returns the env and the point in the room the robot came from (map frame)."""
+    frontier); after its look-around, the robot driven into the corridor, whose sides the
+    map then shows 0.5 m apart (posts seen on arrival)."""
     from reflex_gym.geometry import Pose2D
-    from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
+    from reflex_gym.mapping.occupancy import OCCUPIED, UNKNOWN
     from reflex_gym.world.model import World
-    from reflex_gym.world.raster import rasterize_world
+
+    from ..helpers import fill_map_from_truth
 
     walls = (np.array([[0, 2], [0, 0.35], [-3, 0.35], [-3, -0.35], [0, -0.35], [0, -2],
                        [6, -2], [6, 2], [0, 2]], float),)  # fmt: skip
@@ -244,27 +244,13 @@ def _pocket_env() -> tuple[ExploreEnv, tuple[float, float]]:
     env = ExploreEnv(world, fidelity="fast", stop_on=("no_frontier", "stall"))
     env.reset(seed=0)
     rs = env.system
-    truth = rasterize_world(world, robot_radius_m=0.2)
     g = rs.sensing.grid
-    iy, ix = np.mgrid[0 : g.shape[0], 0 : g.shape[1]]
-    wxy = rs.map_in_world.transform_points(
-        np.column_stack(g.frame.centre_of(iy.ravel(), ix.ravel()))
-    )
-    ty, tx = truth.frame.cells_of(wxy)
-    inside = (ty >= 0) & (ty < truth.shape[0]) & (tx >= 0) & (tx < truth.shape[1])
-    cells = g.cells.ravel()
-    free, occ = np.zeros(len(cells), bool), np.zeros(len(cells), bool)
-    free[inside] = truth.free_connected[ty[inside], tx[inside]]
-    occ[inside] = truth.occupied[ty[inside], tx[inside]]
-    cells[free], cells[occ] = FREE, OCCUPIED
-    g.cells[...] = cells.reshape(g.shape)
-    g.version += 1
+    wxy = fill_map_from_truth(rs, world)
     to_map = rs.map_in_world.inverse()
 
     def m(x: float, y: float) -> tuple[float, float]:
         return tuple(float(v) for v in to_map.transform_points(np.array([[x, y]]))[0])
 
-    came_from = (rs.robot_pose_map().x_m, rs.robot_pose_map().y_m)
     assert rs.move_to(m(-1.4, 0.0)).reached
     for x in np.arange(-2.9, -0.05, 0.05):
         for y in (-0.25, 0.25):
@@ -272,7 +258,7 @@ def _pocket_env() -> tuple[ExploreEnv, tuple[float, float]]:
     unseen = (wxy[:, 0] > 2.0) & (wxy[:, 0] < 4.0) & (wxy[:, 1] > -1.95) & (wxy[:, 1] < -1.2)
     g.cells.ravel()[unseen] = UNKNOWN
     g.version += 1
-    return env, came_from
+    return env
 
 
 def test_in_a_pocket_the_frontiers_beyond_its_narrowed_way_in_still_count(monkeypatch):
@@ -282,11 +268,11 @@ def test_in_a_pocket_the_frontiers_beyond_its_narrowed_way_in_still_count(monkey
     # 36 % on gen-building-900012)
     import reflex_gym.envs.explore as explore
 
-    env, _ = _pocket_env()
+    env = _pocket_env()
     assert env.system.mover.retrace_points()  # the stops of the move into the corridor
     stats = env._map_statistics()
     assert all(c.goal_xy is None for c in stats["clusters"])  # none from where it stands
     assert stats["frontier_reachable"]
-    env2, _ = _pocket_env()
+    env2 = _pocket_env()
     monkeypatch.setattr(explore, "goals_from_earlier_stops", lambda *a, **k: iter(()))
     assert not env2._map_statistics()["frontier_reachable"]

@@ -12,9 +12,8 @@ from reflex_gym.sim.backend import SimBackend
 from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
 from reflex_gym.world.load import load_world
 from reflex_gym.world.model import World
-from reflex_gym.world.raster import rasterize_world
 
-from ..helpers import square_room
+from ..helpers import fill_map_from_truth, square_room
 
 
 def test_robot_system_lookaround_and_move_in_full_and_fast_fidelity():
@@ -144,22 +143,7 @@ def _known_corridor_system(width_m: float, start: Pose2D = _IN_THE_CORRIDOR) -> 
                        [3, 1.5], [0, 1.5]], float),)  # fmt: skip
     world = World("corridor", "", walls, start_pose=start)
     rs = RobotSystem(SimBackend(world, physics_dt_s=0.1, seed=0), fidelity="fast")
-    truth = rasterize_world(world, robot_radius_m=0.2)
-    g = rs.sensing.grid
-    iy, ix = np.mgrid[0 : g.shape[0], 0 : g.shape[1]]
-    wxy = rs.map_in_world.transform_points(
-        np.column_stack(g.frame.centre_of(iy.ravel(), ix.ravel()))
-    )
-    ty, tx = truth.frame.cells_of(wxy)
-    inside = (ty >= 0) & (ty < truth.shape[0]) & (tx >= 0) & (tx < truth.shape[1])
-    cells = g.cells.ravel()
-    free = np.zeros(len(cells), bool)
-    occ = np.zeros(len(cells), bool)
-    free[inside] = truth.free_connected[ty[inside], tx[inside]]
-    occ[inside] = truth.occupied[ty[inside], tx[inside]]
-    cells[free], cells[occ] = FREE, OCCUPIED
-    g.cells[...] = cells.reshape(g.shape)
-    g.version += 1
+    fill_map_from_truth(rs, world)
     return rs
 
 
