@@ -20,7 +20,10 @@ free square in one step:
   edge belongs to.
 - The raster is padded with one ring of solid pixels, as :func:`boundary_segments` pads it,
   so a beam never leaves the array. All the beams of a fan advance together one step at a
-  time (a "wavefront"), which lets the processor overlap the beams' independent steps.
+  time (a "wavefront"), which lets the processor overlap the beams' independent steps; the
+  beams still in flight are kept packed at the front of small scratch arrays, and the side of
+  the square of the pixel a step enters is read with that step (it is also the test for
+  entering a solid pixel, whose squares are 0), so a step reads the raster once.
 
 Reflectors (circles) are intersected after the walls, exactly, each with the beams of its
 arc (:func:`reflex_gym.world.fan_kernels.hit_circle`); the ones out of sight are passed over
@@ -180,13 +183,13 @@ def _edge_tables_kernel(segments, x0, y0, res, h_lines, v_lines) -> int:
     return bad
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _cast_pixels_kernel(
     ox, oy, base, step, max_range, squares, h_lines, v_lines, x0, y0, res, circles,
     work_f, work_i, range_out, kind_out, index_out,
 ):  # fmt: skip
-    """One fan on the padded raster; ``work_f`` (4, n) float64 and ``work_i`` (4, n) int32 are scratch (small, so they stay
-    in the first-level cache).
+    """One fan on the padded raster; ``work_f`` (6, n) float64 and ``work_i`` (5, n) int64
+    are scratch (small, so they stay in the first-level cache).
     Returns False (and casts nothing) when the origin is not in a free pixel."""
     n = range_out.shape[0]
     hp = squares.shape[0]
@@ -201,41 +204,54 @@ def _cast_pixels_kernel(
         return False
     flat = squares.ravel()
     t_max = max_range / res
-    dxs = work_f[0]
+    dxs = work_f[0]  # by beam (the reflectors' pass reads them)
     dys = work_f[1]
-    inv_x = work_f[2]
-    inv_y = work_f[3]
-    ixs = work_i[0]
-    iys = work_i[1]
-    active = work_i[2]
-    quadrant = work_i[3]
+    # the beams still in flight, packed at the front in the order they were cast: direction,
+    # its inverse, pixel, quadrant, beam index and the free square's side in that pixel
+    # (read with the step that entered it: a solid pixel has 0 in every quadrant)
+    f_dx = work_f[2]
+    f_dy = work_f[3]
+    f_inv_x = work_f[4]
+    f_inv_y = work_f[5]
+    f_ix = work_i[0]
+    f_iy = work_i[1]
+    f_q = work_i[2]
+    f_beam = work_i[3]
+    f_side = work_i[4]
     init_fan(base, step, max_range, dxs, dys, range_out, kind_out, index_out)
     for k in range(n):
-        inv_x[k] = 1.0 / dxs[k] if dxs[k] != 0.0 else 1e300
-        inv_y[k] = 1.0 / dys[k] if dys[k] != 0.0 else 1e300
-        ixs[k] = ix0
-        iys[k] = iy0
-        active[k] = k
-        quadrant[k] = (1 if dxs[k] < 0.0 else 0) + (2 if dys[k] < 0.0 else 0)
+        dx = dxs[k]
+        dy = dys[k]
+        f_dx[k] = dx
+        f_dy[k] = dy
+        f_inv_x[k] = 1.0 / dx if dx != 0.0 else 1e300
+        f_inv_y[k] = 1.0 / dy if dy != 0.0 else 1e300
+        q = (1 if dx < 0.0 else 0) + (2 if dy < 0.0 else 0)
+        f_q[k] = q
+        f_ix[k] = ix0
+        f_iy[k] = iy0
+        f_beam[k] = k
+        f_side[k] = squares[iy0, ix0, q]
     remaining = n
     while remaining > 0:  # one step of every beam still in flight (written without branches
         kept = 0  # on the beam's direction: they cost more than the arithmetic)
         for a in range(remaining):
-            k = active[a]
-            ix = np.int64(ixs[k])
-            iy = np.int64(iys[k])
-            q = np.int64(quadrant[k])
+            ix = f_ix[a]
+            iy = f_iy[a]
+            q = f_q[a]
+            dx = f_dx[a]
+            dy = f_dy[a]
+            side = f_side[a]
             sx = 1 - 2 * (q & 1)
             sy = 1 - (q & 2)
-            side = np.int64(flat[np.uint64((iy * wp + ix) * 4 + q)])
             # the pixels beyond the free square along x and y, and the lattice lines
             # x = bx, y = by between them and the square
             beyond_x = ix + sx * side
             beyond_y = iy + sy * side
             bx = beyond_x + (sx < 0)
             by = beyond_y + (sy < 0)
-            tx = (bx - gx) * inv_x[k]
-            ty = (by - gy) * inv_y[k]
+            tx = (bx - gx) * f_inv_x[a]
+            ty = (by - gy) * f_inv_y[a]
             x_first = tx < ty
             t = min(tx, ty)
             if t >= t_max:
@@ -244,18 +260,26 @@ def _cast_pixels_kernel(
             # where that is a lattice corner, the pixel the beam moves into, not one it
             # only touches (from which it would step back across the corner, for ever)
             t_past = t + _PAST_CROSSING
-            cross_x = int(gx + t_past * dxs[k])
-            cross_y = int(gy + t_past * dys[k])
+            cross_x = int(gx + t_past * dx)
+            cross_y = int(gy + t_past * dy)
             ix = beyond_x if x_first else cross_x
             iy = cross_y if x_first else beyond_y
-            if flat[np.uint64((iy * wp + ix) * 4)] == 0:  # entered a solid pixel at t
+            side = np.int64(flat[np.uint64((iy * wp + ix) * 4 + q)])
+            if side == 0:  # entered a solid pixel at t
+                k = f_beam[a]
                 range_out[k] = t * res
                 kind_out[k] = 0
                 index_out[k] = v_lines[iy, bx] if x_first else h_lines[by, ix]
                 continue
-            ixs[k] = ix
-            iys[k] = iy
-            active[kept] = k
+            f_ix[kept] = ix
+            f_iy[kept] = iy
+            f_q[kept] = q
+            f_dx[kept] = dx
+            f_dy[kept] = dy
+            f_inv_x[kept] = f_inv_x[a]
+            f_inv_y[kept] = f_inv_y[a]
+            f_beam[kept] = f_beam[a]
+            f_side[kept] = side
             kept += 1
         remaining = kept
     _hit_visible_circles(
@@ -376,7 +400,7 @@ class PixelScene:
     def _work_for(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """The kernel's scratch arrays for fans of ``n`` beams, made once."""
         if n not in self._work:
-            self._work[n] = (np.empty((4, n)), np.empty((4, n), dtype=np.int32))
+            self._work[n] = (np.empty((6, n)), np.empty((5, n), dtype=np.int64))
         return self._work[n]
 
     def cast_into(
