@@ -11,6 +11,7 @@ inflated by the robot.
 from __future__ import annotations
 
 import math
+import sys
 
 import cv2
 import numpy as np
@@ -116,6 +117,10 @@ def fill_specks(cells: np.ndarray) -> np.ndarray:
 #: cell can change the map (the cache recomputes only that far round the change)
 CLEARANCE_CAP_M = 1.0
 
+#: ``sys.getrefcount`` of a cache's array that only the cache holds (its attribute and the
+#: call's argument): a partial update may then write into it
+_SOLE_REFERENCES = 2
+
 
 class ClearanceCache:
     """:func:`clearance_map` of a grid, capped at ``cap_m``, kept up to date as the grid
@@ -123,7 +128,10 @@ class ClearanceCache:
     that changed (:meth:`OccupancyGrid.changed_since`), from the map within ``2 cap_m`` of
     them, which gives exactly the capped values of a full recomputation (every obstacle
     nearer than ``cap_m`` to a recomputed cell lies in that window). A full recomputation
-    when the change is not known or the window would cover most of the known map.
+    when the change is not known or the window would cover most of the known map. A partial
+    update writes into the array it returned last time when nothing else holds that array
+    (or a view of it) any more, and into a copy otherwise: a map a caller kept stays as it
+    was (copying a 40 m map's clearance for every scan mapped cost a third of a fast step).
 
     Args:
         grid: the map (its cells and version are read at each call).
@@ -138,9 +146,11 @@ class ClearanceCache:
         self._version: int | None = None
         self._clearance: np.ndarray | None = None
         self._known_cells = 0  # the known window's cells at the last full recomputation
-        #: full and partial recomputations so far
+        #: full and partial recomputations so far, and the partial ones written into the
+        #: array in place (no one else held it)
         self.full_updates = 0
         self.partial_updates = 0
+        self.in_place_updates = 0
 
     def __call__(self) -> np.ndarray:
         """The capped clearance map (H, W) float32, metres; do not modify it."""
@@ -178,8 +188,12 @@ class ClearanceCache:
             return False  # about as much work as the whole known window
         sub = clearance_from_cells(grid.cells[win_r, win_c], grid.resolution_m, (slice(None),) * 2)
         np.minimum(sub, self.cap_m, out=sub)
-        # a new array: callers may still hold the previous one
-        self._clearance = self._clearance.copy()
+        # in place when nothing else holds the array (or a view of it); else a new array,
+        # so a caller that kept the previous map still has it as it was
+        if sys.getrefcount(self._clearance) > _SOLE_REFERENCES:
+            self._clearance = self._clearance.copy()
+        else:
+            self.in_place_updates += 1
         self._clearance[out_r, out_c] = sub[
             out_r.start - win_r.start : out_r.stop - win_r.start,
             out_c.start - win_c.start : out_c.stop - win_c.start,

@@ -65,3 +65,40 @@ def test_the_cache_gives_the_capped_clearance_of_a_full_recomputation():
     # unchanged map: the same array, no work
     before = (cache.partial_updates, cache.full_updates)
     assert cache() is got and (cache.partial_updates, cache.full_updates) == before
+
+
+def test_an_update_writes_in_place_only_when_no_one_holds_the_previous_map():
+    grid = OccupancyGrid(400, 400, 0.05)
+    cache = ClearanceCache(grid)
+    poses = [Pose2D(-2.0, 0.5, 0.0), Pose2D(-1.0, 1.0, 0.5), Pose2D(1.0, 2.0, 2.0)]
+    poses += [Pose2D(0.5, 0.8, -1.0), Pose2D(2.0, 1.5, 3.0)]
+    keep = np.abs(S300_ANGLES_RAD) < math.radians(20)
+    scans = list(_scans("thesis-room", poses))
+    pose, ranges = scans[0]
+    grid.update_ranges(ranges, S300_ANGLES_RAD, pose)  # the whole room: later fans are small
+    cache()
+    for pose, ranges in scans[1:3]:  # nothing held: the same array, written in place
+        before = (cache.in_place_updates, cache.partial_updates, id(cache()))
+        grid.update_ranges(ranges[keep], S300_ANGLES_RAD[keep], pose)
+        got = cache()
+        np.testing.assert_allclose(
+            got, np.minimum(clearance_map(grid), CLEARANCE_CAP_M), rtol=0, atol=1e-6
+        )
+        assert cache.partial_updates == before[1] + 1
+        assert cache.in_place_updates == before[0] + 1 and id(got) == before[2]
+        del got
+    for pose, ranges in scans[3:]:  # a caller keeps the map (or a view of it): a new array
+        held = cache()
+        view = held[100:300, 100:300]
+        snapshot = held.copy()
+        del held
+        n = (cache.in_place_updates, cache.partial_updates)
+        grid.update_ranges(ranges[keep], S300_ANGLES_RAD[keep], pose)
+        got = cache()
+        assert (cache.in_place_updates, cache.partial_updates) == (n[0], n[1] + 1)
+        assert got.base is not view.base
+        np.testing.assert_array_equal(view, snapshot[100:300, 100:300])
+        np.testing.assert_allclose(
+            got, np.minimum(clearance_map(grid), CLEARANCE_CAP_M), rtol=0, atol=1e-6
+        )
+        del got, view
