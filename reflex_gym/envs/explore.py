@@ -495,8 +495,9 @@ class ExploreEnv(gym.Env):
             visited_xy=self.stop_points,
             visited_radius_m=VISITED_RADIUS_M,
         )
+        here = (r.x_m, r.y_m)
         stats["frontier_reachable"] = open_cluster_exists(
-            stats["clusters"], drivable=stats["drivable"], **kwargs
+            stats["clusters"], drivable=stats["drivable"], nearest_first_to=here, **kwargs
         )
         if not stats["frontier_reachable"]:
             # the robot system can also drive back the way it came (Mover.retrace_route)
@@ -505,12 +506,17 @@ class ExploreEnv(gym.Env):
                 if "drivable_back" not in stats:
                     stats["drivable_back"] = stats["drivable"].with_came_from(came_from)
                 stats["frontier_reachable"] = open_cluster_exists(
-                    stats["clusters"], drivable=stats["drivable_back"], **kwargs
+                    stats["clusters"],
+                    drivable=stats["drivable_back"],
+                    nearest_first_to=here,
+                    **kwargs,
                 )
                 if not stats["frontier_reachable"]:
                     # a pocket: the goals seen from the stops it can drive back to
                     stats["frontier_reachable"] = any(
-                        open_cluster_exists(e.clusters, drivable=e.drivable, **kwargs)
+                        open_cluster_exists(
+                            e.clusters, drivable=e.drivable, nearest_first_to=e.xy, **kwargs
+                        )
                         for e in self._earlier_stops(stats, came_from)
                     )
         return stats

@@ -473,9 +473,21 @@ def open_cluster_exists(
     drivable: Callable[[tuple[float, float]], bool] | None = None,
     visited_xy: Sequence[tuple[float, float]] = (),
     visited_radius_m: float = 0.25,
+    nearest_first_to: tuple[float, float] | None = None,
 ) -> bool:
     """:func:`reachable_frontier_exists` on clusters computed already (the same map and
-    robot position, other failed or visited points)."""
+    robot position, other failed or visited points). ``nearest_first_to`` (map frame,
+    metres; where ``drivable`` searches from): ask ``drivable`` about the goals nearest it
+    first. The answer is the same; a route to a near goal is a short search, and one to a
+    goal across a 40 m floor cost up to 60 ms."""
+    if nearest_first_to is not None:
+        px, py = nearest_first_to
+        clusters = sorted(
+            clusters,
+            key=lambda c: (
+                math.inf if c.goal_xy is None else math.hypot(c.goal_xy[0] - px, c.goal_xy[1] - py)
+            ),
+        )
     for c in clusters:
         if c.goal_xy is None:
             continue

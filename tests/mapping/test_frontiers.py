@@ -6,7 +6,9 @@ import pytest
 from reflex_gym.agents import NearestFrontierAgent
 from reflex_gym.geometry import GridFrame
 from reflex_gym.mapping.frontiers import (
+    FrontierCluster,
     frontier_clusters,
+    open_cluster_exists,
     reachable_frontier_exists,
     without_obstacle_interiors,
 )
@@ -203,3 +205,25 @@ def test_a_frontier_seen_down_a_passage_gets_a_goal_the_robot_drives_into_and_ba
     reach = Reachability(cells, frame, (0.0, 0.0), RobotParameters(), fill_specks=True)
     (end,) = frontier_clusters(reach, view_m=1.5)
     assert end.goal_xy is None
+
+
+def test_open_cluster_exists_asks_about_the_nearest_goals_first_with_the_same_answer():
+    def cluster(goal):
+        return FrontierCluster(
+            1.0, goal or (0.0, 0.0), goal or (0.0, 0.0), goal, 1.0, np.zeros((0, 2))
+        )
+
+    clusters = [cluster((9.0, 0.0)), cluster(None), cluster((1.0, 1.0)), cluster((-3.0, 0.0))]
+    for reachable in ({(9.0, 0.0)}, {(1.0, 1.0)}, set()):
+        asked: list[tuple[float, float]] = []
+
+        def drivable(xy, reachable=reachable, asked=asked):
+            asked.append(xy)
+            return xy in reachable
+
+        plain = open_cluster_exists(clusters, drivable=lambda xy, r=reachable: xy in r)
+        near = open_cluster_exists(clusters, drivable=drivable, nearest_first_to=(0.0, 0.0))
+        assert near == plain == bool(reachable)
+        # nearest first, each goal at most once, stopping at the first drivable one
+        order = [(1.0, 1.0), (-3.0, 0.0), (9.0, 0.0)]
+        assert asked == order[: order.index(next(iter(reachable))) + 1] if reachable else order
