@@ -30,12 +30,8 @@ def _episode_steps(fidelity: str, actions: str, steps: int, seed: int) -> dict:
     while done < steps:
         if actions == "random":
             a = rng.uniform(-1, 1, 2).astype(np.float32)
-        else:  # a random known-free target the robot fits on
-            cand = np.argwhere(env.system.clearance() >= 0.35)
-            iy, ix = cand[rng.integers(len(cand))]
-            a = (np.array(env.system.grid.cell_centre(iy, ix)) / env.half_extent_m).astype(
-                np.float32
-            )
+        else:
+            a = _random_reachable_target(env, rng)
         t = time.perf_counter()
         before = sum(env.system.timings.values())
         _, _, term, trunc, info = env.step(a)
@@ -62,6 +58,71 @@ def _episode_steps(fidelity: str, actions: str, steps: int, seed: int) -> dict:
         "steps_per_s": steps / wall,
         "realtime_x": sim / wall,
         "shares": {k: v / total for k, v in stages.items()},
+    }
+
+
+def _random_reachable_target(env, rng: np.random.Generator) -> np.ndarray:
+    """The action for a random known-free cell the robot fits on (clearance >= 0.35 m)."""
+    system = env.unwrapped.system
+    cand = np.argwhere(system.clearance() >= 0.35)
+    iy, ix = cand[rng.integers(len(cand))]
+    xy = np.array(system.grid.cell_centre(iy, ix)) / env.unwrapped.half_extent_m
+    return xy.astype(np.float32)
+
+
+class RandomReachableTargets:
+    """A wrapper factory for ``gymnasium.make_vec``: each sub-env replaces the action it is
+    given by a random reachable target (:func:`_random_reachable_target`), so a vector of
+    workers steps the same kind of moves as the single-env rows. A class, not a lambda, so
+    the async workers can be sent it."""
+
+    def __call__(self, env):
+        import gymnasium as gym
+
+        class _Targets(gym.ActionWrapper):
+            def __init__(self, inner):
+                super().__init__(inner)
+                self._rng = np.random.default_rng(0)
+
+            def reset(self, *, seed=None, options=None):
+                if seed is not None:
+                    self._rng = np.random.default_rng(seed)
+                return super().reset(seed=seed, options=options)
+
+            def action(self, action):
+                return _random_reachable_target(self.env, self._rng)
+
+        return _Targets(env)
+
+
+def _vector_steps(num_envs: int, steps_per_env: int) -> dict:
+    """Env steps per second of ``num_envs`` async fast-fidelity workers on generated rooms,
+    each driving to random reachable targets (steps summed over the workers)."""
+    import gymnasium as gym
+
+    import reflex_gym  # noqa: F401 - registers the ids
+
+    envs = gym.make_vec(
+        "reflex_gym/ExploreFast-v0",
+        num_envs=num_envs,
+        vectorization_mode="async",
+        wrappers=[RandomReachableTargets()],
+        world="generate:rooms",
+    )
+    try:
+        envs.reset(seed=list(range(num_envs)))
+        action = np.zeros((num_envs, 2), np.float32)
+        envs.step(action)  # the workers' first step compiles their kernels
+        t = time.perf_counter()
+        for _ in range(steps_per_env):
+            envs.step(action)  # autoreset: a finished episode starts again in its worker
+        wall = time.perf_counter() - t
+    finally:
+        envs.close()
+    return {
+        "workers": num_envs,
+        "steps": num_envs * steps_per_env,
+        "steps_per_s": num_envs * steps_per_env / wall,
     }
 
 
@@ -95,7 +156,8 @@ def run(quick: bool = False) -> dict:
         for f in ("fast", "full")
         for a in ("random", "reachable")
     ]
-    return {"throughput": rows, "memory": _memory()}
+    vector = [_vector_steps(n, steps // 2 if quick else steps) for n in (1, 2)]
+    return {"throughput": rows, "vector": vector, "memory": _memory()}
 
 
 def format_table(result: dict) -> str:
@@ -112,6 +174,21 @@ def format_table(result: dict) -> str:
             f"{r['realtime_x']:.0f}x | {100 * sh['motion']:.0f} % | {100 * sh['scans']:.0f} % | "
             f"{100 * sh['localization']:.0f} % | {100 * sh['map']:.0f} % | {100 * env_share:.0f} % |"
         )
+    v = result.get("vector", [])
+    if v:
+        lines += [
+            "",
+            'Async vector envs (`gymnasium.make_vec(..., vectorization_mode="async")`, fast '
+            "fidelity, generated rooms, random reachable targets; steps summed over the workers):",
+            "",
+            "| workers | env steps | env steps/s | per worker |",
+            "|---:|---:|---:|---:|",
+        ]
+        lines += [
+            f"| {r['workers']} | {r['steps']} | {r['steps_per_s']:.1f} | "
+            f"{r['steps_per_s'] / r['workers']:.1f} |"
+            for r in v
+        ]
     m = result["memory"]
     lines += [
         "",
