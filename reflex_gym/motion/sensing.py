@@ -135,6 +135,13 @@ class SensingClock:
         # the map frame: the sensor pose of the first scan, in the odometry (world) frame
         self.map_in_world = self.odometry.pose.compose(self.params.sensor_mount)
         self._to_map = self.map_in_world.inverse()
+        self._mount_inverse = self.params.sensor_mount.inverse()
+        # the last poses computed (odometry_sensor_pose_map, robot_pose_map) and what they
+        # were computed from
+        self._odometry_key: tuple[float, float, int] | None = None
+        self._odometry_sensor_pose: Pose2D | None = None
+        self._robot_pose_of: Pose2D | None = None
+        self._robot_pose: Pose2D | None = None
         self.last_localization = None
         self.scans_taken = 0
         self.localization_counts: dict[str, int] = {}
@@ -153,8 +160,18 @@ class SensingClock:
         return self.clock.time_s
 
     def odometry_sensor_pose_map(self) -> Pose2D:
-        """The sensor's pose in the map frame from the odometry (the truth in simulation)."""
-        return self._to_map.compose(self.odometry.pose.compose(self.params.sensor_mount))
+        """The sensor's pose in the map frame from the odometry (the truth in simulation).
+        Computed again only when the backend's time, the distance driven or the contacts
+        changed since the last call (the robot moves only as time passes; the mover asks for
+        the pose several times per tick)."""
+        odo = self.odometry
+        key = (self.clock.time_s, odo.distance_m, odo.collisions)
+        if key != self._odometry_key:
+            self._odometry_key = key
+            self._odometry_sensor_pose = self._to_map.compose(
+                odo.pose.compose(self.params.sensor_mount)
+            )
+        return self._odometry_sensor_pose
 
     def sensor_pose_map(self) -> Pose2D:
         """The sensor pose the robot believes (localized in full fidelity)."""
@@ -164,7 +181,11 @@ class SensingClock:
 
     def robot_pose_map(self) -> Pose2D:
         """The robot centre's believed pose in the map frame."""
-        return self.sensor_pose_map().compose(self.params.sensor_mount.inverse())
+        sensor = self.sensor_pose_map()
+        if sensor is not self._robot_pose_of:
+            self._robot_pose_of = sensor
+            self._robot_pose = sensor.compose(self._mount_inverse)
+        return self._robot_pose
 
     @property
     def localization_status(self) -> str:

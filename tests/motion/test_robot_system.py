@@ -84,6 +84,28 @@ def test_sensor_mount_offset_is_honoured():
     assert sensor.sensor_pose(world.start_pose) == world.start_pose
 
 
+def test_the_pose_is_worked_out_once_per_tick_and_follows_the_robot_as_it_moves():
+    params = RobotParameters(sensor_mount=Pose2D(0.15, 0.05, 0.1))
+    rs = RobotSystem(SimBackend(load_world("thesis-room"), params, seed=0), fidelity="fast")
+    sensing = rs.sensing
+    first = sensing.robot_pose_map()
+    assert sensing.robot_pose_map() is first  # nothing moved: the same pose, not worked out again
+    assert sensing.odometry_sensor_pose_map() is sensing.odometry_sensor_pose_map()
+    rs.backend.base.set_drive(0.5)
+    sensing.advance(1.0)
+    rs.backend.base.set_drive(0.0)
+    moved = sensing.robot_pose_map()
+    truth = sensing._to_map.compose(rs.backend.odometry.pose)
+    assert moved is not first and moved.x_m > first.x_m + 0.1
+    assert (moved.x_m, moved.y_m, moved.heading_rad) == pytest.approx(
+        (truth.x_m, truth.y_m, truth.heading_rad), abs=1e-12
+    )
+    sensor, expected = sensing.odometry_sensor_pose_map(), moved.compose(params.sensor_mount)
+    assert (sensor.x_m, sensor.y_m, sensor.heading_rad) == pytest.approx(
+        (expected.x_m, expected.y_m, expected.heading_rad), abs=1e-12
+    )
+
+
 @pytest.mark.parametrize("fidelity", ["fast", "full"])
 def test_cells_wholly_under_the_body_are_never_obstacles(fidelity):
     """A cell drawn occupied under the robot (a door's jamb marked a cell into the opening)
