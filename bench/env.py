@@ -95,9 +95,18 @@ class RandomReachableTargets:
         return _Targets(env)
 
 
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far (Linux ``/proc``)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _vector_steps(num_envs: int, steps_per_env: int) -> dict:
     """Env steps per second of ``num_envs`` async fast-fidelity workers on generated rooms,
-    each driving to random reachable targets (steps summed over the workers)."""
+    each driving to random reachable targets (steps summed over the workers), and how busy
+    each worker was (its CPU time over the wall time: a vector env waits for its slowest
+    worker at every step)."""
     import gymnasium as gym
 
     import reflex_gym  # noqa: F401 - registers the ids
@@ -113,16 +122,19 @@ def _vector_steps(num_envs: int, steps_per_env: int) -> dict:
         envs.reset(seed=list(range(num_envs)))
         action = np.zeros((num_envs, 2), np.float32)
         envs.step(action)  # the workers' first step compiles their kernels
+        cpu0 = [_cpu_s(p.pid) for p in envs.processes]
         t = time.perf_counter()
         for _ in range(steps_per_env):
             envs.step(action)  # autoreset: a finished episode starts again in its worker
         wall = time.perf_counter() - t
+        busy = [(_cpu_s(p.pid) - c) / wall for p, c in zip(envs.processes, cpu0, strict=True)]
     finally:
         envs.close()
     return {
         "workers": num_envs,
         "steps": num_envs * steps_per_env,
         "steps_per_s": num_envs * steps_per_env / wall,
+        "busy": busy,
     }
 
 
@@ -181,12 +193,13 @@ def format_table(result: dict) -> str:
             'Async vector envs (`gymnasium.make_vec(..., vectorization_mode="async")`, fast '
             "fidelity, generated rooms, random reachable targets; steps summed over the workers):",
             "",
-            "| workers | env steps | env steps/s | per worker |",
-            "|---:|---:|---:|---:|",
+            "| workers | env steps | env steps/s | per worker | workers' CPU / wall |",
+            "|---:|---:|---:|---:|---|",
         ]
         lines += [
             f"| {r['workers']} | {r['steps']} | {r['steps_per_s']:.1f} | "
-            f"{r['steps_per_s'] / r['workers']:.1f} |"
+            f"{r['steps_per_s'] / r['workers']:.1f} | "
+            f"{', '.join(f'{100 * b:.0f} %' for b in r['busy'])} |"
             for r in v
         ]
     m = result["memory"]
