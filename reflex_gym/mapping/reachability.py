@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 import cv2
+import numba
 import numpy as np
 
 from reflex_gym.geometry import GridFrame
@@ -160,8 +161,11 @@ class Reachability:
             x0, x1 = max(lx - k, 0), min(lx + k + 1, w)
             if y0 >= y1 or x0 >= x1:
                 return None
-            ys, xs = np.nonzero(self.reachable[y0:y1, x0:x1])
-            ys, xs = ys + y0, xs + x0
+            ny, nx = _nearest_in_box(self.reachable, y0, y1, x0, x1, ly, lx)
+            if ny < 0:
+                return None
+            tx, ty = self.to_map(ny, nx)
+            return None if math.hypot(tx - x_m, ty - y_m) > within_m else (tx, ty)
         else:
             if self._nearest is None:
                 self._nearest = np.nonzero(self.reachable)
@@ -191,3 +195,29 @@ class Reachability:
             start = self.robot_cell if self._robot_inside else None
             self._search = GroundDistanceSearch(self.passable, start)
         return self._search
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_in_box(
+    mask: np.ndarray, y0: int, y1: int, x0: int, x1: int, ly: int, lx: int
+) -> tuple[int, int]:
+    """The True cell of ``mask[y0:y1, x0:x1]`` nearest ``(ly, lx)`` (squared cell distance;
+    the first in row-major order among equals, as ``argmin`` over ``np.nonzero`` gives), or
+    ``(-1, -1)``: one pass, no index arrays."""
+    best = -1
+    by = -1
+    bx = -1
+    for y in range(y0, y1):
+        dy = (y - ly) * (y - ly)
+        if best >= 0 and dy > best:
+            if y > ly:
+                break  # every later row is farther still
+            continue
+        for x in range(x0, x1):
+            if mask[y, x]:
+                d = dy + (x - lx) * (x - lx)
+                if best < 0 or d < best:
+                    best = d
+                    by = y
+                    bx = x
+    return by, bx

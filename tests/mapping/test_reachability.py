@@ -95,3 +95,22 @@ def test_reachability_admits_exactly_the_cells_the_robot_system_does():
     far = np.ones_like(strip)
     far[ry - 8 : ry + 9, rx - 8 : rx + 9] = False  # away from the robot's own free disk
     assert np.array_equal(reach.passable & far, strip & far)
+
+
+def test_the_nearest_cell_of_a_box_is_the_one_argmin_over_its_cells_gives():
+    from reflex_gym.mapping.reachability import _nearest_in_box
+
+    rng = np.random.default_rng(3)
+    for _ in range(3000):
+        h, w = (int(v) for v in rng.integers(1, 20, 2))
+        mask = rng.random((h, w)) < rng.choice([0.02, 0.2, 0.6])
+        y0, x0 = int(rng.integers(0, h)), int(rng.integers(0, w))
+        y1, x1 = int(rng.integers(y0 + 1, h + 1)), int(rng.integers(x0 + 1, w + 1))
+        ly, lx = int(rng.integers(-4, h + 4)), int(rng.integers(-4, w + 4))
+        ys, xs = np.nonzero(mask[y0:y1, x0:x1])
+        want = (-1, -1)
+        if len(ys):  # the first nearest in row-major order
+            i = int(np.argmin((ys + y0 - ly) ** 2 + (xs + x0 - lx) ** 2))
+            want = (int(ys[i]) + y0, int(xs[i]) + x0)
+        got = _nearest_in_box(mask, y0, y1, x0, x1, ly, lx)
+        assert (int(got[0]), int(got[1])) == want
