@@ -646,16 +646,7 @@ class DriveCheck:
             for p in self.came_from if not ok else ():
                 pc = self.frame.cell_of(*p)
                 if self.frame.contains(*pc) and self.clearance[pc] >= self.needs.turn_m:
-                    ok = can_drive(
-                        self.clearance,
-                        self.frame,
-                        self.window,
-                        p,
-                        xy,
-                        self.needs,
-                        None,
-                        self._search_cache,
-                    )
+                    ok = self._can_drive(p, xy, self.needs, None, self._search_cache)
                     if ok:
                         break
             self._answers[key] = ok
@@ -663,30 +654,27 @@ class DriveCheck:
 
     def _drive_from_start(self, xy: tuple[float, float], key: tuple[int, int]) -> bool:
         """:func:`can_drive` from ``start_xy``, with the tight needs after the usual ones."""
-        ok = can_drive(
-            self.clearance,
-            self.frame,
-            self.window,
-            self.start_xy,
-            xy,
-            self.needs,
-            self.heading_rad,
-            self._search_cache,
-        )
+        ok = self._can_drive(self.start_xy, xy, self.needs, self.heading_rad, self._search_cache)
         if (
             not ok
             and self._tight is not None
             and self.frame.contains(*key)
             and self.clearance[key] >= self.needs.turn_m
         ):
-            ok = can_drive(
-                self.clearance,
-                self.frame,
-                self.window,
-                self.start_xy,
-                xy,
-                self._tight,
-                self.heading_rad,
-                self._tight_cache,
+            ok = self._can_drive(
+                self.start_xy, xy, self._tight, self.heading_rad, self._tight_cache
             )
         return ok
+
+    def _can_drive(
+        self,
+        start_xy: tuple[float, float],
+        xy: tuple[float, float],
+        needs: SpaceNeeds,
+        heading_rad: float | None,
+        search_cache: dict,
+    ) -> bool:
+        """:func:`can_drive` on this check's clearance map and known window."""
+        return can_drive(
+            self.clearance, self.frame, self.window, start_xy, xy, needs, heading_rad, search_cache
+        )
