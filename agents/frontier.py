@@ -156,12 +156,20 @@ class NearestFrontierAgent(MapAgent):
                 further = max(want + 1.0, further)
             search.expand(further)
 
-    def _blacklisted(self, xy: tuple[float, float], memory: dict[str, Any]) -> bool:
-        """Is ``xy`` within ``blacklist_radius_m`` of a blacklisted goal?"""
-        return any(
-            math.hypot(xy[0] - b[0], xy[1] - b[1]) <= self.blacklist_radius_m
-            for b in memory["blacklist"]
-        )
+    def _open(
+        self, clusters: list[FrontierCluster], memory: dict[str, Any]
+    ) -> list[FrontierCluster]:
+        """The clusters with a goal that is not within ``blacklist_radius_m`` of a
+        blacklisted one."""
+        return [
+            c
+            for c in clusters
+            if c.goal_xy is not None
+            and not any(
+                math.hypot(c.goal_xy[0] - b[0], c.goal_xy[1] - b[1]) <= self.blacklist_radius_m
+                for b in memory["blacklist"]
+            )
+        ]
 
     def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         here = (view.x_m, view.y_m)
@@ -170,11 +178,7 @@ class NearestFrontierAgent(MapAgent):
         update_blacklist(memory, here, arrived_m=self.ARRIVED_M)
         reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
         clusters = self.frontiers(reach)
-        open_clusters = [
-            c
-            for c in clusters
-            if c.goal_xy is not None and not self._blacklisted(c.goal_xy, memory)
-        ]
+        open_clusters = self._open(clusters, memory)
         # the cheapest goal the robot system can actually drive to (turns where it can); when
         # none, the cheapest it can drive to the way it came (back along its last moves)
         came_from = remember_position(memory, here)
@@ -202,13 +206,8 @@ class NearestFrontierAgent(MapAgent):
                 clusters_of=self.frontiers,
             )
             for earlier in earlier_stops:
-                open_there = [
-                    c
-                    for c in earlier.clusters
-                    if c.goal_xy is not None and not self._blacklisted(c.goal_xy, memory)
-                ]
                 for cost, distance_m, c in self._cheapest(
-                    earlier.reach, open_there, self.max_drive_checks
+                    earlier.reach, self._open(earlier.clusters, memory), self.max_drive_checks
                 ):
                     if earlier.drivable(c.goal_xy):
                         best, best_cost, best_distance_m = c, cost, distance_m
