@@ -164,16 +164,15 @@ class Reachability:
             ny, nx = _nearest_in_box(self.reachable, y0, y1, x0, x1, ly, lx)
             if ny < 0:
                 return None
-            tx, ty = self.to_map(ny, nx)
-            return None if math.hypot(tx - x_m, ty - y_m) > within_m else (tx, ty)
         else:
             if self._nearest is None:
                 self._nearest = np.nonzero(self.reachable)
             ys, xs = self._nearest
-        if len(ys) == 0:
-            return None
-        i = int(np.argmin((ys - ly) ** 2 + (xs - lx) ** 2))
-        tx, ty = self.to_map(ys[i], xs[i])
+            if len(ys) == 0:
+                return None
+            i = int(np.argmin((ys - ly) ** 2 + (xs - lx) ** 2))
+            ny, nx = ys[i], xs[i]
+        tx, ty = self.to_map(ny, nx)
         if math.hypot(tx - x_m, ty - y_m) > within_m:
             return None
         return (tx, ty)
