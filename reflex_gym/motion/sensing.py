@@ -317,7 +317,7 @@ class SensingClock:
         s = self.scan()
         if self.fidelity == "full":
             mount = self.params.sensor_mount
-            self._localize(s, mount.inverse().compose(commanded).compose(mount))
+            self._localize(s, self._mount_inverse.compose(commanded).compose(mount))
         if map_update:
             self.map(s)
 
