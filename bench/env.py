@@ -102,8 +102,8 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _vector_steps(num_envs: int, steps_per_env: int) -> dict:
-    """Env steps per second of ``num_envs`` async fast-fidelity workers on generated rooms,
+def _vector_steps(num_envs: int, steps_per_env: int, env_id: str) -> dict:
+    """Env steps per second of ``num_envs`` async workers of ``env_id`` on generated rooms,
     each driving to random reachable targets (steps summed over the workers), and how busy
     each worker was (its CPU time over the wall time: a vector env waits for its slowest
     worker at every step)."""
@@ -112,7 +112,7 @@ def _vector_steps(num_envs: int, steps_per_env: int) -> dict:
     import reflex_gym  # noqa: F401 - registers the ids
 
     envs = gym.make_vec(
-        "reflex_gym/ExploreFast-v0",
+        env_id,
         num_envs=num_envs,
         vectorization_mode="async",
         wrappers=[RandomReachableTargets()],
@@ -131,6 +131,7 @@ def _vector_steps(num_envs: int, steps_per_env: int) -> dict:
     finally:
         envs.close()
     return {
+        "fidelity": gym.spec(env_id).kwargs["fidelity"],
         "workers": num_envs,
         "steps": num_envs * steps_per_env,
         "steps_per_s": num_envs * steps_per_env / wall,
@@ -165,10 +166,14 @@ def run(quick: bool = False) -> dict:
     steps = 10 if quick else 40
     rows = [
         _episode_steps(f, a, steps, seed=0)
-        for f in ("fast", "full")
+        for f in ("kinematic", "fast", "full")
         for a in ("random", "reachable")
     ]
-    vector = [_vector_steps(n, steps // 2 if quick else steps) for n in (1, 2)]
+    vector = [
+        _vector_steps(n, steps // 2 if quick else steps, env_id)
+        for env_id in ("reflex_gym/ExploreKinematic-v0", "reflex_gym/ExploreFast-v0")
+        for n in (1, 2)
+    ]
     return {"throughput": rows, "vector": vector, "memory": _memory()}
 
 
@@ -190,14 +195,14 @@ def format_table(result: dict) -> str:
     if v:
         lines += [
             "",
-            'Async vector envs (`gymnasium.make_vec(..., vectorization_mode="async")`, fast '
-            "fidelity, generated rooms, random reachable targets; steps summed over the workers):",
+            'Async vector envs (`gymnasium.make_vec(..., vectorization_mode="async")`, '
+            "generated rooms, random reachable targets; steps summed over the workers):",
             "",
-            "| workers | env steps | env steps/s | per worker | workers' CPU / wall |",
-            "|---:|---:|---:|---:|---|",
+            "| fidelity | workers | env steps | env steps/s | per worker | workers' CPU / wall |",
+            "|---|---:|---:|---:|---:|---|",
         ]
         lines += [
-            f"| {r['workers']} | {r['steps']} | {r['steps_per_s']:.1f} | "
+            f"| {r['fidelity']} | {r['workers']} | {r['steps']} | {r['steps_per_s']:.1f} | "
             f"{r['steps_per_s'] / r['workers']:.1f} | "
             f"{', '.join(f'{100 * b:.0f} %' for b in r['busy'])} |"
             for r in v

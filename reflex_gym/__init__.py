@@ -10,7 +10,12 @@ __version__ = "0.1.0"
 from gymnasium.envs.registration import register as _register
 
 #: the registered environment ids (``gymnasium.make`` works after ``import reflex_gym``)
-ENV_IDS = ("reflex_gym/Explore-v0", "reflex_gym/ExploreFast-v0", "reflex_gym/ExploreGenerated-v0")
+ENV_IDS = (
+    "reflex_gym/Explore-v0",
+    "reflex_gym/ExploreFast-v0",
+    "reflex_gym/ExploreKinematic-v0",
+    "reflex_gym/ExploreGenerated-v0",
+)
 
 _register(
     id="reflex_gym/Explore-v0",
@@ -22,6 +27,12 @@ _register(
     entry_point="reflex_gym.envs.explore:ExploreEnv",
     max_episode_steps=60,
     kwargs={"fidelity": "fast"},
+)
+_register(
+    id="reflex_gym/ExploreKinematic-v0",
+    entry_point="reflex_gym.envs.explore:ExploreEnv",
+    max_episode_steps=60,
+    kwargs={"fidelity": "kinematic"},
 )
 _register(
     id="reflex_gym/ExploreGenerated-v0",

@@ -32,7 +32,7 @@ from reflex_gym.geometry import Pose2D
 from reflex_gym.robot import RobotParameters
 from reflex_gym.scan import Scan
 
-__all__ = ["Backend", "Base", "BaseStatus", "Clock", "Lidar", "Odometry"]
+__all__ = ["Backend", "Base", "BaseStatus", "Clock", "KinematicBase", "Lidar", "Odometry"]
 
 
 @runtime_checkable
@@ -170,4 +170,22 @@ class Backend(Protocol):
 
     def close(self) -> None:
         """Stop the motors and release the devices (nothing to release in the simulator)."""
+        ...
+
+
+@runtime_checkable
+class KinematicBase(Protocol):
+    """A simulated base that can also be put where a move would take it, without running
+    its physics: what the kinematic fidelity needs (:mod:`reflex_gym.motion.kinematic`). Only
+    a simulator has it; the robot's base is driven by its motors."""
+
+    def place(
+        self, pose: Pose2D, *, duration_s: float, distance_m: float, steer_angle_rad: float
+    ) -> bool:
+        """Put the robot centre at ``pose`` (odometry frame, the world's in simulation),
+        ``duration_s`` seconds and ``distance_m`` metres of path later, its steering at
+        ``steer_angle_rad``, the motors stopped. If the body would overlap a wall or an
+        obstacle there, it stops at the last pose on the way there that fits (the share of
+        the time and path passing), the contact is counted (``collisions``, ``last_error ==
+        "collision"``) and the answer is False."""
         ...

@@ -22,6 +22,7 @@ from reflex_gym.apps.explore_job import (
 )
 from reflex_gym.apps.flight_recorder import FlightRecorder
 from reflex_gym.envs.explore import AREA_PER_STEP_M2, STOP_CONDITIONS, ExploreEnv
+from reflex_gym.motion.sensing import FIDELITIES
 from reflex_gym.world.load import DEFAULT_WORLD
 
 __all__ = ["add_parsers"]
@@ -106,7 +107,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ex.add_argument(
         "--seed", type=non_negative_int, default=0, help="seeds the scanner noise and the world"
     )
-    ex.add_argument("--fidelity", choices=("full", "fast"), default="full")
+    ex.add_argument(
+        "--fidelity",
+        choices=FIDELITIES,
+        default="full",
+        help="full: every scan localized from the reflectors (default); fast: the exact pose, "
+        "a scan per stretch driven; kinematic: as fast, the moves put in closed form without "
+        "the physics (training)",
+    )
     ex.add_argument(
         "--out", type=output_dir, default="out/explore", help="output folder (default out/explore)"
     )

@@ -10,6 +10,7 @@ from pathlib import Path
 from reflex_gym.agents import make_agent
 from reflex_gym.apps.common import CliError, non_negative_int, output_dir, positive_int
 from reflex_gym.envs.explore import AREA_PER_STEP_M2
+from reflex_gym.motion.sensing import FIDELITIES
 from reflex_gym.train.envs import SUITES, suite_worlds
 from reflex_gym.train.evaluation import evaluate, markdown_table, worlds_from_paths
 from reflex_gym.train.rllib_training import train_rllib
@@ -169,7 +170,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--worlds", nargs="+", default=None, metavar="FILE|DIR",
                     help="world files or ROS map .yaml files instead of a suite; a folder means "
                     "every .yaml in it")  # fmt: skip
-    ev.add_argument("--fidelity", choices=("full", "fast"), default="fast")
+    ev.add_argument("--fidelity", choices=FIDELITIES, default="fast")
     ev.add_argument("--until", choices=("closed", "explored"), default="closed")
     ev.add_argument("--max-steps", type=positive_int, default=None,
                     help="step limit (default: each world's budget, 60 or one step per "

@@ -97,7 +97,7 @@ from reflex_gym.mapping.occupancy import FREE, known_window
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.mapping.termination import occupied_map_check
 from reflex_gym.motion.paths import DriveCheck
-from reflex_gym.motion.robot_system import RobotSystem
+from reflex_gym.motion.robot_system import FIDELITIES, RobotSystem
 from reflex_gym.motion.way_back import EarlierStop, goals_from_earlier_stops
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.sim.backend import SimBackend
@@ -226,6 +226,8 @@ class ExploreEnv(gym.Env):
         self._generated_kinds: tuple[str, ...] = ()
         self._fixed_world: World | None = None
         self._world_cycle: list[World] | None = None
+        if fidelity not in FIDELITIES:
+            raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
         self.fidelity = fidelity
         if backend is None:  # with a backend the robot explores the real world
             self._parse_world(world)

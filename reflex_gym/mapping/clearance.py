@@ -170,6 +170,33 @@ class ClearanceCache:
         self._version = grid.version
         return self._clearance
 
+    def narrowed_box(self) -> tuple[int, int, int, int] | None:
+        """Where the grid's passable space may have shrunk since the clearance map was last
+        computed: ``(row min, row max, col min, col max)`` of the cells that became OCCUPIED
+        since (:meth:`OccupancyGrid.occupied_since`), widened by the 2 cells the 3 x 3
+        closing reaches, or the whole grid when that is not known; ``None`` when nothing
+        can have shrunk. The other changes turn cells FREE, which can only widen the
+        passable space (the closing of the free cells is monotone): away from the box every
+        clearance of the map last returned is still at most the grid's, so whatever kept
+        its distance there on that map still does."""
+        grid = self.grid
+        h, w = grid.cells.shape
+        if self._clearance is None or self._version is None:
+            return (0, h - 1, 0, w - 1)
+        if grid.version == self._version:
+            return None
+        box = grid.occupied_since(self._version)
+        if box is None:
+            return (0, h - 1, 0, w - 1)
+        if box[0] > box[1]:
+            return None
+        return (
+            max(box[0] - 2, 0),
+            min(box[1] + 2, h - 1),
+            max(box[2] - 2, 0),
+            min(box[3] + 2, w - 1),
+        )
+
     def _partial(self, box: tuple[int, int, int, int]) -> bool:
         """Recompute round the changed cells in ``box``; False when a full one is cheaper."""
         grid = self.grid

@@ -46,6 +46,8 @@ FREE = np.uint8(255)
 #: how many updates' changed-cell boxes a grid remembers (:meth:`OccupancyGrid.changed_since`)
 _CHANGE_LOG_LENGTH = 256
 _BIG = 1 << 62
+#: an empty box of cells (row min, row max, col min, col max)
+_NONE = (_BIG, -1, _BIG, -1)
 
 # what a FREE write turns each cell value into
 _LUT_STICKY = np.full(256, 255, dtype=np.uint8)
@@ -150,7 +152,8 @@ def _update_kernel(
     box: np.ndarray,
 ) -> int:
     """Integrate one scan (:meth:`OccupancyGrid.update_ranges`); returns how many cells
-    changed, ``box`` widened to hold them."""
+    changed, ``box[:4]`` widened to hold them, ``box[4:]`` to hold those that became
+    OCCUPIED."""
     h, w = cells.shape
     inv = 1.0 / res
     c0 = int(math.floor((sx - origin_x) * inv))
@@ -178,6 +181,7 @@ def _update_kernel(
             cells[hit_iy[i], hit_ix[i]] = 0
             changed += 1
             _widen(box, hit_iy[i], hit_ix[i])
+            _widen(box[4:], hit_iy[i], hit_ix[i])
     return changed
 
 
@@ -293,9 +297,8 @@ class OccupancyGrid:
         #: what depends on the map)
         self.version = 0
         # (version, row min, row max, col min, col max) of the last updates' changed cells
-        self._changes: collections.deque[tuple[int, int, int, int, int]] = collections.deque(
-            maxlen=_CHANGE_LOG_LENGTH
-        )
+        # and the box of those that became OCCUPIED
+        self._changes: collections.deque[tuple] = collections.deque(maxlen=_CHANGE_LOG_LENGTH)
         self._hit_ix = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
         self._hit_iy = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
 
@@ -338,7 +341,7 @@ class OccupancyGrid:
         if len(ranges) > len(self._hit_ix):
             self._hit_ix = np.empty(len(ranges), dtype=np.int64)
             self._hit_iy = np.empty(len(ranges), dtype=np.int64)
-        box = np.array([_BIG, -1, _BIG, -1], dtype=np.int64)
+        box = np.array([_BIG, -1, _BIG, -1, _BIG, -1, _BIG, -1], dtype=np.int64)
         changed = _update_kernel(
             self.cells,
             ranges,
@@ -357,11 +360,16 @@ class OccupancyGrid:
             box,
         )
         if changed:
-            self._changed(int(box[0]), int(box[1]), int(box[2]), int(box[3]))
+            b = [int(v) for v in box]
+            self._changed(b[0], b[1], b[2], b[3], occupied=(b[4], b[5], b[6], b[7]))
 
-    def _changed(self, r0: int, r1: int, c0: int, c1: int) -> None:
+    def _changed(
+        self, r0: int, r1: int, c0: int, c1: int, occupied: tuple[int, int, int, int] = _NONE
+    ) -> None:
+        """A new version: the cells changed lie in rows ``r0..r1``, columns ``c0..c1``; those
+        that became OCCUPIED in the box ``occupied`` (the same order; empty by default)."""
         self.version += 1
-        self._changes.append((self.version, r0, r1, c0, c1))
+        self._changes.append((self.version, r0, r1, c0, c1, occupied))
 
     def changed_since(self, version: int) -> tuple[int, int, int, int] | None:
         """``(row min, row max, col min, col max)``, inclusive, holding every cell changed by
@@ -372,12 +380,35 @@ class OccupancyGrid:
             raise ValueError(f"version {version} is not older than the grid's {self.version}")
         box = [_BIG, -1, _BIG, -1]
         wanted = version + 1
-        for v, r0, r1, c0, c1 in self._changes:
+        for v, r0, r1, c0, c1, _ in self._changes:
             if v < wanted:
                 continue
             if v != wanted:
                 return None  # a version with no entry: changed some other way
             box = [min(box[0], r0), max(box[1], r1), min(box[2], c0), max(box[3], c1)]
+            wanted += 1
+        return tuple(box) if wanted == self.version + 1 else None  # type: ignore[return-value]
+
+    def occupied_since(self, version: int) -> tuple[int, int, int, int] | None:
+        """``(row min, row max, col min, col max)``, inclusive, holding every cell that became
+        OCCUPIED in the updates after ``version`` (an empty box, min > max, when none did);
+        ``None`` when that is not known (as :meth:`changed_since`). Only such cells can
+        narrow the free space: the other changes turn cells FREE."""
+        if version >= self.version:
+            raise ValueError(f"version {version} is not older than the grid's {self.version}")
+        box = list(_NONE)
+        wanted = version + 1
+        for v, *_, occ in self._changes:
+            if v < wanted:
+                continue
+            if v != wanted:
+                return None
+            box = [
+                min(box[0], occ[0]),
+                max(box[1], occ[1]),
+                min(box[2], occ[2]),
+                max(box[3], occ[3]),
+            ]
             wanted += 1
         return tuple(box) if wanted == self.version + 1 else None  # type: ignore[return-value]
 
@@ -467,7 +498,7 @@ class OccupancyGrid:
         n = int(hit.sum())
         if n:
             block[hit] = OCCUPIED
-            self._changed(r0, r1, c0, c1)
+            self._changed(r0, r1, c0, c1, occupied=(r0, r1, c0, c1))
         return n
 
     # -- statistics ------------------------------------------------------------------------

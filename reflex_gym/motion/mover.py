@@ -40,7 +40,7 @@ from reflex_gym.mapping.grid_search import strip_is_clear, strip_occupied
 from reflex_gym.mapping.occupancy import FREE
 from reflex_gym.motion.paths import plan_escape, plan_path
 from reflex_gym.motion.sensing import SensingClock
-from reflex_gym.motion.turns import facing_error, moves_fit, plan_turn
+from reflex_gym.motion.turns import FacingGoal, Move, facing_error, moves_fit, plan_turn
 from reflex_gym.robot import HEADING_TOLERANCE_RAD, SpaceNeeds, body_outline
 from reflex_gym.scan import S300_SCAN_PERIOD_S
 
@@ -282,36 +282,13 @@ class Mover:
                 return "no room to turn"
             drifted = False
             for k, move in enumerate(plan):
-                if k and not moves_fit(
-                    self.sensing.clearance(),
-                    (self.sensing.grid.origin_x_m, self.sensing.grid.origin_y_m),
-                    self.sensing.grid.resolution_m,
-                    p,
-                    self.sensing.robot_pose_map(),
-                    plan[k:],
-                    min(plan_margin, _DRIFT_MARGIN_M),
-                ):
+                if k and not self._rest_fits(plan[k:], min(plan_margin, _DRIFT_MARGIN_M)):
                     # the moves driven so far ended off the plan: from here the rest would
                     # come closer to something than the plan allowed, so it is planned again
                     # from where the robot is
                     drifted = True
                     break
-                if move.steer == 0:
-                    self.home()
-                else:
-                    self.steer_to_lock(move.steer)
-                v = p.drive_speed_m_s if move.direction > 0 else p.reverse_speed_m_s
-                self.base.set_drive(move.direction * v / p.max_speed_m_s)
-                t_end = self.sensing.time_s + move.length_m / v
-                ok = self._run(
-                    lambda t=t_end: (
-                        self.sensing.time_s >= t - 1e-9
-                        or err(self.sensing.robot_pose_map()) <= _HEADING_TOLERANCE_RAD / 2
-                    ),
-                    move.length_m / v + 1.0,
-                    remaining=lambda t=t_end: t - self.sensing.time_s,
-                )
-                self.base.set_drive(0.0)
+                ok = self._drive_move(move, err)
                 if not ok:
                     if self.odometry.last_error == "collision":
                         self.sensing.mark_contact()
@@ -327,6 +304,44 @@ class Mover:
             if err(self.sensing.robot_pose_map()) <= _HEADING_TOLERANCE_RAD
             else "turn did not converge"
         )
+
+    def _rest_fits(self, moves: list[Move], margin_m: float) -> bool:
+        """Do the rest of a K-turn's ``moves``, driven from where the robot is now, keep the
+        body's outline more than ``margin_m`` from obstacles and unknown space on the map as
+        it is now (:func:`~reflex_gym.motion.turns.moves_fit`)?"""
+        grid = self.sensing.grid
+        return moves_fit(
+            self.sensing.clearance(),
+            (grid.origin_x_m, grid.origin_y_m),
+            grid.resolution_m,
+            self.params,
+            self.sensing.robot_pose_map(),
+            moves,
+            margin_m,
+        )
+
+    def _drive_move(self, move: Move, err: FacingGoal) -> bool:
+        """Drive one move of a K-turn: the steering to the move's lock (or homed), then the
+        move's length, ending early once the heading is within half the tolerance of the
+        goal. False on a collision or a timeout."""
+        p = self.params
+        if move.steer == 0:
+            self.home()
+        else:
+            self.steer_to_lock(move.steer)
+        v = p.drive_speed_m_s if move.direction > 0 else p.reverse_speed_m_s
+        self.base.set_drive(move.direction * v / p.max_speed_m_s)
+        t_end = self.sensing.time_s + move.length_m / v
+        ok = self._run(
+            lambda t=t_end: (
+                self.sensing.time_s >= t - 1e-9
+                or err(self.sensing.robot_pose_map()) <= _HEADING_TOLERANCE_RAD / 2
+            ),
+            move.length_m / v + 1.0,
+            remaining=lambda t=t_end: t - self.sensing.time_s,
+        )
+        self.base.set_drive(0.0)
+        return ok
 
     def drive_to(
         self, xy: tuple[float, float], tolerance_m: float = 0.03, backward: bool = False

@@ -8,9 +8,11 @@
   contract;
 * a :class:`~reflex_gym.motion.sensing.SensingClock`: scan, localize and map on the scanner's
   40 ms tick (every scan localized in full fidelity; the exact odometry and a scan per stop in
-  fast fidelity, for training);
+  fast and kinematic fidelity, for training);
 * a :class:`~reflex_gym.motion.mover.Mover`: the thesis's look-around and moves (turn, home,
-  stop, drive, stop; around obstacles over the known free space).
+  stop, drive, stop; around obstacles over the known free space); in kinematic fidelity a
+  :class:`~reflex_gym.motion.kinematic.KinematicMover`, the same moves with the robot put
+  where they take it (no physics; simulation only).
 
 Time is the backend's: simulated in simulation, real on the robot.
 """
@@ -23,6 +25,7 @@ from reflex_gym.backend import Backend
 from reflex_gym.geometry import Pose2D
 from reflex_gym.localization import LocalizationResult, ReflectorLocalizer
 from reflex_gym.mapping.occupancy import OccupancyGrid
+from reflex_gym.motion.kinematic import KinematicMover
 from reflex_gym.motion.mover import Mover, MoveReport
 from reflex_gym.motion.sensing import FIDELITIES, SensingClock, SensingRecorder
 from reflex_gym.robot import RobotParameters
@@ -35,9 +38,10 @@ class RobotSystem:
 
     Args:
         backend: the robot (simulated or real).
-        fidelity: ``"full"`` (every scan localized, control on the localized pose) or
+        fidelity: ``"full"`` (every scan localized, control on the localized pose),
             ``"fast"`` (exact odometry, a scan per stop and per stretch driven; simulator
-            only).
+            only) or ``"kinematic"`` (as fast, the moves put in closed form instead of the
+            physics: :mod:`reflex_gym.motion.kinematic`; simulator only).
         map_size_cells, map_resolution_m: the occupancy grid (the map frame at its centre).
         stop_s: the thesis's 5 s stops.
         map_while_moving: also map while driving and mark the swept footprint free
@@ -71,7 +75,8 @@ class RobotSystem:
         base = backend.base
         if recorder is not None and hasattr(recorder, "wrap_base"):
             base = recorder.wrap_base(base, lambda: self.sensing.time_s)  # logs every command
-        self.mover = Mover(
+        mover = KinematicMover if fidelity == "kinematic" else Mover
+        self.mover = mover(
             self.sensing,
             base,
             backend.odometry,
@@ -83,7 +88,7 @@ class RobotSystem:
     # -- what the env and the jobs read --------------------------------------------------------
     @property
     def fidelity(self) -> str:
-        """``"full"`` or ``"fast"``."""
+        """``"full"``, ``"fast"`` or ``"kinematic"``."""
         return self.sensing.fidelity
 
     @property

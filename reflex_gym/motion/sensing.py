@@ -10,7 +10,10 @@ integrates it into the map:
   one;
 * ``fidelity="fast"``: no localization; the pose is the backend's exact odometry (the
   simulator's truth), and the mover asks for scans only at the stops and at the end of each
-  stretch driven.
+  stretch driven;
+* ``fidelity="kinematic"``: as fast, and the robot is put where each move takes it without
+  running the physics (:meth:`SensingClock.place`, a
+  :class:`~reflex_gym.backend.KinematicBase`; :mod:`reflex_gym.motion.kinematic`).
 
 While the robot moves, the cells under its body are marked free (the 270 degree scanner never
 sees behind itself, and a K-turn reverses into that space). The clock never commands a
@@ -25,7 +28,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from reflex_gym.backend import Backend
+from reflex_gym.backend import Backend, KinematicBase
 from reflex_gym.geometry import Pose2D
 from reflex_gym.localization import LocalizationStatus, LocalizerConfig, ReflectorLocalizer
 from reflex_gym.localization.matching import poses_differ
@@ -35,7 +38,7 @@ from reflex_gym.scan import S300_SCAN_PERIOD_S, Scan
 
 __all__ = ["FIDELITIES", "SensingClock", "SensingRecorder", "mark_footprint"]
 
-FIDELITIES = ("full", "fast")
+FIDELITIES = ("full", "fast", "kinematic")
 
 
 #: how far the localized pose may be off when cells under the body are cleared, m
@@ -89,7 +92,9 @@ class SensingClock:
 
     Args:
         backend: the robot (simulated or real).
-        fidelity: ``"full"`` or ``"fast"``; fast needs exact odometry (the simulator).
+        fidelity: ``"full"``, ``"fast"`` or ``"kinematic"``; fast needs exact odometry (the
+            simulator), kinematic also a base that can be placed
+            (:class:`~reflex_gym.backend.KinematicBase`).
         map_size_cells, map_resolution_m: the occupancy grid (the map frame at its centre).
 
     Attributes:
@@ -116,10 +121,15 @@ class SensingClock:
     ) -> None:
         if fidelity not in FIDELITIES:
             raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
-        if fidelity == "fast" and not backend.odometry.exact:
+        if fidelity != "full" and not backend.odometry.exact:
             raise ValueError(
-                "fidelity='fast' controls on exact odometry, which only a simulator has; "
+                f"fidelity={fidelity!r} controls on exact odometry, which only a simulator has; "
                 "a robot needs fidelity='full' (it localizes)"
+            )
+        if fidelity == "kinematic" and not isinstance(backend.base, KinematicBase):
+            raise ValueError(
+                "fidelity='kinematic' puts the robot where each move takes it, which needs a "
+                f"base with place() (a simulator's); {type(backend.base).__name__} has none"
             )
         self.backend = backend
         self.fidelity = fidelity
@@ -189,8 +199,9 @@ class SensingClock:
 
     @property
     def localization_status(self) -> str:
-        """The last localization status ("ok", "degraded", ...; "truth" in fast fidelity)."""
-        if self.fidelity == "fast":
+        """The last localization status ("ok", "degraded", ...; "truth" in fast and
+        kinematic fidelity)."""
+        if self.fidelity != "full":
             return "truth"
         return self.last_localization.status.value if self.last_localization else "none"
 
@@ -209,6 +220,12 @@ class SensingClock:
         kept up to date round the cells each update changes
         (:class:`~reflex_gym.mapping.clearance.ClearanceCache`)."""
         return self._clearance()
+
+    def clearance_narrowed_box(self) -> tuple[int, int, int, int] | None:
+        """Where the free space may have narrowed since :meth:`clearance` last computed its
+        map (:meth:`~reflex_gym.mapping.clearance.ClearanceCache.narrowed_box`: a box of
+        cells, or ``None`` when nowhere)."""
+        return self._clearance.narrowed_box()
 
     # -- the clock ------------------------------------------------------------------------------
     def first_scan(self) -> None:
@@ -272,6 +289,43 @@ class SensingClock:
         lx, ly = self.trajectory[-1]
         if (x - lx) ** 2 + (y - ly) ** 2 >= 1e-4:  # a point every centimetre or more
             self.trajectory.append((x, y))
+
+    def place(
+        self,
+        robot_pose_map: Pose2D,
+        *,
+        duration_s: float,
+        distance_m: float,
+        steer_angle_rad: float,
+        path_xy: list[tuple[float, float]] | None = None,
+    ) -> bool:
+        """Kinematic fidelity: the robot centre to ``robot_pose_map`` (map frame) without
+        physics, ``duration_s`` seconds and ``distance_m`` metres later, the steering at
+        ``steer_angle_rad`` (:meth:`~reflex_gym.backend.KinematicBase.place`); ``path_xy``:
+        points the centre passed on the way (map frame), for the trajectory. False if the
+        body would overlap a wall or an obstacle there: it stays, a contact counted."""
+        t = time.perf_counter()
+        ok = self.backend.base.place(
+            self.map_in_world.compose(robot_pose_map),
+            duration_s=duration_s,
+            distance_m=distance_m,
+            steer_angle_rad=steer_angle_rad,
+        )
+        self.timings["motion"] += time.perf_counter() - t
+        if ok:
+            # the poses are known: the caches of odometry_sensor_pose_map / robot_pose_map
+            odo = self.odometry
+            self._odometry_key = (self.clock.time_s, odo.distance_m, odo.collisions)
+            self._odometry_sensor_pose = robot_pose_map.compose(self.params.sensor_mount)
+            self._robot_pose_of = self._odometry_sensor_pose
+            self._robot_pose = robot_pose_map
+            for x, y in (*(path_xy or ()), (robot_pose_map.x_m, robot_pose_map.y_m)):
+                lx, ly = self.trajectory[-1]
+                if (x - lx) ** 2 + (y - ly) ** 2 >= 1e-4:
+                    self.trajectory.append((x, y))
+        else:  # stopped short, where the body touched
+            self.trajectory.append(self._path_xy())
+        return ok
 
     def idle(self, duration_s: float) -> None:
         """Let ``duration_s`` pass without scanning (the fast fidelity's stops)."""

@@ -235,6 +235,64 @@ class SimulatedBase:
         else:
             self.advance(duration_s)
 
+    def place(
+        self, pose: Pose2D, *, duration_s: float, distance_m: float, steer_angle_rad: float
+    ) -> bool:
+        """The :class:`~reflex_gym.backend.KinematicBase` contract: the robot centre to
+        ``pose`` (world frame) without physics, ``duration_s`` and ``distance_m`` later, the
+        steering at ``steer_angle_rad``, both motors stopped. Where the body would overlap a
+        wall or an obstacle at ``pose``, it stops at the last pose on the way there that
+        fits (the way interpolated from where it stood, to 1/64 of it), with that share of
+        the time and the path; the contact is counted and the answer is False."""
+        for name, value in (("duration_s", duration_s), ("distance_m", distance_m)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.heading_rad)):
+            raise ValueError(f"pose must be finite, got {pose}")
+        if not abs(steer_angle_rad) <= self.params.max_steer_rad + 1e-9:
+            raise ValueError(
+                f"steer_angle_rad must be within the locks (+-{self.params.max_steer_rad:.4f}), "
+                f"got {steer_angle_rad!r}"
+            )
+        self.drive_command = 0.0
+        self.steer_direction = 0
+        self.homing = False
+        self.steer_angle_rad = float(steer_angle_rad)
+        body = self.body
+        x0, y0 = body.position
+        a0 = body.angle
+        da = wrap_angle(pose.heading_rad - a0)
+        if (pose.x_m, pose.y_m) == (x0, y0) and da == 0.0:
+            self.time_s += duration_s  # the steering moved, the body did not
+            return True
+
+        def fits(f: float) -> bool:
+            body.position = (x0 + f * (pose.x_m - x0), y0 + f * (pose.y_m - y0))
+            body.angle = a0 + f * da
+            self.space.reindex_shapes_for_body(body)
+            return not self.space.shape_query(self.shape)
+
+        if fits(1.0):
+            body.angle = pose.heading_rad
+            self.time_s += duration_s
+            self.distance_m += distance_m
+            if self.last_error == "collision":
+                self.last_error = ""
+            return True
+        lo, hi = 0.0, 1.0  # fits at lo (where it stood), not at hi
+        for _ in range(6):
+            mid = (lo + hi) / 2
+            if fits(mid):
+                lo = mid
+            else:
+                hi = mid
+        fits(lo)
+        self.time_s += lo * duration_s
+        self.distance_m += lo * distance_m
+        self.collisions += 1
+        self.last_error = "collision"
+        return False
+
     def commanded_motion(
         self, duration_s: float, drive: float | None = None, steer_rad: float | None = None
     ) -> Pose2D:

@@ -30,7 +30,8 @@ def test_the_id_makes_the_documented_spaces(env_id):
     assert env.observation_space["map"].dtype == np.uint8
     assert env.observation_space["pose"].shape == (3,)
     assert env.action_space.shape == (2,) and env.action_space.dtype == np.float32
-    assert env.unwrapped.fidelity == ("full" if env_id == "reflex_gym/Explore-v0" else "fast")
+    fidelity = {"reflex_gym/Explore-v0": "full", "reflex_gym/ExploreKinematic-v0": "kinematic"}
+    assert env.unwrapped.fidelity == fidelity.get(env_id, "fast")
     env.close()
 
 

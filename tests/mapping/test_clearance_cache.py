@@ -5,7 +5,7 @@ import pytest
 
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.clearance import CLEARANCE_CAP_M, ClearanceCache, clearance_map
-from reflex_gym.mapping.occupancy import OccupancyGrid
+from reflex_gym.mapping.occupancy import OCCUPIED, OccupancyGrid
 from reflex_gym.scan import S300_ANGLES_RAD
 from reflex_gym.sim.s300 import SimulatedS300
 from reflex_gym.world.load import load_world
@@ -102,3 +102,37 @@ def test_an_update_writes_in_place_only_when_no_one_holds_the_previous_map():
             got, np.minimum(clearance_map(grid), CLEARANCE_CAP_M), rtol=0, atol=1e-6
         )
         del got, view
+
+
+def test_the_cache_says_where_the_free_space_may_have_narrowed_since_it_last_computed():
+    g = OccupancyGrid(100, 100, 0.05)
+    g.mark_free_rectangle(0.0, 0.0, 0.0, 3.0, 3.0)
+    cache = ClearanceCache(g)
+    h, w = g.shape
+    assert cache.narrowed_box() == (0, h - 1, 0, w - 1)  # nothing computed yet
+    before = cache().copy()
+    assert cache.narrowed_box() is None
+    # cells turning free only widen the passable space
+    g.mark_free_rectangle(1.7, 0.0, 0.0, 0.4, 0.4)
+    assert cache.narrowed_box() is None
+    assert (cache() >= before).all()
+    # a beam's hit: the box of the new obstacle cell, 2 cells wider (the 3 x 3 closing)
+    iy, ix = g.cell_of(0.52, 0.02)
+    x, y = g.cell_centre(iy, ix)
+    g.update_ranges(np.array([0.3]), np.array([0.0]), Pose2D(x - 0.3, y, 0.0))
+    assert g.cells[iy, ix] == OCCUPIED
+    assert g.occupied_since(g.version - 1) == (iy, iy, ix, ix)
+    assert cache.narrowed_box() == (iy - 2, iy + 2, ix - 2, ix + 2)
+    after = cache()
+    assert after[iy, ix] == 0.0
+    # away from that box every clearance is still at least what it was
+    far = np.ones(g.shape, bool)
+    cap = int(np.ceil(cache.cap_m / g.resolution_m)) + 3
+    far[iy - cap : iy + cap + 1, ix - cap : ix + cap + 1] = False
+    assert (after[far] >= before[far]).all()
+    assert cache.narrowed_box() is None
+    # a change made outside the grid's updates: anywhere
+    g.cells[10, 10] = OCCUPIED
+    g.version += 1
+    assert cache.narrowed_box() == (0, h - 1, 0, w - 1)
+    assert g.occupied_since(g.version - 1) is None
