@@ -22,7 +22,7 @@ outside [-1, 1] are clipped.
   SB3); row 0 is the lowest y (``np.flipud(obs["map"][0])`` to view it north up).
 * ``pose``: the robot centre ``[x_m, y_m, heading_rad]`` in the map frame (the sensor pose of
   the first scan), as localization measures it (``fidelity="full"``) or the truth
-  (``fidelity="fast"``); bounded by the map's extent and (-pi, pi].
+  (``"fast"``, ``"kinematic"``); bounded by the map's extent and (-pi, pi].
 
 ## Rewards
 ``area_weight * new_searched_m2 - path_weight * path_m - collision_penalty * collisions``
@@ -57,9 +57,9 @@ the reachable free area searched, from the ground truth), ``total_path_m``, ``si
 ``"generate:rooms"`` / ``"generate:corridor"`` / ``"generate:obstacles"`` /
 ``"generate:building"`` / ``"generate:any"`` (one of the first three) for a procedural world
 drawn with the env's ``np_random`` at every reset; ``"generate:rooms,building"`` (any kinds,
-comma-separated) draws each listed kind equally often (fast fidelity: without reflectors, as a
-ROS map is loaded then). ``fidelity``:
-``"full"`` or ``"fast"`` (see :mod:`reflex_gym.motion.robot_system`). ``map_size_cells``
+comma-separated) draws each listed kind equally often (fast and kinematic fidelity: without
+reflectors, as a ROS map is loaded then). ``fidelity``: ``"full"``, ``"fast"`` or
+``"kinematic"`` (see :mod:`reflex_gym.motion.robot_system`). ``map_size_cells``
 (cells per side of the square map centred on the first sensor pose; default ``None``: the
 thesis's 800, or more when the world reaches farther, so the map always holds the world; a
 size that cuts a fixed world off warns), ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
