@@ -169,10 +169,14 @@ def run(quick: bool = False) -> dict:
         for f in ("kinematic", "fast", "full")
         for a in ("random", "reachable")
     ]
+    # 4 workers on the 2 cores: one idles while the others finish their moves
     vector = [
         _vector_steps(n, steps // 2 if quick else steps, env_id)
-        for env_id in ("reflex_gym/ExploreKinematic-v0", "reflex_gym/ExploreFast-v0")
-        for n in (1, 2)
+        for env_id, counts in (
+            ("reflex_gym/ExploreKinematic-v0", (1, 2, 4)),
+            ("reflex_gym/ExploreFast-v0", (1, 2)),
+        )
+        for n in counts
     ]
     return {"throughput": rows, "vector": vector, "memory": _memory()}
 

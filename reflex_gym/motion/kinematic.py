@@ -30,7 +30,9 @@ marked free along the way (the footprint every 2 cm or 2 degrees).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
+from reflex_gym.backend import Base, Odometry
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.grid_search import strip_occupied
 from reflex_gym.motion.mover import _BLOCKED_MARGIN_M, _HEADING_TOLERANCE_RAD, Mover
@@ -66,8 +68,8 @@ class KinematicMover(Mover):
     def __init__(
         self,
         sensing: SensingClock,
-        base,
-        odometry,
+        base: Base,
+        odometry: Odometry,
         *,
         stop_s: float = 5.0,
         map_while_moving: bool = True,
@@ -111,13 +113,19 @@ class KinematicMover(Mover):
 
     # -- moving ------------------------------------------------------------------------------------
     def _travel(
-        self, start: Pose2D, v_m_s: float, duration_s: float, until=None, check_every: int = 1
+        self,
+        start: Pose2D,
+        v_m_s: float,
+        duration_s: float,
+        until: Callable[[Pose2D], bool] | None = None,
+        check_every: int = 1,
     ) -> tuple[bool, bool]:
         """Move the robot from ``start`` (map frame) with the front axle at ``v_m_s`` (signed)
         and the steering as it is, for ``duration_s``, in 40 ms ticks (the last one shorter);
         ``until(pose)`` true ends it at that tick. The body is placed every ``check_every``
-        ticks and at the end (a contact refuses the pose: the robot stays at the last one
-        that fitted). Returns ``(fitted, moved)``."""
+        ticks and at the end; where it would meet a wall or an obstacle it stops where it
+        touches (:meth:`~reflex_gym.backend.KinematicBase.place`). Returns ``(fitted,
+        moved)``: fitted is False after such a contact."""
         p = self.params
         phi = self.odometry.steer_angle_rad
         speed = math.hypot(v_m_s, v_m_s * math.tan(phi) / 2.0)  # the centre's path per second
