@@ -353,6 +353,10 @@ class FlightRecorder:
             time_s,
         )
 
+    def grown(self, pad_cells: int, time_s: float) -> None:
+        """Log the map growing by ``pad_cells`` on every side (:meth:`OccupancyGrid.grow`)."""
+        self.write("/reflex/sensing", {"kind": "grow", "pad_cells": int(pad_cells)}, time_s)
+
     def wrap_base(self, base: Any, time_fn: Callable[[], float]) -> Any:
         """``base`` with every command and status read logged on ``/reflex/base``."""
         return _RecordedBase(base, self, time_fn)
@@ -541,6 +545,9 @@ def replay(path: str | Path) -> ReplayResult:
                 motion = None if msg["motion"] is None else _unpose(msg["motion"])
                 localizer.update(scans[int(msg["index"])], motion)
                 result.localizations += 1
+                continue
+            if kind == "grow":
+                result.grid.grow(int(msg["pad_cells"]))
                 continue
             # the pose the run would use: localized in full fidelity (once it is), else odometry
             odometry = _unpose(msg["odometry"])

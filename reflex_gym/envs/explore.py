@@ -62,7 +62,10 @@ reflectors, as a ROS map is loaded then). ``fidelity``: ``"full"``, ``"fast"`` o
 ``"kinematic"`` (see :mod:`reflex_gym.motion.robot_system`). ``map_size_cells``
 (cells per side of the square map centred on the first sensor pose; default ``None``: the
 thesis's 800, or more when the world reaches farther, so the map always holds the world; a
-size that cuts a fixed world off warns), ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
+size that cuts a fixed world off warns; with a ``backend`` no world says how far the floor
+reaches, so the map starts at this size and grows by 10 m on every side whenever a scan
+reaches within 2 m of its edge, the map frame staying at its centre: ``map_size_cells``,
+``half_extent_m`` and ``observation_space`` then follow it), ``map_resolution_m``; ``area_weight``, ``path_weight``, ``collision_penalty``; ``stop_s``;
 ``stop_on`` (default all three conditions); ``world_seeds``: the range ``[low, high)`` generated
 worlds' seeds are drawn from (keep training and held-out worlds apart); ``backend``: a
 :class:`~reflex_gym.backend.Backend` of the real robot
@@ -239,21 +242,36 @@ class ExploreEnv(gym.Env):
         self.weights = {"area": area_weight, "path": path_weight, "collision": collision_penalty}
         self.stop_s = stop_s
         self._needs = SpaceNeeds.of(self.params)
-        self.observation_space = spaces.Dict(
-            {
-                "map": spaces.Box(0, 255, (1, map_size_cells, map_size_cells), np.uint8),
-                "pose": spaces.Box(
-                    np.array([-self.half_extent_m, -self.half_extent_m, -np.pi], np.float32),
-                    np.array([self.half_extent_m, self.half_extent_m, np.pi], np.float32),
-                    dtype=np.float32,
-                ),
-            }
-        )
+        self.observation_space = self._observation_space(map_size_cells)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.system: RobotSystem | None = None
         self.world: World | None = None
         self._raster = None
         self.last_target: tuple[float, float] | None = None
+
+    def _observation_space(self, map_size_cells: int) -> spaces.Dict:
+        """The observation space of a map of ``map_size_cells`` per side."""
+        half = map_size_cells * self.map_resolution_m / 2.0
+        return spaces.Dict(
+            {
+                "map": spaces.Box(0, 255, (1, map_size_cells, map_size_cells), np.uint8),
+                "pose": spaces.Box(
+                    np.array([-half, -half, -np.pi], np.float32),
+                    np.array([half, half, np.pi], np.float32),
+                    dtype=np.float32,
+                ),
+            }
+        )
+
+    def _follow_map_size(self) -> None:
+        """On the robot the grid grows when the known area nears its edge
+        (:class:`~reflex_gym.motion.sensing.SensingClock`, ``grow_map``): the map's size,
+        its half extent (the actions' scale) and the observation space follow it."""
+        n = self.system.grid.shape[0]
+        if n != self.map_size_cells:
+            self.map_size_cells = n
+            self.half_extent_m = n * self.map_resolution_m / 2.0
+            self.observation_space = self._observation_space(n)
 
     def _map_size(self, requested: int | None, resolution_m: float) -> int:
         """The map's cells per side: ``requested``, or (None) 800 or more to hold the world;
@@ -348,7 +366,8 @@ class ExploreEnv(gym.Env):
         if self._backend is not None:
             # the real robot (or a rehearsal): no ground truth; it explores from where it is
             self.world, self._raster, self._coverage = None, None, None
-            self.system = RobotSystem(self._backend, **kwargs)
+            # no world says how big the floor is: the map grows as it is found
+            self.system = RobotSystem(self._backend, **kwargs, grow_map=True)
         else:
             self.world = self._draw_world()
             self._raster = rasterize_world(self.world, robot_radius_m=self.params.width_m / 2)
@@ -376,6 +395,7 @@ class ExploreEnv(gym.Env):
         self._no_gain_moves = 0
         # the look-around: an episode interrupted here still has its state and its map
         report = self.system.initial_lookaround()
+        self._follow_map_size()
         self._total_path = report.path_length_m
         self._searched = self._searched_m2()
         zero = {"area": 0.0, "path": 0.0, "collision": 0.0}
@@ -403,6 +423,7 @@ class ExploreEnv(gym.Env):
         self.last_target = target
         before = self.system.robot_pose_map()
         report = self.system.move_to(target)
+        self._follow_map_size()
         self.targets.append((target, report.reached))
         # a stay may turn the robot round to look behind; it is still a stay
         moved = report.path_length_m >= 0.05 and not report.reason.startswith("stay")
@@ -690,7 +711,9 @@ class ExploreEnv(gym.Env):
         """The ``rgb_array`` picture (and, if asked, the metres-to-pixel mapping and scale);
         ``cells``, ``path_xy``, ``robot_pose``: draw these instead of the current ones."""
         grid = self.system.grid
-        cells = grid.cells if cells is None else cells
+        cells = grid.cells if cells is None else _padded_to(cells, grid.shape)
+        if window_cells is not None:
+            window_cells = _padded_to(window_cells, grid.shape)
         rows, cols = known_window(cells if window_cells is None else window_cells, 20)
         scale = max(1, int(600 / max(rows.stop - rows.start, cols.stop - cols.start)))
         #: pixels per metre of the last picture (:meth:`render`, :meth:`render_trajectory`)
@@ -745,3 +768,14 @@ class ExploreEnv(gym.Env):
             plt.close(self._window[0])
             self._window = None
         self.system = None
+
+
+def _padded_to(cells: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``cells`` (a map from before the grid grew on every side alike) padded with unknown
+    cells to ``shape``, so it lines up with the grid now."""
+    if cells.shape == tuple(shape):
+        return cells
+    py, px = (shape[0] - cells.shape[0]) // 2, (shape[1] - cells.shape[1]) // 2
+    if py < 0 or px < 0:
+        raise ValueError(f"a map of {cells.shape} is larger than the grid's {shape}")
+    return np.pad(cells, ((py, py), (px, px)), constant_values=128)

@@ -32,6 +32,7 @@ from reflex_gym.scan import S300_ANGLES_RAD, S300_MAX_RANGE_M, Scan
 
 __all__ = [
     "FREE",
+    "MAX_GRID_CELLS",
     "OCCUPIED",
     "UNKNOWN",
     "OccupancyGrid",
@@ -42,6 +43,9 @@ __all__ = [
 OCCUPIED = np.uint8(0)
 UNKNOWN = np.uint8(128)
 FREE = np.uint8(255)
+
+#: the largest grid, cells per side (410 m at 5 cm: 67 MB of cells, plus the planners' arrays)
+MAX_GRID_CELLS = 8192
 
 #: how many updates' changed-cell boxes a grid remembers (:meth:`OccupancyGrid.changed_since`)
 _CHANGE_LOG_LENGTH = 256
@@ -388,6 +392,35 @@ class OccupancyGrid:
             box = [min(box[0], r0), max(box[1], r1), min(box[2], c0), max(box[3], c1)]
             wanted += 1
         return tuple(box) if wanted == self.version + 1 else None  # type: ignore[return-value]
+
+    def grow(self, pad_cells: int) -> None:
+        """Add ``pad_cells`` UNKNOWN cells on every side. The map frame stays where it is: a
+        known cell keeps its map-frame place (at the row and column ``pad_cells`` further
+        on), and a frame at the grid's centre stays at its centre. The change log starts
+        again (:meth:`changed_since` answers ``None`` for the versions before), so what
+        follows the map (:class:`~reflex_gym.mapping.clearance.ClearanceCache`) computes
+        it afresh."""
+        if isinstance(pad_cells, bool) or not isinstance(pad_cells, (int, np.integer)):
+            raise ValueError(f"pad_cells must be an integer, got {pad_cells!r}")
+        h, w = self.cells.shape
+        if pad_cells < 0 or max(h, w) + 2 * pad_cells > MAX_GRID_CELLS:
+            raise ValueError(
+                f"pad_cells must be >= 0 and keep the grid at most {MAX_GRID_CELLS} cells per "
+                f"side; {pad_cells} on a {h} x {w} grid does not"
+            )
+        if pad_cells == 0:
+            return
+        p = int(pad_cells)
+        cells = np.full((h + 2 * p, w + 2 * p), UNKNOWN, dtype=np.uint8)
+        cells[p : p + h, p : p + w] = self.cells
+        self.cells = cells
+        self.origin_x_m -= p * self.resolution_m
+        self.origin_y_m -= p * self.resolution_m
+        self.frame = GridFrame(
+            h + 2 * p, w + 2 * p, self.resolution_m, self.origin_x_m, self.origin_y_m
+        )
+        self.version += 1
+        self._changes.clear()
 
     def occupied_since(self, version: int) -> tuple[int, int, int, int] | None:
         """``(row min, row max, col min, col max)``, inclusive, holding every cell that became

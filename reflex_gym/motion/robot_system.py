@@ -49,6 +49,8 @@ class RobotSystem:
         recorder: a flight recorder (:class:`~reflex_gym.motion.sensing.SensingRecorder`)
             that hears every scan, localization and map update; with a ``wrap_base(base,
             time_fn)`` method it also gets the base commands.
+        grow_map: the grid grows when the known area nears its edge
+            (:class:`~reflex_gym.motion.sensing.SensingClock`; on the robot).
 
     The first scan is taken here: it fixes the map frame (the sensor pose of the first scan).
     """
@@ -63,6 +65,7 @@ class RobotSystem:
         stop_s: float = 5.0,
         map_while_moving: bool = True,
         recorder: SensingRecorder | None = None,
+        grow_map: bool = False,
     ) -> None:
         self.backend = backend
         self.sensing = SensingClock(
@@ -71,6 +74,7 @@ class RobotSystem:
             map_size_cells=map_size_cells,
             map_resolution_m=map_resolution_m,
             recorder=recorder,
+            grow_map=grow_map,
         )
         base = backend.base
         if recorder is not None and hasattr(recorder, "wrap_base"):

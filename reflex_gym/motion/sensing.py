@@ -33,7 +33,7 @@ from reflex_gym.geometry import Pose2D
 from reflex_gym.localization import LocalizationStatus, LocalizerConfig, ReflectorLocalizer
 from reflex_gym.localization.matching import poses_differ
 from reflex_gym.mapping.clearance import ClearanceCache
-from reflex_gym.mapping.occupancy import OccupancyGrid
+from reflex_gym.mapping.occupancy import MAX_GRID_CELLS, OccupancyGrid
 from reflex_gym.scan import S300_SCAN_PERIOD_S, Scan
 
 __all__ = ["FIDELITIES", "SensingClock", "SensingRecorder", "mark_footprint"]
@@ -45,6 +45,11 @@ FIDELITIES = ("full", "fast", "kinematic")
 FOOTPRINT_POSE_MARGIN_M = 0.05
 #: after a collision, unknown cells this close to the body's outline are marked occupied, m
 CONTACT_RING_M = 0.1
+#: with ``grow_map``, the map grows when a scan changes a cell this close to its edge, m ...
+MAP_GROW_MARGIN_M = 2.0
+#: ... by this much on every side (rounded up to 16 cells: a size that was a multiple of 32
+#: stays one), m
+MAP_GROW_STEP_M = 10.0
 
 
 def mark_footprint(grid: OccupancyGrid, robot_pose: Pose2D, params, fidelity: str) -> None:
@@ -86,6 +91,9 @@ class SensingRecorder(Protocol):
     def footprint(self, sensor_pose: Pose2D, odometry_pose: Pose2D, time_s: float) -> None:
         """The body's cells were marked free, the sensor at ``sensor_pose``."""
 
+    def grown(self, pad_cells: int, time_s: float) -> None:
+        """The map grew by ``pad_cells`` on every side (:meth:`OccupancyGrid.grow`)."""
+
 
 class SensingClock:
     """Scans, localization and the map on the backend's clock (module docstring).
@@ -96,6 +104,12 @@ class SensingClock:
             simulator), kinematic also a base that can be placed
             (:class:`~reflex_gym.backend.KinematicBase`).
         map_size_cells, map_resolution_m: the occupancy grid (the map frame at its centre).
+        grow_map: let the grid grow when the known area nears its edge (on the robot, where
+            no world says how big the floor is): when a scan changes a cell within
+            :data:`MAP_GROW_MARGIN_M` of an edge, :data:`MAP_GROW_STEP_M` more on every side
+            (up to :data:`~reflex_gym.mapping.occupancy.MAX_GRID_CELLS`), and the scan goes
+            into the grown grid again (what lay past the old edge is kept). The map frame
+            stays at the grid's centre; ``grid.shape`` tells the size now.
 
     Attributes:
         grid: the occupancy grid (map frame).
@@ -118,6 +132,7 @@ class SensingClock:
         map_size_cells: int = 800,
         map_resolution_m: float = 0.05,
         recorder: SensingRecorder | None = None,
+        grow_map: bool = False,
     ) -> None:
         if fidelity not in FIDELITIES:
             raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
@@ -142,6 +157,9 @@ class SensingClock:
         self.lidar = backend.lidar
         self.localizer = ReflectorLocalizer(config=LocalizerConfig(init_scans=1))
         self.grid = OccupancyGrid(map_size_cells, map_size_cells, map_resolution_m)
+        self.grow_map = bool(grow_map)
+        #: how often the grid grew (``grow_map``)
+        self.map_growths = 0
         # the map frame: the sensor pose of the first scan, in the odometry (world) frame
         self.map_in_world = self.odometry.pose.compose(self.params.sensor_mount)
         self._to_map = self.map_in_world.inverse()
@@ -272,9 +290,42 @@ class SensingClock:
             self.recorder.mapped(
                 self._scan_index, pose, self.odometry_sensor_pose_map(), self.time_s
             )
+        version = self.grid.version
         self.grid.update(scan, pose)
+        while self.grow_map and self.grid.version != version:
+            if not self._grow_if_near_edge(self.grid.changed_since(version)):
+                break
+            # the scan again, into the grown grid: what lay past the old edge is kept
+            if self.recorder is not None:
+                self.recorder.mapped(
+                    self._scan_index, pose, self.odometry_sensor_pose_map(), self.time_s
+                )
+            version = self.grid.version
+            self.grid.update(scan, pose)
         self.clear_footprint()
         self.timings["map"] += time.perf_counter() - t
+
+    def _grow_if_near_edge(self, changed: tuple[int, int, int, int] | None) -> bool:
+        """Grow the grid (``grow_map``) when the cells a scan changed (``changed``, their
+        box) come within :data:`MAP_GROW_MARGIN_M` of its edge; whether it grew."""
+        g = self.grid
+        h, w = g.shape
+        m = int(math.ceil(MAP_GROW_MARGIN_M / g.resolution_m))
+        if changed is None:  # not known: the whole known window
+            rows, cols = g.known_window(margin_cells=0)
+            changed = (rows.start, rows.stop - 1, cols.start, cols.stop - 1)
+        r0, r1, c0, c1 = changed
+        if r0 >= m and c0 >= m and h - 1 - r1 >= m and w - 1 - c1 >= m:
+            return False
+        step = 16 * int(math.ceil(MAP_GROW_STEP_M / g.resolution_m / 16))
+        pad = min(step, (MAX_GRID_CELLS - max(h, w)) // 2)
+        if pad <= 0:
+            return False  # as large as a grid gets
+        g.grow(pad)
+        self.map_growths += 1
+        if self.recorder is not None:
+            self.recorder.grown(pad, self.time_s)
+        return True
 
     def advance(self, duration_s: float) -> None:
         """Let ``duration_s`` pass on the backend (the robot moves as commanded) and extend

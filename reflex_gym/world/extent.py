@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from reflex_gym.geometry import Pose2D
+from reflex_gym.mapping.occupancy import MAX_GRID_CELLS
 from reflex_gym.world.model import World
 
 __all__ = [
@@ -28,7 +29,7 @@ __all__ = [
 #: the thesis's map: 800 x 800 cells of 5 cm
 DEFAULT_MAP_SIZE_CELLS = 800
 #: the largest map, cells per side (410 m at 5 cm: 67 MB of cells, plus the planners' arrays)
-MAX_MAP_SIZE_CELLS = 8192
+MAX_MAP_SIZE_CELLS = MAX_GRID_CELLS
 #: room kept between the world's farthest corner and the grid's edge, m
 MAP_MARGIN_M = 1.0
 
