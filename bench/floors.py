@@ -13,15 +13,18 @@ fidelity, with the status of every localized scan and the largest localization e
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from reflex_gym.agents import ColourSequenceAgent, ModelLoadError, NearestFrontierAgent, make_agent
 from reflex_gym.envs.explore import ExploreEnv
-from reflex_gym.train.envs import suite_worlds
+from reflex_gym.robot import RobotParameters, SpaceNeeds
+from reflex_gym.train.envs import HELD_OUT_SEED0, suite_worlds
 from reflex_gym.train.evaluation import NOTHING_LEFT, evaluate, run_episode, worlds_from_paths
-from reflex_gym.world.building import building_raster
+from reflex_gym.world.building import building_raster, generate_building
+from reflex_gym.world.doorways import doorway_reports
 from reflex_gym.world.rosmap import world_from_solid
 
 from .common import MAPS_DIR, decision_times, known_window_m, maps_while_exploring
@@ -105,12 +108,56 @@ def full_fidelity(quick: bool = False) -> dict:
     return out
 
 
+def doorways(quick: bool = False) -> dict:
+    """The doors of the first 10 generated buildings (2 quick) on the map the frontier agent
+    made of each (fast fidelity, until nothing reachable is left): how many it saw and drove
+    through, how much narrower the map shows them than they are, how many it shows closed to
+    a straight drive (a free run under ``2 drive_m``, 0.50 m), the wrong occupied marks in
+    the openings, and the occupied precision round the doors (openings and jambs)."""
+    needs = SpaceNeeds.of(RobotParameters())
+    reports = []
+    for seed in range(HELD_OUT_SEED0, HELD_OUT_SEED0 + (2 if quick else 10)):
+        b = building_raster(seed)
+        env = ExploreEnv(generate_building(seed), fidelity="fast", stop_on=("no_frontier", "stall"))
+        run_episode(env, NearestFrontierAgent(), 0)
+        reports += doorway_reports(
+            env.system.grid, env.system.map_in_world, b, env.system.trajectory
+        )
+    seen = [r for r in reports if r.seen]
+    passed = [r for r in seen if r.driven_through]
+
+    def summary(rs: list) -> dict:
+        near = sum(r.occupied_near for r in rs)
+        return {
+            "doors": len(rs),
+            "median_true_width_m": float(np.median([r.true_width_m for r in rs]))
+            if rs
+            else math.nan,
+            "median_narrowed_m": float(np.median([r.narrowed_m for r in rs])) if rs else math.nan,
+            "max_narrowed_m": max((r.narrowed_m for r in rs), default=math.nan),
+            "narrowed_over_a_cell": sum(r.narrowed_m > 0.051 for r in rs),
+            "closed_to_a_drive": sum(r.free_width_m < 2 * needs.drive_m for r in rs),
+            "wrong_marks_in_openings": sum(r.occupied_in_opening for r in rs),
+            "occupied_precision": sum(r.occupied_near_true for r in rs) / near
+            if near
+            else math.nan,
+        }
+
+    return {
+        "buildings": 2 if quick else 10,
+        "all": len(reports),
+        "seen": summary(seen),
+        "driven_through": summary(passed),
+    }
+
+
 def run(quick: bool = False) -> dict:
-    """All three parts."""
+    """All four parts."""
     return {
         "coverage": coverage(quick),
         "latency": latency(quick),
         "full_fidelity": full_fidelity(quick),
+        "doorways": doorways(quick),
     }
 
 
@@ -159,5 +206,24 @@ def format_table(result: dict) -> str:
                 f"| {fid} | {100 * r['coverage']:.1f} % | {r['steps']} | {r['end']} | "
                 f"{r['path_m']:.0f} | {r['collisions']} | {counts or '-'} | "
                 f"{r['max_localization_error_m']:.3f} | {r['wall_s']:.0f} |"
+            )
+    dw = result.get("doorways")
+    if dw:
+        lines += [
+            "",
+            f"Doors of {dw['buildings']} generated buildings ({dw['all']} doors) on the frontier "
+            "agent's final maps (narrowed: the free run along the door's middle line against the "
+            "floor's; closed: a run under 0.50 m, which no straight drive passes):",
+            "",
+            "| doors | count | true width, median m | narrowed, median / max m | narrowed > 1 cell | closed to a drive | wrong marks in openings | occupied precision at doors |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|",
+        ]
+        for name in ("seen", "driven_through"):
+            r = dw[name]
+            lines.append(
+                f"| {name.replace('_', ' ')} | {r['doors']} | {r['median_true_width_m']:.2f} | "
+                f"{r['median_narrowed_m']:.2f} / {r['max_narrowed_m']:.2f} | "
+                f"{r['narrowed_over_a_cell']} | {r['closed_to_a_drive']} | "
+                f"{r['wrong_marks_in_openings']} | {100 * r['occupied_precision']:.1f} % |"
             )
     return "\n".join(lines)

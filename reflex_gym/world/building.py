@@ -39,7 +39,7 @@ from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from reflex_gym.world.model import World
 from reflex_gym.world.rosmap import world_from_solid
 
-__all__ = ["BuildingRaster", "building_raster", "generate_building", "save_building"]
+__all__ = ["BuildingRaster", "Doorway", "building_raster", "generate_building", "save_building"]
 
 RESOLUTION_M = 0.05
 #: the farthest a generated floor's wall reaches from its start (max-norm, m): 40 m outline
@@ -47,16 +47,36 @@ MAX_REACH_M = 40.5
 _FREE, _WALL, _UNKNOWN = 0, 1, 2
 
 
+@dataclass(frozen=True)
+class Doorway:
+    """A door of a generated floor: its opening, world frame, metres. ``x0 .. x1`` by
+    ``y0 .. y1`` is the gap cut through the wall; ``along`` says which way its width runs
+    (``"x"``: a door in a wall along x, so ``width_m = x1 - x0``)."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    along: str
+
+    @property
+    def width_m(self) -> float:
+        """The door's width (0.7-1.0 m), metres."""
+        return self.x1 - self.x0 if self.along == "x" else self.y1 - self.y0
+
+
 @dataclass(frozen=True, eq=False)
 class BuildingRaster:
     """A generated floor as pixels: ``cells`` (H, W) uint8, 0 free, 1 occupied, 2 unknown,
-    rows growing with y, at ``frame``; ``start`` the robot's start pose (world frame)."""
+    rows growing with y, at ``frame``; ``start`` the robot's start pose (world frame);
+    ``doors`` every door cut (what a map of the floor should show open)."""
 
     cells: np.ndarray
     frame: GridFrame
     start: Pose2D
     name: str
     description: str
+    doors: tuple[Doorway, ...] = ()
 
     @property
     def free(self) -> np.ndarray:
@@ -72,6 +92,8 @@ class _Canvas:
         self.w = int(math.ceil((width_m + 2 * margin_m) / RESOLUTION_M))
         self.h = int(math.ceil((height_m + 2 * margin_m) / RESOLUTION_M))
         self.img = np.full((self.h, self.w), _UNKNOWN, np.uint8)
+        #: the doors cut so far
+        self.doors: list[Doorway] = []
 
     def px(self, v_m: float) -> int:
         return int(round((v_m + self.margin) / RESOLUTION_M))
@@ -234,9 +256,11 @@ def _cut_door(
     if axis == "h":
         cv.rect(span[0], w0 - 0.01, span[1], w1 + 0.01, _FREE)
         zone = (span[0] - 0.3, w0 - 1.0, span[1] + 0.3, w1 + 1.0)
+        cv.doors.append(Doorway(span[0], w0, span[1], w1, "x"))
     else:
         cv.rect(w0 - 0.01, span[0], w1 + 0.01, span[1], _FREE)
         zone = (w0 - 1.0, span[0] - 0.3, w1 + 1.0, span[1] + 0.3)
+        cv.doors.append(Doorway(w0, span[0], w1, span[1], "y"))
     room.doors.append(zone)
     if other is not None:
         other.doors.append(zone)
@@ -554,7 +578,7 @@ def building_raster(
     free_m2 = float((cells == _FREE).sum()) * RESOLUTION_M**2
     name = f"gen-building-{seed}"
     desc = f"Procedural building, seed {seed}: {w:.1f} m x {h:.1f} m, {len(rooms)} rooms, {free_m2:.0f} m^2 free"
-    return BuildingRaster(cells, frame, start, name, desc)
+    return BuildingRaster(cells, frame, start, name, desc, tuple(cv.doors))
 
 
 def generate_building(
