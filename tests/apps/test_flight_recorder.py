@@ -129,3 +129,12 @@ def test_a_lost_port_ends_the_log_complete_and_keeps_the_map(tmp_path):
     assert len(result.steps) == 2
     assert (result.grid.cells == env.system.grid.cells).all()
     assert (tmp_path / "run" / "map.pgm").exists()
+
+
+def test_a_kinematic_run_replays_to_the_same_map(tmp_path, capsys):
+    run, log, rep, printed = _explore_and_replay(
+        tmp_path, capsys, "--world", "thesis-room", "--fidelity", "kinematic", "--agent", "frontier"
+    )
+    assert (run / "map.pgm").read_bytes() == (rep / "map.pgm").read_bytes()
+    assert (run / "steps.csv").read_text() == (rep / "steps.csv").read_text()
+    assert "poses that differ from the run's: 0" in printed
