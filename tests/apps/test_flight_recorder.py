@@ -132,7 +132,7 @@ def test_a_lost_port_ends_the_log_complete_and_keeps_the_map(tmp_path):
 
 
 def test_a_kinematic_run_replays_to_the_same_map(tmp_path, capsys):
-    run, log, rep, printed = _explore_and_replay(
+    run, _log, rep, printed = _explore_and_replay(
         tmp_path, capsys, "--world", "thesis-room", "--fidelity", "kinematic", "--agent", "frontier"
     )
     assert (run / "map.pgm").read_bytes() == (rep / "map.pgm").read_bytes()

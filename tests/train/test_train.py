@@ -172,7 +172,7 @@ def test_every_hyperparameter_file_loads_for_every_env_it_names(algo):
     for env_id in doc:
         hp = load_hyperparams(algo, env_id, required=("n_timesteps", "env_kwargs", "interface"))
         interface_from_dict(hp["interface"])  # the interface it names is valid
-        assert hp["n_timesteps"] > 0 and hp["env_kwargs"]["fidelity"] in ("full", "fast")
+        assert hp["n_timesteps"] > 0 and hp["env_kwargs"]["fidelity"] == "kinematic"
 
 
 def test_a2c_trains_from_its_file_and_the_model_loads_as_an_agent(tmp_path):

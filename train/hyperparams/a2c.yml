@@ -13,7 +13,7 @@ reflex_gym/ExploreGenerated-v0:
     log_std_init: -0.5
   env_kwargs:
     world: generate:any
-    fidelity: fast
+    fidelity: kinematic       # the training fidelity: fast fidelity's plans, moves in closed form
     stop_on: [no_frontier]
   max_episode_steps: 30
   reward: {coverage_weight: 10.0, path_weight: 0.05, collision_penalty: 1.0, done_at: 0.95}

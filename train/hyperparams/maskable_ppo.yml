@@ -19,7 +19,7 @@ reflex_gym/ExploreGenerated-v0:
     net_arch: {pi: [64], vf: [64]}
   env_kwargs:
     world: generate:any     # a new generated world (rooms, corridor or hall) per episode
-    fidelity: fast
+    fidelity: kinematic       # the training fidelity: fast fidelity's plans, moves in closed form
     stop_on: [no_frontier]
   max_episode_steps: 30
   reward:

@@ -18,7 +18,7 @@ reflex_gym/ExploreGenerated-v0:
     log_std_init: -0.5      # starts near the mean action (0, 0): the nearest frontier goal
   env_kwargs:
     world: generate:any     # a new generated world (rooms, corridor or hall) per episode
-    fidelity: fast
+    fidelity: kinematic       # the training fidelity: fast fidelity's plans, moves in closed form
     stop_on: [no_frontier]
   max_episode_steps: 30
   reward:
