@@ -380,15 +380,22 @@ class OccupancyGrid:
         the updates after ``version``; ``None`` when that is not known (too many updates
         since, or a change made outside this class's updates that bumped the version).
         Call only with ``version < self.version``."""
+        return self._box_since(version, lambda entry: entry[1:5])
+
+    def _box_since(self, version: int, box_of) -> tuple[int, int, int, int] | None:
+        """The union of ``box_of(entry)`` over the change log's entries after ``version``
+        (:meth:`changed_since`, :meth:`occupied_since`); ``None`` when a version after it
+        has no entry."""
         if version >= self.version:
             raise ValueError(f"version {version} is not older than the grid's {self.version}")
-        box = [_BIG, -1, _BIG, -1]
+        box = list(_NONE)
         wanted = version + 1
-        for v, r0, r1, c0, c1, _ in self._changes:
-            if v < wanted:
+        for entry in self._changes:
+            if entry[0] < wanted:
                 continue
-            if v != wanted:
+            if entry[0] != wanted:
                 return None  # a version with no entry: changed some other way
+            r0, r1, c0, c1 = box_of(entry)
             box = [min(box[0], r0), max(box[1], r1), min(box[2], c0), max(box[3], c1)]
             wanted += 1
         return tuple(box) if wanted == self.version + 1 else None  # type: ignore[return-value]
@@ -427,23 +434,7 @@ class OccupancyGrid:
         OCCUPIED in the updates after ``version`` (an empty box, min > max, when none did);
         ``None`` when that is not known (as :meth:`changed_since`). Only such cells can
         narrow the free space: the other changes turn cells FREE."""
-        if version >= self.version:
-            raise ValueError(f"version {version} is not older than the grid's {self.version}")
-        box = list(_NONE)
-        wanted = version + 1
-        for v, *_, occ in self._changes:
-            if v < wanted:
-                continue
-            if v != wanted:
-                return None
-            box = [
-                min(box[0], occ[0]),
-                max(box[1], occ[1]),
-                min(box[2], occ[2]),
-                max(box[3], occ[3]),
-            ]
-            wanted += 1
-        return tuple(box) if wanted == self.version + 1 else None  # type: ignore[return-value]
+        return self._box_since(version, lambda entry: entry[5])
 
     def mark_free_rectangle(
         self,

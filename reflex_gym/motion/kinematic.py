@@ -17,14 +17,14 @@ What differs from fast fidelity, and so what a policy trained here does not see:
   (fast fidelity: up to half the 0.25 degree mark, a drift of millimetres per metre);
 * a K-turn move ends exactly where its plan says, at the 40 ms tick on which the heading is
   within half the tolerance (fast fidelity: checked every 0.4 s);
-* contacts: a pose where the body would overlap a wall or an obstacle is refused, and the
-  robot stops at the last pose that fitted (the contact is counted) instead of pymunk
-  resolving it.
+* contacts: where the body would overlap a wall or an obstacle, the robot stops where it
+  touches (the contact is counted) instead of pymunk resolving it;
+* scans: one where each K-turn ends (fast fidelity: one after each of its moves).
 
-Scans, as in fast fidelity: one mapped every :attr:`KinematicMover.scan_spacing_m` of a
-straight drive forward (so an obstacle the map did not show stops the drive), one where each
-drive and each K-turn move ends, one at the end of each stop; the cells under the body are
-marked free along the way (the footprint every 2 cm or 2 degrees).
+Scans otherwise as in fast fidelity: one mapped every :attr:`KinematicMover.scan_spacing_m`
+of a straight drive forward (so an obstacle the map did not show stops the drive), one where
+each drive ends, one at the end of each stop; the cells under the body are marked free along
+the way (the footprint every 2 cm or 2 degrees).
 """
 
 from __future__ import annotations
@@ -34,8 +34,7 @@ from collections.abc import Callable
 
 from reflex_gym.backend import Base, Odometry
 from reflex_gym.geometry import Pose2D
-from reflex_gym.mapping.grid_search import strip_occupied
-from reflex_gym.motion.mover import _BLOCKED_MARGIN_M, _HEADING_TOLERANCE_RAD, Mover
+from reflex_gym.motion.mover import _HEADING_TOLERANCE_RAD, Mover
 from reflex_gym.motion.sensing import SensingClock
 from reflex_gym.motion.turns import FacingGoal, Move
 from reflex_gym.robot import body_displacement
@@ -178,8 +177,8 @@ class KinematicMover(Mover):
 
     def _drive_move(self, move: Move, err: FacingGoal) -> bool:
         """One move of a K-turn (the steering first), ending at the tick on which the heading
-        is within half the tolerance of the goal; a scan is mapped where it ends. False on a
-        contact."""
+        is within half the tolerance of the goal (the turn maps a scan where it ends:
+        :meth:`turn_to`). False on a contact."""
         p = self.params
         if move.steer == 0:
             self.home()
@@ -222,7 +221,6 @@ class KinematicMover(Mover):
         along = sign * ((xy[0] - start.x_m) * c + (xy[1] - start.y_m) * s)
         if along <= 0.0 or math.hypot(xy[0] - start.x_m, xy[1] - start.y_m) <= tolerance_m:
             return "reached"
-        grid = self.sensing.grid
         spacing = self.scan_spacing_m if not backward else min(self.scan_spacing_m, along)
         n = max(1, math.ceil(along / spacing - 1e-9))
         step_m = along / n
@@ -245,17 +243,7 @@ class KinematicMover(Mover):
             if k == n or backward or not self.map_while_moving:
                 continue
             self.sensing.map(self.sensing.scan())  # look where it goes
-            dist = math.hypot(xy[0] - pose.x_m, xy[1] - pose.y_m)
-            f = min(p.length_m / 2, dist) / dist if dist > 1e-9 else 0.0
-            a = (pose.x_m + f * (xy[0] - pose.x_m), pose.y_m + f * (xy[1] - pose.y_m))
-            if strip_occupied(
-                grid.cells,
-                grid.frame,
-                a,
-                xy,
-                p.width_m / 2 + _BLOCKED_MARGIN_M,
-                ahead_m=self.needs.front_m,
-            ):
+            if self._obstacle_ahead(pose, xy):
                 reason = "obstacle ahead"
                 break
         if moved and self.map_while_moving:

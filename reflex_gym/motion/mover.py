@@ -343,6 +343,26 @@ class Mover:
         self.base.set_drive(0.0)
         return ok
 
+    def _obstacle_ahead(self, r: Pose2D, xy: tuple[float, float]) -> bool:
+        """Does the map show an occupied cell within half the body's width and 2 cm of the
+        way still to drive from the robot at ``r`` (map frame) to ``xy``, or beyond ``xy``
+        where the body's front reaches? Counted from the body's end on: the cells beside
+        the body cannot be in its way (the robot stands there; a jamb drawn a cell too far
+        in would stop it in a door)."""
+        p = self.params
+        grid = self.sensing.grid
+        d = math.hypot(xy[0] - r.x_m, xy[1] - r.y_m)
+        k = min(p.length_m / 2, d) / d if d > 1e-9 else 0.0
+        a = (r.x_m + k * (xy[0] - r.x_m), r.y_m + k * (xy[1] - r.y_m))
+        return strip_occupied(
+            grid.cells,
+            grid.frame,
+            a,
+            xy,
+            p.width_m / 2 + _BLOCKED_MARGIN_M,
+            ahead_m=self.needs.front_m,
+        )
+
     def drive_to(
         self, xy: tuple[float, float], tolerance_m: float = 0.03, backward: bool = False
     ) -> str:
@@ -382,20 +402,7 @@ class Mover:
             if grid.version == checked[0]:
                 return False
             checked[0] = grid.version
-            r = self.sensing.robot_pose_map()
-            # from the body's end on: the cells beside the body cannot be in its way (the
-            # robot stands there; a jamb drawn a cell too far in would stop it in a door)
-            d = math.hypot(xy[0] - r.x_m, xy[1] - r.y_m)
-            k = min(p.length_m / 2, d) / d if d > 1e-9 else 0.0
-            a = (r.x_m + k * (xy[0] - r.x_m), r.y_m + k * (xy[1] - r.y_m))
-            return strip_occupied(
-                grid.cells,
-                grid.frame,
-                a,
-                xy,
-                p.width_m / 2 + _BLOCKED_MARGIN_M,
-                ahead_m=self.needs.front_m,
-            )
+            return self._obstacle_ahead(self.sensing.robot_pose_map(), xy)
 
         stop = {"blocked": False}
 

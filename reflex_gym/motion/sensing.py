@@ -336,9 +336,12 @@ class SensingClock:
         self.timings["motion"] += time.perf_counter() - t
         if self.odometry.distance_m == moved0:
             return
-        x, y = self._path_xy()
+        self._extend_path(*self._path_xy())
+
+    def _extend_path(self, x: float, y: float) -> None:
+        """Add ``(x, y)`` (map frame) to the trajectory: a point every centimetre or more."""
         lx, ly = self.trajectory[-1]
-        if (x - lx) ** 2 + (y - ly) ** 2 >= 1e-4:  # a point every centimetre or more
+        if (x - lx) ** 2 + (y - ly) ** 2 >= 1e-4:
             self.trajectory.append((x, y))
 
     def place(
@@ -371,9 +374,7 @@ class SensingClock:
             self._robot_pose_of = self._odometry_sensor_pose
             self._robot_pose = robot_pose_map
             for x, y in (*(path_xy or ()), (robot_pose_map.x_m, robot_pose_map.y_m)):
-                lx, ly = self.trajectory[-1]
-                if (x - lx) ** 2 + (y - ly) ** 2 >= 1e-4:
-                    self.trajectory.append((x, y))
+                self._extend_path(x, y)
         else:  # stopped short, where the body touched
             self.trajectory.append(self._path_xy())
         return ok
