@@ -99,31 +99,42 @@ def without_obstacle_interiors(
     if n <= 1:
         return unknown
     near_black = _near_occupied(occupied) if near_occupied is None else near_occupied
-    # the largest label round every cell (labels are exact in float32 up to 2**24 regions)
-    largest = cv2.dilate(labels.astype(np.float32), np.ones((3, 3), np.uint8))
     out = np.empty_like(unknown, dtype=np.bool_)
     _drop_interiors_kernel(
-        labels, largest, n, np.ascontiguousarray(occupied, dtype=np.bool_),
+        labels, n, np.ascontiguousarray(occupied, dtype=np.bool_),
         np.ascontiguousarray(near_black, dtype=np.bool_), int(min_open_cells), out,
     )  # fmt: skip
     return out
 
 
 @numba.njit(cache=True, nogil=True)
-def _drop_interiors_kernel(labels, largest, n, occupied, near_black, min_open_cells, out):
+def _drop_interiors_kernel(labels, n, occupied, near_black, min_open_cells, out):
     """:func:`without_obstacle_interiors` after the labelling, in two passes: each known cell
-    with an unknown 8-neighbour counts for the region of the largest label round it
-    (``largest``, the labels' 3 x 3 dilation) as border, black border, open border; then
-    the regions found to be interiors are dropped."""
+    with an unknown 8-neighbour counts for the region of the largest label among its 3 x 3
+    neighbours (inside the array) as border, black border, open border; then the regions
+    found to be interiors are dropped."""
     h, w = labels.shape
     total = np.zeros(n, np.int64)
     black = np.zeros(n, np.int64)
     n_open = np.zeros(n, np.int64)
+    # the 3 x 3 maximum, separably: along each row first (with a row of zeros above and
+    # below, so every cell has three rows round it)
+    row_max = np.zeros((h + 2, w), labels.dtype)
     for y in range(h):
         for x in range(w):
-            m = int(largest[y, x])
-            if m == 0 or labels[y, x] != 0:
-                continue  # no unknown region round it, or unknown itself
+            m = labels[y, x]
+            if x > 0 and labels[y, x - 1] > m:
+                m = labels[y, x - 1]
+            if x + 1 < w and labels[y, x + 1] > m:
+                m = labels[y, x + 1]
+            row_max[y + 1, x] = m
+    for y in range(h):
+        for x in range(w):
+            if labels[y, x] != 0:
+                continue  # unknown itself
+            m = max(row_max[y, x], row_max[y + 1, x], row_max[y + 2, x])
+            if m == 0:
+                continue  # no unknown region round it
             total[m] += 1
             if occupied[y, x]:
                 black[m] += 1
@@ -223,8 +234,10 @@ def frontier_clusters(
     res = reach.frame.resolution_m
     h, w = reach.cells.shape
     frontier, unknown = _frontier_parts(reach.cells, reach.specks_filled)
-    mask = frontier.astype(np.uint8)
-    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    n, labels = cv2.connectedComponents(frontier.astype(np.uint8), connectivity=8)
+    # every cluster's cells (row-major, grouped by label), its size, box and centroid: one
+    # pass over the labels (cv2's statistics and a sort of the members cost three times more)
+    members, first, boxes, centroids = _cluster_members(labels, n)
     geo = reach.geodesic_m() if ground_distance else None
     free_known: np.ndarray | None = None
     # drive-in goals only from where the robot can turn: from one drive-in goal to the next
@@ -234,20 +247,14 @@ def frontier_clusters(
     # unknown cells within 10 cm of an occupied one: behind a wall's band, not an opening
     k5 = np.ones((5, 5), np.uint8)
     by_wall = unknown & (cv2.dilate((reach.cells == OCCUPIED).astype(np.uint8), k5) > 0)
-    # every cluster's cells (row-major), and the unknown cells it touches, all by a wall or not
-    flat = labels.ravel()
-    members = np.flatnonzero(flat)
-    members = members[np.argsort(flat[members], kind="stable")]
-    first = np.searchsorted(flat[members], np.arange(n + 1))
+    # the unknown cells each cluster touches, all by a wall or not
     n_touched, n_by_wall = _touched_kernel(labels, members, first, unknown, by_wall)
     out = []
     for k in range(1, n):
-        size_m = float(stats[k, cv2.CC_STAT_AREA]) * res
+        size_m = float(first[k + 1] - first[k]) * res
         if size_m < min_cluster_m:
             continue
-        x0, y0 = int(stats[k, cv2.CC_STAT_LEFT]), int(stats[k, cv2.CC_STAT_TOP])
-        x1 = x0 + int(stats[k, cv2.CC_STAT_WIDTH])
-        y1 = y0 + int(stats[k, cv2.CC_STAT_HEIGHT])
+        y0, y1, x0, x1 = (int(v) for v in boxes[k])
         ys, xs = np.divmod(members[first[k] : first[k + 1]], w)
         # a gap along a wall: most of the unknown cells the cluster touches lie by a wall
         if n_touched[k] and n_by_wall[k] > WALL_GAP_FRACTION * n_touched[k]:
@@ -349,13 +356,15 @@ def _drive_in_goal(
     if not reach_box.any():
         return None
     k = int(math.ceil(drive_in_m / res))
-    to_turn = cv2.distanceTransform((~reach_box).astype(np.uint8), cv2.DIST_L2, 5) * res
-    near_turn = to_turn <= drive_in_m
     free_box = np.ascontiguousarray(free_known[y0:y1, x0:x1])
     # room for the drift of a straight drive that long: the strip to it is likely clear
     roomy = reach.clearance_m[y0:y1, x0:x1] >= reach.needs.drive_need_m(drive_in_m)
-    allowed = near_turn & roomy & reach.connected[y0:y1, x0:x1] & ~reach.turnable[y0:y1, x0:x1]
+    allowed = roomy & reach.connected[y0:y1, x0:x1] & ~reach.turnable[y0:y1, x0:x1]
     allowed &= free_box
+    if not allowed.any():
+        return None  # (before the distance transform: most boxes have no such cell)
+    to_turn = cv2.distanceTransform((~reach_box).astype(np.uint8), cv2.DIST_L2, 5) * res
+    allowed &= to_turn <= drive_in_m
     if not allowed.any():
         return None
     by, bx = ys - y0, xs - x0
@@ -403,6 +412,54 @@ def _drive_in_goal(
         if drivable_in(int(vy), int(vx)):
             return reach.to_map(int(vy) + y0, int(vx) + x0)
     return None
+
+
+@numba.njit(cache=True, nogil=True)
+def _cluster_members(labels, n):
+    """The cells of labels ``1 .. n - 1`` of ``labels`` (H, W): ``members`` their flat indices
+    grouped by label, row-major within each (label ``k``'s are ``members[first[k]:first[k +
+    1]]``); ``box[k]`` its rows and columns, ``(row min, row max + 1, col min, col max + 1)``;
+    ``centroids[k]`` its mean ``(x, y)`` (cv2's ``connectedComponentsWithStats`` statistics:
+    integer sums, exact, divided once)."""
+    h, w = labels.shape
+    count = np.zeros(n + 1, np.int64)
+    box = np.empty((n, 4), np.int64)
+    sums = np.zeros((n, 2), np.float64)
+    for k in range(n):
+        box[k, 0] = h
+        box[k, 1] = -1
+        box[k, 2] = w
+        box[k, 3] = -1
+    for y in range(h):
+        for x in range(w):
+            k = labels[y, x]
+            if k == 0:
+                continue
+            count[k + 1] += 1
+            sums[k, 0] += x
+            sums[k, 1] += y
+            box[k, 0] = min(box[k, 0], y)
+            box[k, 1] = max(box[k, 1], y + 1)
+            box[k, 2] = min(box[k, 2], x)
+            box[k, 3] = max(box[k, 3], x + 1)
+    first = np.zeros(n + 1, np.int64)
+    for k in range(1, n):
+        first[k + 1] = first[k] + count[k + 1]
+    members = np.empty(first[n], np.int64)
+    fill = first.copy()
+    for y in range(h):
+        for x in range(w):
+            k = labels[y, x]
+            if k != 0:
+                members[fill[k]] = y * w + x
+                fill[k] += 1
+    centroids = np.zeros((n, 2), np.float64)
+    for k in range(1, n):
+        a = first[k + 1] - first[k]
+        if a > 0:
+            centroids[k, 0] = sums[k, 0] / a
+            centroids[k, 1] = sums[k, 1] / a
+    return members, first, box, centroids
 
 
 @numba.njit(cache=True, nogil=True)

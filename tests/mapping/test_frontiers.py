@@ -227,3 +227,38 @@ def test_open_cluster_exists_asks_about_the_nearest_goals_first_with_the_same_an
         # nearest first, each goal at most once, stopping at the first drivable one
         order = [(1.0, 1.0), (-3.0, 0.0), (9.0, 0.0)]
         assert asked == order[: order.index(next(iter(reachable))) + 1] if reachable else order
+
+
+def test_cluster_statistics_match_opencv():
+    # the one-pass statistics frontier_clusters uses are cv2's, cell for cell and bit for bit
+    import cv2
+
+    from reflex_gym.mapping.frontiers import _cluster_members
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        mask = (rng.random((37, 53)) < 0.3).astype(np.uint8)
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        members, first, boxes, cents = _cluster_members(labels, n)
+        for k in range(1, n):
+            cells = members[first[k] : first[k + 1]]
+            expected = np.flatnonzero(labels.ravel() == k)  # row-major
+            assert np.array_equal(cells, expected)
+            assert len(cells) == stats[k, cv2.CC_STAT_AREA]
+            y0, y1, x0, x1 = boxes[k]
+            assert (x0, y0) == (stats[k, cv2.CC_STAT_LEFT], stats[k, cv2.CC_STAT_TOP])
+            assert (x1 - x0, y1 - y0) == (stats[k, cv2.CC_STAT_WIDTH], stats[k, cv2.CC_STAT_HEIGHT])
+            assert tuple(cents[k]) == tuple(centroids[k])
+
+
+def test_obstacle_against_the_array_edge():
+    # an unknown region reaching the array's edge leads outside and is kept; the same box
+    # closed on that side too is an obstacle's inside
+    cells = np.full((20, 20), 255, np.uint8)
+    cells[0:6, 5:15] = 0
+    cells[0:5, 6:14] = 128  # its inside reaches row 0: leads outside, kept
+    kept = without_obstacle_interiors(cells == 128, cells == 0)
+    assert kept[0:5, 6:14].all()
+    cells[0, 5:15] = 0  # closed at the top too: an interior now
+    kept = without_obstacle_interiors(cells == 128, cells == 0)
+    assert not kept.any()
