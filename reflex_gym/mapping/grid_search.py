@@ -241,13 +241,21 @@ def weighted_search(ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int,
 
 
 class SearchWorkspace:
-    """The arrays of :func:`weighted_search`, kept for many searches on grids of one shape
+    """The arrays of :func:`weighted_search`, kept for many searches
     (:func:`astar_path`): a search costs what it visits, not a fresh (H, W) set of arrays
-    (about 3 ms on 800 x 800 cells)."""
+    (about 3 ms on 800 x 800 cells). A workspace serves any grid of at most
+    :attr:`capacity` cells (the searches index it by flat cell index).
 
-    def __init__(self, shape: tuple[int, int]) -> None:
-        n = int(shape[0]) * int(shape[1])
+    Args:
+        shape: the grid it is made for.
+        capacity: cells it holds (at least the grid's; more leaves room for the known
+            window growing).
+    """
+
+    def __init__(self, shape: tuple[int, int], capacity: int | None = None) -> None:
+        n = max(int(shape[0]) * int(shape[1]), int(capacity or 0))
         self.shape = (int(shape[0]), int(shape[1]))
+        self.capacity = n
         self.g = np.full(n, np.inf)
         self.parent = np.full(n, -1, dtype=np.int64)
         self.closed = np.zeros(n, dtype=np.bool_)
@@ -257,22 +265,22 @@ class SearchWorkspace:
 
     @classmethod
     def shared(cls, shape: tuple[int, int]) -> SearchWorkspace:
-        """A workspace of ``shape`` kept for this thread: every search leaves its workspace
-        as it found it, so planners deciding on map after map (of the same known window)
-        reuse one instead of filling fresh arrays (about 1.5 ms on 800 x 800 cells)."""
-        key = (int(shape[0]), int(shape[1]))
-        pool = _SHARED.__dict__.setdefault("pool", {})
-        if key not in pool:
-            if len(pool) >= _SHARED_SHAPES:
-                pool.pop(next(iter(pool)))
-            pool[key] = cls(key)
-        return pool[key]
+        """A workspace for grids of ``shape`` kept for this thread: every search leaves its
+        workspace as it found it, so planners deciding on map after map reuse one instead
+        of filling fresh arrays (about 1.5 ms on 800 x 800 cells). The known window grows
+        as a floor is explored, a new shape at almost every decision: one workspace serves
+        every grid up to its capacity, and a bigger one is made with a quarter more room."""
+        n = int(shape[0]) * int(shape[1])
+        ws = getattr(_SHARED, "workspace", None)
+        if ws is None or ws.capacity < n:
+            ws = cls(shape, capacity=n + n // 4)
+            _SHARED.workspace = ws
+        return ws
 
 
-#: the per-thread pool of :meth:`SearchWorkspace.shared`, and how many shapes it keeps (a
-#: workspace of an 800 x 800 window holds about 11 MB)
+#: the per-thread workspace of :meth:`SearchWorkspace.shared` (one for an 800 x 800 window
+#: holds about 11 MB, and a quarter more)
 _SHARED = threading.local()
-_SHARED_SHAPES = 2
 
 
 def astar_path(
@@ -287,8 +295,11 @@ def astar_path(
     (of ``ok``'s shape) is reused and left as it was found."""
     if workspace is None:
         workspace = SearchWorkspace(ok.shape)
-    if workspace.shape != ok.shape:
-        raise ValueError(f"workspace of {workspace.shape} for a grid of {ok.shape}")
+    n = ok.shape[0] * ok.shape[1]
+    if workspace.capacity < n:
+        raise ValueError(
+            f"workspace of {workspace.capacity} cells for a grid of {ok.shape} ({n} cells)"
+        )
     ws = workspace
     path, ws.heap_f, ws.heap_i, ws.touched = _astar_in(
         ok,

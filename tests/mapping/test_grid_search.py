@@ -96,5 +96,26 @@ def test_astar_in_a_reused_workspace_finds_the_fresh_search_path_and_leaves_it_c
             i = parent[i]
         assert path.tolist() == want
         assert np.isinf(ws.g).all() and (ws.parent == -1).all() and not ws.closed.any()
+    # the same workspace serves a smaller grid of another shape (a known window that moved)
+    sub_ok, sub_cost = np.ascontiguousarray(ok[5:, 3:]), np.ascontiguousarray(cost[5:, 3:])
+    free = np.argwhere(sub_ok)
+    for _ in range(6):
+        goal = tuple(int(v) for v in free[rng.integers(len(free))])
+        fresh = astar_path(sub_ok, sub_cost, (25, 27), goal)
+        assert astar_path(sub_ok, sub_cost, (25, 27), goal, ws).tolist() == fresh.tolist()
+        assert np.isinf(ws.g).all() and (ws.parent == -1).all() and not ws.closed.any()
     with pytest.raises(ValueError, match="workspace"):
-        astar_path(ok[:10], cost[:10], (0, 0), (1, 1), ws)
+        astar_path(np.pad(ok, 1), np.pad(cost, 1), (0, 0), (1, 1), ws)
+
+
+def test_the_shared_workspace_grows_with_the_window():
+    from reflex_gym.mapping import grid_search
+    from reflex_gym.mapping.grid_search import SearchWorkspace
+
+    grid_search._SHARED.workspace = None  # as in a fresh thread
+    a = SearchWorkspace.shared((100, 100))
+    assert a.capacity >= 100 * 100
+    assert SearchWorkspace.shared((90, 110)) is a  # 9,900 cells fit: the same arrays
+    b = SearchWorkspace.shared((200, 200))
+    assert b is not a and b.capacity >= 200 * 200
+    assert SearchWorkspace.shared((100, 100)) is b
