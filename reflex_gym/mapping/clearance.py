@@ -146,6 +146,7 @@ class ClearanceCache:
         self._version: int | None = None
         self._clearance: np.ndarray | None = None
         self._known_cells = 0  # the known window's cells at the last full recomputation
+        self._window: tuple[slice, slice] | None = None  # and the window
         #: full and partial recomputations so far, and the partial ones written into the
         #: array in place (no one else held it)
         self.full_updates = 0
@@ -161,14 +162,39 @@ class ClearanceCache:
         if self._clearance is not None and self._version is not None:
             box = grid.changed_since(self._version)
         if box is None or not self._partial(box):
-            rows, cols = grid.known_window(margin_cells=3)
-            self._known_cells = (rows.stop - rows.start) * (cols.stop - cols.start)
-            out = clearance_from_cells(grid.cells, grid.resolution_m, (rows, cols))
-            np.minimum(out, self.cap_m, out=out)
-            self._clearance = out
-            self.full_updates += 1
+            self._full()
         self._version = grid.version
         return self._clearance
+
+    def _full(self) -> None:
+        """Recompute the known window. Outside it every cell is unknown, so 0: the array
+        returned last time is written into, the window only, when nothing else holds it
+        and the window has not moved off what it covered (known cells stay known, so it
+        only grows); a new array otherwise (filling and capping a 40 m map's 1568 x 1568
+        cells cost more than the distance transform of a small world's window)."""
+        grid = self.grid
+        rows, cols = grid.known_window(margin_cells=3)
+        self._known_cells = (rows.stop - rows.start) * (cols.stop - cols.start)
+        sub = clearance_from_cells(
+            grid.cells[rows, cols], grid.resolution_m, (slice(None), slice(None))
+        )
+        np.minimum(sub, self.cap_m, out=sub)
+        old, was = self._clearance, self._window
+        reuse = (
+            old is not None
+            and was is not None
+            and old.shape == grid.cells.shape
+            and rows.start <= was[0].start
+            and rows.stop >= was[0].stop
+            and cols.start <= was[1].start
+            and cols.stop >= was[1].stop
+            and sys.getrefcount(old) <= _SOLE_REFERENCES + 1  # (+1: the local name)
+        )
+        out = old if reuse else np.zeros(grid.cells.shape, dtype=np.float32)
+        out[rows, cols] = sub
+        self._clearance = out
+        self._window = (rows, cols)
+        self.full_updates += 1
 
     def narrowed_box(self) -> tuple[int, int, int, int] | None:
         """Where the grid's passable space may have shrunk since the clearance map was last

@@ -136,3 +136,45 @@ def test_the_cache_says_where_the_free_space_may_have_narrowed_since_it_last_com
     g.version += 1
     assert cache.narrowed_box() == (0, h - 1, 0, w - 1)
     assert g.occupied_since(g.version - 1) is None
+
+
+def test_a_full_recomputation_reuses_the_array_only_when_no_one_holds_it():
+    grid = OccupancyGrid(400, 400, 0.05)
+    cache = ClearanceCache(grid)
+    scans = list(
+        _scans(
+            "thesis-room", [Pose2D(-2.0, 0.5, 0.0), Pose2D(1.0, 2.0, 2.0), Pose2D(0.0, 1.0, 1.0)]
+        )
+    )
+    pose, ranges = scans[0]
+    grid.update_ranges(ranges, S300_ANGLES_RAD, pose)
+    first_id = id(cache())
+    # a change the grid's log does not know: a full recomputation, into the same array
+    pose, ranges = scans[1]
+    grid.update_ranges(ranges, S300_ANGLES_RAD, pose)
+    grid.version += 1
+    got = cache()
+    assert cache.full_updates == 2 and id(got) == first_id
+    np.testing.assert_allclose(
+        got, np.minimum(clearance_map(grid), CLEARANCE_CAP_M), rtol=0, atol=1e-6
+    )
+    # held by a caller: the next full recomputation makes a new array, the held one stays
+    held, snapshot = got, got.copy()
+    del got
+    pose, ranges = scans[2]
+    grid.update_ranges(ranges, S300_ANGLES_RAD, pose)
+    grid.version += 1
+    got = cache()
+    assert cache.full_updates == 3 and got is not held
+    np.testing.assert_array_equal(held, snapshot)
+    np.testing.assert_allclose(
+        got, np.minimum(clearance_map(grid), CLEARANCE_CAP_M), rtol=0, atol=1e-6
+    )
+    # the grid grown: a new array of the new shape
+    del got, held
+    grid.grow(20)
+    got = cache()
+    assert got.shape == grid.cells.shape
+    np.testing.assert_allclose(
+        got, np.minimum(clearance_map(grid), CLEARANCE_CAP_M), rtol=0, atol=1e-6
+    )
