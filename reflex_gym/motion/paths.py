@@ -653,18 +653,21 @@ class DriveCheck:
         return self._answers[key]
 
     def _drive_from_start(self, xy: tuple[float, float], key: tuple[int, int]) -> bool:
-        """:func:`can_drive` from ``start_xy``, with the tight needs after the usual ones."""
-        ok = self._can_drive(self.start_xy, xy, self.needs, self.heading_rad, self._search_cache)
-        if (
-            not ok
-            and self._tight is not None
+        """:func:`can_drive` from ``start_xy`` with the usual needs or, for a goal with room
+        to turn, the tight ones. The answer is either; the tight needs are asked first when
+        they apply, since a route with the usual margin that fails fails slowly (every
+        escape point is searched from, twice, before the tight needs are asked: up to 90 ms
+        on a 40 m floor) while the tight route is usually found at once."""
+        tight_applies = (
+            self._tight is not None
             and self.frame.contains(*key)
             and self.clearance[key] >= self.needs.turn_m
+        )
+        if tight_applies and self._can_drive(
+            self.start_xy, xy, self._tight, self.heading_rad, self._tight_cache
         ):
-            ok = self._can_drive(
-                self.start_xy, xy, self._tight, self.heading_rad, self._tight_cache
-            )
-        return ok
+            return True
+        return self._can_drive(self.start_xy, xy, self.needs, self.heading_rad, self._search_cache)
 
     def _can_drive(
         self,

@@ -212,6 +212,31 @@ def test_drive_check_takes_a_door_only_the_tight_needs_pass():
         assert plain(goal) == usual, door
 
 
+def test_drive_check_answers_the_usual_or_the_tight_route_in_either_order():
+    # the check asks the tight needs first (a failing usual route is slow to refuse); its
+    # answer is still "the usual needs reach it, or the goal has room to turn and the tight
+    # needs reach it", target for target
+    from reflex_gym.motion.paths import can_drive
+
+    frame = GridFrame.centred(160, 160, 0.05)
+    needs = SpaceNeeds.of(RobotParameters(), margin_m=0.10)
+    start = frame.centre_of(80, 50)
+    rng = np.random.default_rng(4)
+    for door in (10, 12, 14):
+        cells = _rooms_with_a_door(door)
+        clr = clearance_map_of(cells)
+        window = (slice(0, 160), slice(0, 160))
+        check = DriveCheck(cells, frame, start, needs, 0.0)
+        free = np.argwhere(clr >= needs.drive_m)
+        for iy, ix in free[rng.choice(len(free), 12, replace=False)]:
+            goal = frame.centre_of(int(iy), int(ix))
+            usual = can_drive(clr, frame, window, start, goal, needs, 0.0)
+            tight = clr[iy, ix] >= needs.turn_m and can_drive(
+                clr, frame, window, start, goal, needs.tight(), 0.0
+            )
+            assert check(goal) == (usual or tight), (door, iy, ix)
+
+
 def clearance_map_of(cells: np.ndarray) -> np.ndarray:
     """The clearance (m) of a whole 5 cm map."""
     return clearance_from_cells(cells, 0.05, (slice(None), slice(None)))
