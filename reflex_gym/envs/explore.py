@@ -500,7 +500,12 @@ class ExploreEnv(gym.Env):
         key = (grid.version, round(r.x_m, 4), round(r.y_m, 4), round(r.heading_rad, 4))
         if self._stats_key != key:
             reach = Reachability(
-                grid.cells, grid.frame, (r.x_m, r.y_m), self.params, fill_specks=True
+                grid.cells,
+                grid.frame,
+                (r.x_m, r.y_m),
+                self.params,
+                fill_specks=True,
+                clearance_m=self.system.clearance(),  # the robot system's, kept up to date
             )
             self._stats = {
                 "searched_m2": self._searched_m2(),

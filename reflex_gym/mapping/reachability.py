@@ -48,6 +48,12 @@ class Reachability:
         fill_specks: fill unseen specks inside free space first
             (:func:`~reflex_gym.mapping.clearance.fill_specks`); the filled, cropped map is
             then :attr:`cells`, for the planners' own use.
+        clearance_m: the clearance map of all of ``cells`` (H, W), as the robot system
+            keeps it up to date (:class:`~reflex_gym.mapping.clearance.ClearanceCache`,
+            capped at :data:`~reflex_gym.mapping.clearance.CLEARANCE_CAP_M`): its window is
+            copied instead of computed again. Every question asked of a map compares
+            clearances below the cap, so the answers are the same (the env passes it; an
+            agent, which sees only the observation, computes its own).
 
     Attributes:
         rows, cols: the known window of ``cells`` everything is computed on; "local" cells
@@ -70,6 +76,7 @@ class Reachability:
         params: RobotParameters,
         margin_m: float = 0.05,
         fill_specks: bool = False,
+        clearance_m: np.ndarray | None = None,
     ) -> None:
         self.frame = frame
         self.robot_xy = (float(robot_xy[0]), float(robot_xy[1]))
@@ -86,9 +93,18 @@ class Reachability:
         # DriveCheck.from_reachability), so both admit the same cells
         #: (h, w) float32: clearance of each cell of the window, metres
         #: (:func:`~reflex_gym.mapping.clearance.clearance_from_cells`)
-        self.clearance_m = clearance_from_cells(
-            self.cells, res, (slice(None), slice(None)), specks_filled=fill_specks
-        )
+        if clearance_m is None:
+            self.clearance_m = clearance_from_cells(
+                self.cells, res, (slice(None), slice(None)), specks_filled=fill_specks
+            )
+        else:
+            if clearance_m.shape != cells.shape:
+                raise ValueError(
+                    f"clearance_m must have the map's shape {cells.shape}, got {clearance_m.shape}"
+                )
+            # a copy: a view would keep the robot system's array held, and its next update
+            # would then copy all of it (ClearanceCache writes in place only when unheld)
+            self.clearance_m = np.array(clearance_m[self.rows, self.cols], dtype=np.float32)
         free = self.cells == FREE
         strip = (self.clearance_m >= self.needs.drive_m) & free
         self.turnable = (self.clearance_m >= self.needs.turn_m) & free

@@ -114,3 +114,42 @@ def test_the_nearest_cell_of_a_box_is_the_one_argmin_over_its_cells_gives():
             want = (int(ys[i]) + y0, int(xs[i]) + x0)
         got = _nearest_in_box(mask, y0, y1, x0, x1, ly, lx)
         assert (int(got[0]), int(got[1])) == want
+
+
+def test_the_robot_systems_clearance_gives_the_same_reachability():
+    # the env hands Reachability the robot system's capped clearance map instead of having
+    # it computed again: the same cells are passable, turnable and reachable, the same
+    # frontier clusters get the same goals, and the clearance agrees up to the cap
+    from reflex_gym.agents import NearestFrontierAgent
+    from reflex_gym.envs.explore import ExploreEnv
+    from reflex_gym.mapping.clearance import CLEARANCE_CAP_M
+    from reflex_gym.mapping.frontiers import frontier_clusters
+
+    params = RobotParameters()
+    env = ExploreEnv("generate:building", fidelity="fast")
+    agent = NearestFrontierAgent()
+    obs, _ = env.reset(seed=5)
+    for i in range(4):
+        action, _ = agent.predict(obs, None, np.array([i == 0]), True)
+        obs, *_ = env.step(action)
+        grid, pose = env.system.grid, env.system.robot_pose_map()
+        xy = (pose.x_m, pose.y_m)
+        plain = Reachability(grid.cells, grid.frame, xy, params, fill_specks=True)
+        cached = Reachability(
+            grid.cells,
+            grid.frame,
+            xy,
+            params,
+            fill_specks=True,
+            clearance_m=env.system.clearance(),
+        )
+        for name in ("passable", "turnable", "connected", "reachable"):
+            assert np.array_equal(getattr(plain, name), getattr(cached, name)), (i, name)
+        np.testing.assert_array_equal(
+            np.minimum(plain.clearance_m, CLEARANCE_CAP_M), cached.clearance_m
+        )
+        assert [c.goal_xy for c in frontier_clusters(plain)] == [
+            c.goal_xy for c in frontier_clusters(cached)
+        ]
+    with pytest.raises(ValueError, match="shape"):
+        Reachability(grid.cells, grid.frame, (0.0, 0.0), params, clearance_m=np.zeros((3, 3)))
