@@ -16,6 +16,7 @@ from reflex_gym.agents.learned import (
     shipped_model_dir,
 )
 from reflex_gym.apps.cli import main
+from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.train.envs import HELD_OUT_SEED0, TRAIN_SEEDS, make_training_env, suite_worlds
 from reflex_gym.train.evaluation import evaluate
 from reflex_gym.train.training import HYPERPARAMS_DIR, TrainConfigError, load_hyperparams, train
@@ -173,6 +174,16 @@ def test_every_hyperparameter_file_loads_for_every_env_it_names(algo):
         hp = load_hyperparams(algo, env_id, required=("n_timesteps", "env_kwargs", "interface"))
         interface_from_dict(hp["interface"])  # the interface it names is valid
         assert hp["n_timesteps"] > 0 and hp["env_kwargs"]["fidelity"] == "kinematic"
+        # the training worlds include the generated buildings, and their env accepts them
+        world = hp["env_kwargs"]["world"]
+        assert world.startswith("generate:") and "building" in world.split(":", 1)[1].split(",")
+        if algo == "ppo":  # (the same string in every file) the env draws them
+            env = ExploreEnv(world, fidelity="kinematic")
+            drawn = set()
+            for seed in range(8):
+                env.reset(seed=seed)
+                drawn.add(env.world.name.split("-")[1])
+            assert "building" in drawn and len(drawn) >= 3, drawn
 
 
 def test_a2c_trains_from_its_file_and_the_model_loads_as_an_agent(tmp_path):

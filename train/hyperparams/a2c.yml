@@ -12,7 +12,7 @@ reflex_gym/ExploreGenerated-v0:
     net_arch: {pi: [64], vf: [64]}
     log_std_init: -0.5
   env_kwargs:
-    world: generate:any
+    world: generate:any,building  # rooms, corridor, hall or building, drawn equally often
     fidelity: kinematic       # the training fidelity: fast fidelity's plans, moves in closed form
     stop_on: [no_frontier]
   max_episode_steps: 30

@@ -17,7 +17,7 @@ reflex_gym/ExploreGenerated-v0:
     net_arch: {pi: [64], vf: [64]}
     log_std_init: -0.5      # starts near the mean action (0, 0): the nearest frontier goal
   env_kwargs:
-    world: generate:any     # a new generated world (rooms, corridor or hall) per episode
+    world: generate:any,building  # a new generated world per episode: rooms, corridor, hall or building
     fidelity: kinematic       # the training fidelity: fast fidelity's plans, moves in closed form
     stop_on: [no_frontier]
   max_episode_steps: 30

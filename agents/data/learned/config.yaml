@@ -1,4 +1,6 @@
 # The shipped policy (`reflex explore --agent learned`), trained with the command below
+# (`--set env_kwargs.world=generate:rooms,corridor,obstacles,building` is what
+# train/hyperparams/ppo.yml now says: `generate:any,building`)
 algo: ppo
 env_id: reflex_gym/ExploreGenerated-v0
 hyperparams:
@@ -22,8 +24,8 @@ hyperparams:
       - 64
     log_std_init: -0.5
   env_kwargs:
-    world: generate:any
-    fidelity: fast
+    world: generate:rooms,corridor,obstacles,building
+    fidelity: kinematic
     stop_on:
     - no_frontier
   max_episode_steps: 30
@@ -52,21 +54,22 @@ interface:
 seed: 0
 n_envs: 2
 resumed_from: null
-command: reflex train --out out/train/ppo --no-progress
-started: '2026-12-13T18:58:19+00:00'
-git_commit: 549be01e7ec50dfcf7bea554f822fe843b919a7e
+command: reflex train --seed 0 --set env_kwargs.world=generate:rooms,corridor,obstacles,building
+  --out out/train/ppo-kin-bld --no-progress
+started: '2026-12-16T23:48:13+00:00'
+git_commit: 22a5f10632f91d7e1b19fa41aaecd58436a3a41a
 versions:
   python: 3.11.7
   reflex_gym: 0.1.0
   stable_baselines3: 2.9.2
   torch: 2.13.0+cpu
-  gymnasium: 1.4.0
+  gymnasium: 1.2.2
   numpy: 2.4.6
 machine: x86_64, 2 cores
-wall_time_s: 2302.7
+wall_time_s: 4671.3
 timesteps: 40192
 shipped:
   model: best_model.zip
-  picked_at_timesteps: 16000
+  picked_at_timesteps: 8000
   picked_on: heldout-small (9 validation worlds), the best mean evaluation reward
     of 5 evaluations
