@@ -262,3 +262,44 @@ def test_obstacle_against_the_array_edge():
     cells[0, 5:15] = 0  # closed at the top too: an interior now
     kept = without_obstacle_interiors(cells == 128, cells == 0)
     assert not kept.any()
+
+
+def _interiors_by_dilation(unknown, occupied, min_open_cells=10):
+    """without_obstacle_interiors written out with numpy and cv2 alone: each known cell with
+    an unknown 8-neighbour is border of the region of the largest label round it (a 3 x 3
+    dilation of the labels)."""
+    import cv2
+
+    n, labels = cv2.connectedComponents(unknown.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return unknown
+    near_black = cv2.dilate(occupied.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    largest = cv2.dilate(labels.astype(np.float32), np.ones((3, 3), np.uint8)).astype(int)
+    border = (largest > 0) & (labels == 0)
+    total = np.bincount(largest[border], minlength=n)
+    black = np.bincount(largest[border & occupied], minlength=n)
+    n_open = np.bincount(largest[border & ~near_black], minlength=n)
+    interior = (total > 0) & (black >= 0.5 * total) & (n_open < min_open_cells)
+    edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+    interior[edge] = False
+    interior[0] = False
+    return (labels != 0) & ~interior[labels]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_obstacle_interiors_match_the_definition_on_random_maps(seed):
+    rng = np.random.default_rng(seed)
+    h, w = int(rng.integers(20, 70)), int(rng.integers(20, 70))
+    cells = np.full((h, w), 255, np.uint8)
+    for _ in range(int(rng.integers(3, 12))):  # boxes with unseen insides, some holed
+        y, x = int(rng.integers(0, h - 4)), int(rng.integers(0, w - 4))
+        bh, bw = int(rng.integers(4, 14)), int(rng.integers(4, 14))
+        cells[y : y + bh, x : x + bw] = 0
+        cells[y + 1 : y + bh - 1, x + 1 : x + bw - 1] = 128
+        if rng.random() < 0.5:
+            cells[y, x + int(rng.integers(1, max(bw - 1, 2)))] = 255
+    cells[rng.random((h, w)) < 0.03] = 128  # specks and unseen bits
+    unknown, occupied = cells == 128, cells == 0
+    np.testing.assert_array_equal(
+        without_obstacle_interiors(unknown, occupied), _interiors_by_dilation(unknown, occupied)
+    )
