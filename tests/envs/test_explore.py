@@ -276,3 +276,26 @@ def test_in_a_pocket_the_frontiers_beyond_its_narrowed_way_in_still_count(monkey
     env2 = _pocket_env()
     monkeypatch.setattr(explore, "goals_from_earlier_stops", lambda *a, **k: iter(()))
     assert not env2._map_statistics()["frontier_reachable"]
+
+
+@pytest.mark.parametrize("n_cells", [800, 1568, 1664, 1056, 961, 1200])
+def test_downsampling_only_the_known_part_gives_cv2s_bytes(n_cells):
+    # downsample_map resizes the blocks round the known window alone: the same bytes as
+    # cv2's area resize of the whole map, for map sizes that split into blocks and not
+    import cv2
+
+    from reflex_gym.envs.wrappers import downsample_map
+
+    rng = np.random.default_rng(n_cells)
+    for _ in range(8):
+        cells = np.full((n_cells, n_cells), 128, np.uint8)
+        y0, x0 = (int(v) for v in rng.integers(0, n_cells - 40, 2))
+        bh, bw = (int(v) for v in rng.integers(5, n_cells // 2, 2))
+        block = rng.choice(np.array([0, 128, 255], np.uint8), (bh, bw), p=[0.2, 0.3, 0.5])
+        cells[y0 : y0 + bh, x0 : x0 + bw] = block[: n_cells - y0, : n_cells - x0]
+        want = cv2.resize(cells[::-1], (64, 64), interpolation=cv2.INTER_AREA)
+        got = downsample_map(cells[None], 64)
+        assert got.shape == (1, 64, 64) and got.dtype == np.uint8
+        np.testing.assert_array_equal(got[0], want)
+    blank = np.full((1, n_cells, n_cells), 128, np.uint8)  # nothing known yet
+    np.testing.assert_array_equal(downsample_map(blank, 64), np.full((1, 64, 64), 128, np.uint8))
