@@ -56,9 +56,6 @@ def downsample_map(map_chw: np.ndarray, size: int) -> np.ndarray:
     # the known rows counted in the north-up image (rows flipped)
     b0, b1 = (h - rows.stop) // ph, -(-(h - rows.start) // ph)
     c0, c1 = cols.start // pw, -(-cols.stop // pw)
-    if (b1 - b0) * ph * (c1 - c0) * pw > 0.8 * h * w:
-        small = cv2.resize(cells[::-1], (size, size), interpolation=cv2.INTER_AREA)
-        return small[None].astype(np.uint8)
     small = np.full((size, size), UNKNOWN, np.uint8)
     crop = cells[::-1][b0 * ph : b1 * ph, c0 * pw : c1 * pw]
     small[b0 * qh : b1 * qh, c0 * qw : c1 * qw] = cv2.resize(

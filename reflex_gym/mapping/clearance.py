@@ -145,8 +145,8 @@ class ClearanceCache:
         self.cap_m = float(cap_m)
         self._version: int | None = None
         self._clearance: np.ndarray | None = None
-        self._known_cells = 0  # the known window's cells at the last full recomputation
-        self._window: tuple[slice, slice] | None = None  # and the window
+        #: the known window of the last full recomputation
+        self._window: tuple[slice, slice] | None = None
         #: full and partial recomputations so far, and the partial ones written into the
         #: array in place (no one else held it)
         self.full_updates = 0
@@ -174,11 +174,7 @@ class ClearanceCache:
         cells cost more than the distance transform of a small world's window)."""
         grid = self.grid
         rows, cols = grid.known_window(margin_cells=3)
-        self._known_cells = (rows.stop - rows.start) * (cols.stop - cols.start)
-        sub = clearance_from_cells(
-            grid.cells[rows, cols], grid.resolution_m, (slice(None), slice(None))
-        )
-        np.minimum(sub, self.cap_m, out=sub)
+        sub = self._capped(rows, cols)
         old, was = self._clearance, self._window
         reuse = (
             old is not None
@@ -195,6 +191,14 @@ class ClearanceCache:
         self._clearance = out
         self._window = (rows, cols)
         self.full_updates += 1
+
+    def _capped(self, rows: slice, cols: slice) -> np.ndarray:
+        """:func:`clearance_from_cells` of the grid's cells in ``rows`` x ``cols`` alone,
+        capped at :attr:`cap_m` (a new array)."""
+        grid = self.grid
+        sub = clearance_from_cells(grid.cells[rows, cols], grid.resolution_m, (slice(None),) * 2)
+        np.minimum(sub, self.cap_m, out=sub)
+        return sub
 
     def narrowed_box(self) -> tuple[int, int, int, int] | None:
         """Where the grid's passable space may have shrunk since the clearance map was last
@@ -237,10 +241,11 @@ class ClearanceCache:
         pad = 2 * cap_cells + 2
         win_r = slice(max(r0 - pad, 0), min(r1 + pad + 1, h))
         win_c = slice(max(c0 - pad, 0), min(c1 + pad + 1, w))
-        if (win_r.stop - win_r.start) * (win_c.stop - win_c.start) > 0.8 * self._known_cells:
+        known_rows, known_cols = self._window  # set by the full recomputation before
+        known_cells = (known_rows.stop - known_rows.start) * (known_cols.stop - known_cols.start)
+        if (win_r.stop - win_r.start) * (win_c.stop - win_c.start) > 0.8 * known_cells:
             return False  # about as much work as the whole known window
-        sub = clearance_from_cells(grid.cells[win_r, win_c], grid.resolution_m, (slice(None),) * 2)
-        np.minimum(sub, self.cap_m, out=sub)
+        sub = self._capped(win_r, win_c)
         # in place when nothing else holds the array (or a view of it); else a new array,
         # so a caller that kept the previous map still has it as it was
         if sys.getrefcount(self._clearance) > _SOLE_REFERENCES:

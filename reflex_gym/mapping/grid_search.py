@@ -254,7 +254,6 @@ class SearchWorkspace:
 
     def __init__(self, shape: tuple[int, int], capacity: int | None = None) -> None:
         n = max(int(shape[0]) * int(shape[1]), int(capacity or 0))
-        self.shape = (int(shape[0]), int(shape[1]))
         self.capacity = n
         self.g = np.full(n, np.inf)
         self.parent = np.full(n, -1, dtype=np.int64)
@@ -292,7 +291,7 @@ def astar_path(
 ) -> np.ndarray:
     """:func:`weighted_search`'s A* from ``start`` to ``goal`` (``(iy, ix)``): the path's
     flat cell indices, goal first, or an empty array when there is none. ``workspace``
-    (of ``ok``'s shape) is reused and left as it was found."""
+    (holding at least ``ok``'s cells) is reused and left as it was found."""
     if workspace is None:
         workspace = SearchWorkspace(ok.shape)
     n = ok.shape[0] * ok.shape[1]
