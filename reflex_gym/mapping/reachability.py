@@ -18,6 +18,7 @@ model (:mod:`reflex_gym.motion.paths`, :mod:`reflex_gym.motion.mover`).
 
 from __future__ import annotations
 
+import copy
 import math
 
 import cv2
@@ -110,15 +111,22 @@ class Reachability:
         self.turnable = (self.clearance_m >= self.needs.turn_m) & free
         #: kept for the agents that read it: where the planners may send the robot
         self.traversable = self.turnable
-        iy, ix = frame.cell_of(*self.robot_xy)
+        self._strip = strip
+        self._place()
+
+    def _place(self) -> None:
+        """What depends on where the robot stands (:attr:`robot_xy`): its cell, the
+        passable, connected and reachable cells, the ground-distance search."""
+        res = self.frame.resolution_m
+        iy, ix = self.frame.cell_of(*self.robot_xy)
         self.robot_cell = (iy - self.rows.start, ix - self.cols.start)
-        ok = strip
+        ok = self._strip
         ry, rx = self.robot_cell
         h, w = ok.shape
         self._robot_inside = 0 <= ry < h and 0 <= rx < w
         if self._robot_inside:
             # the robot stands where it stands: the free cells under it are allowed
-            rad = int(math.ceil(params.radius_m / res))
+            rad = int(math.ceil(self.params.radius_m / res))
             ok = with_free_disk(ok, self.cells, (ry, rx), rad)
             ok[ry, rx] = True
         self.passable = ok
@@ -133,6 +141,16 @@ class Reachability:
         self._geodesic: np.ndarray | None = None
         self._search: GroundDistanceSearch | None = None
         self._nearest: tuple[np.ndarray, ...] | None = None
+
+    def at(self, robot_xy: tuple[float, float]) -> Reachability:
+        """This map's reachability with the robot at ``robot_xy`` (map frame, metres): the
+        same as a new one on the same map, with the window, the filled cells and the
+        clearance shared (they do not depend on where the robot stands), so only what does
+        is computed again."""
+        other = copy.copy(self)
+        other.robot_xy = (float(robot_xy[0]), float(robot_xy[1]))
+        other._place()
+        return other
 
     # -- cells of the cropped window <-> map frame ---------------------------------------------
     def to_local(self, x_m: float, y_m: float) -> tuple[int, int]:

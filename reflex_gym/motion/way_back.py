@@ -59,7 +59,9 @@ def goals_from_earlier_stops(
     those the robot has already), the frontier clusters seen from there
     (``clusters_of(reach)``, by default :func:`frontier_clusters` without ground distances)
     and which goals it reaches; lazily, so a caller that finds a goal stops there. Stops
-    within a cell of one already given are skipped."""
+    within a cell of one already given are skipped. ``here`` must be the reachability of
+    ``cells`` with specks filled, for ``params``' robot: the stops' are made from it
+    (:meth:`Reachability.at`)."""
     needs = SpaceNeeds.of(params)
     done: list[tuple[int, int]] = []
     for xy in stops:
@@ -71,7 +73,13 @@ def goals_from_earlier_stops(
             ly, lx = here.to_local(*xy)
             if here.inside(ly, lx) and here.connected[ly, lx]:
                 continue
-        reach = Reachability(cells, frame, xy, params, fill_specks=True)
+        # the same map from another place: what does not depend on where the robot
+        # stands is computed once
+        reach = (
+            here.at(xy)
+            if here is not None
+            else Reachability(cells, frame, xy, params, fill_specks=True)
+        )
         ly, lx = reach.robot_cell
         if not (reach.inside(ly, lx) and reach.turnable[ly, lx]):
             continue

@@ -153,3 +153,29 @@ def test_the_robot_systems_clearance_gives_the_same_reachability():
         ]
     with pytest.raises(ValueError, match="shape"):
         Reachability(grid.cells, grid.frame, (0.0, 0.0), params, clearance_m=np.zeros((3, 3)))
+
+
+def test_the_same_map_from_another_place_is_a_new_reachability_there():
+    # Reachability.at (the way back asks it for every earlier stop) shares what does not
+    # depend on the robot's place and answers as one made from scratch at the new place
+    from reflex_gym.envs.explore import ExploreEnv
+
+    params = RobotParameters()
+    env = ExploreEnv("generate:rooms", fidelity="fast")
+    env.reset(seed=2)
+    grid, pose = env.system.grid, env.system.robot_pose_map()
+    here = Reachability(grid.cells, grid.frame, (pose.x_m, pose.y_m), params, fill_specks=True)
+    before = (here.robot_cell, here.passable.copy(), here.reachable.copy())
+    free = np.argwhere(here.turnable)
+    rng = np.random.default_rng(0)
+    for ly, lx in free[rng.choice(len(free), 5, replace=False)]:
+        xy = here.to_map(int(ly), int(lx))
+        moved = here.at(xy)
+        fresh = Reachability(grid.cells, grid.frame, xy, params, fill_specks=True)
+        assert moved.robot_xy == fresh.robot_xy and moved.robot_cell == fresh.robot_cell
+        for name in ("cells", "clearance_m", "passable", "turnable", "connected", "reachable"):
+            assert np.array_equal(getattr(moved, name), getattr(fresh, name)), name
+        np.testing.assert_array_equal(moved.geodesic_m(), fresh.geodesic_m())
+    # the reachability it was made from is as it was
+    assert here.robot_cell == before[0]
+    assert np.array_equal(here.passable, before[1]) and np.array_equal(here.reachable, before[2])
