@@ -17,6 +17,8 @@ import numpy as np
 
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map
 from reflex_gym.geometry import GridFrame
+from reflex_gym.mapping.frontiers import FrontierAnalysis, FrontierCluster
+from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.mover import RETRACE_MOVES
 from reflex_gym.robot import RobotParameters
 
@@ -29,6 +31,7 @@ __all__ = [
     "dataclass_from_dict",
     "env_action",
     "policy_map_images",
+    "reachability_and_clusters",
     "remember_position",
     "set_non_negative",
     "update_blacklist",
@@ -124,6 +127,21 @@ def remember_position(memory: dict[str, Any], here: tuple[float, float]) -> list
     came = [p for p in prev if math.dist(p, here) > 0.15]
     memory["came_from"] = [here, *(p for p in prev if math.dist(p, here) > 0.02)][:CAME_FROM_KEPT]
     return came
+
+
+def reachability_and_clusters(
+    view: MapView, params: RobotParameters, analysis: FrontierAnalysis | None = None
+) -> tuple[Reachability, list[FrontierCluster] | None]:
+    """``(reach, clusters)`` of an observation: its
+    :class:`~reflex_gym.mapping.reachability.Reachability` (specks filled), and its frontier
+    clusters (:func:`~reflex_gym.mapping.frontiers.frontier_clusters` with the default
+    thresholds, no ground distances) when ``analysis`` (the env's of the same map) holds
+    for it (:meth:`~reflex_gym.mapping.frontiers.FrontierAnalysis.usable_for`): then its
+    reachability moved to the observation's pose and its clusters, the same answers
+    without computing them again; else ``(Reachability(...), None)``."""
+    if analysis is not None and analysis.usable_for(view.frame, view.robot_xy, params):
+        return analysis.reach.at(view.robot_xy), analysis.clusters
+    return Reachability(view.cells, view.frame, view.robot_xy, params, fill_specks=True), None
 
 
 def check_positive(obj: object, *names: str) -> None:

@@ -42,16 +42,18 @@ from reflex_gym.agents.base import (
     dataclass_from_dict,
     env_action,
     policy_map_images,
+    reachability_and_clusters,
     update_blacklist,
 )
 from reflex_gym.envs.wrappers import normalize_pose
 from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
+    FrontierAnalysis,
     frontier_clusters,
+    with_ground_distances,
 )
 from reflex_gym.mapping.occupancy import OCCUPIED, UNKNOWN
-from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
@@ -174,16 +176,25 @@ class CandidateInterface:
         obs: dict[str, np.ndarray],
         params: RobotParameters,
         avoid: list[tuple[float, float]] | None = None,
+        analysis: FrontierAnalysis | None = None,
     ) -> list[Candidate]:
-        """The ``k`` nearest frontier goals along the ground (module docstring)."""
+        """The ``k`` nearest frontier goals along the ground (module docstring).
+        ``analysis``: the env's of the same map, used when it holds for ``obs`` (the
+        training wrapper passes it; :func:`~reflex_gym.agents.base.reachability_and_clusters`):
+        the same candidates."""
         x, y, th = (float(v) for v in obs["pose"])
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
-        reach = Reachability(view.cells, view.frame, view.robot_xy, params, fill_specks=True)
-        clusters = [
-            c
-            for c in frontier_clusters(
+        reach, found = reachability_and_clusters(view, params, analysis)
+        found = (
+            frontier_clusters(
                 reach, min_cluster_m=DEFAULT_MIN_CLUSTER_M, approach_m=DEFAULT_APPROACH_M
             )
+            if found is None
+            else with_ground_distances(reach, found)
+        )
+        clusters = [
+            c
+            for c in found
             if c.goal_xy is not None
             and math.isfinite(c.distance_m)
             and not any(math.dist(c.goal_xy, b) <= BLACKLIST_RADIUS_M for b in avoid or ())
@@ -209,14 +220,19 @@ class CandidateInterface:
         return out
 
     def look(
-        self, obs: dict[str, np.ndarray], params: RobotParameters, memory: dict[str, Any]
+        self,
+        obs: dict[str, np.ndarray],
+        params: RobotParameters,
+        memory: dict[str, Any],
+        analysis: FrontierAnalysis | None = None,
     ) -> tuple[list[Candidate], dict[str, np.ndarray]]:
         """The candidates of an env observation and the policy's observation of them; the
         previous goal (``memory["last_goal"]``, from ``memory["last_pose"]``) is blacklisted
-        first when it did not move the robot or the robot got to it."""
+        first when it did not move the robot or the robot got to it. ``analysis``: see
+        :meth:`candidates`."""
         x, y = (float(v) for v in obs["pose"][:2])
         avoid = update_blacklist(memory, (x, y), arrived_m=ARRIVED_M)
-        cands = self.candidates(obs, params, avoid)
+        cands = self.candidates(obs, params, avoid, analysis)
         return cands, self.observe(obs, cands)
 
     def observe(self, obs: dict[str, np.ndarray], cands: list[Candidate]) -> dict[str, np.ndarray]:

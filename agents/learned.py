@@ -46,6 +46,7 @@ from reflex_gym.agents.base import (
     dataclass_from_dict,
     env_action,
     policy_map_images,
+    reachability_and_clusters,
     update_blacklist,
 )
 from reflex_gym.agents.candidates import CandidateInterface
@@ -54,9 +55,10 @@ from reflex_gym.envs.wrappers import normalize_pose
 from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
+    FrontierAnalysis,
     frontier_clusters,
+    with_ground_distances,
 )
-from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
@@ -137,10 +139,14 @@ class PolicyInterface:
         action: np.ndarray,
         params: RobotParameters,
         avoid: list[tuple[float, float]] | None = None,
+        analysis: FrontierAnalysis | None = None,
     ) -> tuple[tuple[float, float], tuple[float, float], str]:
         """Policy action -> ``(target_xy, wanted_xy, how)`` in the map frame. Frontier goals
         within ``BLACKLIST_RADIUS_M`` of a point in ``avoid`` (goals that did not move the
-        robot) are not snapped to."""
+        robot) are not snapped to. ``analysis``: the env's of the same map
+        (:meth:`~reflex_gym.envs.explore.ExploreEnv.frontier_analysis`, which the training
+        wrapper passes), used when it holds for ``obs`` instead of computing it again:
+        the same target."""
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (2,) or not np.isfinite(a).all():
             raise ValueError(f"policy action must be 2 finite numbers, got {action!r}")
@@ -154,19 +160,23 @@ class PolicyInterface:
         if self.snap == "none":
             return wanted, wanted, "as named"
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
-        reach = Reachability(view.cells, view.frame, view.robot_xy, params, fill_specks=True)
+        reach, found = reachability_and_clusters(view, params, analysis)
         if self.snap in ("frontier", "frontier-geodesic"):
             geodesic = self.snap == "frontier-geodesic"
-            clusters = [
-                c
-                # the frontier baseline's clusters; their goals are cells the robot reaches
-                # (Reachability.reachable), and only "frontier-geodesic" needs how far
-                for c in frontier_clusters(
+            if found is None:
+                found = frontier_clusters(
                     reach,
                     min_cluster_m=DEFAULT_MIN_CLUSTER_M,
                     approach_m=DEFAULT_APPROACH_M,
                     ground_distance=geodesic,
                 )
+            elif geodesic:
+                found = with_ground_distances(reach, found)
+            clusters = [
+                c
+                # the frontier baseline's clusters; their goals are cells the robot reaches
+                # (Reachability.reachable), and only "frontier-geodesic" needs how far
+                for c in found
                 if c.goal_xy is not None
                 and (math.isfinite(c.distance_m) or not geodesic)
                 and not any(

@@ -25,6 +25,7 @@ import numpy as np
 from reflex_gym.agents.candidates import CandidateInterface
 from reflex_gym.agents.learned import PolicyInterface, update_blacklist
 from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.mapping.frontiers import FrontierAnalysis
 from reflex_gym.robot import RobotParameters
 from reflex_gym.world.generate import WORLD_KINDS, generate_world
 from reflex_gym.world.load import load_world
@@ -75,6 +76,16 @@ def suite_worlds(name: str, reflectors: bool = False) -> list[World]:
     return out
 
 
+def env_analysis(env: gym.Env) -> FrontierAnalysis | None:
+    """The wrapped :class:`ExploreEnv`'s analysis of its map now
+    (:meth:`~reflex_gym.envs.explore.ExploreEnv.frontier_analysis`), for the policy
+    interfaces to turn a choice into a target without computing it again (the same
+    targets); ``None`` for another env. Call it only while the env's map is the one the
+    observation in hand shows (before stepping it)."""
+    inner = env.unwrapped
+    return inner.frontier_analysis() if isinstance(inner, ExploreEnv) else None
+
+
 class PolicyInterfaceWrapper(gym.Wrapper):
     """The env seen through a :class:`PolicyInterface`; ``info["target_m"]`` is the snapped
     target, ``info["policy_point_m"]`` the point the policy named."""
@@ -100,7 +111,9 @@ class PolicyInterfaceWrapper(gym.Wrapper):
             raise RuntimeError("call reset() before step()")
         x, y = (float(v) for v in self._raw["pose"][:2])
         avoid = update_blacklist(self._memory, (x, y))
-        target, wanted, how = self.interface.target(self._raw, action, self.params, avoid)
+        target, wanted, how = self.interface.target(
+            self._raw, action, self.params, avoid, env_analysis(self.env)
+        )
         self._memory["last_goal"], self._memory["last_pose"] = target, (x, y)
         obs, reward, terminated, truncated, info = self.env.step(
             self.interface.env_action(self._raw, target)
@@ -133,7 +146,9 @@ class CandidateInterfaceWrapper(gym.Wrapper):
 
     def _observe(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         self._raw = obs
-        self._cands, self._policy_obs = self.interface.look(obs, self.params, self._memory)
+        self._cands, self._policy_obs = self.interface.look(
+            obs, self.params, self._memory, env_analysis(self.env)
+        )
         return self._policy_obs
 
     def reset(self, **kwargs):

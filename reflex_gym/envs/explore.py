@@ -95,7 +95,11 @@ from gymnasium import spaces
 
 from reflex_gym.backend import Backend
 from reflex_gym.geometry import Pose2D
-from reflex_gym.mapping.frontiers import frontier_clusters, open_cluster_exists
+from reflex_gym.mapping.frontiers import (
+    FrontierAnalysis,
+    frontier_clusters,
+    open_cluster_exists,
+)
 from reflex_gym.mapping.occupancy import FREE, known_window
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.mapping.termination import occupied_map_check
@@ -118,7 +122,12 @@ from reflex_gym.world.load import DEFAULT_WORLD, load_world
 from reflex_gym.world.model import World
 from reflex_gym.world.raster import environment_area_m2, rasterize_world
 
-__all__ = ["AREA_PER_STEP_M2", "MIN_STEP_BUDGET", "STOP_CONDITIONS", "ExploreEnv"]
+__all__ = [
+    "AREA_PER_STEP_M2",
+    "MIN_STEP_BUDGET",
+    "STOP_CONDITIONS",
+    "ExploreEnv",
+]
 
 #: the step budget of a world (:meth:`ExploreEnv.step_budget`): at least this many steps ...
 MIN_STEP_BUDGET = 60
@@ -639,6 +648,22 @@ class ExploreEnv(gym.Env):
         """The current world's ground-truth raster (:class:`reflex_gym.world.raster.GroundTruthRaster`),
         for evaluation; agents must not use it."""
         return self._raster
+
+    def frontier_analysis(self) -> FrontierAnalysis:
+        """The env's own analysis of the map now, from where the robot stands: what its
+        "nothing reachable left" ending is decided on (computed once per map and pose, and
+        kept). A wrapper that turns a policy's choice into a target on the same map (the
+        training interfaces) may use it instead of computing it again: the same cells and
+        goals as from the observation (``Reachability(obs map, ..., fill_specks=True)`` and
+        :func:`~reflex_gym.mapping.frontiers.frontier_clusters` without ground distances).
+        Agents see only observations and never call it."""
+        if self.system is None:
+            raise RuntimeError("call reset() first")
+        stats = self._map_statistics()
+        r = self.system.robot_pose_map()
+        return FrontierAnalysis(
+            self.system.grid.version, (r.x_m, r.y_m), stats["reach"], stats["clusters"]
+        )
 
     def step_budget(self) -> int:
         """Steps to allow this episode (after :meth:`reset`): :data:`MIN_STEP_BUDGET` (60,

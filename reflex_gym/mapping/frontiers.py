@@ -33,6 +33,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -41,22 +42,26 @@ import cv2
 import numba
 import numpy as np
 
+from reflex_gym.geometry import GridFrame
 from reflex_gym.mapping.clearance import fill_specks
 from reflex_gym.mapping.grid_search import line_avoids, strip_is_clear, view_cell
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
+from reflex_gym.robot import RobotParameters
 
 __all__ = [
     "DEFAULT_APPROACH_M",
     "DEFAULT_DRIVE_IN_M",
     "DEFAULT_MIN_CLUSTER_M",
     "DEFAULT_VIEW_M",
+    "FrontierAnalysis",
     "FrontierCluster",
     "frontier_clusters",
     "frontier_mask",
     "open_cluster_exists",
     "reachable_frontier_exists",
     "seal_walls",
+    "with_ground_distances",
     "without_obstacle_interiors",
 ]
 
@@ -216,6 +221,58 @@ class FrontierCluster:
     goal_xy: tuple[float, float] | None
     distance_m: float
     cells: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64), compare=False)
+
+
+@dataclass(frozen=True)
+class FrontierAnalysis:
+    """The reachability of a map and its frontier clusters from the robot's pose, as the env
+    computes them for its ending (:meth:`reflex_gym.envs.explore.ExploreEnv.frontier_analysis`).
+
+    Attributes:
+        map_version: the map's version it was made on (the robot system's grid).
+        robot_xy: where the robot stood, map frame, metres.
+        reach: the reachability (with the robot system's clearance; the same answers as
+            one computed from the observation).
+        clusters: the frontier clusters with their goals, without ground distances.
+
+    :meth:`usable_for` says whether it holds for an observation of the same map.
+    """
+
+    map_version: int
+    robot_xy: tuple[float, float]
+    reach: Reachability
+    clusters: list[FrontierCluster]
+
+    def usable_for(
+        self, frame: GridFrame, robot_xy: tuple[float, float], params: RobotParameters
+    ) -> bool:
+        """Does it hold for an observation of the same map at ``frame`` with the robot at
+        ``robot_xy`` (map frame, metres; an observation's pose is rounded to float32) and
+        ``params``: the same frame and robot, the robot in the same cell? Then
+        ``reach.at(robot_xy)`` and :attr:`clusters` are what that observation gives
+        (every answer depends on the robot's cell, not on where in it the robot stands)."""
+        f = self.reach.frame
+        return (
+            f == frame
+            and self.reach.params == params
+            and f.cell_of(*self.robot_xy) == frame.cell_of(*robot_xy)
+        )
+
+
+def with_ground_distances(
+    reach: Reachability, clusters: Sequence[FrontierCluster]
+) -> list[FrontierCluster]:
+    """``clusters`` (of ``reach``'s map, from the same robot cell) with each goal's ground
+    distance from the robot: what :func:`frontier_clusters` gives with ``ground_distance``."""
+    geo = reach.geodesic_m()
+    out = []
+    for c in clusters:
+        dist = math.inf
+        if c.goal_xy is not None:
+            gy, gx = reach.to_local(*c.goal_xy)
+            dist = float(geo[gy, gx])
+        out.append(dataclasses.replace(c, distance_m=dist))
+    return out
 
 
 def frontier_clusters(

@@ -57,6 +57,59 @@ def test_policy_interface_observation_and_snapped_actions():
         env.step(np.array([np.nan, 0.0], np.float32))
 
 
+def test_the_training_wrappers_targets_are_those_computed_from_the_observation():
+    # the training wrappers hand the policy interfaces the env's own analysis of the map
+    # (ExploreEnv.frontier_analysis) instead of computing it again from the observation:
+    # at every step of a building episode, the same snapped target and the same candidates
+    # as computed from the observation alone; an analysis from another cell is not used
+    import dataclasses
+
+    from reflex_gym.agents.base import MapView, reachability_and_clusters
+    from reflex_gym.agents.candidates import CandidateInterface
+    from reflex_gym.robot import RobotParameters
+    from reflex_gym.train.envs import env_analysis
+
+    params = RobotParameters()
+    kwargs = {"world": "generate:building", "fidelity": "kinematic"}
+    policy = PolicyInterface()
+    env = make_training_env(kwargs, policy, {}, 12)
+    env.reset(seed=4)
+    rng = np.random.default_rng(4)
+    raw = env.unwrapped._obs()
+    for _ in range(8):
+        analysis = env_analysis(env)
+        assert analysis is not None
+        view = MapView(raw["map"][0], *(float(v) for v in raw["pose"]), 0.05)
+        assert analysis.usable_for(view.frame, view.robot_xy, params)
+        for _ in range(4):  # several policy points on the same map
+            a = rng.uniform(-1, 1, 2)
+            assert policy.target(raw, a, params, [], analysis) == policy.target(raw, a, params, [])
+        a = rng.normal(0, 0.6, 2).astype(np.float32)
+        _, _, term, trunc, _ = env.step(a)
+        raw = env.unwrapped._obs()
+        if term or trunc:
+            break
+    choose = CandidateInterface()
+    env = make_training_env(kwargs, choose, {}, 12)
+    env.reset(seed=5)
+    for _ in range(6):
+        raw = env.unwrapped._obs()
+        analysis = env_analysis(env)
+        assert choose.candidates(raw, params, None, analysis) == choose.candidates(raw, params)
+        ok = np.flatnonzero(env.action_masks())
+        _, _, term, trunc, _ = env.step(int(ok[0]) if len(ok) else 0)
+        if term or trunc:
+            break
+    # the robot in another cell, or another robot: not used
+    x, y = analysis.robot_xy
+    frame = analysis.reach.frame
+    assert not analysis.usable_for(frame, (x + 0.05, y), params)
+    assert not analysis.usable_for(frame, (x, y), dataclasses.replace(params, width_m=0.3))
+    view = MapView(raw["map"][0], x + 0.05, y, 0.0, 0.05)
+    reach, clusters = reachability_and_clusters(view, params, analysis)
+    assert clusters is None and reach.robot_xy == (x + 0.05, y)
+
+
 def test_train_smoke_saves_reloads_and_evaluates(tmp_path):
     run = tmp_path / "run"
     code = main(
