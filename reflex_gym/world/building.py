@@ -36,6 +36,7 @@ import numpy as np
 from reflex_gym.geometry import GridFrame, Pose2D
 from reflex_gym.mapping.map_files import save_map_server
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from reflex_gym.world.format import heading_entry
 from reflex_gym.world.model import World
 from reflex_gym.world.rosmap import world_from_solid
 
@@ -608,12 +609,13 @@ def save_building(
     grid.cells[:] = np.choose(building.cells, [FREE, OCCUPIED, UNKNOWN]).astype(np.uint8)
     extra: dict = {
         "name": building.name,
+        # exact: the world read back starts where the generated one does
         "start": {
-            "x_m": round(building.start.x_m, 4),
-            "y_m": round(building.start.y_m, 4),
-            "heading_deg": round(math.degrees(building.start.heading_rad), 4),
+            "x_m": float(building.start.x_m),
+            "y_m": float(building.start.y_m),
+            **heading_entry(building.start.heading_rad),
         },
     }
     if reflectors_xy is not None:
-        extra["reflectors"] = [[round(float(x), 4), round(float(y), 4)] for x, y in reflectors_xy]
+        extra["reflectors"] = [[float(x), float(y)] for x, y in reflectors_xy]
     return save_map_server(grid, path_stem, extra)

@@ -22,6 +22,10 @@ world frame, REP-103)::
       - {label: target 1, x_m: 3.0, y_m: 0.0, heading_deg: 0}
       - {label: step 2, thesis: [-452.4, 273.2, 41.5]}   # thesis frame: cm, cm, deg clockwise
 
+A pose's heading may be given as ``heading_rad`` (radians) instead of ``heading_deg``: the
+writers use it where no number of degrees reads back as the exact heading, so a generated
+world saved to a file is the same world, bit for bit.
+
 Errors are raised as :class:`WorldFormatError`, naming the file, the line and the field.
 Unknown keys are refused (a typo must not silently drop a wall).
 """
@@ -141,12 +145,14 @@ def _mapping(ctx: _Ctx, value: Any, field: str, line: int | None, allowed: set[s
 
 
 def _pose(ctx: _Ctx, value: Any, field: str, line: int | None) -> tuple[Pose2D, str | None]:
-    m = _mapping(ctx, value, field, line, {"x_m", "y_m", "heading_deg", "thesis", "label"})
+    m = _mapping(
+        ctx, value, field, line, {"x_m", "y_m", "heading_deg", "heading_rad", "thesis", "label"}
+    )
     label = m.get("label")
     if label is not None and not isinstance(label, str):
         raise ctx.fail(_line_in(m, "label", line), f"{field}.label", "must be text")
     if "thesis" in m:
-        if any(k in m for k in ("x_m", "y_m", "heading_deg")):
+        if any(k in m for k in ("x_m", "y_m", "heading_deg", "heading_rad")):
             raise ctx.fail(_line_in(m, "thesis", line), field, "give either thesis or x_m/y_m")
         t = m["thesis"]
         tl = _line_in(m, "thesis", line)
@@ -159,6 +165,15 @@ def _pose(ctx: _Ctx, value: Any, field: str, line: int | None) -> tuple[Pose2D, 
             raise ctx.fail(m.line, f"{field}.{key}", "missing")
     x = _number(ctx, m["x_m"], f"{field}.x_m", _line_in(m, "x_m", line))
     y = _number(ctx, m["y_m"], f"{field}.y_m", _line_in(m, "y_m", line))
+    if "heading_rad" in m:
+        if "heading_deg" in m:
+            raise ctx.fail(
+                _line_in(m, "heading_rad", line), field, "give heading_deg or heading_rad, not both"
+            )
+        h_rad = _number(
+            ctx, m["heading_rad"], f"{field}.heading_rad", _line_in(m, "heading_rad", line)
+        )
+        return Pose2D(x, y, float(wrap_angle(h_rad))), label
     h = _number(
         ctx, m.get("heading_deg", 0.0), f"{field}.heading_deg", _line_in(m, "heading_deg", line)
     )
@@ -331,7 +346,35 @@ def load_world_file(path: str | Path) -> World:
 
 
 def _r(v: float) -> float:
-    return round(float(v), 4)
+    """A coordinate as written: the float itself (YAML writes its shortest repr, which reads
+    back as the same float)."""
+    return float(v)
+
+
+def exact_degrees(heading_rad: float) -> float | None:
+    """Degrees that read back (``math.radians``) as exactly ``heading_rad``:
+    ``math.degrees``, or the nearest float to it that does (1 in 7 headings needs one a few
+    ulps away); ``None`` when none within 16 ulps does (about 1 in 11: ``math.radians``
+    skips those headings)."""
+    h = float(heading_rad)
+    d = math.degrees(h)
+    if math.radians(d) == h:
+        return d
+    lo = hi = d
+    for _ in range(16):
+        lo, hi = math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf)
+        for c in (lo, hi):
+            if math.radians(c) == h:
+                return c
+    return None
+
+
+def heading_entry(heading_rad: float) -> dict[str, float]:
+    """How a pose's heading is written: ``{"heading_deg": ...}`` when some number of degrees
+    reads back as exactly ``heading_rad`` (:func:`exact_degrees`), else
+    ``{"heading_rad": ...}``."""
+    d = exact_degrees(heading_rad)
+    return {"heading_rad": float(heading_rad)} if d is None else {"heading_deg": d}
 
 
 class _FlowList(list):
@@ -350,7 +393,9 @@ _Dumper.add_representer(_FlowList, _flow_list_representer)
 
 
 def dump_world(world: World) -> str:
-    """The world as format-1 YAML text (coordinates rounded to 0.1 mm)."""
+    """The world as format-1 YAML text. Exact: every coordinate and heading reads back as
+    the same float (:func:`load_world_file` gives the same world, so a generated world saved
+    to a file explores as the suites' and the training's do)."""
 
     def pts(a: np.ndarray) -> _FlowList:
         return _FlowList(_FlowList([_r(x), _r(y)]) for x, y in a)
@@ -362,7 +407,7 @@ def dump_world(world: World) -> str:
         "start": {
             "x_m": _r(world.start_pose.x_m),
             "y_m": _r(world.start_pose.y_m),
-            "heading_deg": _r(math.degrees(world.start_pose.heading_rad)),
+            **heading_entry(world.start_pose.heading_rad),
         },
     }
     if world.environment_area_m2 is not None:
@@ -382,7 +427,7 @@ def dump_world(world: World) -> str:
                 "label": p.label,
                 "x_m": _r(p.pose.x_m),
                 "y_m": _r(p.pose.y_m),
-                "heading_deg": _r(math.degrees(p.pose.heading_rad)),
+                **heading_entry(p.pose.heading_rad),
             }
             for p in world.reference_poses
         ]

@@ -53,3 +53,38 @@ def test_generated_start_poses_leave_room_for_the_look_around(kind):
         for d in np.arange(0.0, 1.61, 0.1):
             x, y = s.x_m + d * math.cos(s.heading_rad), s.y_m + d * math.sin(s.heading_rad)
             assert raster.is_free_point(x, y, clearance_m=0.3), (world.name, d)
+
+
+@pytest.mark.parametrize("kind", [*WORLD_KINDS, "building"])
+def test_a_generated_world_saved_by_the_cli_is_the_same_world(kind, tmp_path, capsys):
+    # `reflex world generate` writes the world the suites and the training draw: read back,
+    # the same start pose to the bit (headings no number of degrees gives exactly are
+    # written in radians), walls, segments and reflectors, so it explores the same way
+    from reflex_gym.apps.cli import main
+    from reflex_gym.world.load import load_world
+
+    for seed in (900_004, 900_008, 910_010):
+        want = generate_world(kind, seed)
+        path = tmp_path / f"{kind}-{seed}.yaml"
+        main(["world", "generate", "--kind", kind, "--seed", str(seed), "--out", str(path)])
+        got = load_world(path)
+        assert got.start_pose == want.start_pose, (seed, got.start_pose, want.start_pose)
+        assert np.array_equal(got.segments, want.segments)
+        assert [(r.x_m, r.y_m) for r in got.reflectors] == [(r.x_m, r.y_m) for r in want.reflectors]
+    capsys.readouterr()
+
+
+def test_headings_are_written_so_that_they_read_back_exactly():
+    from reflex_gym.world.format import exact_degrees, heading_entry
+
+    rng = np.random.default_rng(0)
+    kinds = set()
+    for h in rng.uniform(-math.pi, math.pi, 2000):
+        entry = heading_entry(float(h))
+        kinds.add(next(iter(entry)))
+        back = (
+            math.radians(entry["heading_deg"]) if "heading_deg" in entry else entry["heading_rad"]
+        )
+        assert back == h
+    assert kinds == {"heading_deg", "heading_rad"}  # both occur
+    assert exact_degrees(math.pi / 2) == 90.0

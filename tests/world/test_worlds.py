@@ -129,3 +129,18 @@ def test_bad_world_files_name_the_file_line_and_field(tmp_path, text, line, fiel
 def test_empty_world_file(tmp_path):
     with pytest.raises(WorldFormatError, match="empty"):
         load_world_file(write(tmp_path, ""))
+
+
+def test_a_pose_heading_in_radians_and_not_both(tmp_path):
+    from reflex_gym.world.format import WorldFormatError, load_world_file
+
+    text = (
+        "reflex_world: 1\nname: r\nstart: {x_m: 0.5, y_m: 0.5, heading_rad: 0.25}\n"
+        "walls:\n  - [[0, 0], [3, 0], [3, 3], [0, 3], [0, 0]]\n"
+    )
+    path = tmp_path / "w.yaml"
+    path.write_text(text)
+    assert load_world_file(path).start_pose.heading_rad == 0.25
+    path.write_text(text.replace("heading_rad: 0.25", "heading_deg: 10, heading_rad: 0.25"))
+    with pytest.raises(WorldFormatError, match=r"w.yaml:3: start: .*not both"):
+        load_world_file(path)
