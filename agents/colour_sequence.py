@@ -51,7 +51,12 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
 * *Memory*: an unsearched point chosen twice (the robot went to look and it is still
   unsearched), or whose target did not move the robot, is skipped for the rest of the
   episode (``blacklist_radius_m`` around it). Without this the thesis loop can send the
-  robot to the same unobservable pixel for ever.
+  robot to the same unobservable pixel for ever. A *target* the robot went to that showed
+  nothing new (fewer than :attr:`ColourSequenceAgent.MIN_NEW_CELLS` cells) is not taken
+  again (``blacklist_radius_m`` around it), whichever unsearched point it would serve:
+  the points along an unseen aisle or behind a shelf are many, and each one nudged to the
+  same reachable cell sent the robot back across the floor to look from there once more
+  (a 40 m floor: 19 moves and 2 km for 0.5 % of its area, until the step limit).
 * *What is left to search*: colour sequences also fire at gaps that grazing beams leave
   along walls and at slivers nobody can see into, and the thesis has no rule for stopping
   other than the occupied map check. Only points within 0.3 m of a frontier cluster (the
@@ -219,6 +224,8 @@ class ColourSequenceAgent(MapAgent):
             "last_pose": None,
             "chosen": [],
             "last_known": None,
+            # targets the robot went to that showed nothing new
+            "fruitless": [],
         }
 
     #: a move that made fewer cells known than this (0.05 m^2 at 5 cm) searched nothing
@@ -301,15 +308,20 @@ class ColourSequenceAgent(MapAgent):
                 and known - memory["last_known"] < self.MIN_NEW_CELLS
                 and self.at_frontiers
             ):
-                # going there showed nothing new: not that point, nor the rest of its frontier
+                # going there showed nothing new: not that point, nor the rest of its frontier,
+                # nor that place for another point
                 memory["blacklist"].append(last)
                 memory["blacklist"].extend(memory.get("last_cluster_xy", []))
+                if memory["last_target"] is not None:
+                    memory.setdefault("fruitless", []).append(memory["last_target"])
         memory["last_known"] = known
         came_from = remember_position(memory, here)
 
         def near_failed(xy: tuple[float, float]) -> bool:
             return any(
                 math.dist(xy, f) <= self.failed_target_radius_m for f in memory["failed_targets"]
+            ) or any(
+                math.dist(xy, f) <= self.blacklist_radius_m for f in memory.get("fruitless", ())
             )
 
         reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)

@@ -162,3 +162,28 @@ def test_reference_agent_explores_a_thesis_world_to_a_closed_map(world):
     assert terminated and info["termination"].startswith("occupied map check")
     assert info["coverage"] >= 0.95
     assert step + 1 <= 6
+
+
+def test_a_target_that_showed_nothing_new_is_not_taken_again():
+    # going to a target and seeing nothing new there (fewer than MIN_NEW_CELLS cells) rules
+    # that place out for every unsearched point, not only the one it was chosen for: on a
+    # 40 m floor the points along an unseen aisle, each nudged to the same reachable cell,
+    # sent the robot back across the floor to look from there again and again (here the
+    # next point was nudged to the same cell as the first)
+    from reflex_gym.agents import NearestFrontierAgent
+
+    env = ExploreEnv("generate:obstacles", fidelity="fast")
+    obs, _ = env.reset(seed=9)
+    driver = NearestFrontierAgent()
+    for k in range(3):
+        action, _ = driver.predict(obs, None, np.array([k == 0]), True)
+        obs, *_ = env.step(action)
+    agent = ColourSequenceAgent()
+    agent.predict(obs, None, np.array([True]), True)
+    first = agent.last_explanations[0]["target_xy"]
+    # the robot stands at that target and the map is as it was: nothing new seen there
+    there = {"map": obs["map"], "pose": np.array([*first, obs["pose"][2]], np.float32)}
+    agent.predict(there, None, np.array([False]), True)
+    again = agent.last_explanations[0]
+    assert "stay" not in again["how"]
+    assert math.dist(again["target_xy"], first) > agent.blacklist_radius_m, again
