@@ -84,6 +84,7 @@ import cv2
 import numpy as np
 
 from reflex_gym.agents.base import MapAgent, MapView, remember_position, set_non_negative
+from reflex_gym.envs.explore import VISITED_RADIUS_M
 from reflex_gym.mapping.frontiers import FrontierCluster, frontier_clusters, seal_walls
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
@@ -315,6 +316,7 @@ class ColourSequenceAgent(MapAgent):
                 if memory["last_target"] is not None:
                     memory.setdefault("fruitless", []).append(memory["last_target"])
         memory["last_known"] = known
+        memory.setdefault("stood", []).append(here)
         came_from = remember_position(memory, here)
 
         def near_failed(xy: tuple[float, float]) -> bool:
@@ -433,6 +435,27 @@ class ColourSequenceAgent(MapAgent):
                     for g in nearest_goals(earlier.clusters)[:8]:
                         if earlier.drivable(g):
                             return take(g, True)
+            # last, a cluster whose goal the robot has not stood at, skipped or not: what the
+            # env still counts as unsearched until the robot has looked from there
+            # (``VISITED_RADIUS_M``), so the episode ends by "nothing reachable left"
+            unvisited = sorted(
+                (math.dist(here, c.goal_xy), c.goal_xy)
+                for c in clusters
+                if c.goal_xy is not None
+                and not near_failed(c.goal_xy)
+                and not any(
+                    math.dist(c.goal_xy, s) <= VISITED_RADIUS_M for s in memory.get("stood", ())
+                )
+            )
+            for _, g in unvisited[:8]:
+                if drive(g):
+                    memory["last_point"], memory["last_pose"] = g, here
+                    memory["last_target"] = g
+                    memory["last_cluster_xy"] = []
+                    explanation.update(
+                        target_xy=g, how="no usable unsearched point: a frontier not looked from"
+                    )
+                    return view.action_for(*g), explanation
         memory["last_point"], memory["last_pose"], memory["last_target"] = None, here, None
         explanation.update(target_xy=here, how="no usable unsearched point: stay")
         return view.action_for(*here), explanation

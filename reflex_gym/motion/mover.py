@@ -457,17 +457,27 @@ class Mover:
             start_free_m=self.needs.body_radius_m,
         )
 
-    def _retrace_leg_is_safe(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+    def _retrace_leg_is_safe(
+        self, a: tuple[float, float], b: tuple[float, float], from_here: bool = False
+    ) -> bool:
         """:meth:`segment_is_safe` for a stretch of the way back along a move the robot made
-        (:meth:`retrace_route`): the tight needs, less the heading tolerance's drift."""
+        (:meth:`retrace_route`): the tight needs, less the heading tolerance's drift. Along
+        the line it came by the body's leading end at ``b`` lies where the body stood;
+        ``from_here`` (the check after the turn before the stretch, from where the robot
+        then stands): also that end beyond ``b`` where it cannot turn there, since the turn
+        can move the robot off the line and the body then arrives at ``b`` at another angle
+        (a retraced stretch driven from 0.2 m aside hit a wall with the body's corner)."""
         grid = self.sensing.grid
+        clr = self.sensing.clearance()
+        cb = grid.cell_of(*b)
+        roomy = grid.frame.contains(*cb) and clr[cb] >= self._normal_needs.turn_m
         return strip_is_clear(
-            self.sensing.clearance(),
+            clr,
             grid.cell_of(*a),
-            grid.cell_of(*b),
+            cb,
             self._normal_needs.tight().along_heading(),
             grid.resolution_m,
-            front=False,
+            front=from_here and not roomy,
             start_free_m=self.needs.body_radius_m,
         )
 
@@ -700,7 +710,7 @@ class Mover:
             k += 1
             here = self.sensing.robot_pose_map()
             if back:
-                safe = self._retrace_leg_is_safe((here.x_m, here.y_m), leg)
+                safe = self._retrace_leg_is_safe((here.x_m, here.y_m), leg, from_here=True)
             else:
                 safe = self.segment_is_safe((here.x_m, here.y_m), leg, stop_at_b=len(legs) == 1)
             if not safe:

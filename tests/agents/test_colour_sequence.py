@@ -187,3 +187,38 @@ def test_a_target_that_showed_nothing_new_is_not_taken_again():
     again = agent.last_explanations[0]
     assert "stay" not in again["how"]
     assert math.dist(again["target_xy"], first) > agent.blacklist_radius_m, again
+
+
+def test_with_every_point_skipped_the_agent_looks_from_a_frontier_goal_it_has_not_stood_at():
+    # the env counts a frontier cluster as unsearched until the robot has stood at its goal;
+    # an agent that has skipped every point (and every goal) would stay until the stall rule
+    # ends the episode, so it goes to the nearest such goal instead, once
+    from reflex_gym.agents import NearestFrontierAgent
+    from reflex_gym.envs.explore import VISITED_RADIUS_M
+
+    env = ExploreEnv("generate:building", fidelity="fast")
+    obs, _ = env.reset(seed=2)
+    driver = NearestFrontierAgent()
+    for k in range(3):
+        action, _ = driver.predict(obs, None, np.array([k == 0]), True)
+        obs, *_ = env.step(action)
+    agent = ColourSequenceAgent()
+    agent.predict(obs, None, np.array([True]), True)
+    memory = agent._memories[0]
+    # everything skipped: a blacklist point every 0.2 m over the map
+    half = obs["map"].shape[2] * 0.05 / 2
+    grid = np.arange(-half, half, 0.2)
+    memory["blacklist"] = [(float(x), float(y)) for x in grid for y in grid]
+    agent.predict(obs, None, np.array([False]), True)
+    went = agent.last_explanations[0]
+    assert went["how"] == "no usable unsearched point: a frontier not looked from"
+    goals = [c.goal_xy for c in env.frontier_analysis().clusters if c.goal_xy is not None]
+    assert min(math.dist(went["target_xy"], g) for g in goals) < 1e-9
+    # once it has stood there, that goal is not taken again
+    memory["stood"].append(went["target_xy"])
+    agent.predict(obs, None, np.array([False]), True)
+    again = agent.last_explanations[0]
+    assert (
+        math.dist(again["target_xy"], went["target_xy"]) > VISITED_RADIUS_M
+        or "stay" in again["how"]
+    )

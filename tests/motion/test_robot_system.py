@@ -262,3 +262,26 @@ def test_a_robot_whose_way_in_narrowed_drives_back_the_way_it_came():
     # the same from the check without came_from, which keeps its own answer
     twin = cut.with_came_from([m(1.0, 0.0)])
     assert twin(room) and not cut(room)
+
+
+def test_a_stretch_of_the_way_back_driven_from_off_its_line_is_checked_for_the_bodys_end():
+    # the way back drives the robot's own stretches in reverse; along the line it came by the
+    # body's leading end at a stop lies where the body stood, so planning does not check it,
+    # but the turn before a stretch can move the robot off that line: then the body meets the
+    # stop at another angle, and its corner can reach what it missed before (a learned agent's
+    # episode on a generated building hit a wall so). From where the robot stands after the
+    # turn the end beyond the stop is checked too.
+    rs = RobotSystem(SimBackend(square_room(6.0), physics_dt_s=0.1, seed=0), fidelity="fast")
+    g = rs.sensing.grid
+    g.cells[...] = FREE
+    b = (0.0, 0.0)
+    for x in np.arange(0.1, 0.21, 0.05):  # a post beside and beyond the stop b
+        g.cells[g.cell_of(x, -0.25)] = OCCUPIED
+    g.version += 1
+    on_line, off_line = (-1.0, 0.0), (-1.0, 0.5)
+    mover = rs.mover
+    assert mover.sensing.clearance()[g.cell_of(*b)] < mover.needs.turn_m  # no room to turn at b
+    assert mover._retrace_leg_is_safe(on_line, b)
+    assert mover._retrace_leg_is_safe(on_line, b, from_here=True)  # the end clears the post
+    assert mover._retrace_leg_is_safe(off_line, b)  # the strip to b is clear ...
+    assert not mover._retrace_leg_is_safe(off_line, b, from_here=True)  # ... the end is not
