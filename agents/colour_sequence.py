@@ -70,9 +70,11 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
 * *The environment area for the occupied map check* is held by the env (the world's area),
   not the agent: the agent only proposes points.
 
-With no unsearched point left (or none usable) the agent names its own position: the env
-then stops 5 s and its termination (the occupied map check, or no reachable unsearched
-area) ends the episode.
+With no unsearched point left (or none usable) the agent goes to the nearest frontier goal
+it has not stood at (within the env's ``VISITED_RADIUS_M``), skipped or not: the env counts
+that cluster as unsearched until the robot has looked from there. With none left either it
+names its own position: the env then stops 5 s and its termination (the occupied map check,
+or no reachable unsearched area) ends the episode.
 """
 
 from __future__ import annotations
