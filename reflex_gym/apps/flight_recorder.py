@@ -515,6 +515,10 @@ class ReplayResult:
     max_pose_error_m: float = 0.0
 
 
+#: the topics replay reads (after /reflex/run)
+_REPLAYED = frozenset({"/reflex/scan", "/reflex/sensing", "/reflex/step"})
+
+
 def replay(path: str | Path) -> ReplayResult:
     """Re-run localization and mapping from a log's scans (module docstring)."""
     path = Path(path)
@@ -530,10 +534,13 @@ def replay(path: str | Path) -> ReplayResult:
             n = int(msg["map_size_cells"])
             result = ReplayResult(OccupancyGrid(n, n, float(msg["map_resolution_m"])))
             continue
+        if topic not in _REPLAYED:
+            # what replay does not read (the S300's raw bytes, base commands, the live view's
+            # topics): a reader thread may log the scanner's first bytes before the run's
+            # first message
+            continue
         if result is None:
-            raise LogError(
-                f"{path}: the log does not start with /reflex/run (not a reflex-gym run?)"
-            )
+            raise LogError(f"{path}: {topic} comes before /reflex/run (not a reflex-gym run?)")
         if topic == "/reflex/scan":
             scans[int(msg["index"])] = _scan_from(msg)
             result.scans += 1

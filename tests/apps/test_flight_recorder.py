@@ -138,3 +138,27 @@ def test_a_kinematic_run_replays_to_the_same_map(tmp_path, capsys):
     assert (run / "map.pgm").read_bytes() == (rep / "map.pgm").read_bytes()
     assert (run / "steps.csv").read_text() == (rep / "steps.csv").read_text()
     assert "poses that differ from the run's: 0" in printed
+
+
+def test_raw_scanner_bytes_logged_before_the_run_facts_still_replay(tmp_path):
+    # on the robot the S300's reader thread logs raw bytes from the moment the port is
+    # open, which under load can be before the run's first message: replay skips what it
+    # does not read (it refused such a log: "does not start with /reflex/run"), and still
+    # refuses a log whose scans come before the run facts, naming the topic
+    from reflex_gym.apps.flight_recorder import LogError
+
+    log = tmp_path / "r.mcap"
+    env = ExploreEnv("thesis-room", fidelity="fast", render_mode="rgb_array")
+    recorder = FlightRecorder(log)
+    recorder.raw_s300(b"\x00\x00\x00\x00", 0.0)
+    run_exploration(env, ColourSequenceAgent(), None, max_steps=1, recorder=recorder)
+    result = replay(log)
+    assert result.map_updates > 0 and len(result.steps) == 2  # the look-around and one step
+    assert (result.grid.cells == env.system.grid.cells).all()
+    bad = tmp_path / "bad.mcap"
+    recorder = FlightRecorder(bad)
+
+    recorder.write("/reflex/scan", {"index": 0}, 0.0)  # a scan before the run facts
+    recorder.close()
+    with pytest.raises(LogError, match=r"/reflex/scan comes before /reflex/run"):
+        replay(bad)
