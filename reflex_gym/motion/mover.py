@@ -37,7 +37,7 @@ from reflex_gym.backend import Base, Odometry
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.clearance import with_free_disk
 from reflex_gym.mapping.grid_search import strip_is_clear, strip_occupied
-from reflex_gym.mapping.occupancy import FREE
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED
 from reflex_gym.motion.paths import plan_escape, plan_path
 from reflex_gym.motion.sensing import SensingClock
 from reflex_gym.motion.turns import FacingGoal, Move, facing_error, moves_fit, plan_turn
@@ -649,7 +649,11 @@ class Mover:
         tc = self.sensing.grid.cell_of(*target_xy)
         if not (0 <= tc[0] < h and 0 <= tc[1] < w):
             return MoveReport(False, "target outside the map")
-        if self.sensing.grid.cells[tc] != FREE:
+        # known free space: a FREE cell, or an unseen speck inside free space, which the
+        # planners count as free (the clearance map's rule; an agent's frontier goal may be
+        # one, and refusing it ended episodes at 9 % with "nothing reachable left")
+        cell = self.sensing.grid.cells[tc]
+        if cell == OCCUPIED or (cell != FREE and self.sensing.clearance()[tc] <= 0.0):
             return MoveReport(False, "target not in known free space")
         if self.sensing.clearance()[tc] < self.needs.drive_m:
             return MoveReport(False, "target too close to obstacles or unknown space for the robot")

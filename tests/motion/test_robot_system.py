@@ -285,3 +285,27 @@ def test_a_stretch_of_the_way_back_driven_from_off_its_line_is_checked_for_the_b
     assert mover._retrace_leg_is_safe(on_line, b, from_here=True)  # the end clears the post
     assert mover._retrace_leg_is_safe(off_line, b)  # the strip to b is clear ...
     assert not mover._retrace_leg_is_safe(off_line, b, from_here=True)  # ... the end is not
+
+
+def test_a_target_on_an_unseen_speck_inside_free_space_is_driven_to():
+    # the planners fill the single unseen cells diverging beams leave inside free space (the
+    # clearance map's rule), so an agent's frontier goal may be one; the mover refused it as
+    # "not in known free space", the env counted it failed, and an episode on a generated
+    # building ended at 9 % with "no reachable unsearched area left". A cell of unknown
+    # space that is no speck is still refused.
+    from reflex_gym.mapping.occupancy import UNKNOWN
+
+    rs = RobotSystem(SimBackend(square_room(6.0), physics_dt_s=0.1, seed=0), fidelity="fast")
+    fill_map_from_truth(rs, square_room(6.0))
+    g = rs.sensing.grid
+    here = rs.robot_pose_map()
+    speck = (here.x_m + 1.0, here.y_m)
+    g.cells[g.cell_of(*speck)] = UNKNOWN
+    g.version += 1
+    report = rs.move_to(speck)
+    assert report.reached and report.reason == "reached", report.reason
+    unseen = (here.x_m - 1.0, here.y_m + 0.5)
+    iy, ix = g.cell_of(*unseen)
+    g.cells[iy - 2 : iy + 3, ix - 2 : ix + 3] = UNKNOWN  # a patch, not a speck
+    g.version += 1
+    assert rs.move_to(unseen).reason == "target not in known free space"
