@@ -54,6 +54,9 @@ _STAY_M = 0.05
 RETRACE_MOVES = 8
 #: the longest leg the robot backs along (it cannot see behind), metres
 _MAX_REVERSE_M = 2.0
+#: how far along its heading a robot that cannot turn where it stands may drive straight
+#: to where a K-turn fits (:meth:`Mover._nudge_route`), metres; negative: backwards
+_NUDGES_M = (0.1, -0.1, 0.2, -0.2, 0.3, -0.3, 0.5, -0.5)
 #: a drive stops for an obstacle this close to the body's side of its way, metres
 _BLOCKED_MARGIN_M = 0.02
 #: the rest of a K-turn is planned again when, from where the robot is, its outline would
@@ -510,6 +513,48 @@ class Mover:
         )
         return None if route is None else route[1:]
 
+    def _nudge_route(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
+        """Legs to ``target_xy`` that begin with a short straight drive along the heading
+        (ahead or back, :data:`_NUDGES_M`, nearest first) to a point from which a route
+        leads on and a K-turn to its first leg fits (:func:`plan_turn` with 1 cm of margin,
+        as :meth:`turn_to` tries last); ``None`` if there is none. Where the map narrowed
+        round the robot after it arrived, no point along the heading may have the
+        clearance of a place to turn (:func:`~reflex_gym.motion.paths.escape_points`),
+        while a K-turn still fits a few centimetres on."""
+        here = self.sensing.robot_pose_map()
+        clr = self.sensing.clearance()
+        grid = self.sensing.grid
+        c, s = math.cos(here.heading_rad), math.sin(here.heading_rad)
+        start = grid.cell_of(here.x_m, here.y_m)
+        for d in sorted(_NUDGES_M, key=abs):
+            xy = (here.x_m + d * c, here.y_m + d * s)
+            cell = grid.cell_of(*xy)
+            if not grid.frame.contains(*cell) or clr[cell] < self.needs.drive_m - 0.03:
+                continue
+            if not strip_is_clear(
+                clr, start, cell, self.needs.tight().along_heading(), grid.resolution_m,
+                front=True, start_free_m=self.needs.body_radius_m,
+            ):  # fmt: skip
+                continue
+            path = plan_path(grid, xy, target_xy, self.needs, clearance=clr)
+            if path is None or len(path) < 2:
+                continue
+            plan = plan_turn(
+                clr,
+                (grid.origin_x_m, grid.origin_y_m),
+                grid.resolution_m,
+                self.params,
+                Pose2D(xy[0], xy[1], here.heading_rad),
+                facing_error(None, tuple(path[1]), True),
+                tolerance_rad=_HEADING_TOLERANCE_RAD,
+                margin_m=0.01,
+                current_steer=0,
+                max_nodes=12000,
+            )
+            if plan is not None:
+                return [(float(xy[0]), float(xy[1])), *(tuple(q) for q in path[1:])]
+        return None
+
     def plan_from_here(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
         """A path of straight legs between places to turn from the robot to ``target_xy``
         over the known free space (:func:`reflex_gym.motion.paths.plan_path`)."""
@@ -702,6 +747,11 @@ class Mover:
                     # too tight to turn here: straight ahead or back first, to where it can
                     escaped = True
                     route = self._escape_route(target_xy)
+                    if route is None:
+                        # no place to turn by the clearance's rule along the heading: the
+                        # nearest a few centimetres on where a K-turn fits (the map may have
+                        # narrowed round the robot since it arrived)
+                        route = self._nudge_route(target_xy)
                     if route is not None:
                         legs = route
                         driven += legs

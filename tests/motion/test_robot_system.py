@@ -309,3 +309,34 @@ def test_a_target_on_an_unseen_speck_inside_free_space_is_driven_to():
     g.cells[iy - 2 : iy + 3, ix - 2 : ix + 3] = UNKNOWN  # a patch, not a speck
     g.version += 1
     assert rs.move_to(unseen).reason == "target not in known free space"
+
+
+def test_with_no_place_to_turn_along_its_heading_the_robot_nudges_to_where_a_k_turn_fits():
+    # the map can narrow round a place the robot drove to (a chair seen on arrival): no
+    # K-turn fits where it stands and no point along its heading has the clearance of a
+    # place to turn, yet a few centimetres on a K-turn fits. The move drives there straight
+    # and turns (before: "no room to turn" three times, and a stall at 23 % from a random
+    # start on a generated building)
+    rs = RobotSystem(SimBackend(square_room(6.0), physics_dt_s=0.1, seed=0), fidelity="fast")
+    fill_map_from_truth(rs, square_room(6.0))
+    start = rs.robot_pose_map()
+    target = (start.x_m - 1.5, start.y_m + 1.5)
+    turn_to = rs.mover.turn_to
+    calls = []
+
+    def tight_here(*args, **kwargs):
+        # the first turn, where the robot stands, finds no room
+        calls.append(rs.robot_pose_map())
+        return "no room to turn" if len(calls) == 1 else turn_to(*args, **kwargs)
+
+    rs.mover.turn_to = tight_here
+    rs.mover._escape_route = lambda target_xy: None  # no place to turn along the heading
+    nudge = rs.mover._nudge_route(target)
+    assert nudge is not None and nudge[-1] == target
+    along = math.hypot(nudge[0][0] - start.x_m, nudge[0][1] - start.y_m)
+    assert 0.05 < along <= 0.5 + 1e-9
+    report = rs.move_to(target)
+    assert report.reached and report.collisions == 0, report.reason
+    nudged = calls[2]  # after the straight drive (calls[1]: facing it, along the heading)
+    assert abs(math.remainder(nudged.heading_rad - start.heading_rad, 2 * math.pi)) < 0.05
+    assert math.hypot(nudged.x_m - start.x_m, nudged.y_m - start.y_m) <= 0.5 + 0.05
