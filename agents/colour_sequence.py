@@ -412,11 +412,13 @@ class ColourSequenceAgent(MapAgent):
                     )
                 ]
 
-            def take(g: tuple[float, float], back: bool) -> tuple[np.ndarray, dict[str, Any]]:
+            def take(
+                g: tuple[float, float], back: bool, how: str = "a frontier"
+            ) -> tuple[np.ndarray, dict[str, Any]]:
                 memory["last_point"], memory["last_pose"] = g, here
                 memory["last_target"] = g
                 memory["last_cluster_xy"] = []
-                how = "no usable unsearched point: a frontier"
+                how = "no usable unsearched point: " + how
                 explanation.update(target_xy=g, how=how + (", the way back first" if back else ""))
                 return view.action_for(*g), explanation
 
@@ -451,13 +453,7 @@ class ColourSequenceAgent(MapAgent):
             )
             for _, g in unvisited[:8]:
                 if drive(g):
-                    memory["last_point"], memory["last_pose"] = g, here
-                    memory["last_target"] = g
-                    memory["last_cluster_xy"] = []
-                    explanation.update(
-                        target_xy=g, how="no usable unsearched point: a frontier not looked from"
-                    )
-                    return view.action_for(*g), explanation
+                    return take(g, False, "a frontier not looked from")
         memory["last_point"], memory["last_pose"], memory["last_target"] = None, here, None
         explanation.update(target_xy=here, how="no usable unsearched point: stay")
         return view.action_for(*here), explanation

@@ -122,12 +122,7 @@ from reflex_gym.world.load import DEFAULT_WORLD, load_world
 from reflex_gym.world.model import World
 from reflex_gym.world.raster import environment_area_m2, rasterize_world
 
-__all__ = [
-    "AREA_PER_STEP_M2",
-    "MIN_STEP_BUDGET",
-    "STOP_CONDITIONS",
-    "ExploreEnv",
-]
+__all__ = ["AREA_PER_STEP_M2", "MIN_STEP_BUDGET", "STOP_CONDITIONS", "ExploreEnv"]
 
 #: the step budget of a world (:meth:`ExploreEnv.step_budget`): at least this many steps ...
 MIN_STEP_BUDGET = 60
@@ -661,9 +656,7 @@ class ExploreEnv(gym.Env):
             raise RuntimeError("call reset() first")
         stats = self._map_statistics()
         r = self.system.robot_pose_map()
-        return FrontierAnalysis(
-            self.system.grid.version, (r.x_m, r.y_m), stats["reach"], stats["clusters"]
-        )
+        return FrontierAnalysis((r.x_m, r.y_m), stats["reach"], stats["clusters"])
 
     def step_budget(self) -> int:
         """Steps to allow this episode (after :meth:`reset`): :data:`MIN_STEP_BUDGET` (60,

@@ -229,7 +229,6 @@ class FrontierAnalysis:
     computes them for its ending (:meth:`reflex_gym.envs.explore.ExploreEnv.frontier_analysis`).
 
     Attributes:
-        map_version: the map's version it was made on (the robot system's grid).
         robot_xy: where the robot stood, map frame, metres.
         reach: the reachability (with the robot system's clearance; the same answers as
             one computed from the observation).
@@ -238,7 +237,6 @@ class FrontierAnalysis:
     :meth:`usable_for` says whether it holds for an observation of the same map.
     """
 
-    map_version: int
     robot_xy: tuple[float, float]
     reach: Reachability
     clusters: list[FrontierCluster]
@@ -265,14 +263,20 @@ def with_ground_distances(
     """``clusters`` (of ``reach``'s map, from the same robot cell) with each goal's ground
     distance from the robot: what :func:`frontier_clusters` gives with ``ground_distance``."""
     geo = reach.geodesic_m()
-    out = []
-    for c in clusters:
-        dist = math.inf
-        if c.goal_xy is not None:
-            gy, gx = reach.to_local(*c.goal_xy)
-            dist = float(geo[gy, gx])
-        out.append(dataclasses.replace(c, distance_m=dist))
-    return out
+    return [
+        dataclasses.replace(c, distance_m=_goal_distance(reach, geo, c.goal_xy)) for c in clusters
+    ]
+
+
+def _goal_distance(
+    reach: Reachability, geo: np.ndarray | None, goal: tuple[float, float] | None
+) -> float:
+    """The ground distance (m) of a goal in ``geo`` (:meth:`Reachability.geodesic_m`);
+    ``inf`` without a goal or distances."""
+    if goal is None or geo is None:
+        return math.inf
+    gy, gx = reach.to_local(*goal)
+    return float(geo[gy, gx])
 
 
 def frontier_clusters(
@@ -344,10 +348,7 @@ def frontier_clusters(
                 goal = reach.to_map(vy, vx)
             elif drive_in_m > 0.0 and robot_can_turn:
                 goal = _drive_in_goal(reach, free_known, ys, xs, j, approach_m, view_m, drive_in_m)
-        dist = math.inf
-        if goal is not None and geo is not None:
-            gy, gx = reach.to_local(*goal)
-            dist = float(geo[gy, gx])
+        dist = _goal_distance(reach, geo, goal)
         out.append(
             FrontierCluster(
                 size_m, reach.to_map(cy, cx), (fx, fy), goal, dist, np.column_stack([ys, xs])

@@ -697,10 +697,10 @@ class Mover:
         # known free space: a FREE cell, or an unseen speck inside free space, which the
         # planners count as free (the clearance map's rule; an agent's frontier goal may be
         # one, and refusing it ended episodes at 9 % with "nothing reachable left")
-        cell = self.sensing.grid.cells[tc]
-        if cell == OCCUPIED or (cell != FREE and self.sensing.clearance()[tc] <= 0.0):
+        cell, clearance = self.sensing.grid.cells[tc], self.sensing.clearance()[tc]
+        if cell == OCCUPIED or (cell != FREE and clearance <= 0.0):
             return MoveReport(False, "target not in known free space")
-        if self.sensing.clearance()[tc] < self.needs.drive_m:
+        if clearance < self.needs.drive_m:
             return MoveReport(False, "target too close to obstacles or unknown space for the robot")
         if math.hypot(target_xy[0] - here.x_m, target_xy[1] - here.y_m) < _STAY_M:
             # nowhere to go: the robot turns round, so the scanner sees the quarter behind it

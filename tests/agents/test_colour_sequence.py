@@ -164,20 +164,27 @@ def test_reference_agent_explores_a_thesis_world_to_a_closed_map(world):
     assert step + 1 <= 6
 
 
+def _explored_by_the_frontier_agent(world: str, seed: int, steps: int):
+    """``(env, observation)`` after the frontier agent's first ``steps`` moves (fast
+    fidelity): a map partly explored, for the reference agent to decide on."""
+    from reflex_gym.agents import NearestFrontierAgent
+
+    env = ExploreEnv(world, fidelity="fast")
+    obs, _ = env.reset(seed=seed)
+    driver = NearestFrontierAgent()
+    for k in range(steps):
+        action, _ = driver.predict(obs, None, np.array([k == 0]), True)
+        obs, *_ = env.step(action)
+    return env, obs
+
+
 def test_a_target_that_showed_nothing_new_is_not_taken_again():
     # going to a target and seeing nothing new there (fewer than MIN_NEW_CELLS cells) rules
     # that place out for every unsearched point, not only the one it was chosen for: on a
     # 40 m floor the points along an unseen aisle, each nudged to the same reachable cell,
     # sent the robot back across the floor to look from there again and again (here the
     # next point was nudged to the same cell as the first)
-    from reflex_gym.agents import NearestFrontierAgent
-
-    env = ExploreEnv("generate:obstacles", fidelity="fast")
-    obs, _ = env.reset(seed=9)
-    driver = NearestFrontierAgent()
-    for k in range(3):
-        action, _ = driver.predict(obs, None, np.array([k == 0]), True)
-        obs, *_ = env.step(action)
+    _env, obs = _explored_by_the_frontier_agent("generate:obstacles", seed=9, steps=3)
     agent = ColourSequenceAgent()
     agent.predict(obs, None, np.array([True]), True)
     first = agent.last_explanations[0]["target_xy"]
@@ -193,15 +200,9 @@ def test_with_every_point_skipped_the_agent_looks_from_a_frontier_goal_it_has_no
     # the env counts a frontier cluster as unsearched until the robot has stood at its goal;
     # an agent that has skipped every point (and every goal) would stay until the stall rule
     # ends the episode, so it goes to the nearest such goal instead, once
-    from reflex_gym.agents import NearestFrontierAgent
     from reflex_gym.envs.explore import VISITED_RADIUS_M
 
-    env = ExploreEnv("generate:building", fidelity="fast")
-    obs, _ = env.reset(seed=2)
-    driver = NearestFrontierAgent()
-    for k in range(3):
-        action, _ = driver.predict(obs, None, np.array([k == 0]), True)
-        obs, *_ = env.step(action)
+    env, obs = _explored_by_the_frontier_agent("generate:building", seed=2, steps=3)
     agent = ColourSequenceAgent()
     agent.predict(obs, None, np.array([True]), True)
     memory = agent._memories[0]

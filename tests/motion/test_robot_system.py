@@ -169,18 +169,24 @@ def _known_corridor_system(width_m: float, start: Pose2D = _IN_THE_CORRIDOR) -> 
     return rs
 
 
-def test_where_no_turn_fits_the_robot_first_drives_straight_to_where_one_does():
-    rs = _known_corridor_system(0.7)
-    target = tuple(rs.map_in_world.inverse().transform_points(np.array([[1.2, 0.8]]))[0])
+def _first_turn_finds_no_room(rs: RobotSystem) -> list[Pose2D]:
+    """Make the mover's first turn, where the robot stands, find no room (as in a tight
+    spot); the later ones turn as usual. Returns the list of the poses each turn began at."""
     turn_to = rs.mover.turn_to
-    calls = []
+    calls: list[Pose2D] = []
 
     def tight_here(*args, **kwargs):
-        # the first turn, where the robot stands, finds no room (as in a tight spot)
         calls.append(rs.robot_pose_map())
         return "no room to turn" if len(calls) == 1 else turn_to(*args, **kwargs)
 
     rs.mover.turn_to = tight_here
+    return calls
+
+
+def test_where_no_turn_fits_the_robot_first_drives_straight_to_where_one_does():
+    rs = _known_corridor_system(0.7)
+    target = tuple(rs.map_in_world.inverse().transform_points(np.array([[1.2, 0.8]]))[0])
+    calls = _first_turn_finds_no_room(rs)
     start = rs.robot_pose_map()
     report = rs.move_to(target)
     # before: the move ended at once with "no room to turn"
@@ -321,15 +327,7 @@ def test_with_no_place_to_turn_along_its_heading_the_robot_nudges_to_where_a_k_t
     fill_map_from_truth(rs, square_room(6.0))
     start = rs.robot_pose_map()
     target = (start.x_m - 1.5, start.y_m + 1.5)
-    turn_to = rs.mover.turn_to
-    calls = []
-
-    def tight_here(*args, **kwargs):
-        # the first turn, where the robot stands, finds no room
-        calls.append(rs.robot_pose_map())
-        return "no room to turn" if len(calls) == 1 else turn_to(*args, **kwargs)
-
-    rs.mover.turn_to = tight_here
+    calls = _first_turn_finds_no_room(rs)
     rs.mover._escape_route = lambda target_xy: None  # no place to turn along the heading
     nudge = rs.mover._nudge_route(target)
     assert nudge is not None and nudge[-1] == target
