@@ -6,8 +6,8 @@ maps (``.yaml`` + ``.pgm``/``.png``).
   (white), top row = the largest y; the map frame's origin at the image's centre.
 * map_server (:func:`save_map_server`, :func:`load_map_server`,
   :func:`read_map_server_yaml`, :func:`read_pgm`): the YAML keys ``image``, ``resolution``,
-  ``origin`` ``[x, y, yaw]`` (only ``yaw = 0``), ``negate``, ``occupied_thresh``,
-  ``free_thresh`` (``mode`` trinary/scale is accepted; both read as three states here). A
+  ``origin`` ``[x, y, yaw]`` (any yaw for a world, :mod:`reflex_gym.world.rosmap`; only 0
+  for an occupancy grid), ``negate``, ``occupied_thresh``, ``free_thresh`` (``mode`` trinary/scale is accepted; both read as three states here). A
   pixel's occupancy probability is ``p = (255 - v) / 255`` (``v / 255`` with ``negate: 1``);
   ``p > occupied_thresh`` is occupied, ``p < free_thresh`` free, anything between unknown.
   Written maps use the trinary values 254 free, 0 occupied, 205 unknown with ``negate: 0``
@@ -144,6 +144,11 @@ def save_map_server(
 def load_map_server(yaml_path: str | Path) -> OccupancyGrid:
     """Read a map_server map (``.yaml`` + image) into the three states (module docstring)."""
     meta = read_map_server_yaml(yaml_path)
+    if meta.origin_yaw_rad != 0.0:
+        raise MapFormatError(
+            f"{meta.yaml_path}: origin: yaw {meta.origin_yaw_rad} is not supported for an "
+            "occupancy grid (its cells are aligned with its frame); only 0"
+        )
     grid = OccupancyGrid(
         meta.occupied.shape[1],
         meta.occupied.shape[0],
@@ -169,6 +174,10 @@ class MapServerMap:
     occupied: np.ndarray
     free: np.ndarray
     extra: dict
+    #: the yaw of ``origin``: the image's rows and columns turned this much (counter-
+    #: clockwise, radians) from the map_server frame's axes, about the origin point;
+    #: :attr:`frame` is the image's own frame (axis-aligned, the same origin point)
+    origin_yaw_rad: float = 0.0
 
     @property
     def frame(self) -> GridFrame:
@@ -272,10 +281,6 @@ def read_map_server_yaml(yaml_path: str | Path) -> MapServerMap:
         or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in origin)
     ):
         raise MapFormatError(f"{yaml_path}:{oline}: origin: expected [x, y, yaw]")
-    if abs(float(origin[2])) > 1e-9:
-        raise MapFormatError(
-            f"{yaml_path}:{oline}: origin: yaw {origin[2]} is not supported (only 0)"
-        )
     negate = doc.get("negate", 0)
     if negate not in (0, 1, True, False):
         raise MapFormatError(f"{yaml_path}:{doc.key_lines.get('negate')}: negate: expected 0 or 1")
@@ -295,11 +300,17 @@ def read_map_server_yaml(yaml_path: str | Path) -> MapServerMap:
             raise MapFormatError(
                 f"{yaml_path}:{doc.key_lines['image']}: image: cannot read {img_path}"
             )
-        if raw.ndim == 3:
-            raw = raw[..., :3].mean(axis=2)  # map_server averages the colour channels
-        if raw.dtype != np.uint8:
-            raw = np.round(raw.astype(float) * 255.0 / np.iinfo(raw.dtype).max)
-        img = raw.astype(np.uint8)
+        if raw.dtype.kind != "u":
+            raise MapFormatError(
+                f"{yaml_path}:{doc.key_lines['image']}: image: {img_path.name} holds "
+                f"{raw.dtype} pixels; expected 8- or 16-bit grey or colour"
+            )
+        top = float(np.iinfo(raw.dtype).max)
+        grey = raw.astype(np.float64)
+        if grey.ndim == 3:
+            # map_server averages the colour channels (an alpha channel is not one of them)
+            grey = grey[..., :3].mean(axis=2)
+        img = np.round(grey * 255.0 / top).astype(np.uint8)
     v = img.astype(np.float64)
     p = v / 255.0 if negate else (255.0 - v) / 255.0
     occupied = (p > occ_t)[::-1].copy()
@@ -310,5 +321,13 @@ def read_map_server_yaml(yaml_path: str | Path) -> MapServerMap:
             f"{yaml_path}:{doc.key_lines.get('reflex')}: reflex: expected a mapping"
         )
     return MapServerMap(
-        yaml_path, img_path, res, float(origin[0]), float(origin[1]), occupied, free, extra
+        yaml_path,
+        img_path,
+        res,
+        float(origin[0]),
+        float(origin[1]),
+        occupied,
+        free,
+        extra,
+        float(origin[2]),
     )

@@ -12,25 +12,39 @@ The file format (keys, thresholds, ``negate``) is read by
 As a world, occupied *and* unknown pixels are solid (unknown space in a floor plan is the
 outside of the building); the walls are the exact pixel-square boundaries between solid and
 free pixels, merged into maximal horizontal and vertical segments. Without ``start`` the robot
-starts at the free pixel farthest from any wall in the largest free region, facing +x.
+starts at the free pixel farthest from any wall (or the image's edge) in the largest free region
+that does not reach the image's edge, facing +x (:func:`default_start`).
+
+An ``origin`` with a yaw turns the image's rows and columns from the map_server frame's
+axes. The world is then built in the image's own frame (its axes along the rows and columns,
+the same origin point): ``reflex.start`` and ``reflex.reflectors``, given in the map_server
+frame, are turned into it, and the world's coordinates (the ground truth, its pictures) are
+the image's.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from reflex_gym.geometry import GridFrame, Pose2D
-from reflex_gym.mapping.map_files import MapFormatError, read_map_server_yaml
+from reflex_gym.mapping.map_files import MapFormatError, MapServerMap, read_map_server_yaml
 from reflex_gym.world.format import _Ctx, _pose
 from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M, Reflector, World
 from reflex_gym.world.pixel_raycast import PixelWalls
 from reflex_gym.world.placement import place_reflectors as _place
 
-__all__ = ["boundary_segments", "world_from_ros_map", "world_from_solid"]
+__all__ = [
+    "ENCLOSED_SHARE",
+    "boundary_segments",
+    "default_start",
+    "world_from_ros_map",
+    "world_from_solid",
+]
 
 
 def boundary_segments(solid: np.ndarray, x0: float, y0: float, res: float) -> np.ndarray:
@@ -93,6 +107,49 @@ def world_from_solid(
     )
 
 
+#: :func:`default_start` prefers the largest free region that does not reach the image's
+#: edge when it has at least this share of the largest region's pixels
+ENCLOSED_SHARE = 0.25
+
+
+def default_start(free: np.ndarray, frame: GridFrame) -> Pose2D:
+    """Where a map without ``reflex.start`` starts the robot, facing +x: the free pixel
+    farthest from anything solid, the image's edge included, in the largest free region
+    (4-connected); or in the largest region that does not reach the image's edge, when it
+    has at least :data:`ENCLOSED_SHARE` of that one's pixels. A region reaching the edge
+    is free space the image cuts off: the white paper round a floor plan drawn with its
+    outer walls closed, not a room (a plan whose outer doors are open, or a SLAM map with
+    a gap in its outer wall, is one region with the paper round it: its largest).
+    ``free``: (H, W) bool, rows growing with y, at ``frame``."""
+    n, labels = cv2.connectedComponents(free.astype(np.uint8), connectivity=4)
+    sizes = np.bincount(labels.ravel(), minlength=n).astype(np.int64)
+    sizes[0] = 0  # label 0 is the solid pixels
+    inside = sizes.copy()
+    edge = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    inside[edge] = 0
+    best = int(np.argmax(sizes))
+    if inside.max() >= ENCLOSED_SHARE * sizes[best]:
+        best = int(np.argmax(inside))
+    region = labels == best
+    # a border of solid pixels: the edge of the image bounds the world as a wall does
+    padded = np.pad(region.astype(np.uint8), 1)
+    dist = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    iy, ix = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    return Pose2D(*frame.centre_of(int(iy), int(ix)), 0.0)
+
+
+def _to_image_frame(m: MapServerMap) -> Pose2D | None:
+    """The map_server frame in the image's frame (:attr:`MapServerMap.frame`) when
+    ``origin`` has a yaw: the turn by ``-yaw`` about the origin point (``compose`` it with a
+    pose, or ``transform_points``, to move them into the world); ``None`` without one."""
+    if m.origin_yaw_rad == 0.0:
+        return None
+    c, s = math.cos(m.origin_yaw_rad), math.sin(m.origin_yaw_rad)
+    ox, oy = m.origin_x_m, m.origin_y_m
+    # p_image = R(-yaw) (p - o) + o
+    return Pose2D(ox - (c * ox + s * oy), oy - (-s * ox + c * oy), -m.origin_yaw_rad)
+
+
 def world_from_ros_map(
     yaml_path: str | Path, place_reflectors: bool = True, seed: int = 0
 ) -> World:
@@ -104,24 +161,20 @@ def world_from_ros_map(
     segs = boundary_segments(solid, m.origin_x_m, m.origin_y_m, m.resolution_m)
     extra = m.extra
     ctx = _Ctx(m.yaml_path)
+    to_image = _to_image_frame(m)
     if "start" in extra:
         start, _ = _pose(
             ctx, extra["start"], "reflex.start", getattr(extra, "key_lines", {}).get("start")
         )
+        if to_image is not None:
+            start = to_image.compose(start)
         iy, ix = m.frame.cell_of(start.x_m, start.y_m)
         if not m.frame.contains(iy, ix) or not m.free[iy, ix]:
             raise MapFormatError(
                 f"{m.yaml_path}: reflex.start: ({start.x_m}, {start.y_m}) is not on a free pixel"
             )
     else:
-        _, labels = cv2.connectedComponents(m.free.astype(np.uint8), connectivity=4)
-        sizes = np.bincount(labels.ravel())
-        sizes[0] = 0 if not m.free[labels == 0].any() else sizes[0]
-        largest = int(np.argmax(sizes))
-        region = labels == largest
-        dist = cv2.distanceTransform(region.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        iy, ix = np.unravel_index(int(np.argmax(dist)), dist.shape)
-        start = Pose2D(*m.frame.centre_of(int(iy), int(ix)), 0.0)
+        start = default_start(m.free, m.frame)
     name = extra.get("name", m.yaml_path.stem)
     if not isinstance(name, str):
         raise MapFormatError(f"{m.yaml_path}: reflex.name: must be text")
@@ -131,7 +184,14 @@ def world_from_ros_map(
         m.frame,
         start,
         name,
-        f"ROS map_server map {m.yaml_path.name} ({m.free.shape[1]}x{m.free.shape[0]} px at {m.resolution_m} m)",
+        f"ROS map_server map {m.yaml_path.name} ({m.free.shape[1]}x{m.free.shape[0]} px at "
+        f"{m.resolution_m} m)"
+        + (
+            f"; the image's frame: the map_server frame turned by {-m.origin_yaw_rad:g} rad"
+            " about the origin"
+            if m.origin_yaw_rad
+            else ""
+        ),
         segments=segs,
     )
     world = dataclasses.replace(world, source=str(m.yaml_path))
@@ -147,7 +207,10 @@ def world_from_ros_map(
                 raise MapFormatError(
                     f"{m.yaml_path}: reflex.reflectors[{i}]: expected [x, y], got {r!r}"
                 )
-            out.append(Reflector(float(r[0]), float(r[1]), diameter))
+            x, y = float(r[0]), float(r[1])
+            if to_image is not None:
+                x, y = (float(v) for v in to_image.transform_points(np.array([x, y])))
+            out.append(Reflector(x, y, diameter))
         return world.with_reflectors(out)
     if place_reflectors:
         plan = _place(world, diameter_m=diameter, seed=seed)
