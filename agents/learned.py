@@ -22,7 +22,8 @@ the observation alone (so the same policy runs in simulation and on the robot):
 checkpoints), an RLlib run folder (``config.yaml`` with ``engine: rllib`` and
 ``checkpoint/``: :mod:`reflex_gym.agents.rllib_policy`), or ``"learned"`` (the policy
 shipped in ``agents/data/learned/``). Needs the ``train`` extra (SB3, CPU torch), or the
-``rllib`` extra for an RLlib run.
+``rllib`` extra for an RLlib run. It runs the policy on one torch thread
+(:data:`POLICY_THREADS`).
 """
 
 from __future__ import annotations
@@ -63,6 +64,7 @@ from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
 __all__ = [
+    "POLICY_THREADS",
     "LearnedAgent",
     "ModelLoadError",
     "PolicyInterface",
@@ -321,11 +323,30 @@ def _load_rllib_run(path: Path, params: RobotParameters | None) -> LearnedAgent:
     return LearnedAgent(policy, interface, params, source=policy.source)
 
 
-def load_learned_agent(spec: str | Path, params: RobotParameters | None = None) -> LearnedAgent:
-    """A :class:`LearnedAgent` from a saved model (module docstring for what ``spec`` may be)."""
+#: the threads torch runs a loaded policy with (:func:`load_learned_agent`)
+POLICY_THREADS = 1
+
+
+def load_learned_agent(
+    spec: str | Path,
+    params: RobotParameters | None = None,
+    torch_threads: int | None = POLICY_THREADS,
+) -> LearnedAgent:
+    """A :class:`LearnedAgent` from a saved model (module docstring for what ``spec`` may be).
+
+    ``torch_threads``: set torch's thread count (process-wide) to this, or ``None`` to leave
+    it. One thread by default: the policy is a small network (about 1 ms a decision on one
+    core), and with two threads on a 2-core machine every forward pass waits for the other
+    core; when anything else ran there (a second process) the learned agent's decision
+    took 96-108 ms p95 against 38-39 ms with one thread on the maps of the latency
+    benchmark."""
+    if torch_threads is not None and torch_threads < 1:
+        raise ValueError(f"torch_threads must be >= 1 or None, got {torch_threads!r}")
     path = shipped_model_dir() if str(spec) == "learned" else Path(spec)
     if path.is_dir() and (path / "config.yaml").is_file() and (path / "checkpoint").is_dir():
-        return _load_rllib_run(path, params)
+        agent = _load_rllib_run(path, params)
+        _set_torch_threads(torch_threads)
+        return agent
     model_path, config_path = _find_files(path)
     if not zipfile.is_zipfile(model_path):
         raise ModelLoadError(f"model {model_path}: not a Stable-Baselines3 model (not a zip file)")
@@ -358,4 +379,12 @@ def load_learned_agent(spec: str | Path, params: RobotParameters | None = None) 
         model = cls.load(str(model_path), device="cpu")
     except Exception as exc:  # SB3 raises many kinds on a bad file
         raise ModelLoadError(f"model {model_path}: could not be loaded by {algo}: {exc}") from exc
+    _set_torch_threads(torch_threads)
     return LearnedAgent(model, interface, params, source=str(model_path))
+
+
+def _set_torch_threads(n: int | None) -> None:
+    if n is not None:
+        import torch
+
+        torch.set_num_threads(int(n))

@@ -195,6 +195,23 @@ def test_the_shipped_policy_loads_and_explores_one_episode(tmp_path):
     assert summary["coverage"] > 0.9 and summary["collisions"] == 0
 
 
+def test_a_loaded_policy_runs_on_one_torch_thread():
+    import torch
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        load_learned_agent("learned")
+        assert torch.get_num_threads() == 1  # torch's default was one per core
+        torch.set_num_threads(2)
+        load_learned_agent("learned", torch_threads=None)
+        assert torch.get_num_threads() == 2  # left as it was
+        with pytest.raises(ValueError, match="torch_threads must be >= 1"):
+            load_learned_agent("learned", torch_threads=0)
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_snapping_skips_goals_that_did_not_move_the_robot():
     from reflex_gym.agents.learned import update_blacklist
 
