@@ -10,7 +10,8 @@ by K-turns, every move makes two 5 s stops, and frontiers differ in what they wi
   episodes by), not blacklisted (a goal that did not move the robot, or where it already
   stopped, as the frontier agent), with a finite ground distance, the ``k`` nearest along
   the ground; those the robot system cannot drive to (:class:`~reflex_gym.motion.paths.
-  DriveCheck`) are masked out.
+  DriveCheck`, counting the way back along where the robot stood at its last decisions, as
+  the frontier agent does) are masked out.
 * **Features** per candidate (``k x 6``, in -1..1; zeros for an empty slot): ground distance
   / 20 m, the heading change to face it (cos, sin; a turn costs K-turns), the cluster's size
   / 5 m, the predicted information gain (unknown cells seen from the goal by casting 72 rays
@@ -43,6 +44,7 @@ from reflex_gym.agents.base import (
     env_action,
     policy_map_images,
     reachability_and_clusters,
+    remember_position,
     update_blacklist,
 )
 from reflex_gym.envs.wrappers import normalize_pose
@@ -177,11 +179,14 @@ class CandidateInterface:
         params: RobotParameters,
         avoid: list[tuple[float, float]] | None = None,
         analysis: FrontierAnalysis | None = None,
+        came_from: list[tuple[float, float]] | None = None,
     ) -> list[Candidate]:
         """The ``k`` nearest frontier goals along the ground (module docstring).
         ``analysis``: the env's of the same map, used when it holds for ``obs`` (the
         training wrapper passes it; :func:`~reflex_gym.agents.base.reachability_and_clusters`):
-        the same candidates."""
+        the same candidates. ``came_from``: where the robot stood at its last decisions
+        (:func:`~reflex_gym.agents.base.remember_position`); a goal the robot system reaches
+        only by driving back that way first is drivable too (the frontier agent's rule)."""
         x, y, th = (float(v) for v in obs["pose"])
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
         reach, found = reachability_and_clusters(view, params, analysis)
@@ -202,6 +207,7 @@ class CandidateInterface:
         clusters.sort(key=lambda c: c.distance_m)
         clusters = clusters[: self.k]
         drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
+        drive_back = drive.with_came_from(came_from) if came_from else None
         range_cells = max(int(round(self.gain_range_m / self.map_resolution_m)), 1)
         out = []
         for c in clusters:
@@ -214,7 +220,7 @@ class CandidateInterface:
                     turn,
                     c.size_m,
                     information_gain(view.cells, view.frame.cell_of(gx, gy), range_cells),
-                    bool(drive(c.goal_xy)),
+                    bool(drive(c.goal_xy) or (drive_back is not None and drive_back(c.goal_xy))),
                 )
             )
         return out
@@ -228,11 +234,13 @@ class CandidateInterface:
     ) -> tuple[list[Candidate], dict[str, np.ndarray]]:
         """The candidates of an env observation and the policy's observation of them; the
         previous goal (``memory["last_goal"]``, from ``memory["last_pose"]``) is blacklisted
-        first when it did not move the robot or the robot got to it. ``analysis``: see
-        :meth:`candidates`."""
+        first when it did not move the robot or the robot got to it; where the robot stood
+        at the earlier decisions (``memory["came_from"]``) makes goals it reaches by driving
+        back that way drivable. ``analysis``: see :meth:`candidates`."""
         x, y = (float(v) for v in obs["pose"][:2])
         avoid = update_blacklist(memory, (x, y), arrived_m=ARRIVED_M)
-        cands = self.candidates(obs, params, avoid, analysis)
+        came_from = remember_position(memory, (x, y))
+        cands = self.candidates(obs, params, avoid, analysis, came_from)
         return cands, self.observe(obs, cands)
 
     def observe(self, obs: dict[str, np.ndarray], cands: list[Candidate]) -> dict[str, np.ndarray]:

@@ -709,6 +709,12 @@ class Mover:
             t = self.turn_to(here.heading_rad + math.pi)
             self.home()
             self.stop_and_map(self.stop_s)
+            end = self.sensing.robot_pose_map()
+            if math.hypot(end.x_m - here.x_m, end.y_m - here.y_m) > 0.02:
+                # the K-turn moved the robot (1.3 m in a room): a move of the way back, or
+                # the stops before it would no longer lead from where it stands and a pocket
+                # it had driven into would have no way out
+                self.recent_routes.append([(here.x_m, here.y_m), (end.x_m, end.y_m)])
             looked = "turned round" if t == "turned" else t
             return MoveReport(
                 False,

@@ -130,3 +130,26 @@ def test_maskable_ppo_trains_and_its_model_explores(tmp_path):
     action, _ = agent.predict(obs, None, np.array([True]), True)
     obs, _, _, _, info = env.step(action)
     assert info["collisions"] == 0 and info["path_length_m"] > 0
+
+
+def test_a_goal_reached_by_driving_back_the_way_the_robot_came_is_drivable(monkeypatch):
+    # the frontier agent counts a goal it reaches by driving back along where it stood
+    # before (DriveCheck.with_came_from), and so does the env's ending; the candidates did
+    # not: a policy in a pocket had no valid choice and stayed until the episode stalled.
+    # No route from where the robot stands (as when the map narrowed round it):
+    from reflex_gym.motion.paths import DriveCheck
+
+    monkeypatch.setattr(DriveCheck, "_drive_from_start", lambda self, xy, key: False)
+    iface = CandidateInterface(k=4, global_map=False)
+    obs = _room_obs()
+    cands = iface.candidates(obs, RobotParameters())
+    assert len(cands) == 2 and not any(c.drivable for c in cands)
+    back = iface.candidates(obs, RobotParameters(), came_from=[(-1.0, 0.5)])
+    assert [c.goal_xy for c in back] == [c.goal_xy for c in cands]
+    assert all(c.drivable for c in back)
+    # look() remembers where the robot stood at its decisions
+    memory: dict = {}
+    earlier = {"map": obs["map"], "pose": np.array([-1.0, 0.5, 0.0], np.float32)}
+    iface.look(earlier, RobotParameters(), memory)
+    cands, policy_obs = iface.look(obs, RobotParameters(), memory)
+    assert all(c.drivable for c in cands) and list(policy_obs["action_mask"][:2]) == [1, 1]

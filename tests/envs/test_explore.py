@@ -160,6 +160,27 @@ def test_a_stay_turns_the_robot_round_and_counts_as_a_stay():
     assert env._stays == 1 and env.stop_points  # a stay, and where it scanned from
 
 
+def test_a_stays_turn_round_keeps_the_way_back():
+    # the K-turn of a stay moves the robot (1.26 m here); it was not one of the moves the
+    # way back follows, so the stops before it no longer led from where the robot stood:
+    # after a stay in a pocket the env found no way out and ended the episode ("no
+    # reachable unsearched area left" at 68.6 % on gen-building-900010)
+    env = ExploreEnv("thesis-room", fidelity="fast", stop_on=("no_frontier", "stall"))
+    env.reset(seed=0)
+    start = env.system.robot_pose_map()
+    target = np.array([start.x_m + 1.5, start.y_m + 0.3], np.float32) / env.half_extent_m
+    obs, _, _, _, info = env.step(target)
+    assert info["reached"]
+    before = env.system.robot_pose_map()
+    obs, _, _, _, info = env.step(np.asarray(obs["pose"][:2]) / env.half_extent_m)
+    after = env.system.robot_pose_map()
+    assert info["step_reason"].startswith("stay")
+    assert math.dist((before.x_m, before.y_m), (after.x_m, after.y_m)) > 0.5
+    back = env.system.mover.retrace_points()
+    assert math.dist(back[0], (before.x_m, before.y_m)) < 0.05  # the turn, driven back
+    assert math.dist(back[-1], (start.x_m, start.y_m)) < 0.05  # and the move before it
+
+
 def test_the_map_holds_the_world_and_a_size_that_cuts_it_warns():
     floor = generate_world("building", 4, place=False)  # 39 m long
     env = ExploreEnv(floor, fidelity="fast")
