@@ -348,20 +348,28 @@ class Mover:
 
     def _obstacle_ahead(self, r: Pose2D, xy: tuple[float, float]) -> bool:
         """Does the map show an occupied cell within half the body's width and 2 cm of the
-        way still to drive from the robot at ``r`` (map frame) to ``xy``, or beyond ``xy``
-        where the body's front reaches? Counted from the body's end on: the cells beside
-        the body cannot be in its way (the robot stands there; a jamb drawn a cell too far
-        in would stop it in a door)."""
+        way still to drive from the robot at ``r`` (map frame) to where ``xy`` is abeam, or
+        beyond it where the body's front reaches? The way is the line the robot drives, along
+        its heading, not the line to ``xy``: a turn ends within its heading tolerance, so the
+        robot passes ``xy`` beside it (8 cm after 2.35 m at 2 degrees), and a front corner
+        that the line to ``xy`` kept clear hit a table (kinematic fidelity,
+        gen-building-900012). Counted from the body's end on: the cells beside the body
+        cannot be in its way (the robot stands there; a jamb drawn a cell too far in would
+        stop it in a door)."""
         p = self.params
         grid = self.sensing.grid
-        d = math.hypot(xy[0] - r.x_m, xy[1] - r.y_m)
-        k = min(p.length_m / 2, d) / d if d > 1e-9 else 0.0
-        a = (r.x_m + k * (xy[0] - r.x_m), r.y_m + k * (xy[1] - r.y_m))
+        c, s = math.cos(r.heading_rad), math.sin(r.heading_rad)
+        d = (xy[0] - r.x_m) * c + (xy[1] - r.y_m) * s  # to the abeam point
+        if d <= 1e-9:
+            return False
+        end = (r.x_m + d * c, r.y_m + d * s)
+        k = min(p.length_m / 2, d)
+        a = (r.x_m + k * c, r.y_m + k * s)
         return strip_occupied(
             grid.cells,
             grid.frame,
             a,
-            xy,
+            end,
             p.width_m / 2 + _BLOCKED_MARGIN_M,
             ahead_m=self.needs.front_m,
         )

@@ -338,3 +338,24 @@ def test_with_no_place_to_turn_along_its_heading_the_robot_nudges_to_where_a_k_t
     nudged = calls[2]  # after the straight drive (calls[1]: facing it, along the heading)
     assert abs(math.remainder(nudged.heading_rad - start.heading_rad, 2 * math.pi)) < 0.05
     assert math.hypot(nudged.x_m - start.x_m, nudged.y_m - start.y_m) <= 0.5 + 0.05
+
+
+def test_a_drive_watches_the_line_it_drives_not_the_line_to_its_target():
+    # the turn before a drive ends within its heading tolerance, so the robot drives beside
+    # the line to its target (8 cm after 2.35 m at 2 degrees). The drive's check for
+    # obstacles ahead looked along the line to the target, and a front corner it kept clear
+    # hit a table (kinematic fidelity, gen-building-900012, one collision)
+    rs = RobotSystem(SimBackend(square_room(6.0), physics_dt_s=0.1, seed=0), fidelity="fast")
+    g = rs.sensing.grid
+    g.cells[...] = FREE
+    g.cells[g.cell_of(2.59, 0.311)] = OCCUPIED  # a table's corner ahead-left of the target
+    g.version += 1
+    mover = rs.mover
+    b = (2.35, 0.02)
+    assert not mover._obstacle_ahead(Pose2D(0.0, 0.02, 0.0), b)  # on the line: clear
+    off = Pose2D(0.0, 0.02, math.radians(2.0))
+    assert mover._obstacle_ahead(off, b)  # where it drives, the corner meets it
+    assert mover._obstacle_ahead(
+        Pose2D(1.5, 0.02 + 1.5 * math.tan(off.heading_rad), off.heading_rad), b
+    )
+    assert not mover._obstacle_ahead(Pose2D(0.0, 0.02, math.radians(-2.0)), b)  # away from it
