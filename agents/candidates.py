@@ -9,14 +9,16 @@ by K-turns, every move makes two 5 s stops, and frontiers differ in what they wi
   frontier_clusters`: reachable cells with room for the body, the definition the env ends
   episodes by), not blacklisted (a goal that did not move the robot, or where it already
   stopped, as the frontier agent), with a finite ground distance, the ``k`` nearest along
-  the ground; those the robot system cannot drive to (:class:`~reflex_gym.motion.paths.
+  the ground (``order="distance"``) or the ``k`` cheapest by the frontier baseline's cost
+  (``order="cost"``); those the robot system cannot drive to (:class:`~reflex_gym.motion.paths.
   DriveCheck`, counting the way back along where the robot stood at its last decisions, as
   the frontier agent does) are masked out.
 * **Features** per candidate (``k x 6``, in -1..1; zeros for an empty slot): ground distance
   / 20 m, the heading change to face it (cos, sin; a turn costs K-turns), the cluster's size
   / 5 m, the predicted information gain (unknown cells seen from the goal by casting 72 rays
-  over the current map to ``gain_range_m``, over the most a view could see), and whether it
-  is the nearest (the baseline's choice, so a policy can start from it).
+  over the current map to ``gain_range_m``, over the most a view could see), and a flag
+  (``nearest``): the first candidate, or with ``order="cost"`` the first the robot can
+  drive to, which is the frontier baseline's own choice, so a policy can start from it.
 * **Observation**: ``candidates`` (k x 6 float32), ``action_mask`` (k, uint8: 1 where the
   choice is valid), ``pose`` (``[x, y, cos, sin]``) and, with ``global_map``, ``map``: the
   egocentric window and the whole map downsampled (as :class:`~reflex_gym.agents.learned.
@@ -47,6 +49,7 @@ from reflex_gym.agents.base import (
     remember_position,
     update_blacklist,
 )
+from reflex_gym.agents.frontier import DISTANCE_WEIGHT, GAIN_WEIGHT
 from reflex_gym.envs.wrappers import normalize_pose
 from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
@@ -59,8 +62,16 @@ from reflex_gym.mapping.occupancy import OCCUPIED, UNKNOWN
 from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
-__all__ = ["CANDIDATE_FEATURES", "Candidate", "CandidateInterface", "information_gain"]
+__all__ = [
+    "CANDIDATE_FEATURES",
+    "CANDIDATE_ORDERS",
+    "Candidate",
+    "CandidateInterface",
+    "information_gain",
+]
 
+#: how the candidates are chosen and ordered (:class:`CandidateInterface`'s ``order``)
+CANDIDATE_ORDERS = ("distance", "cost")
 #: the features of a candidate, in order
 CANDIDATE_FEATURES = ("ground_distance", "turn_cos", "turn_sin", "size", "gain", "nearest")
 #: ground distances and cluster sizes are scaled by these, metres
@@ -131,6 +142,14 @@ class CandidateInterface:
         global_map: add the map images (egocentric and downsampled whole map).
         gain_range_m: how far the gain's rays reach, metres.
         map_resolution_m: the env's cell size.
+        order: ``"distance"``: the ``k`` nearest along the ground, the first flagged
+            (``nearest``); ``"cost"``: the ``k`` cheapest by the frontier baseline's cost
+            (:data:`~reflex_gym.agents.frontier.DISTANCE_WEIGHT` x ground distance -
+            :data:`~reflex_gym.agents.frontier.GAIN_WEIGHT` x cluster size), the first the
+            robot can drive to flagged: the baseline's own choice, so a policy can start
+            from it (choosing the nearest candidate was 11 % longer to 95 % than the
+            baseline on the buildings; choosing by this cost, level with it). A config
+            without the key is ``"distance"``, as models saved before it read.
     """
 
     k: int = 8
@@ -140,10 +159,13 @@ class CandidateInterface:
     gain_range_m: float = 8.0
     map_resolution_m: float = 0.05
     kind: str = "candidates"
+    order: str = "distance"
 
     def __post_init__(self) -> None:
         if self.kind != "candidates":
             raise ValueError(f"kind must be 'candidates', got {self.kind!r}")
+        if self.order not in CANDIDATE_ORDERS:
+            raise ValueError(f"order must be one of {CANDIDATE_ORDERS}, got {self.order!r}")
         if self.k < 1:
             raise ValueError(f"k must be >= 1, got {self.k}")
         if self.global_map and self.size < 36:
@@ -204,7 +226,10 @@ class CandidateInterface:
             and math.isfinite(c.distance_m)
             and not any(math.dist(c.goal_xy, b) <= BLACKLIST_RADIUS_M for b in avoid or ())
         ]
-        clusters.sort(key=lambda c: c.distance_m)
+        if self.order == "cost":
+            clusters.sort(key=lambda c: DISTANCE_WEIGHT * c.distance_m - GAIN_WEIGHT * c.size_m)
+        else:
+            clusters.sort(key=lambda c: c.distance_m)
         clusters = clusters[: self.k]
         drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
         drive_back = drive.with_came_from(came_from) if came_from else None
@@ -247,6 +272,9 @@ class CandidateInterface:
         """Env observation and its candidates -> policy observation."""
         feats = np.zeros((self.k, len(CANDIDATE_FEATURES)), np.float32)
         mask = np.zeros(self.k, np.uint8)
+        flagged = 0
+        if self.order == "cost":  # the baseline's choice: the cheapest it can drive to
+            flagged = next((i for i, c in enumerate(cands[: self.k]) if c.drivable), -1)
         for i, c in enumerate(cands[: self.k]):
             feats[i] = (
                 min(c.ground_m / DISTANCE_SCALE_M, 1.0),
@@ -254,7 +282,7 @@ class CandidateInterface:
                 math.sin(c.turn_rad),
                 min(c.size_m / SIZE_SCALE_M, 1.0),
                 min(c.gain, 1.0),
-                1.0 if i == 0 else 0.0,
+                1.0 if i == flagged else 0.0,
             )
             mask[i] = 1 if c.drivable else 0
         half = obs["map"].shape[2] * self.map_resolution_m / 2.0

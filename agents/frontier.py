@@ -51,7 +51,12 @@ from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.motion.way_back import goals_from_earlier_stops
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
-__all__ = ["NearestFrontierAgent"]
+__all__ = ["DISTANCE_WEIGHT", "GAIN_WEIGHT", "NearestFrontierAgent"]
+
+#: the cost's weights: per metre of ground distance, per metre of cluster size (explore_lite's
+#: ``potential_scale`` and ``gain_scale``)
+DISTANCE_WEIGHT = 3.0
+GAIN_WEIGHT = 1.0
 
 
 class NearestFrontierAgent(MapAgent):
@@ -74,8 +79,8 @@ class NearestFrontierAgent(MapAgent):
         params: RobotParameters | None = None,
         *,
         min_frontier_size_m: float = DEFAULT_MIN_CLUSTER_M,
-        distance_weight: float = 3.0,
-        gain_weight: float = 1.0,
+        distance_weight: float = DISTANCE_WEIGHT,
+        gain_weight: float = GAIN_WEIGHT,
         approach_m: float = DEFAULT_APPROACH_M,
         blacklist_radius_m: float = 0.5,
         max_drive_checks: int = 8,

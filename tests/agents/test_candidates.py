@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -153,3 +154,43 @@ def test_a_goal_reached_by_driving_back_the_way_the_robot_came_is_drivable(monke
     iface.look(earlier, RobotParameters(), memory)
     cands, policy_obs = iface.look(obs, RobotParameters(), memory)
     assert all(c.drivable for c in cands) and list(policy_obs["action_mask"][:2]) == [1, 1]
+
+
+def _two_openings_obs():
+    """The room of :func:`_room_obs` with a 0.8 m opening east, nearer the robot, and a
+    3.6 m one west."""
+    obs = _room_obs()
+    cells = obs["map"][0].copy()
+    n = cells.shape[0]
+    c, k = n // 2, 40
+    cells[c - k : c + k, c + k] = OCCUPIED
+    cells[c - k : c + k, c - k - 1] = OCCUPIED
+    cells[c - 8 : c + 8, c + k] = FREE
+    cells[c - 36 : c + 36, c - k - 1] = FREE
+    return {"map": cells[None], "pose": np.array([0.2, 0.0, 0.0], np.float32)}
+
+
+def test_cost_order_offers_the_baselines_choice_first_and_flags_it(monkeypatch):
+    # the nearest candidate is not the frontier baseline's choice: it costs a goal 3 x its
+    # ground distance less its cluster's size. order="cost" ranks them so and flags the
+    # cheapest the robot can drive to (choosing the nearest was 11 % longer to 95 % than
+    # the baseline on the buildings; choosing by this cost, level with it)
+    obs = _two_openings_obs()
+    near = CandidateInterface(k=4).candidates(obs, RobotParameters())
+    assert near[0].goal_xy[0] > 1.0 and near[0].size_m < 1.0  # the small east opening
+    iface = CandidateInterface(k=4, order="cost")
+    cheap = iface.candidates(obs, RobotParameters())
+    assert [c.goal_xy for c in cheap] == [near[1].goal_xy, near[0].goal_xy]
+    agent = make_agent("frontier")
+    agent.predict(obs, None, np.array([True]), True)
+    assert agent.last_explanations[0]["target_xy"] == cheap[0].goal_xy  # the baseline's
+    flags = iface.observe(obs, cheap)["candidates"][:, -1]
+    assert list(flags) == [1.0, 0.0, 0.0, 0.0]
+    # the cheapest masked out: the flag moves to the cheapest the robot can drive to
+    blocked = [dataclasses.replace(cheap[0], drivable=False), cheap[1]]
+    assert list(iface.observe(obs, blocked)["candidates"][:2, -1]) == [0.0, 1.0]
+    # the distance order keeps its flag on the first candidate, as models saved before read
+    assert list(CandidateInterface(k=4).observe(obs, near)["candidates"][:2, -1]) == [1.0, 0.0]
+    assert interface_from_dict({"kind": "candidates"}).order == "distance"
+    with pytest.raises(ValueError, match="order must be one of"):
+        CandidateInterface(order="nearest")

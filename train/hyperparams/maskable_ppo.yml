@@ -34,6 +34,7 @@ reflex_gym/ExploreGenerated-v0:
     extent_m: 16.0
     global_map: true
     gain_range_m: 8.0
+    order: cost  # the k cheapest by the frontier baseline's cost, its own choice flagged
   eval:
     suite: heldout-small
     every_steps: 8000
