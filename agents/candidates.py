@@ -207,8 +207,9 @@ class CandidateInterface:
         ``analysis``: the env's of the same map, used when it holds for ``obs`` (the
         training wrapper passes it; :func:`~reflex_gym.agents.base.reachability_and_clusters`):
         the same candidates. ``came_from``: where the robot stood at its last decisions
-        (:func:`~reflex_gym.agents.base.remember_position`); a goal the robot system reaches
-        only by driving back that way first is drivable too (the frontier agent's rule)."""
+        (:func:`~reflex_gym.agents.base.remember_position`); when the robot can drive to none
+        of the candidates from where it stands, those it reaches by driving back that way
+        first are drivable (the frontier agent's rule)."""
         x, y, th = (float(v) for v in obs["pose"])
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
         reach, found = reachability_and_clusters(view, params, analysis)
@@ -232,10 +233,16 @@ class CandidateInterface:
             clusters.sort(key=lambda c: c.distance_m)
         clusters = clusters[: self.k]
         drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
-        drive_back = drive.with_came_from(came_from) if came_from else None
+        drivable = [bool(drive(c.goal_xy)) for c in clusters]
+        if came_from and not any(drivable):
+            # only then the way back, as the frontier agent: a check from each earlier place
+            # is a route search, and asked for every candidate of every decision they took
+            # 70 ms p50 and 890 ms p95 on the buildings
+            back = drive.with_came_from(came_from)
+            drivable = [bool(back(c.goal_xy)) for c in clusters]
         range_cells = max(int(round(self.gain_range_m / self.map_resolution_m)), 1)
         out = []
-        for c in clusters:
+        for c, ok in zip(clusters, drivable, strict=True):
             gx, gy = c.goal_xy
             turn = math.remainder(math.atan2(gy - y, gx - x) - th, 2 * math.pi)
             out.append(
@@ -245,7 +252,7 @@ class CandidateInterface:
                     turn,
                     c.size_m,
                     information_gain(view.cells, view.frame.cell_of(gx, gy), range_cells),
-                    bool(drive(c.goal_xy) or (drive_back is not None and drive_back(c.goal_xy))),
+                    ok,
                 )
             )
         return out
