@@ -7,8 +7,9 @@ maps (``.yaml`` + ``.pgm``/``.png``).
 * map_server (:func:`save_map_server`, :func:`load_map_server`,
   :func:`read_map_server_yaml`, :func:`read_pgm`): the YAML keys ``image``, ``resolution``,
   ``origin`` ``[x, y, yaw]`` (any yaw for a world, :mod:`reflex_gym.world.rosmap`; only 0
-  for an occupancy grid), ``negate``, ``occupied_thresh``, ``free_thresh`` (``mode`` trinary/scale is accepted; both read as three states here). A
-  pixel's occupancy probability is ``p = (255 - v) / 255`` (``v / 255`` with ``negate: 1``);
+  for an occupancy grid), ``negate``, ``occupied_thresh``, ``free_thresh`` (``mode``
+  trinary/scale is accepted; both read as three states here). A pixel's occupancy
+  probability is ``p = (255 - v) / 255`` (``v / 255`` with ``negate: 1``);
   ``p > occupied_thresh`` is occupied, ``p < free_thresh`` free, anything between unknown.
   Written maps use the trinary values 254 free, 0 occupied, 205 unknown with ``negate: 0``
   and thresholds 0.65 / 0.196, which read back exactly.

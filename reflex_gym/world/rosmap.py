@@ -25,7 +25,6 @@ the image's.
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 import cv2
@@ -144,10 +143,9 @@ def _to_image_frame(m: MapServerMap) -> Pose2D | None:
     pose, or ``transform_points``, to move them into the world); ``None`` without one."""
     if m.origin_yaw_rad == 0.0:
         return None
-    c, s = math.cos(m.origin_yaw_rad), math.sin(m.origin_yaw_rad)
-    ox, oy = m.origin_x_m, m.origin_y_m
+    origin = Pose2D(m.origin_x_m, m.origin_y_m, 0.0)
     # p_image = R(-yaw) (p - o) + o
-    return Pose2D(ox - (c * ox + s * oy), oy - (-s * ox + c * oy), -m.origin_yaw_rad)
+    return origin.compose(Pose2D(0.0, 0.0, -m.origin_yaw_rad)).compose(origin.inverse())
 
 
 def world_from_ros_map(
