@@ -17,6 +17,7 @@ import numpy as np
 
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map
 from reflex_gym.geometry import GridFrame
+from reflex_gym.mapping.clearance import ObservedClearance
 from reflex_gym.mapping.frontiers import FrontierAnalysis, FrontierCluster
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.mover import RETRACE_MOVES
@@ -30,6 +31,8 @@ __all__ = [
     "check_positive",
     "dataclass_from_dict",
     "env_action",
+    "episode_clearance",
+    "observed_reachability",
     "policy_map_images",
     "reachability_and_clusters",
     "remember_position",
@@ -130,7 +133,10 @@ def remember_position(memory: dict[str, Any], here: tuple[float, float]) -> list
 
 
 def reachability_and_clusters(
-    view: MapView, params: RobotParameters, analysis: FrontierAnalysis | None = None
+    view: MapView,
+    params: RobotParameters,
+    analysis: FrontierAnalysis | None = None,
+    clearance: ObservedClearance | None = None,
 ) -> tuple[Reachability, list[FrontierCluster] | None]:
     """``(reach, clusters)`` of an observation: its
     :class:`~reflex_gym.mapping.reachability.Reachability` (specks filled), and its frontier
@@ -138,10 +144,34 @@ def reachability_and_clusters(
     thresholds, no ground distances) when ``analysis`` (the env's of the same map) holds
     for it (:meth:`~reflex_gym.mapping.frontiers.FrontierAnalysis.usable_for`): then its
     reachability moved to the observation's pose and its clusters, the same answers
-    without computing them again; else ``(Reachability(...), None)``."""
+    without computing them again; else ``(Reachability(...), None)``, its clearance from
+    ``clearance`` when given (:func:`observed_reachability`)."""
     if analysis is not None and analysis.usable_for(view.frame, view.robot_xy, params):
         return analysis.reach.at(view.robot_xy), analysis.clusters
-    return Reachability(view.cells, view.frame, view.robot_xy, params, fill_specks=True), None
+    return observed_reachability(view, params, clearance), None
+
+
+def observed_reachability(
+    view: MapView, params: RobotParameters, clearance: ObservedClearance | None = None
+) -> Reachability:
+    """``Reachability(view.cells, view.frame, view.robot_xy, params, fill_specks=True)``:
+    what the robot can reach on an observation's map. ``clearance``: the episode's
+    :class:`~reflex_gym.mapping.clearance.ObservedClearance` (kept in the agent's memory),
+    which computes the clearance again only round the cells that changed since the last
+    decision; the same reachability."""
+    clearance_m = None if clearance is None else clearance(view.cells, view.resolution_m)
+    return Reachability(
+        view.cells, view.frame, view.robot_xy, params, fill_specks=True, clearance_m=clearance_m
+    )
+
+
+def episode_clearance(memory: dict[str, Any]) -> ObservedClearance:
+    """The :class:`~reflex_gym.mapping.clearance.ObservedClearance` of an episode's memory
+    (made on first use): an agent's decisions follow the observed map with it."""
+    c = memory.get("observed_clearance")
+    if c is None:
+        c = memory["observed_clearance"] = ObservedClearance()
+    return c
 
 
 def check_positive(obj: object, *names: str) -> None:

@@ -85,7 +85,14 @@ from typing import Any
 import cv2
 import numpy as np
 
-from reflex_gym.agents.base import MapAgent, MapView, remember_position, set_non_negative
+from reflex_gym.agents.base import (
+    MapAgent,
+    MapView,
+    episode_clearance,
+    observed_reachability,
+    remember_position,
+    set_non_negative,
+)
 from reflex_gym.envs.explore import VISITED_RADIUS_M
 from reflex_gym.mapping.frontiers import FrontierCluster, frontier_clusters, seal_walls
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
@@ -328,7 +335,7 @@ class ColourSequenceAgent(MapAgent):
                 math.dist(xy, f) <= self.blacklist_radius_m for f in memory.get("fruitless", ())
             )
 
-        reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
+        reach = observed_reachability(view, self.params, episode_clearance(memory))
         rows, cols = reach.rows, reach.cols
         pts = unsearched_points(seal_walls(reach.cells), self.sequences, self.min_white_run_px)
         explanation: dict[str, Any] = {"unsearched_points": len(pts)}

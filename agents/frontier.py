@@ -36,6 +36,8 @@ from reflex_gym.agents.base import (
     ARRIVED_M,
     MapAgent,
     MapView,
+    episode_clearance,
+    observed_reachability,
     remember_position,
     set_non_negative,
     update_blacklist,
@@ -181,7 +183,7 @@ class NearestFrontierAgent(MapAgent):
         # no progress, or there already: the frontier it was for is not seen from there (a
         # goal the robot got to is not worth a second visit)
         update_blacklist(memory, here, arrived_m=self.ARRIVED_M)
-        reach = Reachability(view.cells, view.frame, view.robot_xy, self.params, fill_specks=True)
+        reach = observed_reachability(view, self.params, episode_clearance(memory))
         clusters = self.frontiers(reach)
         open_clusters = self._open(clusters, memory)
         # the cheapest goal the robot system can actually drive to (turns where it can); when

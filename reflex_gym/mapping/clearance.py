@@ -21,6 +21,7 @@ from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid,
 __all__ = [
     "CLEARANCE_CAP_M",
     "ClearanceCache",
+    "ObservedClearance",
     "clearance_from_cells",
     "clearance_map",
     "fill_specks",
@@ -258,3 +259,47 @@ class ClearanceCache:
         ]
         self.partial_updates += 1
         return True
+
+
+class ObservedClearance:
+    """The capped clearance (:class:`ClearanceCache`) of maps that come whole, one after
+    another, as an agent's observations do: each call's map is compared with the last, and
+    only the clearance within ``cap_m`` of the cells that differ is computed again (a full
+    computation for the first map, or one of another shape or cell size). The values are
+    the capped :func:`clearance_map` of each map, whatever changed between calls; what the
+    planners compare clearances with stays below the cap (:data:`CLEARANCE_CAP_M`), so they
+    answer as with the uncapped map.
+
+    Args:
+        cap_m: the largest clearance reported, metres.
+    """
+
+    def __init__(self, cap_m: float = CLEARANCE_CAP_M) -> None:
+        if not (math.isfinite(cap_m) and cap_m > 0):
+            raise ValueError(f"cap_m must be > 0, got {cap_m!r}")
+        self.cap_m = float(cap_m)
+        self._grid: OccupancyGrid | None = None
+        self._cache: ClearanceCache | None = None
+
+    def __call__(self, cells: np.ndarray, resolution_m: float) -> np.ndarray:
+        """(H, W) float32: the capped clearance of ``cells`` ((H, W) uint8, the three
+        values), metres; do not modify it (the next call may write into it when nothing
+        else holds it)."""
+        cells = np.asarray(cells)
+        grid = self._grid
+        if grid is None or grid.cells.shape != cells.shape or grid.resolution_m != resolution_m:
+            h, w = cells.shape
+            grid = self._grid = OccupancyGrid(w, h, resolution_m)
+            self._cache = ClearanceCache(grid, self.cap_m)
+        grid.assign(cells)
+        assert self._cache is not None
+        return self._cache()
+
+    @property
+    def updates(self) -> dict[str, int]:
+        """How many full and partial computations the maps so far took."""
+        c = self._cache
+        return {
+            "full": c.full_updates if c else 0,
+            "partial": c.partial_updates if c else 0,
+        }

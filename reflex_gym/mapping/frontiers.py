@@ -117,27 +117,29 @@ def _drop_interiors_kernel(labels, n, occupied, near_black, min_open_cells, out)
     """:func:`without_obstacle_interiors` after the labelling, in two passes: each known cell
     with an unknown 8-neighbour counts for the region of the largest label among its 3 x 3
     neighbours (inside the array) as border, black border, open border; then the regions
-    found to be interiors are dropped."""
+    found to be interiors are dropped. The 3 x 3 maximum is taken separably, along each row
+    first, in a ring of three rows (a whole array of row maxima would be a 40 m map's
+    2.5 MB written and read again)."""
     h, w = labels.shape
     total = np.zeros(n, np.int64)
     black = np.zeros(n, np.int64)
     n_open = np.zeros(n, np.int64)
-    # the 3 x 3 maximum, separably: along each row first (with a row of zeros above and
-    # below, so every cell has three rows round it)
-    row_max = np.zeros((h + 2, w), labels.dtype)
+    # ring[(r + 1) % 3]: the row maxima of row r (rows -1 and h: zeros)
+    ring = np.zeros((3, w), labels.dtype)
+    if h > 0:
+        _row_max(labels, 0, ring[1])
     for y in range(h):
-        for x in range(w):
-            m = labels[y, x]
-            if x > 0 and labels[y, x - 1] > m:
-                m = labels[y, x - 1]
-            if x + 1 < w and labels[y, x + 1] > m:
-                m = labels[y, x + 1]
-            row_max[y + 1, x] = m
-    for y in range(h):
+        below = ring[y % 3]
+        here = ring[(y + 1) % 3]
+        above = ring[(y + 2) % 3]
+        if y + 1 < h:
+            _row_max(labels, y + 1, above)
+        else:
+            above[:] = 0
         for x in range(w):
             if labels[y, x] != 0:
                 continue  # unknown itself
-            m = max(row_max[y, x], row_max[y + 1, x], row_max[y + 2, x])
+            m = max(below[x], here[x], above[x])
             if m == 0:
                 continue  # no unknown region round it
             total[m] += 1
@@ -158,6 +160,19 @@ def _drop_interiors_kernel(labels, n, occupied, near_black, min_open_cells, out)
         for x in range(w):
             k = labels[y, x]
             out[y, x] = k != 0 and not interior[k]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _row_max(labels, y, dst):
+    """``dst[x]``: the largest of ``labels[y, x - 1 : x + 2]`` (inside the row)."""
+    w = labels.shape[1]
+    for x in range(w):
+        m = labels[y, x]
+        if x > 0 and labels[y, x - 1] > m:
+            m = labels[y, x - 1]
+        if x + 1 < w and labels[y, x + 1] > m:
+            m = labels[y, x + 1]
+        dst[x] = m
 
 
 def _near_occupied(occupied: np.ndarray) -> np.ndarray:

@@ -429,6 +429,34 @@ class OccupancyGrid:
         self.version += 1
         self._changes.clear()
 
+    def assign(self, cells: np.ndarray) -> None:
+        """Make the grid's cells a copy of ``cells`` (the grid's shape, uint8 in the three
+        values), recorded as one update: :meth:`changed_since` then holds the box of the
+        cells that differ and :meth:`occupied_since` of those that became OCCUPIED, so what
+        follows the map (:class:`~reflex_gym.mapping.clearance.ClearanceCache`) recomputes
+        only there. For a map that comes whole each time, as an agent's observations do.
+        No version when no cell differs."""
+        cells = np.asarray(cells)
+        if cells.shape != self.cells.shape or cells.dtype != np.uint8:
+            raise ValueError(
+                f"cells must be uint8 of the grid's shape {self.cells.shape}, got "
+                f"{cells.dtype} {cells.shape}"
+            )
+        changed = cells != self.cells
+        rows = np.flatnonzero(changed.any(axis=1))
+        if not len(rows):
+            return
+        cols = np.flatnonzero(changed.any(axis=0))
+        became = changed
+        np.logical_and(changed, cells == OCCUPIED, out=became)
+        occ_rows = np.flatnonzero(became.any(axis=1))
+        occupied = _NONE
+        if len(occ_rows):
+            occ_cols = np.flatnonzero(became.any(axis=0))
+            occupied = (int(occ_rows[0]), int(occ_rows[-1]), int(occ_cols[0]), int(occ_cols[-1]))
+        np.copyto(self.cells, cells)
+        self._changed(int(rows[0]), int(rows[-1]), int(cols[0]), int(cols[-1]), occupied)
+
     def occupied_since(self, version: int) -> tuple[int, int, int, int] | None:
         """``(row min, row max, col min, col max)``, inclusive, holding every cell that became
         OCCUPIED in the updates after ``version`` (an empty box, min > max, when none did);

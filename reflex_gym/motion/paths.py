@@ -280,6 +280,31 @@ def plan_escape(
 #: (times the step's length): the route planned first, then one keeping to open space more
 _NARROW_PENALTIES = (4.0, 24.0)
 
+
+@numba.njit(cache=True, nogil=True)
+def _narrow_cost(clearance: np.ndarray, turn_m: float, span_m: float, penalty: float) -> np.ndarray:
+    """(h, w) float32 step cost of each cell: ``1 + penalty * narrow``, where ``narrow`` is
+    ``(turn_m - clearance) / span_m`` clipped to [0, 1] (0 where the robot can turn, 1 at
+    the drive clearance), every operation in float32 as NumPy does it on the float32
+    clearance, in one pass (NumPy's five temporaries of a 40 m map cost 8 ms)."""
+    h, w = clearance.shape
+    out = np.empty((h, w), np.float32)
+    t = np.float32(turn_m)
+    s = np.float32(span_m)
+    p = np.float32(penalty)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    for y in range(h):
+        for x in range(w):
+            v = (t - clearance[y, x]) / s
+            if v < zero:
+                v = zero
+            elif v > one:
+                v = one
+            out[y, x] = one + p * v
+    return out
+
+
 #: how far a robot in a tight spot may drive straight along its heading to turn, m
 ESCAPE_M = 1.5
 
@@ -344,8 +369,6 @@ def _plan_legs_from(
         sub_clr = np.ascontiguousarray(clr[r0 : r1 + 1, c0 : c1 + 1], dtype=np.float32)
         box = (slice(r0, r1 + 1), slice(c0, c1 + 1))
         sub_ok = clr[box] >= needs.drive_m if allowed is None else allowed[box]
-        span = max(needs.turn_m - needs.drive_m, 1e-6)
-        narrow = np.clip((needs.turn_m - sub_clr) / span, 0.0, 1.0)
         # steps into cells where the robot could not turn cost up to 1 + penalty times more
         # (the second, stronger one made only when the first route cannot be driven)
         costs: dict[float, np.ndarray] = {}
@@ -354,8 +377,8 @@ def _plan_legs_from(
         # has none either, which the next searches would find out the same slow way
         parts: dict[str, np.ndarray] = {}
         work = SearchWorkspace.shared(sub_ok.shape)
-        cache[key] = (sub_ok, sub_clr, narrow, costs, work, parts)
-    base_ok, sub_clr, narrow, costs, workspace, parts = cache[key]
+        cache[key] = (sub_ok, sub_clr, costs, work, parts)
+    base_ok, sub_clr, costs, workspace, parts = cache[key]
     start_l, goal_l = (s[0] - r0, s[1] - c0), (t[0] - r0, t[1] - c0)
     if "labels" in parts and not _may_connect(parts["labels"], start_l, goal_l):
         return None
@@ -394,7 +417,8 @@ def _plan_legs_from(
 
     for penalty in _NARROW_PENALTIES:
         if penalty not in costs:
-            costs[penalty] = (1.0 + penalty * narrow).astype(np.float32)
+            span = max(needs.turn_m - needs.drive_m, 1e-6)
+            costs[penalty] = _narrow_cost(sub_clr, needs.turn_m, span, penalty)
         cost = costs[penalty]
         ok = sub_ok
         for repair in range(ROUTE_REPAIRS + 1):
