@@ -46,6 +46,7 @@ from reflex_gym.agents.base import (
     check_positive,
     dataclass_from_dict,
     env_action,
+    episode_clearance,
     policy_map_images,
     reachability_and_clusters,
     update_blacklist,
@@ -53,6 +54,7 @@ from reflex_gym.agents.base import (
 from reflex_gym.agents.candidates import CandidateInterface
 from reflex_gym.agents.rllib_policy import load_rllib_policy
 from reflex_gym.envs.wrappers import normalize_pose
+from reflex_gym.mapping.clearance import ObservedClearance
 from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
@@ -142,13 +144,16 @@ class PolicyInterface:
         params: RobotParameters,
         avoid: list[tuple[float, float]] | None = None,
         analysis: FrontierAnalysis | None = None,
+        clearance: ObservedClearance | None = None,
     ) -> tuple[tuple[float, float], tuple[float, float], str]:
         """Policy action -> ``(target_xy, wanted_xy, how)`` in the map frame. Frontier goals
         within ``BLACKLIST_RADIUS_M`` of a point in ``avoid`` (goals that did not move the
         robot) are not snapped to. ``analysis``: the env's of the same map
         (:meth:`~reflex_gym.envs.explore.ExploreEnv.frontier_analysis`, which the training
         wrapper passes), used when it holds for ``obs`` instead of computing it again:
-        the same target."""
+        the same target. ``clearance``: the episode's
+        (:func:`~reflex_gym.agents.base.episode_clearance`), which follows the map from
+        decision to decision: the same target, sooner."""
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (2,) or not np.isfinite(a).all():
             raise ValueError(f"policy action must be 2 finite numbers, got {action!r}")
@@ -162,7 +167,7 @@ class PolicyInterface:
         if self.snap == "none":
             return wanted, wanted, "as named"
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
-        reach, found = reachability_and_clusters(view, params, analysis)
+        reach, found = reachability_and_clusters(view, params, analysis, clearance)
         if self.snap in ("frontier", "frontier-geodesic"):
             geodesic = self.snap == "frontier-geodesic"
             if found is None:
@@ -244,7 +249,9 @@ class LearnedAgent(MapAgent):
         policy_action, _ = self.model.predict(self.interface.observe(obs), deterministic=True)
         here = (view.x_m, view.y_m)
         avoid = update_blacklist(memory, here)
-        target, wanted, how = self.interface.target(obs, policy_action, self.params, avoid)
+        target, wanted, how = self.interface.target(
+            obs, policy_action, self.params, avoid, clearance=episode_clearance(memory)
+        )
         memory["last_goal"], memory["last_pose"] = target, here
         return self.interface.env_action(obs, target), {
             "target_xy": target,

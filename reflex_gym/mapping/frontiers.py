@@ -46,7 +46,7 @@ from reflex_gym.geometry import GridFrame
 from reflex_gym.mapping.clearance import fill_specks
 from reflex_gym.mapping.grid_search import line_avoids, strip_is_clear, view_cell
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
-from reflex_gym.mapping.reachability import Reachability
+from reflex_gym.mapping.reachability import Reachability, _nearest_in_box
 from reflex_gym.robot import RobotParameters
 
 __all__ = [
@@ -325,25 +325,52 @@ def frontier_clusters(
     by_wall = unknown & (cv2.dilate((reach.cells == OCCUPIED).astype(np.uint8), k5) > 0)
     # the unknown cells each cluster touches, all by a wall or not
     n_touched, n_by_wall = _touched_kernel(labels, members, first, unknown, by_wall)
+    # each cluster's cell nearest its centroid, and the reachable cell nearest that within
+    # approach_m with no occupied cell between them: one pass for all clusters
+    # (_goal_in_sight's first answer; the metres are checked below, as it checks them)
+    finite_approach = math.isfinite(approach_m)
+    if finite_approach:
+        mids, near_y, near_x, line_ok = _middle_goals_kernel(
+            members, first, w, centroids, reach.reachable, reach.cells,
+            int(math.ceil(approach_m / res)) + 1,
+        )  # fmt: skip
+    all_ys, all_xs = np.divmod(members, w)
+    all_cells = np.column_stack([all_ys, all_xs])
+    frame = reach.frame
+    ox, oy = frame.origin_x_m, frame.origin_y_m
+    r0, c0 = reach.rows.start, reach.cols.start
     out = []
     for k in range(1, n):
         size_m = float(first[k + 1] - first[k]) * res
         if size_m < min_cluster_m:
             continue
-        y0, y1, x0, x1 = (int(v) for v in boxes[k])
-        ys, xs = np.divmod(members[first[k] : first[k + 1]], w)
         # a gap along a wall: most of the unknown cells the cluster touches lie by a wall
         if n_touched[k] and n_by_wall[k] > WALL_GAP_FRACTION * n_touched[k]:
             continue
+        a, b = int(first[k]), int(first[k + 1])
+        ys, xs = all_ys[a:b], all_xs[a:b]
         cx, cy = centroids[k]
-        j = int(np.argmin((xs - cx) ** 2 + (ys - cy) ** 2))
-        fx, fy = reach.to_map(ys[j], xs[j])
-        goal = _goal_in_sight(reach, ys[j], xs[j], approach_m)
+        if finite_approach:
+            j = int(mids[k]) - a
+            fy_, fx_ = int(ys[j]), int(xs[j])
+            fx, fy = ox + (fx_ + c0 + 0.5) * res, oy + (fy_ + r0 + 0.5) * res
+            goal = None
+            ny = int(near_y[k])
+            if ny >= 0:
+                nx = int(near_x[k])
+                tx, ty = ox + (nx + c0 + 0.5) * res, oy + (ny + r0 + 0.5) * res
+                if math.hypot(tx - fx, ty - fy) <= approach_m:
+                    goal = (tx, ty) if line_ok[k] else _goal_in_view(reach, fy_, fx_, approach_m)
+        else:
+            j = int(np.argmin((xs - cx) ** 2 + (ys - cy) ** 2))
+            fx, fy = reach.to_map(ys[j], xs[j])
+            goal = _goal_in_sight(reach, ys[j], xs[j], approach_m)
         if goal is None:
+            y0, y1, x0, x1 = (int(v) for v in boxes[k])
             # not near the cluster's middle: from anywhere along it
             # the distance of each of its cells to the nearest reachable one, in a box round
             # it reaching approach_m further: a reachable cell that near lies in the box
-            pad = int(math.ceil(approach_m / res)) + 2 if math.isfinite(approach_m) else h + w
+            pad = int(math.ceil(approach_m / res)) + 2 if finite_approach else h + w
             by0, bx0 = max(y0 - pad, 0), max(x0 - pad, 0)
             box = (~reach.reachable[by0 : y1 + pad, bx0 : x1 + pad]).astype(np.uint8)
             d = np.full(len(ys), np.inf)
@@ -365,9 +392,7 @@ def frontier_clusters(
                 goal = _drive_in_goal(reach, free_known, ys, xs, j, approach_m, view_m, drive_in_m)
         dist = _goal_distance(reach, geo, goal)
         out.append(
-            FrontierCluster(
-                size_m, reach.to_map(cy, cx), (fx, fy), goal, dist, np.column_stack([ys, xs])
-            )
+            FrontierCluster(size_m, reach.to_map(cy, cx), (fx, fy), goal, dist, all_cells[a:b])
         )
     return out
 
@@ -386,6 +411,15 @@ def _goal_in_sight(
         return goal
     if not math.isfinite(within_m):
         return None
+    return _goal_in_view(reach, fy, fx, within_m)
+
+
+def _goal_in_view(
+    reach: Reachability, fy: int, fx: int, within_m: float
+) -> tuple[float, float] | None:
+    """:func:`_goal_in_sight` when an occupied cell lies between ``(fy, fx)`` and the
+    reachable cell nearest it: the nearest reachable cell within ``within_m`` (finite)
+    that sees it past the occupied cells. Map frame; ``None``: none."""
     res = reach.frame.resolution_m
     r = int(math.ceil(within_m / res)) + 1
     h, w = reach.cells.shape
@@ -533,6 +567,50 @@ def _cluster_members(labels, n):
             centroids[k, 0] = sums[k, 0] / a
             centroids[k, 1] = sums[k, 1] / a
     return members, first, box, centroids
+
+
+@numba.njit(cache=True, nogil=True)
+def _middle_goals_kernel(members, first, w, centroids, reachable, cells, k_cells):
+    """For each cluster ``k`` (``members``, ``first``, ``centroids``: :func:`_cluster_members`
+    of a window ``w`` cells wide): ``mids[k]``, the index into ``members`` of its cell
+    nearest its centroid (the first among equals, as ``argmin``); ``near_y[k]``,
+    ``near_x[k]``, the ``reachable`` cell nearest that cell in the box ``k_cells`` round it
+    (:meth:`Reachability.nearest_target`'s box and order; -1 when none); ``line_ok[k]``: no
+    OCCUPIED cell of ``cells`` on the line between them."""
+    n = len(first) - 1
+    h, ww = reachable.shape
+    mids = np.full(n, -1, np.int64)
+    near_y = np.full(n, -1, np.int64)
+    near_x = np.full(n, -1, np.int64)
+    line_ok = np.zeros(n, np.bool_)
+    for k in range(1, n):
+        a, b = first[k], first[k + 1]
+        if b <= a:
+            continue
+        cx, cy = centroids[k, 0], centroids[k, 1]
+        best = np.inf
+        jm = a
+        for m in range(a, b):
+            y = members[m] // w
+            x = members[m] - y * w
+            d = (x - cx) * (x - cx) + (y - cy) * (y - cy)
+            if d < best:
+                best = d
+                jm = m
+        mids[k] = jm
+        fy = members[jm] // w
+        fx = members[jm] - fy * w
+        y0, y1 = max(fy - k_cells, 0), min(fy + k_cells + 1, h)
+        x0, x1 = max(fx - k_cells, 0), min(fx + k_cells + 1, ww)
+        if y0 >= y1 or x0 >= x1:
+            continue
+        ny, nx = _nearest_in_box(reachable, y0, y1, x0, x1, fy, fx)
+        if ny < 0:
+            continue
+        near_y[k] = ny
+        near_x[k] = nx
+        line_ok[k] = line_avoids(cells, OCCUPIED, ny, nx, fy, fx)
+    return mids, near_y, near_x, line_ok
 
 
 @numba.njit(cache=True, nogil=True)

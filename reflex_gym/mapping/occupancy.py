@@ -68,6 +68,47 @@ def _beam_directions(angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.cos(a), np.sin(a)
 
 
+@numba.njit(cache=True, nogil=True)
+def _assign_kernel(cells: np.ndarray, new: np.ndarray, box: np.ndarray) -> int:
+    """Copy ``new`` into ``cells`` ((H, W) uint8, both C-contiguous), widening ``box``
+    (changed rows min/max, columns min/max, then the same for the cells that became
+    OCCUPIED) to hold the cells that differ; returns how many did. Compared 8 cells at a
+    time (a 40 m map is 2.5 M cells, and most do not change between observations)."""
+    h, w = cells.shape
+    flat = cells.reshape(-1)
+    other = new.reshape(-1)
+    n = h * w
+    n_words = n // 8
+    words = flat[: n_words * 8].view(np.uint64)
+    other_words = other[: n_words * 8].view(np.uint64)
+    changed = 0
+    for i in range(n_words):
+        if words[i] != other_words[i]:
+            for j in range(8 * i, 8 * i + 8):
+                changed += _assign_cell(flat, other, j, w, box)
+    for j in range(n_words * 8, n):
+        changed += _assign_cell(flat, other, j, w, box)
+    return changed
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _assign_cell(flat: np.ndarray, other: np.ndarray, j: int, w: int, box: np.ndarray) -> int:
+    """:func:`_assign_kernel` for the flat cell ``j``: 1 when it changed."""
+    v = other[j]
+    if v == flat[j]:
+        return 0
+    flat[j] = v
+    y = j // w
+    x = j - y * w
+    _widen(box, y, x)
+    if v == 0:  # OCCUPIED
+        box[4] = min(box[4], y)
+        box[5] = max(box[5], y)
+        box[6] = min(box[6], x)
+        box[7] = max(box[7], x)
+    return 1
+
+
 @numba.njit(cache=True, nogil=True, inline="always")
 def _line_free(
     cells: np.ndarray,
@@ -442,20 +483,10 @@ class OccupancyGrid:
                 f"cells must be uint8 of the grid's shape {self.cells.shape}, got "
                 f"{cells.dtype} {cells.shape}"
             )
-        changed = cells != self.cells
-        rows = np.flatnonzero(changed.any(axis=1))
-        if not len(rows):
-            return
-        cols = np.flatnonzero(changed.any(axis=0))
-        became = changed
-        np.logical_and(changed, cells == OCCUPIED, out=became)
-        occ_rows = np.flatnonzero(became.any(axis=1))
-        occupied = _NONE
-        if len(occ_rows):
-            occ_cols = np.flatnonzero(became.any(axis=0))
-            occupied = (int(occ_rows[0]), int(occ_rows[-1]), int(occ_cols[0]), int(occ_cols[-1]))
-        np.copyto(self.cells, cells)
-        self._changed(int(rows[0]), int(rows[-1]), int(cols[0]), int(cols[-1]), occupied)
+        box = np.array([_BIG, -1, _BIG, -1, _BIG, -1, _BIG, -1], dtype=np.int64)
+        if _assign_kernel(self.cells, np.ascontiguousarray(cells), box):
+            b = [int(v) for v in box]
+            self._changed(b[0], b[1], b[2], b[3], occupied=(b[4], b[5], b[6], b[7]))
 
     def occupied_since(self, version: int) -> tuple[int, int, int, int] | None:
         """``(row min, row max, col min, col max)``, inclusive, holding every cell that became
