@@ -321,10 +321,8 @@ def frontier_clusters(
     ry, rx = reach.robot_cell
     robot_can_turn = reach.inside(ry, rx) and bool(reach.turnable[ry, rx])
     # unknown cells within 10 cm of an occupied one: behind a wall's band, not an opening
-    k5 = np.ones((5, 5), np.uint8)
-    by_wall = unknown & (cv2.dilate((reach.cells == OCCUPIED).astype(np.uint8), k5) > 0)
     # the unknown cells each cluster touches, all by a wall or not
-    n_touched, n_by_wall = _touched_kernel(labels, members, first, unknown, by_wall)
+    n_touched, n_by_wall = _touched_kernel(members, first, unknown, reach.cells, w)
     # each cluster's cell nearest its centroid, and the reachable cell nearest that within
     # approach_m with no occupied cell between them: one pass for all clusters
     # (_goal_in_sight's first answer; the metres are checked below, as it checks them)
@@ -614,30 +612,45 @@ def _middle_goals_kernel(members, first, w, centroids, reachable, cells, k_cells
 
 
 @numba.njit(cache=True, nogil=True)
-def _touched_kernel(labels, members, first, unknown, by_wall):
-    """For every cluster ``k`` (cells ``members[first[k]:first[k + 1]]``, flat indices):
-    how many unknown cells are 4-neighbours of it, and how many of those lie by a wall."""
-    h, w = labels.shape
+def _touched_kernel(members, first, unknown, cells, w):
+    """For every cluster ``k`` (cells ``members[first[k]:first[k + 1]]``, flat indices into
+    a window ``w`` cells wide): how many ``unknown`` cells are 4-neighbours of it, and how
+    many of those lie by a wall (an OCCUPIED cell of ``cells`` within 2 cells, the 5 x 5
+    square round it inside the window: 10 cm at 5 cm)."""
+    h = unknown.shape[0]
     n = first.shape[0] - 1
     n_touched = np.zeros(n, np.int64)
     n_by_wall = np.zeros(n, np.int64)
-    stamp = np.zeros(h * w, np.int32)  # the last cluster that counted a cell
     for k in range(1, n):
-        for q in range(first[k], first[k + 1]):
+        a, b = first[k], first[k + 1]
+        # the unknown 4-neighbours of the cluster's cells, each counted once
+        seen = np.empty(4 * (b - a), np.int64)
+        m_seen = 0
+        for q in range(a, b):
             y = members[q] // w
-            x = members[q] % w
+            x = members[q] - y * w
             for m in range(4):
                 ny = y + (1 if m == 0 else (-1 if m == 1 else 0))
                 nx = x + (1 if m == 2 else (-1 if m == 3 else 0))
                 if ny < 0 or ny >= h or nx < 0 or nx >= w or not unknown[ny, nx]:
                     continue
-                c = ny * w + nx
-                if stamp[c] == k:
-                    continue
-                stamp[c] = k
-                n_touched[k] += 1
-                if by_wall[ny, nx]:
-                    n_by_wall[k] += 1
+                seen[m_seen] = ny * w + nx
+                m_seen += 1
+        touched = np.unique(seen[:m_seen])
+        n_touched[k] = len(touched)
+        for c in touched:
+            cy = c // w
+            cx = c - cy * w
+            near = False
+            for yy in range(max(cy - 2, 0), min(cy + 3, h)):
+                for xx in range(max(cx - 2, 0), min(cx + 3, w)):
+                    if cells[yy, xx] == OCCUPIED:
+                        near = True
+                        break
+                if near:
+                    break
+            if near:
+                n_by_wall[k] += 1
     return n_touched, n_by_wall
 
 

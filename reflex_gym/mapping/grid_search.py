@@ -590,32 +590,53 @@ def strip_occupied(
     )
 
 
-@numba.njit(cache=True)
 def view_cell(
     free: np.ndarray, allowed: np.ndarray, ty: int, tx: int, radius_cells: float
 ) -> tuple[int, int]:
     """The ``allowed`` cell nearest ``(ty, tx)`` (within ``radius_cells``, Euclidean) that
-    sees it: every cell of the Bresenham line between them is ``free``. ``(-1, -1)`` when
-    there is none."""
+    sees it: every cell of the Bresenham line between them is ``free``; among cells equally
+    near, the first in row-major order. ``(-1, -1)`` when there is none. The cells are
+    tried nearest first from a table of offsets sorted once per radius, so a call costs
+    the cells it tries, not a sort of every allowed cell round the target."""
+    dys, dxs = _offsets_by_distance(float(radius_cells))
+    return _view_cell_kernel(
+        np.ascontiguousarray(free), np.ascontiguousarray(allowed), int(ty), int(tx), dys, dxs
+    )
+
+
+#: :func:`_offsets_by_distance`'s tables by radius (a few radii are used: view and approach
+#: distances over the cell size)
+_OFFSETS: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _offsets_by_distance(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(dy, dx)`` int64 arrays of the cell offsets within ``radius_cells`` (squared
+    distance at most its square), sorted by squared distance, then ``dy``, then ``dx``
+    (row-major among equals). Kept per radius."""
+    table = _OFFSETS.get(radius_cells)
+    if table is None:
+        if not (math.isfinite(radius_cells) and radius_cells >= 0):
+            raise ValueError(f"radius_cells must be finite and >= 0, got {radius_cells!r}")
+        r = int(math.ceil(radius_cells))
+        dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
+        dy, dx = dy.ravel().astype(np.int64), dx.ravel().astype(np.int64)
+        d2 = dy * dy + dx * dx
+        keep = d2.astype(np.float64) <= radius_cells * radius_cells
+        dy, dx, d2 = dy[keep], dx[keep], d2[keep]
+        order = np.lexsort((dx, dy, d2))
+        table = (np.ascontiguousarray(dy[order]), np.ascontiguousarray(dx[order]))
+        if len(_OFFSETS) < 64:
+            _OFFSETS[radius_cells] = table
+    return table
+
+
+@numba.njit(cache=True, nogil=True)
+def _view_cell_kernel(free, allowed, ty, tx, dys, dxs):
+    """:func:`view_cell` with its offset table."""
     h, w = free.shape
-    r = int(math.ceil(radius_cells))
-    cap = (2 * r + 1) * (2 * r + 1)
-    ys = np.empty(cap, np.int64)
-    xs = np.empty(cap, np.int64)
-    ds = np.empty(cap)
-    n = 0
-    r2 = radius_cells * radius_cells
-    for y in range(max(ty - r, 0), min(ty + r + 1, h)):
-        for x in range(max(tx - r, 0), min(tx + r + 1, w)):
-            if allowed[y, x]:
-                d = float((y - ty) * (y - ty) + (x - tx) * (x - tx))
-                if d <= r2:
-                    ys[n] = y
-                    xs[n] = x
-                    ds[n] = d
-                    n += 1
-    order = np.argsort(ds[:n])
-    for k in order:
-        if line_avoids(free, False, ys[k], xs[k], ty, tx):
-            return ys[k], xs[k]
+    for k in range(len(dys)):
+        y = ty + dys[k]
+        x = tx + dxs[k]
+        if 0 <= y < h and 0 <= x < w and allowed[y, x] and line_avoids(free, False, y, x, ty, tx):
+            return y, x
     return -1, -1
