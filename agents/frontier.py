@@ -27,7 +27,7 @@ episode: explore_lite stops when no frontier is left).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -46,6 +46,7 @@ from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
     FrontierCluster,
+    LazyFrontierClusters,
     frontier_clusters,
 )
 from reflex_gym.mapping.reachability import Reachability
@@ -116,43 +117,66 @@ class NearestFrontierAgent(MapAgent):
         )
 
     def _cheapest(
-        self, reach: Reachability, clusters: list[FrontierCluster], count: int
+        self,
+        reach: Reachability,
+        clusters: Sequence[FrontierCluster],
+        count: int,
+        memory: dict[str, Any],
+        bounds: np.ndarray | None = None,
     ) -> Iterator[tuple[float, float, FrontierCluster]]:
-        """``(cost, ground distance m, cluster)`` of the ``count`` cheapest clusters with a
-        goal the robot reaches, cheapest first (ties: the earlier cluster). The ground-
-        distance search grows only as far as the next cheapest needs: every goal not reached
-        yet costs at least ``distance_weight * radius - gain_weight * its size``."""
+        """``(cost, ground distance m, cluster)`` of the ``count`` cheapest open clusters
+        (:meth:`_open`) with a goal the robot reaches, cheapest first (ties: the earlier
+        cluster). The ground-distance search grows only as far as the next cheapest needs:
+        every goal not reached yet costs at least ``distance_weight * radius - gain_weight
+        * its size``. ``bounds``: for each cluster, the least its goal can cost
+        (:meth:`_cost_bounds`); a cluster's goal is looked at (``clusters[i]``, which
+        finds a :class:`LazyFrontierClusters` goal) only once no cluster looked at can be
+        cheaper. The same clusters in the same order as with every goal looked at first."""
         res = reach.frame.resolution_m
         search = reach.ground_search()
-        cells = [reach.to_local(*c.goal_xy) for c in clusters]
-        waiting = set(range(len(clusters)))  # goals whose distance is not final yet
+        n = len(clusters)
+        if bounds is None:
+            bounds = np.full(n, -math.inf)
+        pending = [int(i) for i in np.argsort(bounds, kind="stable")]
+        looked = 0  # pending[:looked] have been looked at
+        sizes: dict[int, float] = {}
+        waiting: dict[int, tuple[int, int]] = {}  # open goals whose distance is not final yet
         ready: list[tuple[float, int, float]] = []  # (cost, index, distance m)
         given = 0
         step_cells = 2.0 / res
         while given < count:
             for i in sorted(waiting):
-                if search.settled[cells[i]]:
-                    waiting.discard(i)
-                    d = float(search.cost_cells[cells[i]] * res)
-                    cost = self.distance_weight * d - self.gain_weight * clusters[i].size_m
-                    ready.append((cost, i, d))
+                if search.settled[waiting[i]]:
+                    d = float(search.cost_cells[waiting.pop(i)] * res)
+                    ready.append((self.distance_weight * d - self.gain_weight * sizes[i], i, d))
             radius_cells = search.frontier_cells
             if math.isinf(radius_cells):
                 waiting.clear()  # the rest cannot be reached
-            biggest = max((clusters[i].size_m for i in waiting), default=0.0)
-            bound = (
+            biggest = max((sizes[i] for i in waiting), default=0.0)
+            wait_bound = (
                 self.distance_weight * radius_cells * res - self.gain_weight * biggest
                 if waiting
                 else math.inf
             )
+            next_bound = float(bounds[pending[looked]]) if looked < n else math.inf
             ready.sort()
-            if ready and (ready[0][0] < bound - 1e-9 or not waiting):
+            if ready and (
+                ready[0][0] < min(wait_bound, next_bound) - 1e-9 or (not waiting and looked == n)
+            ):
                 cost, i, d = ready.pop(0)
                 given += 1
                 yield cost, d, clusters[i]
                 continue
-            if not waiting:
+            if not waiting and looked == n:
                 return
+            if next_bound <= wait_bound:  # the next cluster that could be cheapest
+                i = pending[looked]
+                looked += 1
+                c = clusters[i]
+                if self._is_open(c, memory):
+                    sizes[i] = c.size_m
+                    waiting[i] = reach.to_local(*c.goal_xy)  # type: ignore[misc]
+                continue
             if self.distance_weight <= 0:
                 search.expand()
                 continue
@@ -163,20 +187,28 @@ class NearestFrontierAgent(MapAgent):
                 further = max(want + 1.0, further)
             search.expand(further)
 
+    def _cost_bounds(self, reach: Reachability, found: LazyFrontierClusters) -> np.ndarray:
+        """For each cluster of ``found``, the least its goal can cost from where the robot
+        stands: its ground distance is at least the straight one
+        (:meth:`LazyFrontierClusters.distance_bounds_m`)."""
+        return (
+            self.distance_weight * found.distance_bounds_m(*reach.robot_xy)
+            - self.gain_weight * found.sizes_m()
+        )
+
+    def _is_open(self, c: FrontierCluster, memory: dict[str, Any]) -> bool:
+        """Has ``c`` a goal that is not within ``blacklist_radius_m`` of a blacklisted one?"""
+        return c.goal_xy is not None and not any(
+            math.hypot(c.goal_xy[0] - b[0], c.goal_xy[1] - b[1]) <= self.blacklist_radius_m
+            for b in memory["blacklist"]
+        )
+
     def _open(
         self, clusters: list[FrontierCluster], memory: dict[str, Any]
     ) -> list[FrontierCluster]:
         """The clusters with a goal that is not within ``blacklist_radius_m`` of a
         blacklisted one."""
-        return [
-            c
-            for c in clusters
-            if c.goal_xy is not None
-            and not any(
-                math.hypot(c.goal_xy[0] - b[0], c.goal_xy[1] - b[1]) <= self.blacklist_radius_m
-                for b in memory["blacklist"]
-            )
-        ]
+        return [c for c in clusters if self._is_open(c, memory)]
 
     def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         here = (view.x_m, view.y_m)
@@ -184,8 +216,12 @@ class NearestFrontierAgent(MapAgent):
         # goal the robot got to is not worth a second visit)
         update_blacklist(memory, here, arrived_m=self.ARRIVED_M)
         reach = observed_reachability(view, self.params, episode_clearance(memory))
-        clusters = self.frontiers(reach)
-        open_clusters = self._open(clusters, memory)
+        # goals only for the clusters that could be the cheapest (most of a big floor's are
+        # far away): the same choice as with all of them
+        found = LazyFrontierClusters(
+            reach, min_cluster_m=self.min_frontier_size_m, approach_m=self.approach_m
+        )
+        bounds = self._cost_bounds(reach, found)
         # the cheapest goal the robot system can actually drive to (turns where it can); when
         # none, the cheapest it can drive to the way it came (back along its last moves)
         came_from = remember_position(memory, here)
@@ -194,7 +230,9 @@ class NearestFrontierAgent(MapAgent):
         way_back = False
         drive = DriveCheck.from_reachability(reach, needs, view.heading_rad)
         for check in (drive, drive.with_came_from(came_from)) if came_from else (drive,):
-            for cost, distance_m, c in self._cheapest(reach, open_clusters, self.max_drive_checks):
+            for cost, distance_m, c in self._cheapest(
+                reach, found, self.max_drive_checks, memory, bounds
+            ):
                 if check(c.goal_xy):
                     best, best_cost, best_distance_m = c, cost, distance_m
                     break
@@ -214,7 +252,7 @@ class NearestFrontierAgent(MapAgent):
             )
             for earlier in earlier_stops:
                 for cost, distance_m, c in self._cheapest(
-                    earlier.reach, self._open(earlier.clusters, memory), self.max_drive_checks
+                    earlier.reach, earlier.clusters, self.max_drive_checks, memory
                 ):
                     if earlier.drivable(c.goal_xy):
                         best, best_cost, best_distance_m = c, cost, distance_m
@@ -226,13 +264,13 @@ class NearestFrontierAgent(MapAgent):
         if best is None:
             memory["last_goal"] = None
             return view.action_for(*here), {
-                "frontiers": len(clusters),
+                "frontiers": len(found),
                 "target_xy": here,
                 "how": "no reachable frontier: stay",
             }
         memory["last_goal"] = best.goal_xy
         return view.action_for(*best.goal_xy), {
-            "frontiers": len(clusters),
+            "frontiers": len(found),
             "frontier_xy": best.frontier_xy,
             "target_xy": best.goal_xy,
             "cost": best_cost,

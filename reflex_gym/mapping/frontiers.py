@@ -307,48 +307,131 @@ def frontier_clusters(
     ``ground_distance``: also compute each goal's ground distance from the robot (a search
     over the whole window; skip it when only the goals matter). ``drive_in_m``: how far
     past the last place to turn a drive-in view point may lie (0: none)."""
-    res = reach.frame.resolution_m
-    h, w = reach.cells.shape
-    frontier, unknown = _frontier_parts(reach.cells, reach.specks_filled)
-    n, labels = cv2.connectedComponents(frontier.astype(np.uint8), connectivity=8)
-    # every cluster's cells (row-major, grouped by label), its size, box and centroid: one
-    # pass over the labels (cv2's statistics and a sort of the members cost three times more)
-    members, first, boxes, centroids = _cluster_members(labels, n)
-    geo = reach.geodesic_m() if ground_distance else None
-    free_known: np.ndarray | None = None
-    # drive-in goals only from where the robot can turn: from one drive-in goal to the next
-    # it could thread a passage it cannot drive back through
-    ry, rx = reach.robot_cell
-    robot_can_turn = reach.inside(ry, rx) and bool(reach.turnable[ry, rx])
-    # unknown cells within 10 cm of an occupied one: behind a wall's band, not an opening
-    # the unknown cells each cluster touches, all by a wall or not
-    n_touched, n_by_wall = _touched_kernel(members, first, unknown, reach.cells, w)
-    # each cluster's cell nearest its centroid, and the reachable cell nearest that within
-    # approach_m with no occupied cell between them: one pass for all clusters
-    # (_goal_in_sight's first answer; the metres are checked below, as it checks them)
-    finite_approach = math.isfinite(approach_m)
-    if finite_approach:
-        mids, near_y, near_x, line_ok = _middle_goals_kernel(
-            members, first, w, centroids, reach.reachable, reach.cells,
-            int(math.ceil(approach_m / res)) + 1,
-        )  # fmt: skip
-    all_ys, all_xs = np.divmod(members, w)
-    all_cells = np.column_stack([all_ys, all_xs])
-    frame = reach.frame
-    ox, oy = frame.origin_x_m, frame.origin_y_m
-    r0, c0 = reach.rows.start, reach.cols.start
-    out = []
-    for k in range(1, n):
+    found = LazyFrontierClusters(
+        reach, min_cluster_m=min_cluster_m, approach_m=approach_m, view_m=view_m,
+        drive_in_m=drive_in_m,
+    )  # fmt: skip
+    clusters = [found[i] for i in range(len(found))]
+    return with_ground_distances(reach, clusters) if ground_distance else clusters
+
+
+class LazyFrontierClusters:
+    """:func:`frontier_clusters` (without ground distances) with each cluster's goal found
+    when the cluster is first asked for: the clusters, their cells and sizes come at once,
+    and a planner that needs only the cheapest goals asks for the clusters whose goals can
+    be cheap (:meth:`distance_bounds_m`), not for all of them (finding a goal away from a
+    cluster's middle, a view point or a drive-in point, is most of the work on a big
+    floor). ``found[i]`` is the ``i``-th cluster of :func:`frontier_clusters`, the same
+    whichever are asked for and in what order.
+
+    Args:
+        reach: the map's reachability.
+        min_cluster_m, approach_m, view_m, drive_in_m: :func:`frontier_clusters`'.
+    """
+
+    def __init__(
+        self,
+        reach: Reachability,
+        *,
+        min_cluster_m: float = DEFAULT_MIN_CLUSTER_M,
+        approach_m: float = DEFAULT_APPROACH_M,
+        view_m: float = DEFAULT_VIEW_M,
+        drive_in_m: float = DEFAULT_DRIVE_IN_M,
+    ) -> None:
+        self.reach = reach
+        self.approach_m = float(approach_m)
+        self.view_m = float(view_m)
+        self.drive_in_m = float(drive_in_m)
+        res = reach.frame.resolution_m
+        w = reach.cells.shape[1]
+        frontier, unknown = _frontier_parts(reach.cells, reach.specks_filled)
+        n, labels = cv2.connectedComponents(frontier.astype(np.uint8), connectivity=8)
+        # every cluster's cells (row-major, grouped by label), its size, box and centroid:
+        # one pass over the labels (cv2's statistics and a sort of the members cost three
+        # times more)
+        members, first, self._boxes, self._centroids = _cluster_members(labels, n)
+        self._first = first
+        self._free_known: np.ndarray | None = None
+        # drive-in goals only from where the robot can turn: from one drive-in goal to the
+        # next it could thread a passage it cannot drive back through
+        ry, rx = reach.robot_cell
+        self._robot_can_turn = reach.inside(ry, rx) and bool(reach.turnable[ry, rx])
+        # the unknown cells each cluster touches, and how many of them lie by a wall (within
+        # 10 cm of an occupied cell: behind a wall's band, not an opening)
+        n_touched, n_by_wall = _touched_kernel(members, first, unknown, reach.cells, w)
+        # each cluster's cell nearest its centroid, and the reachable cell nearest that
+        # within approach_m with no occupied cell between them: one pass for all clusters
+        # (_goal_in_sight's first answer; the metres are checked in _cluster, as it does)
+        self._finite_approach = math.isfinite(approach_m)
+        if self._finite_approach:
+            self._middle = _middle_goals_kernel(
+                members, first, w, self._centroids, reach.reachable, reach.cells,
+                int(math.ceil(approach_m / res)) + 1,
+            )  # fmt: skip
+        self._members = members
+        self._ys, self._xs = np.divmod(members, w)
+        self._cells = np.column_stack([self._ys, self._xs])
+        kept = []
+        for k in range(1, n):
+            if float(first[k + 1] - first[k]) * res < min_cluster_m:
+                continue
+            # a gap along a wall: most of the unknown cells the cluster touches lie by a wall
+            if n_touched[k] and n_by_wall[k] > WALL_GAP_FRACTION * n_touched[k]:
+                continue
+            kept.append(k)
+        self._kept = kept
+        self._done: dict[int, FrontierCluster] = {}
+
+    def __len__(self) -> int:
+        return len(self._kept)
+
+    def __getitem__(self, i: int) -> FrontierCluster:
+        """The ``i``-th cluster with its goal (found now, or kept from the first time)."""
+        c = self._done.get(i)
+        if c is None:
+            c = self._done[i] = self._cluster(self._kept[i])
+        return c
+
+    def sizes_m(self) -> np.ndarray:
+        """(N,) float: each cluster's size (its cells x the cell size), metres."""
+        res = self.reach.frame.resolution_m
+        first = self._first
+        return np.array([float(first[k + 1] - first[k]) * res for k in self._kept])
+
+    @property
+    def goal_reach_m(self) -> float:
+        """How far from the nearest of its cluster's cells a goal may lie, metres (the
+        view distance, or the approach distance when that is more)."""
+        return max(self.approach_m, self.view_m)
+
+    def distance_bounds_m(self, x_m: float, y_m: float) -> np.ndarray:
+        """(N,) float: for each cluster, a lower bound of the straight distance between
+        the cell holding ``(x_m, y_m)`` (map frame) and its goal, centre to centre, metres:
+        the distance to its nearest cell less :attr:`goal_reach_m` and a cell, at least 0.
+        A ground distance from that cell is at least the straight one."""
+        reach = self.reach
+        ly, lx = reach.to_local(x_m, y_m)
+        res = reach.frame.resolution_m
+        near = _nearest_member_cells(self._members, self._first, np.array(self._kept, np.int64),
+                                     reach.cells.shape[1], ly, lx)  # fmt: skip
+        return np.maximum(near - self.goal_reach_m / res - 1.0, 0.0) * res
+
+    def _cluster(self, k: int) -> FrontierCluster:
+        """Cluster ``k`` (a label) with its goal (module docstring)."""
+        reach = self.reach
+        res = reach.frame.resolution_m
+        h, w = reach.cells.shape
+        approach_m, view_m, drive_in_m = self.approach_m, self.view_m, self.drive_in_m
+        first = self._first
         size_m = float(first[k + 1] - first[k]) * res
-        if size_m < min_cluster_m:
-            continue
-        # a gap along a wall: most of the unknown cells the cluster touches lie by a wall
-        if n_touched[k] and n_by_wall[k] > WALL_GAP_FRACTION * n_touched[k]:
-            continue
         a, b = int(first[k]), int(first[k + 1])
-        ys, xs = all_ys[a:b], all_xs[a:b]
-        cx, cy = centroids[k]
-        if finite_approach:
+        ys, xs = self._ys[a:b], self._xs[a:b]
+        cx, cy = self._centroids[k]
+        if self._finite_approach:
+            mids, near_y, near_x, line_ok = self._middle
+            frame = reach.frame
+            ox, oy = frame.origin_x_m, frame.origin_y_m
+            r0, c0 = reach.rows.start, reach.cols.start
             j = int(mids[k]) - a
             fy_, fx_ = int(ys[j]), int(xs[j])
             fx, fy = ox + (fx_ + c0 + 0.5) * res, oy + (fy_ + r0 + 0.5) * res
@@ -364,11 +447,11 @@ def frontier_clusters(
             fx, fy = reach.to_map(ys[j], xs[j])
             goal = _goal_in_sight(reach, ys[j], xs[j], approach_m)
         if goal is None:
-            y0, y1, x0, x1 = (int(v) for v in boxes[k])
+            y0, y1, x0, x1 = (int(v) for v in self._boxes[k])
             # not near the cluster's middle: from anywhere along it
             # the distance of each of its cells to the nearest reachable one, in a box round
             # it reaching approach_m further: a reachable cell that near lies in the box
-            pad = int(math.ceil(approach_m / res)) + 2 if finite_approach else h + w
+            pad = int(math.ceil(approach_m / res)) + 2 if self._finite_approach else h + w
             by0, bx0 = max(y0 - pad, 0), max(x0 - pad, 0)
             box = (~reach.reachable[by0 : y1 + pad, bx0 : x1 + pad]).astype(np.uint8)
             d = np.full(len(ys), np.inf)
@@ -381,17 +464,34 @@ def frontier_clusters(
         if goal is None and view_m > approach_m:
             # a view point: somewhere the robot can stand that sees the frontier's middle
             # over known free cells (a partly seen doorway, an opening it cannot pass yet)
-            if free_known is None:
-                free_known = reach.cells == FREE
+            if self._free_known is None:
+                self._free_known = reach.cells == FREE
+            free_known = self._free_known
             vy, vx = view_cell(free_known, reach.reachable, ys[j], xs[j], view_m / res)
             if vy >= 0:
                 goal = reach.to_map(vy, vx)
-            elif drive_in_m > 0.0 and robot_can_turn:
+            elif drive_in_m > 0.0 and self._robot_can_turn:
                 goal = _drive_in_goal(reach, free_known, ys, xs, j, approach_m, view_m, drive_in_m)
-        dist = _goal_distance(reach, geo, goal)
-        out.append(
-            FrontierCluster(size_m, reach.to_map(cy, cx), (fx, fy), goal, dist, all_cells[a:b])
+        return FrontierCluster(
+            size_m, reach.to_map(cy, cx), (fx, fy), goal, math.inf, self._cells[a:b]
         )
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_member_cells(members, first, kept, w, ly, lx):
+    """For each label in ``kept``: the distance (cells, centre to centre) from cell
+    ``(ly, lx)`` to its nearest member (:func:`_cluster_members`' ``members``, ``first``)."""
+    out = np.empty(len(kept))
+    for i in range(len(kept)):
+        k = kept[i]
+        best = np.inf
+        for q in range(first[k], first[k + 1]):
+            y = members[q] // w
+            x = members[q] - y * w
+            d = float((y - ly) * (y - ly) + (x - lx) * (x - lx))
+            if d < best:
+                best = d
+        out[i] = math.sqrt(best)
     return out
 
 

@@ -8,6 +8,7 @@ from reflex_gym.agents import (
     RandomAgent,
     make_agent,
 )
+from reflex_gym.mapping.frontiers import LazyFrontierClusters
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters
@@ -145,14 +146,43 @@ def test_frontier_agent_ranks_goals_as_the_full_ground_distance_search_does(buil
             if np.isfinite(d):
                 full.append((3.0 * d - 1.0 * c.size_m, i, d))
         full.sort()
-        lazy = list(agent._cheapest(reach, clusters, len(clusters)))
+        memory = agent.new_memory()
+        lazy = list(agent._cheapest(reach, clusters, len(clusters), memory))
         assert [(cost, d) for cost, d, _ in lazy] == [(cost, d) for cost, _, d in full]
         assert [clusters.index(c) for _, _, c in lazy] == [i for _, i, _ in full]
         # asking for the cheapest only searches less of the floor than the full search
         few = Reachability(view.cells, view.frame, view.robot_xy, agent.params, fill_specks=True)
-        first = next(agent._cheapest(few, clusters, 1))
+        first = next(agent._cheapest(few, clusters, 1, memory))
         assert first[:2] == lazy[0][:2]
         assert few.ground_search().settled.sum() <= np.isfinite(geo).sum()
+
+
+def test_frontier_agent_finds_goals_only_for_clusters_that_can_be_cheapest(building_maps):
+    # the goals of a LazyFrontierClusters, looked at in the order of their cost bounds: the
+    # same ranking as every goal found first, from fewer goals
+    agent = NearestFrontierAgent()
+    looked_at = total = 0
+    for obs in building_maps:
+        pose = obs["pose"].astype(float)
+        view = MapView(obs["map"][0], *pose, RES)
+        reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params, fill_specks=True)
+        memory = agent.new_memory()
+        every = list(agent._cheapest(reach, agent.frontiers(reach), 3, memory))
+        found = LazyFrontierClusters(reach)
+        bounds = agent._cost_bounds(reach, found)
+        lazy = list(agent._cheapest(reach.at(view.robot_xy), found, 3, memory, bounds))
+        assert [(cost, d, c.goal_xy) for cost, d, c in lazy] == [
+            (cost, d, c.goal_xy) for cost, d, c in every
+        ]
+        looked_at += len(found._done)
+        total += len(found)
+        # every bound is at most what the goal costs
+        geo = reach.geodesic_m()
+        for i in range(len(found)):
+            c = found[i]
+            if c.goal_xy is not None and np.isfinite(geo[reach.to_local(*c.goal_xy)]):
+                assert bounds[i] <= 3.0 * geo[reach.to_local(*c.goal_xy)] - c.size_m
+    assert looked_at < total  # 25 of 33 on these maps
 
 
 def test_frontier_agent_takes_a_big_frontier_further_away_over_a_small_near_one():
@@ -172,7 +202,7 @@ def test_frontier_agent_takes_a_big_frontier_further_away_over_a_small_near_one(
     reach = Reachability(view.cells, view.frame, view.robot_xy, agent.params, fill_specks=True)
     clusters = [c for c in agent.frontiers(reach) if c.goal_xy is not None]
     assert sorted(round(c.size_m, 1) for c in clusters) == [0.6, 5.9]
-    ranked = list(agent._cheapest(reach, clusters, 2))
+    ranked = list(agent._cheapest(reach, clusters, 2, agent.new_memory()))
     assert [round(c.size_m, 1) for _, _, c in ranked] == [5.9, 0.6]
     west_d, east_d = ranked[1][1], ranked[0][1]
     assert west_d < east_d  # the west one is nearer, and it was settled first
