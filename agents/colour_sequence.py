@@ -94,7 +94,7 @@ from reflex_gym.agents.base import (
     set_non_negative,
 )
 from reflex_gym.envs.explore import VISITED_RADIUS_M
-from reflex_gym.mapping.frontiers import FrontierCluster, frontier_clusters, seal_walls
+from reflex_gym.mapping.frontiers import FrontierCluster, LazyFrontierClusters, seal_walls
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import DriveCheck
@@ -339,12 +339,15 @@ class ColourSequenceAgent(MapAgent):
         rows, cols = reach.rows, reach.cols
         pts = unsearched_points(seal_walls(reach.cells), self.sequences, self.min_white_run_px)
         explanation: dict[str, Any] = {"unsearched_points": len(pts)}
-        clusters = frontier_clusters(reach, ground_distance=False) if self.at_frontiers else []
+        # the frontier clusters; their goals are looked for only when no colour-sequence
+        # point is usable
+        found = LazyFrontierClusters(reach) if self.at_frontiers else None
+        cluster_cells = [found.cells(i) for i in range(len(found))] if found is not None else []
         if self.at_frontiers and len(pts):
             # only what the env counts as unsearched: points at a frontier cluster
             near = np.zeros(reach.cells.shape, np.uint8)
-            for c in clusters:
-                near[c.cells[:, 0], c.cells[:, 1]] = 1
+            for cells in cluster_cells:
+                near[cells[:, 0], cells[:, 1]] = 1
             k = 2 * int(math.ceil(self.frontier_radius_m / view.resolution_m)) + 1
             near = cv2.dilate(near, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
             pts = pts[near[pts[:, 0], pts[:, 1]]]
@@ -389,7 +392,7 @@ class ColourSequenceAgent(MapAgent):
                 memory["chosen"].append(b)
                 memory["last_point"], memory["last_pose"] = b, here
                 memory["last_target"] = target
-                memory["last_cluster_xy"] = _cluster_points_near(clusters, reach, b)
+                memory["last_cluster_xy"] = _cluster_points_near(cluster_cells, reach, b)
                 explanation.update(
                     unsearched_xy=b,
                     observation_xy=point,
@@ -397,9 +400,11 @@ class ColourSequenceAgent(MapAgent):
                     how=how if target == point else how + ", nudged to a reachable cell",
                 )
                 return view.action_for(*target), explanation
-        if self.at_frontiers:
+        if found is not None:
             # frontiers without a usable colour-sequence point: the nearest one's goal; when
             # the robot can drive to none, one it can drive to the way it came
+            clusters = [found[i] for i in range(len(found))]
+
             def usable(c: FrontierCluster) -> bool:
                 return (
                     c.goal_xy is not None
@@ -467,15 +472,19 @@ class ColourSequenceAgent(MapAgent):
 
 
 def _cluster_points_near(
-    clusters: list, reach: Reachability, b_xy: tuple[float, float], spacing_cells: int = 4
+    clusters: list[np.ndarray],
+    reach: Reachability,
+    b_xy: tuple[float, float],
+    spacing_cells: int = 4,
 ) -> list[tuple[float, float]]:
     """Every ``spacing_cells``-th cell (map frame) of the frontier cluster nearest ``b_xy``,
-    if one lies within 0.3 m of it: what to skip with it when looking there showed nothing."""
+    if one lies within 0.3 m of it: what to skip with it when looking there showed nothing.
+    ``clusters``: each cluster's (K, 2) cells in ``reach``'s window."""
     best, best_d = None, 0.3
-    for c in clusters:
-        if len(c.cells) == 0:
+    for cells in clusters:
+        if len(cells) == 0:
             continue
-        xy = np.column_stack(reach.to_map(c.cells[:, 0], c.cells[:, 1]))
+        xy = np.column_stack(reach.to_map(cells[:, 0], cells[:, 1]))
         d = float(np.min(np.hypot(xy[:, 0] - b_xy[0], xy[:, 1] - b_xy[1])))
         if d <= best_d:
             best, best_d = xy, d

@@ -28,6 +28,7 @@ shipped in ``agents/data/learned/``). Needs the ``train`` extra (SB3, CPU torch)
 
 from __future__ import annotations
 
+import itertools
 import math
 import zipfile
 from dataclasses import asdict, dataclass
@@ -59,7 +60,10 @@ from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
     FrontierAnalysis,
+    FrontierCluster,
+    LazyFrontierClusters,
     frontier_clusters,
+    goals_nearest,
     with_ground_distances,
 )
 from reflex_gym.motion.paths import DriveCheck
@@ -168,36 +172,54 @@ class PolicyInterface:
             return wanted, wanted, "as named"
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
         reach, found = reachability_and_clusters(view, params, analysis, clearance)
-        if self.snap in ("frontier", "frontier-geodesic"):
-            geodesic = self.snap == "frontier-geodesic"
+
+        def allowed(c: FrontierCluster) -> bool:
+            # not by a goal that did not move the robot
+            gx, gy = c.goal_xy  # type: ignore[misc]
+            return not any(
+                math.hypot(gx - b[0], gy - b[1]) <= BLACKLIST_RADIUS_M for b in avoid or ()
+            )
+
+        if self.snap == "frontier":
+            # the goal nearest the named point that the robot system can drive to (turning
+            # where it has room), among the nearest few; else the nearest. Goals are found
+            # only for the clusters that can be among them (most of a big floor's are far)
+            if found is None:
+                found = LazyFrontierClusters(
+                    reach, min_cluster_m=DEFAULT_MIN_CLUSTER_M, approach_m=DEFAULT_APPROACH_M
+                )
+            nearest = list(
+                itertools.islice(goals_nearest(found, wanted, allowed), MAX_DRIVE_CHECKS)
+            )
+            if nearest:
+                drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
+                for c in nearest:
+                    if drive(c.goal_xy):
+                        return c.goal_xy, wanted, "snapped to a frontier goal"
+                return nearest[0].goal_xy, wanted, "snapped to a frontier goal"
+        elif self.snap == "frontier-geodesic":
             if found is None:
                 found = frontier_clusters(
                     reach,
                     min_cluster_m=DEFAULT_MIN_CLUSTER_M,
                     approach_m=DEFAULT_APPROACH_M,
-                    ground_distance=geodesic,
+                    ground_distance=True,
                 )
-            elif geodesic:
+            else:
                 found = with_ground_distances(reach, found)
             clusters = [
                 c
                 # the frontier baseline's clusters; their goals are cells the robot reaches
-                # (Reachability.reachable), and only "frontier-geodesic" needs how far
+                # (Reachability.reachable)
                 for c in found
-                if c.goal_xy is not None
-                and (math.isfinite(c.distance_m) or not geodesic)
-                and not any(
-                    math.hypot(c.goal_xy[0] - b[0], c.goal_xy[1] - b[1]) <= BLACKLIST_RADIUS_M
-                    for b in avoid or ()
-                )
+                if c.goal_xy is not None and math.isfinite(c.distance_m) and allowed(c)
             ]
             if clusters:
-                # "frontier": the goal nearest the named point; "frontier-geodesic": plus the
-                # ground distance from the robot, so action 0 is the nearest frontier by path;
-                # the nearest the robot system can drive to (turning where it has room)
+                # the goal nearest the named point plus its ground distance from the robot,
+                # so action 0 is the nearest frontier by path; the nearest the robot system
+                # can drive to (turning where it has room)
                 d = [
-                    math.hypot(c.goal_xy[0] - wanted[0], c.goal_xy[1] - wanted[1])
-                    + (c.distance_m if geodesic else 0.0)
+                    math.hypot(c.goal_xy[0] - wanted[0], c.goal_xy[1] - wanted[1]) + c.distance_m
                     for c in clusters
                 ]
                 drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)

@@ -86,13 +86,14 @@ def maps_while_exploring(world: World, steps: int) -> tuple[ExploreEnv, list[dic
 
 
 def decision_times(agent: Any, maps: list[dict], repeats: int) -> dict[str, float]:
-    """p50 and p95 (ms) of ``agent`` deciding on every map ``repeats`` times, each decision
-    as the first of an episode."""
+    """p50 and p95 (ms) of ``agent`` deciding on the maps in order, as in an episode (the
+    first decision starts it; an agent follows the map from one decision to the next, as on
+    the robot), the whole sequence ``repeats`` times."""
     times = []
-    for o in maps:
-        for _ in range(repeats):
+    for _ in range(repeats):
+        for k, o in enumerate(maps):
             t = time.perf_counter()
-            agent.predict(o, None, np.array([True]), True)
+            agent.predict(o, None, np.array([k == 0]), True)
             times.append(time.perf_counter() - t)
     return {
         "p50_ms": 1e3 * float(np.percentile(times, 50)),

@@ -193,8 +193,8 @@ def thesis() -> list[dict]:
 
 def latency(quick: bool = False) -> dict:
     """Decision time on the maps of the largest generated hall (90 obstacles, about 24 x 19 m;
-    the map holds it: 1056 x 1056 cells) as the frontier agent explores it, every map decided
-    on 3 times."""
+    the map holds it: 1056 x 1056 cells) as the frontier agent explores it, the maps decided
+    on in order 3 times (:func:`~bench.common.decision_times`)."""
     world = generate_world("obstacles", 7, num_obstacles=90, place=False)
     _env, maps = maps_while_exploring(world, 6 if quick else 30)
     out = {}

@@ -64,7 +64,8 @@ def coverage(quick: bool = False) -> list[dict]:
 
 
 def latency(quick: bool = False) -> dict:
-    """Decision times on the maps of a 40 m x 40 m building as it is explored."""
+    """Decision times on the maps of a 40 m x 40 m building as it is explored, in order
+    (:func:`~bench.common.decision_times`)."""
     b = building_raster(1, width_m=40.0, height_m=40.0)
     world = world_from_solid(b.cells != 0, b.frame, b.start, "building-40x40", b.description)
     env, maps = maps_while_exploring(world, 8 if quick else 40)

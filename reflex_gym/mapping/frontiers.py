@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -392,6 +392,12 @@ class LazyFrontierClusters:
             c = self._done[i] = self._cluster(self._kept[i])
         return c
 
+    def cells(self, i: int) -> np.ndarray:
+        """(K, 2) ``(iy, ix)`` of the ``i``-th cluster's cells in the window (its goal is
+        not looked for)."""
+        k = self._kept[i]
+        return self._cells[int(self._first[k]) : int(self._first[k + 1])]
+
     def sizes_m(self) -> np.ndarray:
         """(N,) float: each cluster's size (its cells x the cell size), metres."""
         res = self.reach.frame.resolution_m
@@ -475,6 +481,38 @@ class LazyFrontierClusters:
         return FrontierCluster(
             size_m, reach.to_map(cy, cx), (fx, fy), goal, math.inf, self._cells[a:b]
         )
+
+
+def goals_nearest(
+    found: Sequence[FrontierCluster] | LazyFrontierClusters,
+    xy: tuple[float, float],
+    keep: Callable[[FrontierCluster], bool],
+) -> Iterator[FrontierCluster]:
+    """The clusters of ``found`` that ``keep`` keeps (it sees only clusters with a goal),
+    nearest goal to ``xy`` first (straight distance, map frame; ties: the earlier cluster).
+    From a :class:`LazyFrontierClusters`, a cluster's goal is found only once no cluster
+    nearer could be waiting (:meth:`LazyFrontierClusters.distance_bounds_m`): a caller
+    that takes the first few finds few goals."""
+    n = len(found)
+    bounds = (
+        found.distance_bounds_m(*xy) if isinstance(found, LazyFrontierClusters) else np.zeros(n)
+    )
+    pending = [int(i) for i in np.argsort(bounds, kind="stable")]
+    looked = 0
+    ready: list[tuple[float, int]] = []
+    while True:
+        next_bound = float(bounds[pending[looked]]) if looked < n else math.inf
+        ready.sort()
+        if ready and (ready[0][0] < next_bound - 1e-9 or looked == n):
+            yield found[ready.pop(0)[1]]
+            continue
+        if looked == n:
+            return
+        i = pending[looked]
+        looked += 1
+        c = found[i]
+        if c.goal_xy is not None and keep(c):
+            ready.append((math.hypot(c.goal_xy[0] - xy[0], c.goal_xy[1] - xy[1]), i))
 
 
 @numba.njit(cache=True, nogil=True)
