@@ -345,12 +345,14 @@ class ColourSequenceAgent(MapAgent):
         cluster_cells = [found.cells(i) for i in range(len(found))] if found is not None else []
         if self.at_frontiers and len(pts):
             # only what the env counts as unsearched: points at a frontier cluster
-            near = np.zeros(reach.cells.shape, np.uint8)
-            for cells in cluster_cells:
-                near[cells[:, 0], cells[:, 1]] = 1
-            k = 2 * int(math.ceil(self.frontier_radius_m / view.resolution_m)) + 1
-            near = cv2.dilate(near, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
-            pts = pts[near[pts[:, 0], pts[:, 1]]]
+            pts = pts[
+                _near_cells(
+                    reach.cells.shape,
+                    cluster_cells,
+                    pts,
+                    self.frontier_radius_m / view.resolution_m,
+                )
+            ]
             explanation["at_frontiers"] = len(pts)
         if len(pts):
             xy = np.column_stack(view.centre_of(pts[:, 0] + rows.start, pts[:, 1] + cols.start))
@@ -471,6 +473,31 @@ class ColourSequenceAgent(MapAgent):
         return view.action_for(*here), explanation
 
 
+def _near_cells(
+    shape: tuple[int, int], clusters: list[np.ndarray], pts: np.ndarray, radius_cells: float
+) -> np.ndarray:
+    """(N,) bool: which of the cells ``pts`` ((N, 2) ``(iy, ix)``) lie within the elliptic
+    structuring element of ``2 ceil(radius_cells) + 1`` cells (cv2's) round a cell of a
+    cluster (each (K, 2)) of a window of ``shape``: the dilation of the clusters' cells,
+    made only in the box that holds them (the rest of the window stays clear)."""
+    if not clusters or not any(len(c) for c in clusters):
+        return np.zeros(len(pts), bool)
+    r = int(math.ceil(radius_cells))
+    k = 2 * r + 1
+    cells = np.concatenate(clusters)
+    y0, x0 = max(int(cells[:, 0].min()) - r, 0), max(int(cells[:, 1].min()) - r, 0)
+    y1 = min(int(cells[:, 0].max()) + r + 1, shape[0])
+    x1 = min(int(cells[:, 1].max()) + r + 1, shape[1])
+    near = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    near[cells[:, 0] - y0, cells[:, 1] - x0] = 1
+    near = cv2.dilate(near, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
+    py, px = pts[:, 0] - y0, pts[:, 1] - x0
+    inside = (py >= 0) & (py < y1 - y0) & (px >= 0) & (px < x1 - x0)
+    out = np.zeros(len(pts), bool)
+    out[inside] = near[py[inside], px[inside]]
+    return out
+
+
 def _cluster_points_near(
     clusters: list[np.ndarray],
     reach: Reachability,
@@ -480,14 +507,19 @@ def _cluster_points_near(
     """Every ``spacing_cells``-th cell (map frame) of the frontier cluster nearest ``b_xy``,
     if one lies within 0.3 m of it: what to skip with it when looking there showed nothing.
     ``clusters``: each cluster's (K, 2) cells in ``reach``'s window."""
-    best, best_d = None, 0.3
-    for cells in clusters:
-        if len(cells) == 0:
-            continue
-        xy = np.column_stack(reach.to_map(cells[:, 0], cells[:, 1]))
-        d = float(np.min(np.hypot(xy[:, 0] - b_xy[0], xy[:, 1] - b_xy[1])))
-        if d <= best_d:
-            best, best_d = xy, d
-    if best is None:
+    sizes = [len(c) for c in clusters]
+    if not sum(sizes):
         return []
-    return [(float(x), float(y)) for x, y in best[::spacing_cells]]
+    cells = np.concatenate(clusters)
+    xs, ys = reach.to_map(cells[:, 0], cells[:, 1])
+    d = np.hypot(xs - b_xy[0], ys - b_xy[1])
+    starts = np.cumsum([0, *sizes[:-1]])
+    best, best_d = -1, 0.3
+    for i, (a, n) in enumerate(zip(starts, sizes, strict=True)):
+        if n and float(d[a : a + n].min()) <= best_d:  # the last of equals, as before
+            best, best_d = i, float(d[a : a + n].min())
+    if best < 0:
+        return []
+    a = int(starts[best])
+    xy = np.column_stack([xs[a : a + sizes[best]], ys[a : a + sizes[best]]])
+    return [(float(x), float(y)) for x, y in xy[::spacing_cells]]

@@ -104,7 +104,7 @@ def without_obstacle_interiors(
     if n <= 1:
         return unknown
     near_black = _near_occupied(occupied) if near_occupied is None else near_occupied
-    out = np.empty_like(unknown, dtype=np.bool_)
+    out = np.array(unknown, dtype=np.bool_)
     _drop_interiors_kernel(
         labels, n, np.ascontiguousarray(occupied, dtype=np.bool_),
         np.ascontiguousarray(near_black, dtype=np.bool_), int(min_open_cells), out,
@@ -114,16 +114,23 @@ def without_obstacle_interiors(
 
 @numba.njit(cache=True, nogil=True)
 def _drop_interiors_kernel(labels, n, occupied, near_black, min_open_cells, out):
-    """:func:`without_obstacle_interiors` after the labelling, in two passes: each known cell
-    with an unknown 8-neighbour counts for the region of the largest label among its 3 x 3
-    neighbours (inside the array) as border, black border, open border; then the regions
-    found to be interiors are dropped. The 3 x 3 maximum is taken separably, along each row
-    first, in a ring of three rows (a whole array of row maxima would be a 40 m map's
-    2.5 MB written and read again)."""
+    """:func:`without_obstacle_interiors` after the labelling: each known cell with an
+    unknown 8-neighbour counts for the region of the largest label among its 3 x 3
+    neighbours (inside the array) as border, black border, open border; then the cells of
+    the regions found to be interiors are cleared in ``out`` (the unknown cells on entry),
+    each only in the box of its own cells. The
+    3 x 3 maximum is taken separably, along each row first, in a ring of three rows (a whole
+    array of row maxima would be a 40 m map's 2.5 MB written and read again)."""
     h, w = labels.shape
     total = np.zeros(n, np.int64)
     black = np.zeros(n, np.int64)
     n_open = np.zeros(n, np.int64)
+    box = np.empty((n, 4), np.int64)  # rows min/max, columns min/max of each region
+    for k in range(n):
+        box[k, 0] = h
+        box[k, 1] = -1
+        box[k, 2] = w
+        box[k, 3] = -1
     # ring[(r + 1) % 3]: the row maxima of row r (rows -1 and h: zeros)
     ring = np.zeros((3, w), labels.dtype)
     if h > 0:
@@ -137,8 +144,13 @@ def _drop_interiors_kernel(labels, n, occupied, near_black, min_open_cells, out)
         else:
             above[:] = 0
         for x in range(w):
-            if labels[y, x] != 0:
-                continue  # unknown itself
+            k = labels[y, x]
+            if k != 0:  # unknown itself: its region's box
+                box[k, 0] = min(box[k, 0], y)
+                box[k, 1] = max(box[k, 1], y)
+                box[k, 2] = min(box[k, 2], x)
+                box[k, 3] = max(box[k, 3], x)
+                continue
             m = max(below[x], here[x], above[x])
             if m == 0:
                 continue  # no unknown region round it
@@ -156,10 +168,12 @@ def _drop_interiors_kernel(labels, n, occupied, near_black, min_open_cells, out)
     for y in range(h):
         interior[labels[y, 0]] = False
         interior[labels[y, w - 1]] = False
-    for y in range(h):
-        for x in range(w):
-            k = labels[y, x]
-            out[y, x] = k != 0 and not interior[k]
+    for k in range(1, n):
+        if interior[k]:
+            for y in range(box[k, 0], box[k, 1] + 1):
+                for x in range(box[k, 2], box[k, 3] + 1):
+                    if labels[y, x] == k:
+                        out[y, x] = False
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
