@@ -97,7 +97,7 @@ from reflex_gym.backend import Backend
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.frontiers import (
     FrontierAnalysis,
-    frontier_clusters,
+    LazyFrontierClusters,
     open_cluster_exists,
 )
 from reflex_gym.mapping.occupancy import FREE, known_window
@@ -514,7 +514,8 @@ class ExploreEnv(gym.Env):
             self._stats = {
                 "searched_m2": self._searched_m2(),
                 "check": occupied_map_check(grid, self._environment_area()),
-                "clusters": frontier_clusters(reach, ground_distance=False),
+                # goals found only as far as the ending's question needs them
+                "clusters": LazyFrontierClusters(reach),
                 "drivable": DriveCheck.from_reachability(reach, self._needs, r.heading_rad),
                 "coverage": self.coverage_report(),
                 "reach": reach,

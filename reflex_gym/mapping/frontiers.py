@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -261,14 +261,15 @@ class FrontierAnalysis:
         robot_xy: where the robot stood, map frame, metres.
         reach: the reachability (with the robot system's clearance; the same answers as
             one computed from the observation).
-        clusters: the frontier clusters with their goals, without ground distances.
+        clusters: the frontier clusters with their goals, without ground distances (a
+            :class:`LazyFrontierClusters`, or a list: a cluster's goal is found when asked).
 
     :meth:`usable_for` says whether it holds for an observation of the same map.
     """
 
     robot_xy: tuple[float, float]
     reach: Reachability
-    clusters: list[FrontierCluster]
+    clusters: Sequence[FrontierCluster] | LazyFrontierClusters
 
     def usable_for(
         self, frame: GridFrame, robot_xy: tuple[float, float], params: RobotParameters
@@ -398,6 +399,10 @@ class LazyFrontierClusters:
 
     def __len__(self) -> int:
         return len(self._kept)
+
+    def __iter__(self) -> Iterator[FrontierCluster]:
+        """Every cluster in order, each with its goal (all of them looked for)."""
+        return (self[i] for i in range(len(self)))
 
     def __getitem__(self, i: int) -> FrontierCluster:
         """The ``i``-th cluster with its goal (found now, or kept from the first time)."""
@@ -825,9 +830,7 @@ def reachable_frontier_exists(
     whose goal lies within ``visited_radius_m`` of a point in ``visited_xy`` (where the robot
     stopped and scanned: a frontier still there is not seen from its own goal). The env ends
     an episode with "no reachable unsearched area left" when nothing is left."""
-    clusters = frontier_clusters(
-        reach, min_cluster_m=min_cluster_m, approach_m=approach_m, ground_distance=False
-    )
+    clusters = LazyFrontierClusters(reach, min_cluster_m=min_cluster_m, approach_m=approach_m)
     return open_cluster_exists(
         clusters,
         failed_xy=failed_xy,
@@ -839,7 +842,7 @@ def reachable_frontier_exists(
 
 
 def open_cluster_exists(
-    clusters: Sequence[FrontierCluster],
+    clusters: Sequence[FrontierCluster] | LazyFrontierClusters,
     *,
     failed_xy: Sequence[tuple[float, float]] = (),
     failed_radius_m: float = 1.0,
@@ -852,16 +855,14 @@ def open_cluster_exists(
     robot position, other failed or visited points). ``nearest_first_to`` (map frame,
     metres; where ``drivable`` searches from): ask ``drivable`` about the goals nearest it
     first. The answer is the same; a route to a near goal is a short search, and one to a
-    goal across a 40 m floor cost up to 60 ms."""
-    if nearest_first_to is not None:
-        px, py = nearest_first_to
-        clusters = sorted(
-            clusters,
-            key=lambda c: (
-                math.inf if c.goal_xy is None else math.hypot(c.goal_xy[0] - px, c.goal_xy[1] - py)
-            ),
-        )
-    for c in clusters:
+    goal across a 40 m floor cost up to 60 ms. From a :class:`LazyFrontierClusters`, goals
+    are found only until the answer is known."""
+    ordered: Iterable[FrontierCluster] = (
+        clusters
+        if nearest_first_to is None
+        else goals_nearest(clusters, nearest_first_to, lambda c: True)
+    )
+    for c in ordered:
         if c.goal_xy is None:
             continue
         if any(
