@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -17,8 +18,8 @@ import numpy as np
 
 from reflex_gym.envs.wrappers import downsample_map, egocentric_map
 from reflex_gym.geometry import GridFrame
-from reflex_gym.mapping.clearance import ObservedClearance
-from reflex_gym.mapping.frontiers import FrontierAnalysis, FrontierCluster
+from reflex_gym.mapping.clearance import ObservedMap
+from reflex_gym.mapping.frontiers import FrontierAnalysis, FrontierCluster, LazyFrontierClusters
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.mover import RETRACE_MOVES
 from reflex_gym.robot import RobotParameters
@@ -31,7 +32,7 @@ __all__ = [
     "check_positive",
     "dataclass_from_dict",
     "env_action",
-    "episode_clearance",
+    "episode_map",
     "observed_reachability",
     "policy_map_images",
     "reachability_and_clusters",
@@ -136,42 +137,53 @@ def reachability_and_clusters(
     view: MapView,
     params: RobotParameters,
     analysis: FrontierAnalysis | None = None,
-    clearance: ObservedClearance | None = None,
-) -> tuple[Reachability, list[FrontierCluster] | None]:
+    observed: ObservedMap | None = None,
+) -> tuple[Reachability, Sequence[FrontierCluster] | LazyFrontierClusters | None]:
     """``(reach, clusters)`` of an observation: its
     :class:`~reflex_gym.mapping.reachability.Reachability` (specks filled), and its frontier
     clusters (:func:`~reflex_gym.mapping.frontiers.frontier_clusters` with the default
     thresholds, no ground distances) when ``analysis`` (the env's of the same map) holds
     for it (:meth:`~reflex_gym.mapping.frontiers.FrontierAnalysis.usable_for`): then its
     reachability moved to the observation's pose and its clusters, the same answers
-    without computing them again; else ``(Reachability(...), None)``, its clearance from
-    ``clearance`` when given (:func:`observed_reachability`)."""
+    without computing them again; else ``(Reachability(...), None)``, from ``observed``
+    when given (:func:`observed_reachability`)."""
     if analysis is not None and analysis.usable_for(view.frame, view.robot_xy, params):
         return analysis.reach.at(view.robot_xy), analysis.clusters
-    return observed_reachability(view, params, clearance), None
+    return observed_reachability(view, params, observed), None
 
 
 def observed_reachability(
-    view: MapView, params: RobotParameters, clearance: ObservedClearance | None = None
+    view: MapView, params: RobotParameters, observed: ObservedMap | None = None
 ) -> Reachability:
     """``Reachability(view.cells, view.frame, view.robot_xy, params, fill_specks=True)``:
-    what the robot can reach on an observation's map. ``clearance``: the episode's
-    :class:`~reflex_gym.mapping.clearance.ObservedClearance` (kept in the agent's memory),
-    which computes the clearance again only round the cells that changed since the last
-    decision; the same reachability."""
-    clearance_m = None if clearance is None else clearance(view.cells, view.resolution_m)
+    what the robot can reach on an observation's map. ``observed``: the episode's
+    :class:`~reflex_gym.mapping.clearance.ObservedMap` (kept in the agent's memory:
+    :func:`episode_map`), which follows the map from the last decision to this one and
+    computes the clearance, the filled specks and the known window again only round the
+    cells that changed: the same cells and clearances (to a float32's last bit), so the
+    same reachable cells."""
+    if observed is None:
+        return Reachability(view.cells, view.frame, view.robot_xy, params, fill_specks=True)
+    observed.update(view.cells, view.resolution_m)
     return Reachability(
-        view.cells, view.frame, view.robot_xy, params, fill_specks=True, clearance_m=clearance_m
+        view.cells,
+        view.frame,
+        view.robot_xy,
+        params,
+        fill_specks=True,
+        clearance_m=observed.clearance(),
+        window=observed.known_window(3),
+        filled_cells=observed.filled(),
     )
 
 
-def episode_clearance(memory: dict[str, Any]) -> ObservedClearance:
-    """The :class:`~reflex_gym.mapping.clearance.ObservedClearance` of an episode's memory
-    (made on first use): an agent's decisions follow the observed map with it."""
-    c = memory.get("observed_clearance")
-    if c is None:
-        c = memory["observed_clearance"] = ObservedClearance()
-    return c
+def episode_map(memory: dict[str, Any]) -> ObservedMap:
+    """The :class:`~reflex_gym.mapping.clearance.ObservedMap` of an episode's memory (made
+    on first use): an agent's decisions follow the observed map with it."""
+    m = memory.get("observed_map")
+    if m is None:
+        m = memory["observed_map"] = ObservedMap()
+    return m
 
 
 def check_positive(obj: object, *names: str) -> None:

@@ -44,7 +44,7 @@ from reflex_gym.agents.base import (
     check_positive,
     dataclass_from_dict,
     env_action,
-    episode_clearance,
+    episode_map,
     policy_map_images,
     reachability_and_clusters,
     remember_position,
@@ -52,7 +52,7 @@ from reflex_gym.agents.base import (
 )
 from reflex_gym.agents.frontier import DISTANCE_WEIGHT, GAIN_WEIGHT
 from reflex_gym.envs.wrappers import normalize_pose
-from reflex_gym.mapping.clearance import ObservedClearance
+from reflex_gym.mapping.clearance import ObservedMap
 from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
@@ -204,7 +204,7 @@ class CandidateInterface:
         avoid: list[tuple[float, float]] | None = None,
         analysis: FrontierAnalysis | None = None,
         came_from: list[tuple[float, float]] | None = None,
-        clearance: ObservedClearance | None = None,
+        observed: ObservedMap | None = None,
     ) -> list[Candidate]:
         """The ``k`` nearest frontier goals along the ground (module docstring).
         ``analysis``: the env's of the same map, used when it holds for ``obs`` (the
@@ -212,11 +212,11 @@ class CandidateInterface:
         the same candidates. ``came_from``: where the robot stood at its last decisions
         (:func:`~reflex_gym.agents.base.remember_position`); when the robot can drive to none
         of the candidates from where it stands, those it reaches by driving back that way
-        first are drivable (the frontier agent's rule). ``clearance``: the episode's
-        (:func:`~reflex_gym.agents.base.episode_clearance`): the same candidates, sooner."""
+        first are drivable (the frontier agent's rule). ``observed``: the episode's
+        (:func:`~reflex_gym.agents.base.episode_map`): the same candidates, sooner."""
         x, y, th = (float(v) for v in obs["pose"])
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
-        reach, found = reachability_and_clusters(view, params, analysis, clearance)
+        reach, found = reachability_and_clusters(view, params, analysis, observed)
         found = (
             frontier_clusters(
                 reach, min_cluster_m=DEFAULT_MIN_CLUSTER_M, approach_m=DEFAULT_APPROACH_M
@@ -277,7 +277,7 @@ class CandidateInterface:
         avoid = update_blacklist(memory, (x, y), arrived_m=ARRIVED_M)
         came_from = remember_position(memory, (x, y))
         cands = self.candidates(
-            obs, params, avoid, analysis, came_from, clearance=episode_clearance(memory)
+            obs, params, avoid, analysis, came_from, observed=episode_map(memory)
         )
         return cands, self.observe(obs, cands)
 

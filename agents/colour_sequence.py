@@ -88,7 +88,7 @@ import numpy as np
 from reflex_gym.agents.base import (
     MapAgent,
     MapView,
-    episode_clearance,
+    episode_map,
     observed_reachability,
     remember_position,
     set_non_negative,
@@ -335,7 +335,7 @@ class ColourSequenceAgent(MapAgent):
                 math.dist(xy, f) <= self.blacklist_radius_m for f in memory.get("fruitless", ())
             )
 
-        reach = observed_reachability(view, self.params, episode_clearance(memory))
+        reach = observed_reachability(view, self.params, episode_map(memory))
         rows, cols = reach.rows, reach.cols
         pts = unsearched_points(seal_walls(reach.cells), self.sequences, self.min_white_run_px)
         explanation: dict[str, Any] = {"unsearched_points": len(pts)}

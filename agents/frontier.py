@@ -36,7 +36,7 @@ from reflex_gym.agents.base import (
     ARRIVED_M,
     MapAgent,
     MapView,
-    episode_clearance,
+    episode_map,
     observed_reachability,
     remember_position,
     set_non_negative,
@@ -215,7 +215,7 @@ class NearestFrontierAgent(MapAgent):
         # no progress, or there already: the frontier it was for is not seen from there (a
         # goal the robot got to is not worth a second visit)
         update_blacklist(memory, here, arrived_m=self.ARRIVED_M)
-        reach = observed_reachability(view, self.params, episode_clearance(memory))
+        reach = observed_reachability(view, self.params, episode_map(memory))
         # goals only for the clusters that could be the cheapest (most of a big floor's are
         # far away): the same choice as with all of them
         found = LazyFrontierClusters(

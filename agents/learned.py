@@ -47,7 +47,7 @@ from reflex_gym.agents.base import (
     check_positive,
     dataclass_from_dict,
     env_action,
-    episode_clearance,
+    episode_map,
     policy_map_images,
     reachability_and_clusters,
     update_blacklist,
@@ -55,7 +55,7 @@ from reflex_gym.agents.base import (
 from reflex_gym.agents.candidates import CandidateInterface
 from reflex_gym.agents.rllib_policy import load_rllib_policy
 from reflex_gym.envs.wrappers import normalize_pose
-from reflex_gym.mapping.clearance import ObservedClearance
+from reflex_gym.mapping.clearance import ObservedMap
 from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
@@ -148,15 +148,15 @@ class PolicyInterface:
         params: RobotParameters,
         avoid: list[tuple[float, float]] | None = None,
         analysis: FrontierAnalysis | None = None,
-        clearance: ObservedClearance | None = None,
+        observed: ObservedMap | None = None,
     ) -> tuple[tuple[float, float], tuple[float, float], str]:
         """Policy action -> ``(target_xy, wanted_xy, how)`` in the map frame. Frontier goals
         within ``BLACKLIST_RADIUS_M`` of a point in ``avoid`` (goals that did not move the
         robot) are not snapped to. ``analysis``: the env's of the same map
         (:meth:`~reflex_gym.envs.explore.ExploreEnv.frontier_analysis`, which the training
         wrapper passes), used when it holds for ``obs`` instead of computing it again:
-        the same target. ``clearance``: the episode's
-        (:func:`~reflex_gym.agents.base.episode_clearance`), which follows the map from
+        the same target. ``observed``: the episode's
+        (:func:`~reflex_gym.agents.base.episode_map`), which follows the map from
         decision to decision: the same target, sooner."""
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (2,) or not np.isfinite(a).all():
@@ -171,7 +171,7 @@ class PolicyInterface:
         if self.snap == "none":
             return wanted, wanted, "as named"
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
-        reach, found = reachability_and_clusters(view, params, analysis, clearance)
+        reach, found = reachability_and_clusters(view, params, analysis, observed)
 
         def allowed(c: FrontierCluster) -> bool:
             # not by a goal that did not move the robot
@@ -272,7 +272,7 @@ class LearnedAgent(MapAgent):
         here = (view.x_m, view.y_m)
         avoid = update_blacklist(memory, here)
         target, wanted, how = self.interface.target(
-            obs, policy_action, self.params, avoid, clearance=episode_clearance(memory)
+            obs, policy_action, self.params, avoid, observed=episode_map(memory)
         )
         memory["last_goal"], memory["last_pose"] = target, here
         return self.interface.env_action(obs, target), {

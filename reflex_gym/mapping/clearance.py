@@ -21,7 +21,7 @@ from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid,
 __all__ = [
     "CLEARANCE_CAP_M",
     "ClearanceCache",
-    "ObservedClearance",
+    "ObservedMap",
     "clearance_from_cells",
     "clearance_map",
     "fill_specks",
@@ -261,14 +261,21 @@ class ClearanceCache:
         return True
 
 
-class ObservedClearance:
-    """The capped clearance (:class:`ClearanceCache`) of maps that come whole, one after
-    another, as an agent's observations do: each call's map is compared with the last, and
-    only the clearance within ``cap_m`` of the cells that differ is computed again (a full
-    computation for the first map, or one of another shape or cell size). The values are
-    the capped :func:`clearance_map` of each map, whatever changed between calls; what the
-    planners compare clearances with stays below the cap (:data:`CLEARANCE_CAP_M`), so they
-    answer as with the uncapped map.
+class ObservedMap:
+    """What a planner derives from maps that come whole, one after another, as an agent's
+    observations do, kept from one map to the next: each call's map is compared with the
+    last (:meth:`OccupancyGrid.assign`, 8 cells at a time), and only what the cells that
+    differ can change is computed again. A full computation for the first map, or one of
+    another shape or cell size.
+
+    * :meth:`clearance`: the capped clearance (:class:`ClearanceCache`, within ``cap_m``
+      of the changes): the capped :func:`clearance_map` of each map whatever changed (to
+      the last bit of a float32: a window's distance transform may round it otherwise);
+      what the planners compare clearances with stays below the cap
+      (:data:`CLEARANCE_CAP_M`), so they answer as with the uncapped map.
+    * :meth:`filled`: :func:`fill_specks` of the map (within 2 cells of the changes).
+    * :meth:`known_window`: :func:`~reflex_gym.mapping.occupancy.known_window` (the box of
+      the known cells grows by the changes; found afresh when a cell became unknown).
 
     Args:
         cap_m: the largest clearance reported, metres.
@@ -280,26 +287,88 @@ class ObservedClearance:
         self.cap_m = float(cap_m)
         self._grid: OccupancyGrid | None = None
         self._cache: ClearanceCache | None = None
+        self._filled: np.ndarray | None = None
+        #: the box of the known cells (row min, row max, col min, col max), or None
+        self._known: tuple[int, int, int, int] | None = None
 
-    def __call__(self, cells: np.ndarray, resolution_m: float) -> np.ndarray:
-        """(H, W) float32: the capped clearance of ``cells`` ((H, W) uint8, the three
-        values), metres; do not modify it (the next call may write into it when nothing
-        else holds it)."""
+    def update(self, cells: np.ndarray, resolution_m: float) -> None:
+        """Follow the map to ``cells`` ((H, W) uint8, the three values), cells of
+        ``resolution_m`` metres."""
         cells = np.asarray(cells)
         grid = self._grid
         if grid is None or grid.cells.shape != cells.shape or grid.resolution_m != resolution_m:
             h, w = cells.shape
             grid = self._grid = OccupancyGrid(w, h, resolution_m)
             self._cache = ClearanceCache(grid, self.cap_m)
-        grid.assign(cells)
-        assert self._cache is not None
+            grid.assign(cells)
+            self._filled = fill_specks(grid.cells)
+            self._known = _known_box(grid.cells)
+            return
+        changes = grid.assign(cells)
+        if changes is None:
+            return
+        h, w = cells.shape
+        r0, r1, c0, c1 = changes.changed
+        # the specks: a cell's closing depends on the cells within 2 of it, so computed on
+        # the changed box and 4 cells more, kept within 2
+        win = (slice(max(r0 - 4, 0), min(r1 + 5, h)), slice(max(c0 - 4, 0), min(c1 + 5, w)))
+        out = (slice(max(r0 - 2, 0), min(r1 + 3, h)), slice(max(c0 - 2, 0), min(c1 + 3, w)))
+        sub = fill_specks(grid.cells[win])
+        assert self._filled is not None
+        self._filled[out] = sub[
+            out[0].start - win[0].start : out[0].stop - win[0].start,
+            out[1].start - win[1].start : out[1].stop - win[1].start,
+        ]
+        u = changes.unknown
+        if u[0] <= u[1]:  # a known cell became unknown: the box may shrink
+            self._known = _known_box(grid.cells)
+        elif self._known is None:
+            self._known = (r0, r1, c0, c1)  # every changed cell is known now
+        else:
+            k = self._known
+            self._known = (min(k[0], r0), max(k[1], r1), min(k[2], c0), max(k[3], c1))
+
+    def clearance(self) -> np.ndarray:
+        """(H, W) float32: the capped clearance of the last map, metres; do not modify it
+        (the next update may write into it when nothing else holds it)."""
+        if self._cache is None:
+            raise RuntimeError("call update() first")
         return self._cache()
+
+    def filled(self) -> np.ndarray:
+        """(H, W) uint8: the last map with its specks filled (:func:`fill_specks`); do not
+        modify it (the next update writes into it)."""
+        if self._filled is None:
+            raise RuntimeError("call update() first")
+        return self._filled
+
+    def known_window(self, margin_cells: int) -> tuple[slice, slice]:
+        """:func:`~reflex_gym.mapping.occupancy.known_window` of the last map."""
+        if self._grid is None:
+            raise RuntimeError("call update() first")
+        h, w = self._grid.cells.shape
+        if self._known is None:
+            return slice(0, h), slice(0, w)
+        r0, r1, c0, c1 = self._known
+        m = margin_cells
+        return (
+            slice(max(0, r0 - m), min(h, r1 + m + 1)),
+            slice(max(0, c0 - m), min(w, c1 + m + 1)),
+        )
 
     @property
     def updates(self) -> dict[str, int]:
-        """How many full and partial computations the maps so far took."""
+        """How many full and partial clearance computations the maps so far took."""
         c = self._cache
         return {
             "full": c.full_updates if c else 0,
             "partial": c.partial_updates if c else 0,
         }
+
+
+def _known_box(cells: np.ndarray) -> tuple[int, int, int, int] | None:
+    """The box of the known cells of a map, or ``None`` when none is known."""
+    rows, cols = known_window(cells, 0)
+    if not (cells[rows, cols] != UNKNOWN).any():
+        return None
+    return rows.start, rows.stop - 1, cols.start, cols.stop - 1

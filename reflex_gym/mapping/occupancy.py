@@ -22,6 +22,7 @@ in walls that the occupied map check (85 % black along the boundary) needs close
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 
 import numba
@@ -35,6 +36,7 @@ __all__ = [
     "MAX_GRID_CELLS",
     "OCCUPIED",
     "UNKNOWN",
+    "CellChanges",
     "OccupancyGrid",
     "bresenham_cells",
     "known_window",
@@ -52,6 +54,23 @@ _CHANGE_LOG_LENGTH = 256
 _BIG = 1 << 62
 #: an empty box of cells (row min, row max, col min, col max)
 _NONE = (_BIG, -1, _BIG, -1)
+
+
+@dataclasses.dataclass(frozen=True)
+class CellChanges:
+    """The boxes of the cells an :meth:`OccupancyGrid.assign` changed: ``(row min, row max,
+    col min, col max)``, inclusive; an empty box (min > max) when none.
+
+    Attributes:
+        changed: every cell that differs.
+        occupied: those that became OCCUPIED.
+        unknown: those that became UNKNOWN.
+    """
+
+    changed: tuple[int, int, int, int]
+    occupied: tuple[int, int, int, int]
+    unknown: tuple[int, int, int, int]
+
 
 # what a FREE write turns each cell value into
 _LUT_STICKY = np.full(256, 255, dtype=np.uint8)
@@ -72,7 +91,8 @@ def _beam_directions(angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _assign_kernel(cells: np.ndarray, new: np.ndarray, box: np.ndarray) -> int:
     """Copy ``new`` into ``cells`` ((H, W) uint8, both C-contiguous), widening ``box``
     (changed rows min/max, columns min/max, then the same for the cells that became
-    OCCUPIED) to hold the cells that differ; returns how many did. Compared 8 cells at a
+    OCCUPIED and for those that became UNKNOWN) to hold the cells that differ; returns how
+    many did. Compared 8 cells at a
     time (a 40 m map is 2.5 M cells, and most do not change between observations)."""
     h, w = cells.shape
     flat = cells.reshape(-1)
@@ -106,6 +126,11 @@ def _assign_cell(flat: np.ndarray, other: np.ndarray, j: int, w: int, box: np.nd
         box[5] = max(box[5], y)
         box[6] = min(box[6], x)
         box[7] = max(box[7], x)
+    elif v == 128:  # UNKNOWN again
+        box[8] = min(box[8], y)
+        box[9] = max(box[9], y)
+        box[10] = min(box[10], x)
+        box[11] = max(box[11], x)
     return 1
 
 
@@ -470,23 +495,26 @@ class OccupancyGrid:
         self.version += 1
         self._changes.clear()
 
-    def assign(self, cells: np.ndarray) -> None:
+    def assign(self, cells: np.ndarray) -> CellChanges | None:
         """Make the grid's cells a copy of ``cells`` (the grid's shape, uint8 in the three
         values), recorded as one update: :meth:`changed_since` then holds the box of the
         cells that differ and :meth:`occupied_since` of those that became OCCUPIED, so what
         follows the map (:class:`~reflex_gym.mapping.clearance.ClearanceCache`) recomputes
         only there. For a map that comes whole each time, as an agent's observations do.
-        No version when no cell differs."""
+        Returns the boxes of the cells that changed, or ``None`` (and no new version) when
+        none did."""
         cells = np.asarray(cells)
         if cells.shape != self.cells.shape or cells.dtype != np.uint8:
             raise ValueError(
                 f"cells must be uint8 of the grid's shape {self.cells.shape}, got "
                 f"{cells.dtype} {cells.shape}"
             )
-        box = np.array([_BIG, -1, _BIG, -1, _BIG, -1, _BIG, -1], dtype=np.int64)
-        if _assign_kernel(self.cells, np.ascontiguousarray(cells), box):
-            b = [int(v) for v in box]
-            self._changed(b[0], b[1], b[2], b[3], occupied=(b[4], b[5], b[6], b[7]))
+        box = np.array([_BIG, -1, _BIG, -1] * 3, dtype=np.int64)
+        if not _assign_kernel(self.cells, np.ascontiguousarray(cells), box):
+            return None
+        b = tuple(int(v) for v in box)
+        self._changed(b[0], b[1], b[2], b[3], occupied=b[4:8])
+        return CellChanges(b[0:4], b[4:8], b[8:12])  # type: ignore[arg-type]
 
     def occupied_since(self, version: int) -> tuple[int, int, int, int] | None:
         """``(row min, row max, col min, col max)``, inclusive, holding every cell that became

@@ -54,7 +54,12 @@ class Reachability:
             capped at :data:`~reflex_gym.mapping.clearance.CLEARANCE_CAP_M`): its window is
             copied instead of computed again. Every question asked of a map compares
             clearances below the cap, so the answers are the same (the env passes it; an
-            agent, which sees only the observation, computes its own).
+            agent, which sees only the observation, keeps its own:
+            :class:`~reflex_gym.mapping.clearance.ObservedMap`).
+        window: the known window of ``cells`` with a 3-cell margin
+            (:func:`~reflex_gym.mapping.occupancy.known_window`), when the caller has it.
+        filled_cells: with ``fill_specks``, :func:`~reflex_gym.mapping.clearance.fill_specks`
+            of all of ``cells`` (H, W), when the caller has it (its window is copied).
 
     Attributes:
         rows, cols: the known window of ``cells`` everything is computed on; "local" cells
@@ -78,15 +83,26 @@ class Reachability:
         margin_m: float = 0.05,
         fill_specks: bool = False,
         clearance_m: np.ndarray | None = None,
+        window: tuple[slice, slice] | None = None,
+        filled_cells: np.ndarray | None = None,
     ) -> None:
         self.frame = frame
         self.robot_xy = (float(robot_xy[0]), float(robot_xy[1]))
         self.params = params
         self.needs = SpaceNeeds.of(params, margin_m)
         # everything on the known part of the map and a margin: the rest is all unknown
-        self.rows, self.cols = known_window(cells, margin_cells=3)
-        crop = cells[self.rows, self.cols]
-        self.cells = _fill_specks(crop) if fill_specks else crop
+        self.rows, self.cols = known_window(cells, margin_cells=3) if window is None else window
+        if fill_specks and filled_cells is not None:
+            if filled_cells.shape != cells.shape:
+                raise ValueError(
+                    f"filled_cells must have the map's shape {cells.shape}, got "
+                    f"{filled_cells.shape}"
+                )
+            # a copy: the caller's array follows the next map
+            self.cells = np.array(filled_cells[self.rows, self.cols])
+        else:
+            crop = cells[self.rows, self.cols]
+            self.cells = _fill_specks(crop) if fill_specks else crop
         #: the window's unseen specks are filled (:attr:`cells`)
         self.specks_filled = fill_specks
         res = frame.resolution_m

@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from reflex_gym.geometry import Pose2D
-from reflex_gym.mapping.clearance import CLEARANCE_CAP_M, ClearanceCache, clearance_map
-from reflex_gym.mapping.occupancy import OCCUPIED, OccupancyGrid
+from reflex_gym.mapping.clearance import (
+    CLEARANCE_CAP_M,
+    ClearanceCache,
+    ObservedMap,
+    clearance_from_cells,
+    clearance_map,
+    fill_specks,
+)
+from reflex_gym.mapping.occupancy import OCCUPIED, OccupancyGrid, known_window
 from reflex_gym.scan import S300_ANGLES_RAD
 from reflex_gym.sim.s300 import SimulatedS300
 from reflex_gym.world.load import load_world
@@ -178,3 +185,81 @@ def test_a_full_recomputation_reuses_the_array_only_when_no_one_holds_it():
     np.testing.assert_allclose(
         got, np.minimum(clearance_map(grid), CLEARANCE_CAP_M), rtol=0, atol=1e-6
     )
+
+
+def test_assign_records_the_box_of_the_cells_that_differ_and_of_those_made_occupied():
+    grid = OccupancyGrid(64, 48, 0.05)
+    cells = grid.cells.copy()
+    cells[10:12, 20:23] = 255
+    cells[30, 5] = 0
+    v = grid.version
+    changes = grid.assign(cells)
+    assert changes.changed == (10, 30, 5, 22) and changes.occupied == (30, 30, 5, 5)
+    assert changes.unknown[0] > changes.unknown[1]
+    assert grid.version == v + 1
+    assert np.array_equal(grid.cells, cells) and grid.cells is not cells
+    assert grid.changed_since(v) == (10, 30, 5, 22)
+    assert grid.occupied_since(v) == (30, 30, 5, 5)
+    # the same cells again: no new version; only frees: an empty occupied box
+    assert grid.assign(cells) is None
+    assert grid.version == v + 1
+    cells[40, 63] = 255  # the last cell of the array: past the 8-cell words
+    grid.assign(cells)
+    assert grid.changed_since(v + 1) == (40, 40, 63, 63)
+    r0, r1, c0, c1 = grid.occupied_since(v + 1)
+    assert r0 > r1 and c0 > c1
+    cells[10, 20] = 128
+    assert grid.assign(cells).unknown == (10, 10, 20, 20)
+    with pytest.raises(ValueError, match="uint8 of the grid's shape"):
+        grid.assign(cells[:-1])
+    with pytest.raises(ValueError, match="uint8 of the grid's shape"):
+        grid.assign(cells.astype(np.int16))
+
+
+@pytest.mark.parametrize("width", [400, 397])  # rows of whole 8-cell words, and not
+def test_observed_map_follows_maps_that_come_whole(width):
+    # maps as an agent sees them, one after another: each one's capped clearance, filled
+    # specks and known window those of a computation from scratch, whatever changed (scans,
+    # a cell turned back to unknown, every wall gone), computed again only round the change
+    # when the change is small
+    grid = OccupancyGrid(width, 400, 0.05)
+    observed = ObservedMap()
+    rng = np.random.default_rng(3)
+    poses = [Pose2D(-2.0, 0.5, 0.0)] + [
+        Pose2D(
+            float(rng.uniform(-2.5, 2.5)), float(rng.uniform(0.5, 3.0)), float(rng.uniform(-3, 3))
+        )
+        for _ in range(8)
+    ]
+    keep = np.abs(S300_ANGLES_RAD) < math.radians(20)
+    for k, (pose, ranges) in enumerate(_scans("thesis-room", poses)):
+        grid.update_ranges(ranges[keep], S300_ANGLES_RAD[keep], pose)
+        cells = grid.cells.copy()
+        if k == 5:
+            cells[cells == OCCUPIED] = 255  # every wall gone at once
+        if k == 6:
+            known = np.argwhere(cells != 128)
+            cells[tuple(known[0])] = 128  # the first known cell unknown again
+        specks = np.argwhere(cells == 255)
+        cells[tuple(specks[len(specks) // 3] + 1)] = 128  # a speck to fill, maybe
+        observed.update(cells, 0.05)
+        # from scratch (a window's distance transform may round the last bit differently)
+        full = np.minimum(clearance_from_cells(cells, 0.05), CLEARANCE_CAP_M)
+        np.testing.assert_allclose(observed.clearance(), full, rtol=0, atol=1e-6)
+        np.testing.assert_array_equal(observed.filled(), fill_specks(cells))
+        assert observed.known_window(3) == known_window(cells, 3)
+    assert observed.updates["partial"] > 0 and observed.updates["full"] >= 1
+    # another shape or cell size: computed afresh
+    small = np.full((50, 60), 128, np.uint8)
+    small[10:20, 5:9] = 255
+    small[10, 5:9] = 0
+    observed.update(small, 0.1)
+    np.testing.assert_allclose(
+        observed.clearance(),
+        np.minimum(clearance_from_cells(small, 0.1), CLEARANCE_CAP_M),
+        rtol=0,
+        atol=1e-6,
+    )
+    assert observed.known_window(2) == known_window(small, 2)
+    with pytest.raises(RuntimeError, match="update"):
+        ObservedMap().clearance()

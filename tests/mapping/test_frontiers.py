@@ -7,7 +7,9 @@ from reflex_gym.agents import NearestFrontierAgent
 from reflex_gym.geometry import GridFrame
 from reflex_gym.mapping.frontiers import (
     FrontierCluster,
+    LazyFrontierClusters,
     frontier_clusters,
+    goals_nearest,
     open_cluster_exists,
     reachable_frontier_exists,
     without_obstacle_interiors,
@@ -303,3 +305,69 @@ def test_obstacle_interiors_match_the_definition_on_random_maps(seed):
     np.testing.assert_array_equal(
         without_obstacle_interiors(unknown, occupied), _interiors_by_dilation(unknown, occupied)
     )
+
+
+@pytest.fixture(scope="module")
+def explored_building():
+    """The reachability of what a frontier agent has mapped of a generated building after 4
+    steps (many clusters, some far away and behind doors)."""
+    from reflex_gym.envs.explore import ExploreEnv
+    from reflex_gym.world.building import building_raster
+    from reflex_gym.world.rosmap import world_from_solid
+
+    b = building_raster(4, width_m=24.0, height_m=18.0)
+    env = ExploreEnv(world_from_solid(b.cells != 0, b.frame, b.start, "b4", b.description))
+    obs, _ = env.reset(seed=0)
+    agent = NearestFrontierAgent()
+    for k in range(4):
+        obs, *_ = env.step(agent.predict(obs, None, np.array([k == 0]), True)[0])
+    h, w = obs["map"].shape[1:]
+    x, y = (float(v) for v in obs["pose"][:2])
+    frame = GridFrame.centred(h, w, 0.05)
+    return Reachability(obs["map"][0], frame, (x, y), RobotParameters(), fill_specks=True)
+
+
+def test_lazy_clusters_are_the_clusters_whatever_is_asked_first(explored_building):
+    reach = explored_building
+    every = frontier_clusters(reach, ground_distance=False)
+    assert len(every) >= 8
+    found = LazyFrontierClusters(reach)
+    assert len(found) == len(every)
+    order = np.random.default_rng(1).permutation(len(every))
+    for i in order:  # asked in any order: the same cluster, goal and cells
+        got, want = found[int(i)], every[int(i)]
+        assert (got.size_m, got.centroid_xy, got.frontier_xy, got.goal_xy) == (
+            want.size_m, want.centroid_xy, want.frontier_xy, want.goal_xy,
+        )  # fmt: skip
+        np.testing.assert_array_equal(found.cells(int(i)), want.cells)
+    np.testing.assert_allclose(found.sizes_m(), [c.size_m for c in every])
+    with pytest.raises(IndexError):
+        found[len(every)]
+
+
+def test_goals_nearest_finds_few_goals_for_the_nearest_and_ranks_as_a_sort(explored_building):
+    reach = explored_building
+    every = frontier_clusters(reach, ground_distance=False)
+    for xy in [reach.robot_xy, (reach.robot_xy[0] + 6.0, reach.robot_xy[1] - 3.0)]:
+        ranked = sorted(
+            (math.hypot(c.goal_xy[0] - xy[0], c.goal_xy[1] - xy[1]), i)
+            for i, c in enumerate(every)
+            if c.goal_xy is not None
+        )
+        found = LazyFrontierClusters(reach)
+        # a bound is at most the straight distance to the goal
+        bounds = found.distance_bounds_m(*xy)
+        for d, i in ranked:
+            assert bounds[i] <= d
+        got = list(goals_nearest(found, xy, lambda c: True))
+        assert [c.goal_xy for c in got] == [every[i].goal_xy for _, i in ranked]
+        # only the nearest: fewer goals looked for
+        fresh = LazyFrontierClusters(reach)
+        first = next(goals_nearest(fresh, xy, lambda c: True))
+        assert first.goal_xy == every[ranked[0][1]].goal_xy
+        assert len(fresh._done) < len(every)
+        # a list gives the same order; kept clusters only
+        keep = {every[i].goal_xy for _, i in ranked[::2]}
+        assert [
+            c.goal_xy for c in goals_nearest(every, xy, lambda c, keep=keep: c.goal_xy in keep)
+        ] == [every[i].goal_xy for _, i in ranked[::2]]

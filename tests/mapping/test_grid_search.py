@@ -119,3 +119,29 @@ def test_the_shared_workspace_grows_with_the_window():
     b = SearchWorkspace.shared((200, 200))
     assert b is not a and b.capacity >= 200 * 200
     assert SearchWorkspace.shared((100, 100)) is b
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_view_cell_is_the_nearest_allowed_cell_in_sight_the_first_in_row_major_among_equals(seed):
+    from reflex_gym.mapping.grid_search import line_avoids, view_cell
+
+    rng = np.random.default_rng(seed)
+    h, w = 60, 70
+    free = rng.random((h, w)) > 0.15
+    allowed = free & (rng.random((h, w)) > 0.7)
+    for _ in range(20):
+        ty, tx = int(rng.integers(0, h)), int(rng.integers(0, w))
+        radius = float(rng.uniform(2.0, 25.0))
+        # by brute force: every allowed cell in range that sees the target, by (d^2, row, col)
+        seen = [
+            ((y - ty) ** 2 + (x - tx) ** 2, y, x)
+            for y in range(h)
+            for x in range(w)
+            if allowed[y, x]
+            and (y - ty) ** 2 + (x - tx) ** 2 <= radius * radius
+            and line_avoids(free, False, y, x, ty, tx)
+        ]
+        want = min(seen)[1:] if seen else (-1, -1)
+        assert tuple(int(v) for v in view_cell(free, allowed, ty, tx, radius)) == want
+    with pytest.raises(ValueError, match="radius_cells"):
+        view_cell(free, allowed, 3, 3, math.inf)

@@ -352,3 +352,21 @@ def test_a_first_leg_is_never_one_the_mover_would_skip():
     route = plan_legs(clr, frame, window, start, (3.32, 4.43), NEEDS, start_heading_rad=heading)
     assert route is not None and len(route) > 2
     assert math.dist(route[0], route[1]) >= 0.05  # the mover drives it
+
+
+def test_the_route_search_step_costs_are_numpys_float32_values():
+    # the one-pass kernel gives the float32 values of NumPy's formula, bit for bit (so the
+    # routes are those the formula gave)
+    from reflex_gym.motion.paths import _narrow_cost
+
+    rng = np.random.default_rng(0)
+    clearance = rng.uniform(0.0, 1.0, (300, 257)).astype(np.float32)
+    clearance[0, :5] = (0.25, 0.37, 0.0, 1.0, 0.31)
+    turn_m, drive_m = 0.37, 0.25
+    span = max(turn_m - drive_m, 1e-6)
+    narrow = np.clip((turn_m - clearance) / span, 0.0, 1.0)
+    for penalty in (4.0, 24.0):
+        want = (1.0 + penalty * narrow).astype(np.float32)
+        got = _narrow_cost(clearance, turn_m, span, penalty)
+        assert got.dtype == np.float32
+        np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
