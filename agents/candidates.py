@@ -57,8 +57,10 @@ from reflex_gym.mapping.frontiers import (
     DEFAULT_APPROACH_M,
     DEFAULT_MIN_CLUSTER_M,
     FrontierAnalysis,
-    frontier_clusters,
-    with_ground_distances,
+    FrontierCluster,
+    LazyFrontierClusters,
+    cheapest_goals,
+    cost_bounds,
 )
 from reflex_gym.mapping.occupancy import OCCUPIED, UNKNOWN
 from reflex_gym.motion.paths import DriveCheck
@@ -217,25 +219,23 @@ class CandidateInterface:
         x, y, th = (float(v) for v in obs["pose"])
         view = MapView(obs["map"][0], x, y, th, self.map_resolution_m)
         reach, found = reachability_and_clusters(view, params, analysis, observed)
-        found = (
-            frontier_clusters(
+        if found is None:
+            found = LazyFrontierClusters(
                 reach, min_cluster_m=DEFAULT_MIN_CLUSTER_M, approach_m=DEFAULT_APPROACH_M
             )
-            if found is None
-            else with_ground_distances(reach, found)
+        # the k cheapest along the ground, goals found and the ground search grown only as
+        # far as they need (the same k as every distance known first)
+        dw, gw = (DISTANCE_WEIGHT, GAIN_WEIGHT) if self.order == "cost" else (1.0, 0.0)
+        bounds = (
+            cost_bounds(reach, found, dw, gw) if isinstance(found, LazyFrontierClusters) else None
         )
-        clusters = [
-            c
-            for c in found
-            if c.goal_xy is not None
-            and math.isfinite(c.distance_m)
-            and not any(math.dist(c.goal_xy, b) <= BLACKLIST_RADIUS_M for b in avoid or ())
-        ]
-        if self.order == "cost":
-            clusters.sort(key=lambda c: DISTANCE_WEIGHT * c.distance_m - GAIN_WEIGHT * c.size_m)
-        else:
-            clusters.sort(key=lambda c: c.distance_m)
-        clusters = clusters[: self.k]
+
+        def allowed(c: FrontierCluster) -> bool:
+            return not any(math.dist(c.goal_xy, b) <= BLACKLIST_RADIUS_M for b in avoid or ())  # type: ignore[arg-type]
+
+        ranked = list(cheapest_goals(reach, found, self.k, dw, gw, allowed, bounds))
+        clusters = [c for _, _, c in ranked]
+        distances_m = [d for _, d, _ in ranked]
         drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
         drivable = [bool(drive(c.goal_xy)) for c in clusters]
         if came_from and not any(drivable):
@@ -246,13 +246,13 @@ class CandidateInterface:
             drivable = [bool(back(c.goal_xy)) for c in clusters]
         range_cells = max(int(round(self.gain_range_m / self.map_resolution_m)), 1)
         out = []
-        for c, ok in zip(clusters, drivable, strict=True):
+        for c, d, ok in zip(clusters, distances_m, drivable, strict=True):
             gx, gy = c.goal_xy
             turn = math.remainder(math.atan2(gy - y, gx - x) - th, 2 * math.pi)
             out.append(
                 Candidate(
                     c.goal_xy,
-                    c.distance_m,
+                    d,
                     turn,
                     c.size_m,
                     information_gain(view.cells, view.frame.cell_of(gx, gy), range_cells),

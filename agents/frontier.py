@@ -47,6 +47,8 @@ from reflex_gym.mapping.frontiers import (
     DEFAULT_MIN_CLUSTER_M,
     FrontierCluster,
     LazyFrontierClusters,
+    cheapest_goals,
+    cost_bounds,
     frontier_clusters,
 )
 from reflex_gym.mapping.reachability import Reachability
@@ -119,82 +121,29 @@ class NearestFrontierAgent(MapAgent):
     def _cheapest(
         self,
         reach: Reachability,
-        clusters: Sequence[FrontierCluster],
+        clusters: Sequence[FrontierCluster] | LazyFrontierClusters,
         count: int,
         memory: dict[str, Any],
         bounds: np.ndarray | None = None,
     ) -> Iterator[tuple[float, float, FrontierCluster]]:
         """``(cost, ground distance m, cluster)`` of the ``count`` cheapest open clusters
-        (:meth:`_open`) with a goal the robot reaches, cheapest first (ties: the earlier
-        cluster). The ground-distance search grows only as far as the next cheapest needs:
-        every goal not reached yet costs at least ``distance_weight * radius - gain_weight
-        * its size``. ``bounds``: for each cluster, the least its goal can cost
-        (:meth:`_cost_bounds`); a cluster's goal is looked at (``clusters[i]``, which
-        finds a :class:`LazyFrontierClusters` goal) only once no cluster looked at can be
-        cheaper. The same clusters in the same order as with every goal looked at first."""
-        res = reach.frame.resolution_m
-        search = reach.ground_search()
-        n = len(clusters)
-        if bounds is None:
-            bounds = np.full(n, -math.inf)
-        pending = [int(i) for i in np.argsort(bounds, kind="stable")]
-        looked = 0  # pending[:looked] have been looked at
-        sizes: dict[int, float] = {}
-        waiting: dict[int, tuple[int, int]] = {}  # open goals whose distance is not final yet
-        ready: list[tuple[float, int, float]] = []  # (cost, index, distance m)
-        given = 0
-        step_cells = 2.0 / res
-        while given < count:
-            for i in sorted(waiting):
-                if search.settled[waiting[i]]:
-                    d = float(search.cost_cells[waiting.pop(i)] * res)
-                    ready.append((self.distance_weight * d - self.gain_weight * sizes[i], i, d))
-            radius_cells = search.frontier_cells
-            if math.isinf(radius_cells):
-                waiting.clear()  # the rest cannot be reached
-            biggest = max((sizes[i] for i in waiting), default=0.0)
-            wait_bound = (
-                self.distance_weight * radius_cells * res - self.gain_weight * biggest
-                if waiting
-                else math.inf
-            )
-            next_bound = float(bounds[pending[looked]]) if looked < n else math.inf
-            ready.sort()
-            if ready and (
-                ready[0][0] < min(wait_bound, next_bound) - 1e-9 or (not waiting and looked == n)
-            ):
-                cost, i, d = ready.pop(0)
-                given += 1
-                yield cost, d, clusters[i]
-                continue
-            if not waiting and looked == n:
-                return
-            if next_bound <= wait_bound:  # the next cluster that could be cheapest
-                i = pending[looked]
-                looked += 1
-                c = clusters[i]
-                if self._is_open(c, memory):
-                    sizes[i] = c.size_m
-                    waiting[i] = reach.to_local(*c.goal_xy)  # type: ignore[misc]
-                continue
-            if self.distance_weight <= 0:
-                search.expand()
-                continue
-            # far enough that the cheapest waiting goal would be known, or a step further
-            further = radius_cells + step_cells
-            if ready:
-                want = (ready[0][0] + self.gain_weight * biggest) / self.distance_weight / res
-                further = max(want + 1.0, further)
-            search.expand(further)
+        (:meth:`_is_open`) with a goal the robot reaches, cheapest first (ties: the earlier
+        cluster): :func:`~reflex_gym.mapping.frontiers.cheapest_goals` with this agent's
+        weights."""
+        return cheapest_goals(
+            reach,
+            clusters,
+            count,
+            self.distance_weight,
+            self.gain_weight,
+            lambda c: self._is_open(c, memory),
+            bounds,
+        )
 
     def _cost_bounds(self, reach: Reachability, found: LazyFrontierClusters) -> np.ndarray:
         """For each cluster of ``found``, the least its goal can cost from where the robot
-        stands: its ground distance is at least the straight one
-        (:meth:`LazyFrontierClusters.distance_bounds_m`)."""
-        return (
-            self.distance_weight * found.distance_bounds_m(*reach.robot_xy)
-            - self.gain_weight * found.sizes_m()
-        )
+        stands (:func:`~reflex_gym.mapping.frontiers.cost_bounds`)."""
+        return cost_bounds(reach, found, self.distance_weight, self.gain_weight)
 
     def _is_open(self, c: FrontierCluster, memory: dict[str, Any]) -> bool:
         """Has ``c`` a goal that is not within ``blacklist_radius_m`` of a blacklisted one?"""

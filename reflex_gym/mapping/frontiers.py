@@ -502,6 +502,94 @@ class LazyFrontierClusters:
         )
 
 
+def cheapest_goals(
+    reach: Reachability,
+    clusters: Sequence[FrontierCluster] | LazyFrontierClusters,
+    count: int,
+    distance_weight: float,
+    gain_weight: float,
+    keep: Callable[[FrontierCluster], bool],
+    bounds: np.ndarray | None = None,
+) -> Iterator[tuple[float, float, FrontierCluster]]:
+    """``(cost, ground distance m, cluster)`` of the ``count`` cheapest clusters that
+    ``keep`` keeps (it sees only clusters with a goal) whose goal the robot reaches, cheapest
+    first (ties: the earlier cluster); the cost is ``distance_weight * ground distance -
+    gain_weight * size``. The ground-distance search (:meth:`Reachability.ground_search`)
+    grows only as far as the next cheapest needs: every goal not reached yet costs at least
+    ``distance_weight * radius - gain_weight * its size``. ``bounds``: for each cluster, the
+    least its goal can cost (:func:`cost_bounds`); a cluster's goal is looked at
+    (``clusters[i]``, which finds a :class:`LazyFrontierClusters` goal) only once no
+    cluster looked at can be cheaper. The same clusters in the same order as with every
+    goal looked at first and every ground distance known."""
+    res = reach.frame.resolution_m
+    search = reach.ground_search()
+    n = len(clusters)
+    if bounds is None:
+        bounds = np.full(n, -math.inf)
+    pending = [int(i) for i in np.argsort(bounds, kind="stable")]
+    looked = 0  # pending[:looked] have been looked at
+    sizes: dict[int, float] = {}
+    waiting: dict[int, tuple[int, int]] = {}  # kept goals whose distance is not final yet
+    ready: list[tuple[float, int, float]] = []  # (cost, index, distance m)
+    given = 0
+    step_cells = 2.0 / res
+    while given < count:
+        for i in sorted(waiting):
+            if search.settled[waiting[i]]:
+                d = float(search.cost_cells[waiting.pop(i)] * res)
+                ready.append((distance_weight * d - gain_weight * sizes[i], i, d))
+        radius_cells = search.frontier_cells
+        if math.isinf(radius_cells):
+            waiting.clear()  # the rest cannot be reached
+        biggest = max((sizes[i] for i in waiting), default=0.0)
+        wait_bound = (
+            distance_weight * radius_cells * res - gain_weight * biggest if waiting else math.inf
+        )
+        next_bound = float(bounds[pending[looked]]) if looked < n else math.inf
+        ready.sort()
+        if ready and (
+            ready[0][0] < min(wait_bound, next_bound) - 1e-9 or (not waiting and looked == n)
+        ):
+            cost, i, d = ready.pop(0)
+            given += 1
+            yield cost, d, clusters[i]
+            continue
+        if not waiting and looked == n:
+            return
+        if next_bound <= wait_bound:  # the next cluster that could be cheapest
+            i = pending[looked]
+            looked += 1
+            c = clusters[i]
+            if c.goal_xy is not None and keep(c):
+                sizes[i] = c.size_m
+                waiting[i] = reach.to_local(*c.goal_xy)
+            continue
+        if distance_weight <= 0:
+            search.expand()
+            continue
+        # far enough that the cheapest waiting goal would be known, or a step further
+        further = radius_cells + step_cells
+        if ready:
+            want = (ready[0][0] + gain_weight * biggest) / distance_weight / res
+            further = max(want + 1.0, further)
+        search.expand(further)
+
+
+def cost_bounds(
+    reach: Reachability,
+    found: LazyFrontierClusters,
+    distance_weight: float,
+    gain_weight: float,
+) -> np.ndarray:
+    """For each cluster of ``found``, the least ``distance_weight * ground distance -
+    gain_weight * size`` its goal can cost from where the robot stands in ``reach``: a
+    ground distance is at least the straight one
+    (:meth:`LazyFrontierClusters.distance_bounds_m`)."""
+    return (
+        distance_weight * found.distance_bounds_m(*reach.robot_xy) - gain_weight * found.sizes_m()
+    )
+
+
 def goals_nearest(
     found: Sequence[FrontierCluster] | LazyFrontierClusters,
     xy: tuple[float, float],
