@@ -6,8 +6,8 @@ Coverage part: ``reflex evaluate reference frontier --suite buildings --until ex
 and the same with ``--worlds bench/maps``: per agent, how many floors were searched to 95 %,
 how many ended with "no reachable unsearched area left", collisions. Latency part: the maps
 a frontier agent sees exploring a generated building of 40 m x 40 m (the first 40 steps),
-every map decided on twice by each agent (and by the shipped learned policy, where torch is
-installed). Full-fidelity part: the reference agent on a 30 m floor in full and in fast
+decided on in order, as one episode, twice by each agent (and by the shipped learned
+policy, where torch is installed). Full-fidelity part: the reference agent on a 30 m floor in full and in fast
 fidelity, with the status of every localized scan and the largest localization error.
 """
 
