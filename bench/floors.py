@@ -18,7 +18,13 @@ import time
 
 import numpy as np
 
-from reflex_gym.agents import ColourSequenceAgent, ModelLoadError, NearestFrontierAgent, make_agent
+from reflex_gym.agents import (
+    ColourSequenceAgent,
+    ModelLoadError,
+    NearestFrontierAgent,
+    RandomAgent,
+    make_agent,
+)
 from reflex_gym.envs.explore import ExploreEnv
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.train.envs import HELD_OUT_SEED0, suite_worlds
@@ -74,7 +80,9 @@ def latency(quick: bool = False) -> dict:
         "known_window_m": known_window_m(maps[-1], env.map_resolution_m),
         "maps": len(maps),
     }
-    agents = _agents()
+    # the random agent's work (one reachability of the map) does not follow the map: the
+    # host's yardstick, the shared machine's speed changing from one run to the next
+    agents = {**_agents(), "random": RandomAgent(seed=0)}
     try:  # the shipped learned policy, where the train extra (torch) is installed
         agents["learned"] = make_agent("learned")
     except ModelLoadError as exc:  # no torch or SB3 here
@@ -180,12 +188,13 @@ def format_table(result: dict) -> str:
     lines += [
         "",
         f"Decision time on a 40 m x 40 m building ({lat['map_cells']} x {lat['map_cells']} map, "
-        f"known window {lat['known_window_m']:.0f} m, {lat['maps']} maps):",
+        f"known window {lat['known_window_m']:.0f} m, {lat['maps']} maps decided on in order; "
+        "random: the host's yardstick):",
         "",
         "| agent | p50 ms | p95 ms | decisions |",
         "|---|---:|---:|---:|",
     ]
-    for name in ("reference", "frontier", "learned"):
+    for name in ("reference", "frontier", "learned", "random"):
         if name in lat:
             r = lat[name]
             lines.append(f"| {name} | {r['p50_ms']:.1f} | {r['p95_ms']:.1f} | {r['decisions']} |")

@@ -277,6 +277,9 @@ class ObservedMap:
     * :meth:`known_window`: :func:`~reflex_gym.mapping.occupancy.known_window` (the box of
       the known cells grows by the changes; found afresh when a cell became unknown).
 
+    It holds the last map, its filled copy and its clearance: 6 bytes a cell (15 MB for the
+    1568 x 1568 cells of a 40 m floor's map at 5 cm).
+
     Args:
         cap_m: the largest clearance reported, metres.
     """
