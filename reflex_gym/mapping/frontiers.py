@@ -406,6 +406,8 @@ class LazyFrontierClusters:
 
     def __getitem__(self, i: int) -> FrontierCluster:
         """The ``i``-th cluster with its goal (found now, or kept from the first time)."""
+        if not 0 <= i < len(self._kept):
+            raise IndexError(f"cluster {i} of {len(self._kept)}")
         c = self._done.get(i)
         if c is None:
             c = self._done[i] = self._cluster(self._kept[i])
