@@ -94,7 +94,12 @@ from reflex_gym.agents.base import (
     set_non_negative,
 )
 from reflex_gym.envs.explore import VISITED_RADIUS_M
-from reflex_gym.mapping.frontiers import FrontierCluster, LazyFrontierClusters, seal_walls
+from reflex_gym.mapping.frontiers import (
+    DEFAULT_MIN_CLUSTER_M,
+    FrontierCluster,
+    LazyFrontierClusters,
+    seal_walls,
+)
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import DriveCheck
@@ -190,6 +195,12 @@ class ColourSequenceAgent(MapAgent):
             episodes by) count, and with none usable the nearest cluster's goal is taken; so
             the planner and the env agree on what is left. ``False``: the thesis's points as
             they are.
+        min_frontier_m: the smallest frontier cluster it looks at, metres (the env's
+            0.5 m by default). A gap of 0.5-0.6 m behind furniture or between shelves shows
+            a frontier of only 0.4-0.5 m once its jamb cells count as the wall's band, and
+            the space behind it is seen only from there; 0.35 m looks there too (measured
+            in the README's "Real floors": more floors searched to 95 %, longer paths, and
+            one floor of 36 ended by the step limit).
     """
 
     def __init__(
@@ -208,6 +219,7 @@ class ColourSequenceAgent(MapAgent):
         sequences=THESIS_SEQUENCES,
         at_frontiers: bool = True,
         frontier_radius_m: float = 0.3,
+        min_frontier_m: float = DEFAULT_MIN_CLUSTER_M,
     ) -> None:
         super().__init__(map_resolution_m, params)
         set_non_negative(
@@ -218,6 +230,7 @@ class ColourSequenceAgent(MapAgent):
             nudge_m=nudge_m,
             blacklist_radius_m=blacklist_radius_m,
             failed_target_radius_m=failed_target_radius_m,
+            min_frontier_m=min_frontier_m,
         )
         self.max_candidates = int(max_candidates)
         self.at_frontiers = bool(at_frontiers)
@@ -341,7 +354,11 @@ class ColourSequenceAgent(MapAgent):
         explanation: dict[str, Any] = {"unsearched_points": len(pts)}
         # the frontier clusters; their goals are looked for only when no colour-sequence
         # point is usable
-        found = LazyFrontierClusters(reach) if self.at_frontiers else None
+        found = (
+            LazyFrontierClusters(reach, min_cluster_m=self.min_frontier_m)
+            if self.at_frontiers
+            else None
+        )
         cluster_cells = [found.cells(i) for i in range(len(found))] if found is not None else []
         if self.at_frontiers and len(pts):
             # only what the env counts as unsearched: points at a frontier cluster

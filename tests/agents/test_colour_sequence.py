@@ -223,3 +223,31 @@ def test_with_every_point_skipped_the_agent_looks_from_a_frontier_goal_it_has_no
         math.dist(again["target_xy"], went["target_xy"]) > VISITED_RADIUS_M
         or "stay" in again["how"]
     )
+
+
+@pytest.mark.parametrize("min_frontier_m, looks", [(0.35, True), (None, False)])
+def test_the_reference_agent_looks_through_a_gap_narrower_than_the_envs_frontier(
+    min_frontier_m, looks
+):
+    # a walled 6 m x 6 m room, all seen, with one 0.5 m gap (10 cells) in its east wall to
+    # unseen space: its frontier is 0.4 m once the cells touching the jambs count as the
+    # wall's band (a gap behind furniture, between shelves). With a 0.35 m minimum frontier
+    # the reference agent looks at it; with the env's 0.5 m (its default) it has nothing left
+    # and stays
+    n, c = 300, 150
+    cells = np.full((n, n), UNKNOWN, np.uint8)
+    cells[c - 60 : c + 60, c - 60 : c + 60] = FREE
+    cells[c - 61, c - 61 : c + 61] = cells[c + 60, c - 61 : c + 61] = OCCUPIED
+    cells[c - 61 : c + 61, c - 61] = cells[c - 61 : c + 61, c + 60] = OCCUPIED
+    cells[c - 5 : c + 5, c + 60] = FREE  # the gap
+    kwargs = {} if min_frontier_m is None else {"min_frontier_m": min_frontier_m}
+    agent = ColourSequenceAgent(**kwargs)
+    obs = {"map": cells[None], "pose": np.array([-1.0, 0.0, 0.0], np.float32)}
+    a, _ = agent.predict(obs, None, np.array([True]), True)
+    target = np.asarray(a, float) * n * 0.05 / 2
+    how = agent.last_explanations[0]["how"]
+    if looks:
+        # towards the gap at x = 3 m, y = 0: within a metre of it
+        assert math.hypot(target[0] - 3.0, target[1]) < 1.0, (target, how)
+    else:
+        assert "stay" in how and math.hypot(target[0] + 1.0, target[1]) < 0.05
