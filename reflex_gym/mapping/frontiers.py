@@ -210,7 +210,7 @@ def _frontier_parts(cells: np.ndarray, specks_filled: bool) -> tuple[np.ndarray,
     # a free cell touching a wall is part of the wall's band (seal_walls): the holes grazing
     # beams leave in a wall lead to nothing anyone can see (the reference planner seals them
     # the same way)
-    return (filled == FREE) & ~near_black & _beside(unknown), unknown
+    return _frontier_kernel(filled, near_black, unknown), unknown
 
 
 def frontier_mask(cells: np.ndarray, specks_filled: bool = False) -> np.ndarray:
@@ -220,14 +220,25 @@ def frontier_mask(cells: np.ndarray, specks_filled: bool = False) -> np.ndarray:
     return _frontier_parts(cells, specks_filled)[0]
 
 
-def _beside(mask: np.ndarray) -> np.ndarray:
-    """Cells with a 4-neighbour in ``mask``."""
-    near = np.zeros_like(mask)
-    near[1:, :] |= mask[:-1, :]
-    near[:-1, :] |= mask[1:, :]
-    near[:, 1:] |= mask[:, :-1]
-    near[:, :-1] |= mask[:, 1:]
-    return near
+@numba.njit(cache=True, nogil=True)
+def _frontier_kernel(filled, near_black, unknown):
+    """(H, W) bool: the FREE cells of ``filled`` not in ``near_black`` with a 4-neighbour in
+    ``unknown`` (inside the array), in one pass (NumPy's masks and shifted copies of a 40 m
+    window are seven passes)."""
+    h, w = filled.shape
+    out = np.zeros((h, w), np.bool_)
+    for y in range(h):
+        for x in range(w):
+            if filled[y, x] != 255 or near_black[y, x]:
+                continue
+            if (
+                (y > 0 and unknown[y - 1, x])
+                or (y + 1 < h and unknown[y + 1, x])
+                or (x > 0 and unknown[y, x - 1])
+                or (x + 1 < w and unknown[y, x + 1])
+            ):
+                out[y, x] = True
+    return out
 
 
 @dataclass(frozen=True)
@@ -364,7 +375,7 @@ class LazyFrontierClusters:
         # every cluster's cells (row-major, grouped by label), its size, box and centroid:
         # one pass over the labels (cv2's statistics and a sort of the members cost three
         # times more)
-        members, first, self._boxes, self._centroids = _cluster_members(labels, n)
+        members, first, self._boxes, self._centroids = _cluster_members_of(frontier, labels, n)
         self._first = first
         self._free_known: np.ndarray | None = None
         # drive-in goals only from where the robot can turn: from one drive-in goal to the
@@ -766,14 +777,19 @@ def _drive_in_goal(
     return None
 
 
+def _cluster_members_of(
+    mask: np.ndarray, labels: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_cluster_members` of the labels of the cells of ``mask`` (the labelled cells),
+    from those cells alone instead of two passes over the whole window."""
+    idx = np.flatnonzero(mask)
+    return _members_kernel(idx, labels.ravel()[idx], n, labels.shape[0], labels.shape[1])
+
+
 @numba.njit(cache=True, nogil=True)
-def _cluster_members(labels, n):
-    """The cells of labels ``1 .. n - 1`` of ``labels`` (H, W): ``members`` their flat indices
-    grouped by label, row-major within each (label ``k``'s are ``members[first[k]:first[k +
-    1]]``); ``box[k]`` its rows and columns, ``(row min, row max + 1, col min, col max + 1)``;
-    ``centroids[k]`` its mean ``(x, y)`` (cv2's ``connectedComponentsWithStats`` statistics:
-    integer sums, exact, divided once)."""
-    h, w = labels.shape
+def _members_kernel(idx, lab, n, h, w):
+    """:func:`_cluster_members` from the flat indices ``idx`` (row-major) of the labelled
+    cells and their labels ``lab``."""
     count = np.zeros(n + 1, np.int64)
     box = np.empty((n, 4), np.int64)
     sums = np.zeros((n, 2), np.float64)
@@ -782,29 +798,26 @@ def _cluster_members(labels, n):
         box[k, 1] = -1
         box[k, 2] = w
         box[k, 3] = -1
-    for y in range(h):
-        for x in range(w):
-            k = labels[y, x]
-            if k == 0:
-                continue
-            count[k + 1] += 1
-            sums[k, 0] += x
-            sums[k, 1] += y
-            box[k, 0] = min(box[k, 0], y)
-            box[k, 1] = max(box[k, 1], y + 1)
-            box[k, 2] = min(box[k, 2], x)
-            box[k, 3] = max(box[k, 3], x + 1)
+    for q in range(len(idx)):
+        k = lab[q]
+        y = idx[q] // w
+        x = idx[q] - y * w
+        count[k + 1] += 1
+        sums[k, 0] += x
+        sums[k, 1] += y
+        box[k, 0] = min(box[k, 0], y)
+        box[k, 1] = max(box[k, 1], y + 1)
+        box[k, 2] = min(box[k, 2], x)
+        box[k, 3] = max(box[k, 3], x + 1)
     first = np.zeros(n + 1, np.int64)
     for k in range(1, n):
         first[k + 1] = first[k] + count[k + 1]
     members = np.empty(first[n], np.int64)
     fill = first.copy()
-    for y in range(h):
-        for x in range(w):
-            k = labels[y, x]
-            if k != 0:
-                members[fill[k]] = y * w + x
-                fill[k] += 1
+    for q in range(len(idx)):
+        k = lab[q]
+        members[fill[k]] = idx[q]
+        fill[k] += 1
     centroids = np.zeros((n, 2), np.float64)
     for k in range(1, n):
         a = first[k + 1] - first[k]
@@ -812,6 +825,17 @@ def _cluster_members(labels, n):
             centroids[k, 0] = sums[k, 0] / a
             centroids[k, 1] = sums[k, 1] / a
     return members, first, box, centroids
+
+
+def _cluster_members(
+    labels: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The cells of labels ``1 .. n - 1`` of ``labels`` (H, W): ``members`` their flat indices
+    grouped by label, row-major within each (label ``k``'s are ``members[first[k]:first[k +
+    1]]``); ``box[k]`` its rows and columns, ``(row min, row max + 1, col min, col max + 1)``;
+    ``centroids[k]`` its mean ``(x, y)`` (cv2's ``connectedComponentsWithStats`` statistics:
+    integer sums, exact, divided once)."""
+    return _cluster_members_of(labels != 0, labels, n)
 
 
 @numba.njit(cache=True, nogil=True)

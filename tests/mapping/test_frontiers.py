@@ -371,3 +371,32 @@ def test_goals_nearest_finds_few_goals_for_the_nearest_and_ranks_as_a_sort(explo
         assert [
             c.goal_xy for c in goals_nearest(every, xy, lambda c, keep=keep: c.goal_xy in keep)
         ] == [every[i].goal_xy for _, i in ranked[::2]]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_frontier_cells_are_free_off_the_wall_band_with_an_unknown_4_neighbour(seed):
+    from reflex_gym.mapping.frontiers import _frontier_parts
+
+    rng = np.random.default_rng(seed)
+    cells = rng.choice(np.array([0, 128, 255], np.uint8), size=(57, 83), p=[0.1, 0.3, 0.6])
+    frontier, unknown = _frontier_parts(cells, specks_filled=True)
+    free = cells == 255
+    occupied = cells == 0
+    near_black = occupied.copy()  # the occupied cells and their 8-neighbours
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            shifted = np.zeros_like(occupied)
+            shifted[
+                max(dy, 0) : occupied.shape[0] + min(dy, 0),
+                max(dx, 0) : occupied.shape[1] + min(dx, 0),
+            ] = occupied[
+                max(-dy, 0) : occupied.shape[0] + min(-dy, 0),
+                max(-dx, 0) : occupied.shape[1] + min(-dx, 0),
+            ]
+            near_black |= shifted
+    beside = np.zeros_like(unknown)
+    beside[1:] |= unknown[:-1]
+    beside[:-1] |= unknown[1:]
+    beside[:, 1:] |= unknown[:, :-1]
+    beside[:, :-1] |= unknown[:, 1:]
+    np.testing.assert_array_equal(frontier, free & ~near_black & beside)
