@@ -46,7 +46,7 @@ from reflex_gym.geometry import GridFrame
 from reflex_gym.mapping.clearance import fill_specks
 from reflex_gym.mapping.grid_search import line_avoids, strip_is_clear, view_cell
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
-from reflex_gym.mapping.reachability import Reachability, _nearest_in_box
+from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.robot import RobotParameters
 
 __all__ = [
@@ -372,9 +372,8 @@ class LazyFrontierClusters:
         w = reach.cells.shape[1]
         frontier, unknown = _frontier_parts(reach.cells, reach.specks_filled)
         n, labels = cv2.connectedComponents(frontier.astype(np.uint8), connectivity=8)
-        # every cluster's cells (row-major, grouped by label), its size, box and centroid:
-        # one pass over the labels (cv2's statistics and a sort of the members cost three
-        # times more)
+        # every cluster's cells (row-major, grouped by label), its size, box and centroid,
+        # from the frontier cells alone
         members, first, self._boxes, self._centroids = _cluster_members_of(frontier, labels, n)
         self._first = first
         self._free_known: np.ndarray | None = None
@@ -385,15 +384,6 @@ class LazyFrontierClusters:
         # the unknown cells each cluster touches, and how many of them lie by a wall (within
         # 10 cm of an occupied cell: behind a wall's band, not an opening)
         n_touched, n_by_wall = _touched_kernel(members, first, unknown, reach.cells, w)
-        # each cluster's cell nearest its centroid, and the reachable cell nearest that
-        # within approach_m with no occupied cell between them: one pass for all clusters
-        # (_goal_in_sight's first answer; the metres are checked in _cluster, as it does)
-        self._finite_approach = math.isfinite(approach_m)
-        if self._finite_approach:
-            self._middle = _middle_goals_kernel(
-                members, first, w, self._centroids, reach.reachable, reach.cells,
-                int(math.ceil(approach_m / res)) + 1,
-            )  # fmt: skip
         self._members = members
         self._ys, self._xs = np.divmod(members, w)
         self._cells = np.column_stack([self._ys, self._xs])
@@ -465,31 +455,15 @@ class LazyFrontierClusters:
         a, b = int(first[k]), int(first[k + 1])
         ys, xs = self._ys[a:b], self._xs[a:b]
         cx, cy = self._centroids[k]
-        if self._finite_approach:
-            mids, near_y, near_x, line_ok = self._middle
-            frame = reach.frame
-            ox, oy = frame.origin_x_m, frame.origin_y_m
-            r0, c0 = reach.rows.start, reach.cols.start
-            j = int(mids[k]) - a
-            fy_, fx_ = int(ys[j]), int(xs[j])
-            fx, fy = ox + (fx_ + c0 + 0.5) * res, oy + (fy_ + r0 + 0.5) * res
-            goal = None
-            ny = int(near_y[k])
-            if ny >= 0:
-                nx = int(near_x[k])
-                tx, ty = ox + (nx + c0 + 0.5) * res, oy + (ny + r0 + 0.5) * res
-                if math.hypot(tx - fx, ty - fy) <= approach_m:
-                    goal = (tx, ty) if line_ok[k] else _goal_in_view(reach, fy_, fx_, approach_m)
-        else:
-            j = int(np.argmin((xs - cx) ** 2 + (ys - cy) ** 2))
-            fx, fy = reach.to_map(ys[j], xs[j])
-            goal = _goal_in_sight(reach, ys[j], xs[j], approach_m)
+        j = int(np.argmin((xs - cx) ** 2 + (ys - cy) ** 2))
+        fx, fy = reach.to_map(int(ys[j]), int(xs[j]))
+        goal = _goal_in_sight(reach, ys[j], xs[j], approach_m)
         if goal is None:
             y0, y1, x0, x1 = (int(v) for v in self._boxes[k])
             # not near the cluster's middle: from anywhere along it
             # the distance of each of its cells to the nearest reachable one, in a box round
             # it reaching approach_m further: a reachable cell that near lies in the box
-            pad = int(math.ceil(approach_m / res)) + 2 if self._finite_approach else h + w
+            pad = int(math.ceil(approach_m / res)) + 2 if math.isfinite(approach_m) else h + w
             by0, bx0 = max(y0 - pad, 0), max(x0 - pad, 0)
             box = (~reach.reachable[by0 : y1 + pad, bx0 : x1 + pad]).astype(np.uint8)
             d = np.full(len(ys), np.inf)
@@ -667,15 +641,6 @@ def _goal_in_sight(
         return goal
     if not math.isfinite(within_m):
         return None
-    return _goal_in_view(reach, fy, fx, within_m)
-
-
-def _goal_in_view(
-    reach: Reachability, fy: int, fx: int, within_m: float
-) -> tuple[float, float] | None:
-    """:func:`_goal_in_sight` when an occupied cell lies between ``(fy, fx)`` and the
-    reachable cell nearest it: the nearest reachable cell within ``within_m`` (finite)
-    that sees it past the occupied cells. Map frame; ``None``: none."""
     res = reach.frame.resolution_m
     r = int(math.ceil(within_m / res)) + 1
     h, w = reach.cells.shape
@@ -836,50 +801,6 @@ def _cluster_members(
     ``centroids[k]`` its mean ``(x, y)`` (cv2's ``connectedComponentsWithStats`` statistics:
     integer sums, exact, divided once)."""
     return _cluster_members_of(labels != 0, labels, n)
-
-
-@numba.njit(cache=True, nogil=True)
-def _middle_goals_kernel(members, first, w, centroids, reachable, cells, k_cells):
-    """For each cluster ``k`` (``members``, ``first``, ``centroids``: :func:`_cluster_members`
-    of a window ``w`` cells wide): ``mids[k]``, the index into ``members`` of its cell
-    nearest its centroid (the first among equals, as ``argmin``); ``near_y[k]``,
-    ``near_x[k]``, the ``reachable`` cell nearest that cell in the box ``k_cells`` round it
-    (:meth:`Reachability.nearest_target`'s box and order; -1 when none); ``line_ok[k]``: no
-    OCCUPIED cell of ``cells`` on the line between them."""
-    n = len(first) - 1
-    h, ww = reachable.shape
-    mids = np.full(n, -1, np.int64)
-    near_y = np.full(n, -1, np.int64)
-    near_x = np.full(n, -1, np.int64)
-    line_ok = np.zeros(n, np.bool_)
-    for k in range(1, n):
-        a, b = first[k], first[k + 1]
-        if b <= a:
-            continue
-        cx, cy = centroids[k, 0], centroids[k, 1]
-        best = np.inf
-        jm = a
-        for m in range(a, b):
-            y = members[m] // w
-            x = members[m] - y * w
-            d = (x - cx) * (x - cx) + (y - cy) * (y - cy)
-            if d < best:
-                best = d
-                jm = m
-        mids[k] = jm
-        fy = members[jm] // w
-        fx = members[jm] - fy * w
-        y0, y1 = max(fy - k_cells, 0), min(fy + k_cells + 1, h)
-        x0, x1 = max(fx - k_cells, 0), min(fx + k_cells + 1, ww)
-        if y0 >= y1 or x0 >= x1:
-            continue
-        ny, nx = _nearest_in_box(reachable, y0, y1, x0, x1, fy, fx)
-        if ny < 0:
-            continue
-        near_y[k] = ny
-        near_x[k] = nx
-        line_ok[k] = line_avoids(cells, OCCUPIED, ny, nx, fy, fx)
-    return mids, near_y, near_x, line_ok
 
 
 @numba.njit(cache=True, nogil=True)
