@@ -152,13 +152,6 @@ class NearestFrontierAgent(MapAgent):
             for b in memory["blacklist"]
         )
 
-    def _open(
-        self, clusters: list[FrontierCluster], memory: dict[str, Any]
-    ) -> list[FrontierCluster]:
-        """The clusters with a goal that is not within ``blacklist_radius_m`` of a
-        blacklisted one."""
-        return [c for c in clusters if self._is_open(c, memory)]
-
     def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         here = (view.x_m, view.y_m)
         # no progress, or there already: the frontier it was for is not seen from there (a

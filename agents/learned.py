@@ -180,6 +180,7 @@ class PolicyInterface:
                 math.hypot(gx - b[0], gy - b[1]) <= BLACKLIST_RADIUS_M for b in avoid or ()
             )
 
+        nearest: list[FrontierCluster] = []  # the goals to snap to, best first
         if self.snap == "frontier":
             # the goal nearest the named point that the robot system can drive to (turning
             # where it has room), among the nearest few; else the nearest. Goals are found
@@ -191,12 +192,6 @@ class PolicyInterface:
             nearest = list(
                 itertools.islice(goals_nearest(found, wanted, allowed), MAX_DRIVE_CHECKS)
             )
-            if nearest:
-                drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
-                for c in nearest:
-                    if drive(c.goal_xy):
-                        return c.goal_xy, wanted, "snapped to a frontier goal"
-                return nearest[0].goal_xy, wanted, "snapped to a frontier goal"
         elif self.snap == "frontier-geodesic":
             if found is None:
                 found = frontier_clusters(
@@ -214,20 +209,21 @@ class PolicyInterface:
                 for c in found
                 if c.goal_xy is not None and math.isfinite(c.distance_m) and allowed(c)
             ]
-            if clusters:
-                # the goal nearest the named point plus its ground distance from the robot,
-                # so action 0 is the nearest frontier by path; the nearest the robot system
-                # can drive to (turning where it has room)
-                d = [
-                    math.hypot(c.goal_xy[0] - wanted[0], c.goal_xy[1] - wanted[1]) + c.distance_m
-                    for c in clusters
-                ]
-                drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
-                order = np.argsort(d, kind="stable")
-                for k in order[:MAX_DRIVE_CHECKS]:
-                    if drive(clusters[int(k)].goal_xy):
-                        return clusters[int(k)].goal_xy, wanted, "snapped to a frontier goal"
-                return clusters[int(order[0])].goal_xy, wanted, "snapped to a frontier goal"
+            # the goal nearest the named point plus its ground distance from the robot, so
+            # action 0 is the nearest frontier by path
+            d = [
+                math.hypot(c.goal_xy[0] - wanted[0], c.goal_xy[1] - wanted[1]) + c.distance_m
+                for c in clusters
+            ]
+            nearest = [clusters[int(k)] for k in np.argsort(d, kind="stable")[:MAX_DRIVE_CHECKS]]
+        if nearest:
+            # the first of them the robot system can drive to (turning where it has room),
+            # else the first
+            drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
+            for c in nearest:
+                if drive(c.goal_xy):
+                    return c.goal_xy, wanted, "snapped to a frontier goal"
+            return nearest[0].goal_xy, wanted, "snapped to a frontier goal"
         t = reach.nearest_target(*wanted, within_m=math.inf)
         if t is None:
             return (x, y), wanted, "nowhere reachable: stay"

@@ -122,15 +122,9 @@ def _assign_cell(flat: np.ndarray, other: np.ndarray, j: int, w: int, box: np.nd
     x = j - y * w
     _widen(box, y, x)
     if v == 0:  # OCCUPIED
-        box[4] = min(box[4], y)
-        box[5] = max(box[5], y)
-        box[6] = min(box[6], x)
-        box[7] = max(box[7], x)
+        _widen(box[4:], y, x)
     elif v == 128:  # UNKNOWN again
-        box[8] = min(box[8], y)
-        box[9] = max(box[9], y)
-        box[10] = min(box[10], x)
-        box[11] = max(box[11], x)
+        _widen(box[8:], y, x)
     return 1
 
 
