@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -33,6 +33,7 @@ __all__ = [
     "dataclass_from_dict",
     "env_action",
     "episode_map",
+    "near_any",
     "observed_reachability",
     "policy_map_images",
     "reachability_and_clusters",
@@ -92,6 +93,14 @@ class MapView:
         """The env action (float32, [-1, 1]^2) for target ``(x_m, y_m)``."""
         a = np.array([x_m, y_m], dtype=np.float64) / self.half_extent_m
         return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
+def near_any(
+    xy: tuple[float, float], points: Iterable[tuple[float, float]] | None, radius_m: float
+) -> bool:
+    """Is ``xy`` within ``radius_m`` (metres, inclusive) of one of ``points`` (the same
+    frame, the map frame for the agents' blacklists and failed targets)? ``None``: no."""
+    return any(math.dist(xy, p) <= radius_m for p in points or ())
 
 
 #: a goal the robot got this close to is not chosen again: the frontier it was for is not

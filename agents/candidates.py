@@ -45,6 +45,7 @@ from reflex_gym.agents.base import (
     dataclass_from_dict,
     env_action,
     episode_map,
+    near_any,
     policy_map_images,
     reachability_and_clusters,
     remember_position,
@@ -231,7 +232,7 @@ class CandidateInterface:
         )
 
         def allowed(c: FrontierCluster) -> bool:
-            return not any(math.dist(c.goal_xy, b) <= BLACKLIST_RADIUS_M for b in avoid or ())  # type: ignore[arg-type]
+            return not near_any(c.goal_xy, avoid, BLACKLIST_RADIUS_M)  # type: ignore[arg-type]
 
         ranked = list(cheapest_goals(reach, found, self.k, dw, gw, allowed, bounds))
         clusters = [c for _, _, c in ranked]

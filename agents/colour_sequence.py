@@ -89,6 +89,7 @@ from reflex_gym.agents.base import (
     MapAgent,
     MapView,
     episode_map,
+    near_any,
     observed_reachability,
     remember_position,
     set_non_negative,
@@ -342,10 +343,8 @@ class ColourSequenceAgent(MapAgent):
         came_from = remember_position(memory, here)
 
         def near_failed(xy: tuple[float, float]) -> bool:
-            return any(
-                math.dist(xy, f) <= self.failed_target_radius_m for f in memory["failed_targets"]
-            ) or any(
-                math.dist(xy, f) <= self.blacklist_radius_m for f in memory.get("fruitless", ())
+            return near_any(xy, memory["failed_targets"], self.failed_target_radius_m) or near_any(
+                xy, memory.get("fruitless"), self.blacklist_radius_m
             )
 
         reach = observed_reachability(view, self.params, episode_map(memory))
@@ -402,10 +401,7 @@ class ColourSequenceAgent(MapAgent):
                 if target is None or near_failed(target) or not drive(target):
                     failed.append(b)
                     continue
-                if any(
-                    math.hypot(b[0] - c[0], b[1] - c[1]) <= self.blacklist_radius_m
-                    for c in memory["chosen"]
-                ):
+                if near_any(b, memory["chosen"], self.blacklist_radius_m):
                     # chosen before and still unsearched: one more look, then skip it
                     memory["blacklist"].append(b)
                 memory["chosen"].append(b)

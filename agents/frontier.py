@@ -37,6 +37,7 @@ from reflex_gym.agents.base import (
     MapAgent,
     MapView,
     episode_map,
+    near_any,
     observed_reachability,
     remember_position,
     set_non_negative,
@@ -147,9 +148,8 @@ class NearestFrontierAgent(MapAgent):
 
     def _is_open(self, c: FrontierCluster, memory: dict[str, Any]) -> bool:
         """Has ``c`` a goal that is not within ``blacklist_radius_m`` of a blacklisted one?"""
-        return c.goal_xy is not None and not any(
-            math.hypot(c.goal_xy[0] - b[0], c.goal_xy[1] - b[1]) <= self.blacklist_radius_m
-            for b in memory["blacklist"]
+        return c.goal_xy is not None and not near_any(
+            c.goal_xy, memory["blacklist"], self.blacklist_radius_m
         )
 
     def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:

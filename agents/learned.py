@@ -48,6 +48,7 @@ from reflex_gym.agents.base import (
     dataclass_from_dict,
     env_action,
     episode_map,
+    near_any,
     policy_map_images,
     reachability_and_clusters,
     update_blacklist,
@@ -175,10 +176,7 @@ class PolicyInterface:
 
         def allowed(c: FrontierCluster) -> bool:
             # not by a goal that did not move the robot
-            gx, gy = c.goal_xy  # type: ignore[misc]
-            return not any(
-                math.hypot(gx - b[0], gy - b[1]) <= BLACKLIST_RADIUS_M for b in avoid or ()
-            )
+            return not near_any(c.goal_xy, avoid, BLACKLIST_RADIUS_M)  # type: ignore[arg-type]
 
         nearest: list[FrontierCluster] = []  # the goals to snap to, best first
         if self.snap == "frontier":

@@ -229,3 +229,14 @@ def test_reference_agent_tries_elsewhere_after_a_target_that_did_not_move_the_ro
     second, _ = agent.predict(obs, None, np.array([False]), True)
     moved_m = float(np.hypot(*((second - first) * half)))
     assert (moved_m > 1.0) == far
+
+
+def test_near_any_is_inclusive_and_takes_no_points():
+    from reflex_gym.agents.base import near_any
+
+    points = [(1.0, 0.0), (0.0, 3.0)]
+    assert near_any((0.0, 0.0), points, 1.0)  # exactly at the radius counts
+    assert not near_any((0.0, 0.0), points, 0.999)
+    assert near_any((0.0, 2.5), points, 0.5)
+    assert not near_any((0.0, 0.0), None, 10.0)
+    assert not near_any((0.0, 0.0), [], 10.0)
