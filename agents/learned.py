@@ -41,6 +41,7 @@ import yaml
 from gymnasium import spaces
 
 from reflex_gym.agents.base import (
+    ARRIVED_M,
     MapAgent,
     MapView,
     ModelLoadError,
@@ -264,7 +265,9 @@ class LearnedAgent(MapAgent):
             return self._choose(obs, view, memory)
         policy_action, _ = self.model.predict(self.interface.observe(obs), deterministic=True)
         here = (view.x_m, view.y_m)
-        avoid = update_blacklist(memory, here)
+        # a goal the robot got to is not snapped to again (the frontier agent's rule, and the
+        # candidates'): the frontier it was for is not seen from there
+        avoid = update_blacklist(memory, here, arrived_m=ARRIVED_M)
         target, wanted, how = self.interface.target(
             obs, policy_action, self.params, avoid, observed=episode_map(memory)
         )

@@ -22,6 +22,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from reflex_gym.agents.base import ARRIVED_M
 from reflex_gym.agents.candidates import CandidateInterface
 from reflex_gym.agents.learned import PolicyInterface, update_blacklist
 from reflex_gym.envs.explore import ExploreEnv
@@ -110,7 +111,7 @@ class PolicyInterfaceWrapper(gym.Wrapper):
         if self._raw is None:
             raise RuntimeError("call reset() before step()")
         x, y = (float(v) for v in self._raw["pose"][:2])
-        avoid = update_blacklist(self._memory, (x, y))
+        avoid = update_blacklist(self._memory, (x, y), arrived_m=ARRIVED_M)  # as the agent
         target, wanted, how = self.interface.target(
             self._raw, action, self.params, avoid, env_analysis(self.env)
         )

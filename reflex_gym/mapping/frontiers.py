@@ -25,9 +25,9 @@
   point, a drive-in goal: a cell without room to turn, at most ``drive_in_m`` (1 m) along a
   clear straight drive from a reachable cell, near the cluster or in sight of it (a doorway
   into a room seen only as a wedge, the mouth of an aisle: the robot drives in, scans and
-  backs out the way it came, :data:`reflex_gym.motion.paths.ESCAPE_M`), offered only while
-  the robot stands where it can turn. A cluster without a goal cannot be searched from
-  where the robot can go.
+  backs out the way it came, :data:`reflex_gym.motion.paths.ESCAPE_M`), offered wherever
+  the robot stands in the part of the map it can drive in, also where it cannot turn. A
+  cluster without a goal cannot be searched from where the robot can go.
 * **Nothing reachable left**: no cluster has a goal (:func:`reachable_frontier_exists`).
 """
 
@@ -377,10 +377,15 @@ class LazyFrontierClusters:
         members, first, self._boxes, self._centroids = _cluster_members_of(frontier, labels, n)
         self._first = first
         self._free_known: np.ndarray | None = None
-        # drive-in goals only from where the robot can turn: from one drive-in goal to the
-        # next it could thread a passage it cannot drive back through
+        # drive-in goals wherever the robot stands in the part of the map it can drive in,
+        # also where it cannot turn (by a wall, in a doorway it drove into): a drive-in goal
+        # lies by definition within a straight drive of a place to turn, so one never leads
+        # deeper into a passage, and whether the robot gets there from here is the drive
+        # check's to say. (Offered only where it could turn, the goals vanished whenever the
+        # robot stood where it could not, and with them the env's last open clusters: it
+        # ended "nothing reachable left" with 5 % of a floor's aisles unseen.)
         ry, rx = reach.robot_cell
-        self._robot_can_turn = reach.inside(ry, rx) and bool(reach.turnable[ry, rx])
+        self._robot_in_reach = reach.inside(ry, rx) and bool(reach.connected[ry, rx])
         # the unknown cells each cluster touches, and how many of them lie by a wall (within
         # 10 cm of an occupied cell: behind a wall's band, not an opening)
         n_touched, n_by_wall = _touched_kernel(members, first, unknown, reach.cells, w)
@@ -482,7 +487,7 @@ class LazyFrontierClusters:
             vy, vx = view_cell(free_known, reach.reachable, ys[j], xs[j], view_m / res)
             if vy >= 0:
                 goal = reach.to_map(vy, vx)
-            elif drive_in_m > 0.0 and self._robot_can_turn:
+            elif drive_in_m > 0.0 and self._robot_in_reach:
                 goal = _drive_in_goal(reach, free_known, ys, xs, j, approach_m, view_m, drive_in_m)
         return FrontierCluster(
             size_m, reach.to_map(cy, cx), (fx, fy), goal, math.inf, self._cells[a:b]

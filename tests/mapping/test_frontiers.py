@@ -209,6 +209,25 @@ def test_a_frontier_seen_down_a_passage_gets_a_goal_the_robot_drives_into_and_ba
     assert end.goal_xy is None
 
 
+def test_drive_in_goals_are_offered_where_the_robot_cannot_turn():
+    # the robot stands by the room's west wall, where it has no room to turn (it drove
+    # there, or into a doorway): the passage's far end keeps its drive-in goal, the same as
+    # from the middle of the room (it was None there, and the env ended the episode with
+    # "nothing reachable left" whenever the robot stopped in such a place)
+    cells, frame = room_with_passage(1.4)
+    params = RobotParameters()
+    middle = Reachability(cells, frame, (0.0, 0.0), params, fill_specks=True)
+    (from_middle,) = frontier_clusters(middle, view_m=1.5)
+    by_wall = Reachability(cells, frame, (-1.68, 0.0), params, fill_specks=True)
+    ry, rx = by_wall.robot_cell
+    assert by_wall.connected[ry, rx] and not by_wall.turnable[ry, rx]
+    (end,) = frontier_clusters(by_wall, view_m=1.5)
+    assert end.goal_xy is not None and end.goal_xy == from_middle.goal_xy
+    # and the robot system can get there from by the wall (out along it, turn, drive in)
+    drive = DriveCheck.from_reachability(by_wall, SpaceNeeds.of(params), math.pi / 2)
+    assert drive(end.goal_xy)
+
+
 def test_open_cluster_exists_asks_about_the_nearest_goals_first_with_the_same_answer():
     def cluster(goal):
         return FrontierCluster(
