@@ -9,6 +9,7 @@ pytest.importorskip("stable_baselines3")
 
 from reflex_gym.agents import ColourSequenceAgent, RandomAgent
 from reflex_gym.agents.learned import (
+    LearnedAgent,
     ModelLoadError,
     PolicyInterface,
     interface_from_dict,
@@ -228,6 +229,33 @@ def test_snapping_skips_goals_that_did_not_move_the_robot():
     assert update_blacklist(memory, (0.01, 0.0)) == [first]  # did not move: blacklisted
     memory = {"last_goal": first, "last_pose": (0.0, 0.0)}
     assert update_blacklist(memory, (1.0, 0.0)) == []
+
+
+def test_the_learned_agent_does_not_snap_again_to_a_goal_it_got_to():
+    # the robot drove to the frontier goal it was sent to and its scan there showed nothing
+    # new (the same map): the goal is where it stands, the frontier is not seen from there,
+    # and the policy naming the same point again (action 0) must not send it there again
+    # (it did, step after step, with a drive-in goal in a doorway)
+    from reflex_gym.agents.base import MapView
+
+    class StayPolicy:  # names the robot's own position
+        def predict(self, obs, deterministic=True):
+            return np.zeros(2, np.float32), None
+
+    interface = PolicyInterface()
+    env = make_training_env({"world": "thesis-obstacles", "fidelity": "fast"}, interface, {}, 5)
+    env.reset(seed=0)  # five frontier clusters with goals
+    raw = env._raw
+    goal, _, how = interface.target(raw, np.zeros(2), env.params)
+    assert how == "snapped to a frontier goal"
+    agent = LearnedAgent(StayPolicy(), interface, env.params)
+    x0, y0, th = (float(v) for v in raw["pose"])
+    there = MapView(raw["map"][0], goal[0], goal[1], th, interface.map_resolution_m)
+    memory = {"last_goal": goal, "last_pose": (x0, y0)}
+    _, explanation = agent.decide(there, memory)
+    assert explanation["how"] == "snapped to a frontier goal"
+    assert math.dist(explanation["target_xy"], goal) > 0.25  # another cluster's
+    assert memory["blacklist"] == [goal]
 
 
 HYPERPARAMETER_FILES = sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.yml"))
