@@ -85,6 +85,9 @@ SNAP_MODES = ("frontier", "frontier-geodesic", "reachable", "none")
 BLACKLIST_RADIUS_M = 0.5
 #: frontier goals checked, nearest the policy's point first, for a way the robot can drive
 MAX_DRIVE_CHECKS = 8
+#: when the robot can drive to none of those, this many more are checked, the next nearest
+#: first, before the nearest is sent anyway
+MAX_FURTHER_DRIVE_CHECKS = 24
 
 
 @dataclass(frozen=True)
@@ -182,15 +185,16 @@ class PolicyInterface:
         nearest: list[FrontierCluster] = []  # the goals to snap to, best first
         if self.snap == "frontier":
             # the goal nearest the named point that the robot system can drive to (turning
-            # where it has room), among the nearest few; else the nearest. Goals are found
-            # only for the clusters that can be among them (most of a big floor's are far)
+            # where it has room), among the nearest few, then the next few; else the
+            # nearest. Goals are found only for the clusters that can be among them (most of
+            # a big floor's are far)
             if found is None:
                 found = LazyFrontierClusters(
                     reach, min_cluster_m=DEFAULT_MIN_CLUSTER_M, approach_m=DEFAULT_APPROACH_M
                 )
-            nearest = list(
-                itertools.islice(goals_nearest(found, wanted, allowed), MAX_DRIVE_CHECKS)
-            )
+            ranked = goals_nearest(found, wanted, allowed)
+            nearest = list(itertools.islice(ranked, MAX_DRIVE_CHECKS))
+            further = itertools.islice(ranked, MAX_FURTHER_DRIVE_CHECKS)
         elif self.snap == "frontier-geodesic":
             if found is None:
                 found = frontier_clusters(
@@ -214,12 +218,21 @@ class PolicyInterface:
                 math.hypot(c.goal_xy[0] - wanted[0], c.goal_xy[1] - wanted[1]) + c.distance_m
                 for c in clusters
             ]
-            nearest = [clusters[int(k)] for k in np.argsort(d, kind="stable")[:MAX_DRIVE_CHECKS]]
+            order = np.argsort(d, kind="stable")
+            nearest = [clusters[int(k)] for k in order[:MAX_DRIVE_CHECKS]]
+            further = (
+                clusters[int(k)]
+                for k in order[MAX_DRIVE_CHECKS : MAX_DRIVE_CHECKS + MAX_FURTHER_DRIVE_CHECKS]
+            )
         if nearest:
-            # the first of them the robot system can drive to (turning where it has room),
-            # else the first
+            # the first of them the robot system can drive to (turning where it has room)
             drive = DriveCheck.from_reachability(reach, SpaceNeeds.of(params), th)
             for c in nearest:
+                if drive(c.goal_xy):
+                    return c.goal_xy, wanted, "snapped to a frontier goal"
+            # none of them: the next nearest (sending the robot to one it cannot drive to
+            # costs a step, or a long drive that ends short of it and leaves it in a corner)
+            for c in further:
                 if drive(c.goal_xy):
                     return c.goal_xy, wanted, "snapped to a frontier goal"
             return nearest[0].goal_xy, wanted, "snapped to a frontier goal"

@@ -258,6 +258,28 @@ def test_the_learned_agent_does_not_snap_again_to_a_goal_it_got_to():
     assert memory["blacklist"] == [goal]
 
 
+def test_snapping_looks_further_when_the_robot_can_drive_to_none_of_the_nearest(monkeypatch):
+    # the nearest goals all undrivable: the next nearest one it can drive to, not the nearest
+    # anyway (a move that cannot succeed; on gen-building-900002 it drove 47 m and stopped in
+    # a corner from which nothing was reachable, and the episode stalled at 62 %)
+    import reflex_gym.agents.learned as learned
+    from reflex_gym.motion.paths import DriveCheck
+
+    interface = PolicyInterface()
+    env = make_training_env({"world": "thesis-obstacles", "fidelity": "fast"}, interface, {}, 5)
+    env.reset(seed=0)  # five frontier clusters with goals
+    raw = env._raw
+    monkeypatch.setattr(DriveCheck, "__call__", lambda self, xy: False)
+    nearest, _, _ = interface.target(raw, np.zeros(2), env.params)  # none drivable: nearest
+    monkeypatch.setattr(learned, "MAX_DRIVE_CHECKS", 1)
+    monkeypatch.setattr(DriveCheck, "__call__", lambda self, xy: math.dist(xy, nearest) > 0.01)
+    target, _, how = interface.target(raw, np.zeros(2), env.params)
+    assert how == "snapped to a frontier goal" and math.dist(target, nearest) > 0.25
+    monkeypatch.setattr(learned, "MAX_FURTHER_DRIVE_CHECKS", 0)  # as before
+    target, _, _ = interface.target(raw, np.zeros(2), env.params)
+    assert target == nearest
+
+
 HYPERPARAMETER_FILES = sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.yml"))
 
 
