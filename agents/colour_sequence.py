@@ -424,10 +424,7 @@ class ColourSequenceAgent(MapAgent):
                 return (
                     c.goal_xy is not None
                     and math.dist(here, c.goal_xy) >= 0.05
-                    and not any(
-                        math.dist(c.goal_xy, b) <= self.blacklist_radius_m
-                        for b in memory["blacklist"]
-                    )
+                    and not near_any(c.goal_xy, memory["blacklist"], self.blacklist_radius_m)
                     and not near_failed(c.goal_xy)
                 )
 
@@ -474,9 +471,7 @@ class ColourSequenceAgent(MapAgent):
                 for c in clusters
                 if c.goal_xy is not None
                 and not near_failed(c.goal_xy)
-                and not any(
-                    math.dist(c.goal_xy, s) <= VISITED_RADIUS_M for s in memory.get("stood", ())
-                )
+                and not near_any(c.goal_xy, memory.get("stood"), VISITED_RADIUS_M)
             )
             for _, g in unvisited[:8]:
                 if drive(g):
