@@ -377,15 +377,6 @@ class LazyFrontierClusters:
         members, first, self._boxes, self._centroids = _cluster_members_of(frontier, labels, n)
         self._first = first
         self._free_known: np.ndarray | None = None
-        # drive-in goals wherever the robot stands in the part of the map it can drive in,
-        # also where it cannot turn (by a wall, in a doorway it drove into): a drive-in goal
-        # lies by definition within a straight drive of a place to turn, so one never leads
-        # deeper into a passage, and whether the robot gets there from here is the drive
-        # check's to say. (Offered only where it could turn, the goals vanished whenever the
-        # robot stood where it could not, and with them the env's last open clusters: it
-        # ended "nothing reachable left" with 5 % of a floor's aisles unseen.)
-        ry, rx = reach.robot_cell
-        self._robot_in_reach = reach.inside(ry, rx) and bool(reach.connected[ry, rx])
         # the unknown cells each cluster touches, and how many of them lie by a wall (within
         # 10 cm of an occupied cell: behind a wall's band, not an opening)
         n_touched, n_by_wall = _touched_kernel(members, first, unknown, reach.cells, w)
@@ -487,7 +478,15 @@ class LazyFrontierClusters:
             vy, vx = view_cell(free_known, reach.reachable, ys[j], xs[j], view_m / res)
             if vy >= 0:
                 goal = reach.to_map(vy, vx)
-            elif drive_in_m > 0.0 and self._robot_in_reach:
+            elif drive_in_m > 0.0:
+                # wherever the robot stands, also where it cannot turn (by a wall, in a
+                # doorway it drove into): a drive-in goal lies by definition within a
+                # straight drive of a place to turn, so one never leads deeper into a
+                # passage, and whether the robot gets there from here is the drive check's
+                # to say. (Offered only where it could turn, the goals vanished whenever the
+                # robot stood where it could not, and with them the env's last open
+                # clusters: it ended "nothing reachable left" with 5 % of a floor's aisles
+                # unseen.) A robot off the window has no reachable cells, hence none.
                 goal = _drive_in_goal(reach, free_known, ys, xs, j, approach_m, view_m, drive_in_m)
         return FrontierCluster(
             size_m, reach.to_map(cy, cx), (fx, fy), goal, math.inf, self._cells[a:b]
