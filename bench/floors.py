@@ -26,6 +26,7 @@ from reflex_gym.agents import (
     make_agent,
 )
 from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.mapping.occupancy import MAP_RULES
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.train.envs import HELD_OUT_SEED0, suite_worlds
 from reflex_gym.train.evaluation import NOTHING_LEFT, evaluate, run_episode, worlds_from_paths
@@ -122,16 +123,32 @@ def doorways(quick: bool = False) -> dict:
     made of each (fast fidelity, until nothing reachable is left): how many it saw and drove
     through, how much narrower the map shows them than they are, how many it shows closed to
     a straight drive (a free run under ``2 drive_m``, 0.50 m), the wrong occupied marks in
-    the openings, and the occupied precision round the doors (openings and jambs)."""
+    the openings, and the occupied precision round the doors (openings and jambs); with
+    each map update rule (``map_rule``, the thesis's and the evidence rule), one after the
+    other on the same buildings."""
+    n = 2 if quick else 10
+    out = {"buildings": n}
+    for rule in MAP_RULES:
+        reports = []
+        for seed in range(HELD_OUT_SEED0, HELD_OUT_SEED0 + n):
+            b = building_raster(seed)
+            env = ExploreEnv(
+                generate_building(seed),
+                fidelity="fast",
+                stop_on=("no_frontier", "stall"),
+                map_rule=rule,
+            )
+            run_episode(env, NearestFrontierAgent(), 0)
+            reports += doorway_reports(
+                env.system.grid, env.system.map_in_world, b, env.system.trajectory
+            )
+        out[rule] = _doorway_summary(reports)
+    return out
+
+
+def _doorway_summary(reports: list) -> dict:
+    """:func:`doorways`' numbers of one rule's door reports."""
     needs = SpaceNeeds.of(RobotParameters())
-    reports = []
-    for seed in range(HELD_OUT_SEED0, HELD_OUT_SEED0 + (2 if quick else 10)):
-        b = building_raster(seed)
-        env = ExploreEnv(generate_building(seed), fidelity="fast", stop_on=("no_frontier", "stall"))
-        run_episode(env, NearestFrontierAgent(), 0)
-        reports += doorway_reports(
-            env.system.grid, env.system.map_in_world, b, env.system.trajectory
-        )
     seen = [r for r in reports if r.seen]
     passed = [r for r in seen if r.driven_through]
 
@@ -152,12 +169,7 @@ def doorways(quick: bool = False) -> dict:
             else math.nan,
         }
 
-    return {
-        "buildings": 2 if quick else 10,
-        "all": len(reports),
-        "seen": summary(seen),
-        "driven_through": summary(passed),
-    }
+    return {"all": len(reports), "seen": summary(seen), "driven_through": summary(passed)}
 
 
 def run(quick: bool = False) -> dict:
@@ -221,17 +233,20 @@ def format_table(result: dict) -> str:
     if dw:
         lines += [
             "",
-            f"Doors of {dw['buildings']} generated buildings ({dw['all']} doors) on the frontier "
-            "agent's final maps (narrowed: the free run along the door's middle line against the "
-            "floor's; closed: a run under 0.50 m, which no straight drive passes):",
+            f"Doors of {dw['buildings']} generated buildings ({dw['thesis']['all']} doors) on the "
+            "frontier agent's final maps, with each map rule (narrowed: the free run along the "
+            "door's middle line against the floor's; closed: a run under 0.50 m, which no "
+            "straight drive passes):",
             "",
-            "| doors | count | true width, median m | narrowed, median / max m | narrowed > 1 cell | closed to a drive | wrong marks in openings | occupied precision at doors |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|",
+            "| map rule | doors | count | true width, median m | narrowed, median / max m | narrowed > 1 cell | closed to a drive | wrong marks in openings | occupied precision at doors |",
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|",
         ]
-        for name in ("seen", "driven_through"):
-            r = dw[name]
+        for rule, name in (
+            (rule, name) for rule in MAP_RULES for name in ("seen", "driven_through")
+        ):
+            r = dw[rule][name]
             lines.append(
-                f"| {name.replace('_', ' ')} | {r['doors']} | {r['median_true_width_m']:.2f} | "
+                f"| {rule} | {name.replace('_', ' ')} | {r['doors']} | {r['median_true_width_m']:.2f} | "
                 f"{r['median_narrowed_m']:.2f} / {r['max_narrowed_m']:.2f} | "
                 f"{r['narrowed_over_a_cell']} | {r['closed_to_a_drive']} | "
                 f"{r['wrong_marks_in_openings']} | {100 * r['occupied_precision']:.1f} % |"

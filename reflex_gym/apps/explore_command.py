@@ -22,6 +22,7 @@ from reflex_gym.apps.explore_job import (
 )
 from reflex_gym.apps.flight_recorder import FlightRecorder
 from reflex_gym.envs.explore import AREA_PER_STEP_M2, STOP_CONDITIONS, ExploreEnv
+from reflex_gym.mapping.occupancy import MAP_RULES
 from reflex_gym.motion.sensing import FIDELITIES
 from reflex_gym.world.load import DEFAULT_WORLD
 
@@ -39,6 +40,7 @@ def _cmd_explore(args: argparse.Namespace) -> int:
         map_resolution_m=args.resolution,
         render_mode="rgb_array",
         stop_on=("no_frontier", "stall") if args.until == "explored" else STOP_CONDITIONS,
+        map_rule=args.map_rule,
     )
     agent = make_agent(args.agent, map_resolution_m=args.resolution, seed=args.seed)
     load_s = time.perf_counter() - t0
@@ -114,6 +116,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="full: every scan localized from the reflectors (default); fast: the exact pose, "
         "a scan per stretch driven; kinematic: as fast, the moves put in closed form without "
         "the physics (training)",
+    )
+    ex.add_argument(
+        "--map-rule",
+        choices=MAP_RULES,
+        default="thesis",
+        help="how scans go into the map: thesis (default: the thesis's rule, black cells "
+        "never cleared; range noise grows the walls a cell into the room) or evidence (a "
+        "cell is black while at least a third of the beams that reached it ended in it: "
+        "walls keep their thickness and doors their width)",
     )
     ex.add_argument(
         "--out", type=output_dir, default="out/explore", help="output folder (default out/explore)"

@@ -356,6 +356,7 @@ def run_exploration(
             map_size_cells=env.map_size_cells,
             map_resolution_m=env.map_resolution_m,
             params=env.params,
+            map_rule=env.map_rule,
             **(run_facts or {}),
         )
         env.recorder = recorder

@@ -254,10 +254,12 @@ class FlightRecorder:
         map_size_cells: int,
         map_resolution_m: float,
         params: RobotParameters,
+        map_rule: str = "thesis",
         **extra: Any,
     ) -> None:
-        """The facts replay needs (write it first): fidelity, the map's size and resolution,
-        the robot; ``extra``: anything worth keeping (world, agent, command line)."""
+        """The facts replay needs (write it first): fidelity, the map's size, resolution and
+        update rule, the robot; ``extra``: anything worth keeping (world, agent, command
+        line)."""
         self.write(
             "/reflex/run",
             {
@@ -265,6 +267,7 @@ class FlightRecorder:
                 "fidelity": fidelity,
                 "map_size_cells": int(map_size_cells),
                 "map_resolution_m": float(map_resolution_m),
+                "map_rule": str(map_rule),
                 "params": _params_dict(params),
                 **extra,
             },
@@ -532,7 +535,9 @@ def replay(path: str | Path) -> ReplayResult:
             fidelity = msg["fidelity"]
             params = _params_from(msg["params"])
             n = int(msg["map_size_cells"])
-            result = ReplayResult(OccupancyGrid(n, n, float(msg["map_resolution_m"])))
+            # a log without the rule was written before the evidence rule: the thesis's
+            rule = msg.get("map_rule", "thesis")
+            result = ReplayResult(OccupancyGrid(n, n, float(msg["map_resolution_m"]), rule=rule))
             continue
         if topic not in _REPLAYED:
             # what replay does not read (the S300's raw bytes, base commands, the live view's

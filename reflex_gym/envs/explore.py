@@ -75,10 +75,14 @@ worlds' seeds are drawn from (keep training and held-out worlds apart); ``backen
 so ``info["coverage"]`` is NaN; ``environment_area_m2`` also overrides a world's area;
 ``render_mode``: ``"rgb_array"`` (:meth:`render` returns the picture) or ``"human"`` (a
 matplotlib window, updated at every reset and step; needs ``pip install "reflex-gym[plot]"``
-and a display).
+and a display). ``map_rule``: how scans go into the map, ``"thesis"`` (default: the thesis's rule, lines
+from cell centre to cell centre, black cells never cleared) or ``"evidence"`` (each cell
+counts the beams that ended in it and that crossed it, and is black while at least a third
+of them ended in it: the walls keep their thickness and the doors their width);
+:class:`~reflex_gym.mapping.occupancy.OccupancyGrid`.
 
 ## Version history
-* v0: first version.
+* v0: first version (``map_rule`` added later; its default keeps the maps as they were).
 """
 
 from __future__ import annotations
@@ -100,7 +104,7 @@ from reflex_gym.mapping.frontiers import (
     LazyFrontierClusters,
     open_cluster_exists,
 )
-from reflex_gym.mapping.occupancy import FREE, known_window
+from reflex_gym.mapping.occupancy import FREE, MAP_RULES, known_window
 from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.mapping.termination import occupied_map_check
 from reflex_gym.motion.paths import DriveCheck
@@ -164,6 +168,7 @@ class ExploreEnv(gym.Env):
         world_seeds: tuple[int, int] = (0, 2**31 - 1),
         backend: Backend | None = None,
         environment_area_m2: float | None = None,
+        map_rule: str = "thesis",
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -245,6 +250,9 @@ class ExploreEnv(gym.Env):
         self.half_extent_m = map_size_cells * map_resolution_m / 2.0
         self.weights = {"area": area_weight, "path": path_weight, "collision": collision_penalty}
         self.stop_s = stop_s
+        if map_rule not in MAP_RULES:
+            raise ValueError(f"map_rule must be one of {MAP_RULES}, got {map_rule!r}")
+        self.map_rule = map_rule
         self._needs = SpaceNeeds.of(self.params)
         self.observation_space = self._observation_space(map_size_cells)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
@@ -365,6 +373,7 @@ class ExploreEnv(gym.Env):
             "map_resolution_m": self.map_resolution_m,
             "stop_s": self.stop_s,
             "recorder": self.recorder,
+            "map_rule": self.map_rule,
         }
         scanner_seed = int(self.np_random.integers(0, 2**31 - 1))
         if self._backend is not None:

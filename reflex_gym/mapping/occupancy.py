@@ -9,14 +9,35 @@ Indexing: ``cells[iy, ix]``, rows growing with y (map frame x right, y up on scr
 grid's :class:`~reflex_gym.geometry.GridFrame` converts between metres and cells. Files (PNG,
 map_server PGM/YAML) are read and written by :mod:`reflex_gym.mapping.map_files`.
 
-Update rule, per scan, from the sensor pose in the map frame (eqs. 3.11-3.13): every beam's
-hit point is transformed to the map frame; the cells of the Bresenham line from the sensor
-cell to the hit cell, hit cell excluded, become FREE; then every hit cell becomes OCCUPIED
-(so within one scan a neighbouring beam's free line never erases a hit). A beam with no
-return (``inf`` or beyond ``max_range_m``) clears its whole line up to ``max_range_m`` and
-marks nothing. With ``sticky_occupied=True`` (default) a FREE write never clears an OCCUPIED
-cell from an earlier scan: the world is static, and grazing beams would otherwise punch holes
-in walls that the occupied map check (85 % black along the boundary) needs closed.
+Every beam's hit point is transformed to the map frame with the sensor pose (eqs.
+3.11-3.13). Two update rules (``OccupancyGrid(rule=...)``):
+
+* ``"thesis"`` (default): the cells of the Bresenham line from the sensor cell to the hit
+  cell, hit cell excluded, become FREE; then every hit cell becomes OCCUPIED (so within one
+  scan a neighbouring beam's free line never erases a hit). With ``sticky_occupied=True``
+  (default) a FREE write never clears an OCCUPIED cell from an earlier scan: the world is
+  static, and grazing beams (lines drawn from cell centre to cell centre cut the wall's
+  face cells) would otherwise punch holes in walls that the occupied map check (85 % black
+  along the boundary) needs closed. The price: a wall face on a cell edge puts about half
+  of the 1 cm range noise's echoes into the free cell in front of it, and the marks stay,
+  so walls grow a cell into the room and doors are mapped a cell narrower at each jamb.
+* ``"evidence"``: each cell counts the beams that ended in it (hits) and the beams that
+  crossed it (passes). A beam passes every cell its segment crosses (an exact grid
+  traversal from the sensor's position) up to ``free_gap_m`` (half a cell) before its
+  measured end, and hits the cell ``hit_depth_m`` (1 cm, the scanner's range noise) behind
+  it. A cell is OCCUPIED while ``clear_ratio`` (2) times its hits are at least its passes
+  (at least a third of the beams that reached it ended in it); UNKNOWN becomes FREE on the
+  first pass. So the echoes that the range noise puts into the free cell in front of a wall
+  (a sixth of them for a face on a cell edge) are outvoted by the beams that cross that
+  cell, a stray echo in free space is cleared by the beams that cross its cell later, and
+  a wall seen at grazing angles is not opened: its face cells are crossed only by the beams
+  that overshoot by more than half a cell. Walls keep their thickness and doors their
+  width; a surface's cell is mapped free only when at most 1 cm of it is solid (the thesis's
+  rule is conservative by up to a cell there, which the planners' 5 cm margin has relied
+  on: docs/architecture.md, "Mapping").
+
+With either rule a beam with no return (``inf`` or beyond ``max_range_m``) clears its whole
+segment up to ``max_range_m`` and marks nothing.
 """
 
 from __future__ import annotations
@@ -32,7 +53,10 @@ from reflex_gym.geometry import GridFrame, Pose2D
 from reflex_gym.scan import S300_ANGLES_RAD, S300_MAX_RANGE_M, Scan
 
 __all__ = [
+    "CLEAR_RATIO",
     "FREE",
+    "HIT_DEPTH_M",
+    "MAP_RULES",
     "MAX_GRID_CELLS",
     "OCCUPIED",
     "UNKNOWN",
@@ -48,6 +72,19 @@ FREE = np.uint8(255)
 
 #: the largest grid, cells per side (410 m at 5 cm: 67 MB of cells, plus the planners' arrays)
 MAX_GRID_CELLS = 8192
+
+#: the update rules (:class:`OccupancyGrid`'s ``rule``)
+MAP_RULES = ("thesis", "evidence")
+#: with the evidence rule, an OCCUPIED cell becomes FREE once the beams that crossed it
+#: outnumber this many times those that ended in it (and a cell is marked OCCUPIED while its
+#: hits times this are at least its passes): a cell is black while at least a third of the
+#: beams that reached it ended in it
+CLEAR_RATIO = 2.0
+#: with the evidence rule, how far behind a beam's measured end its hit is taken, metres:
+#: the S300's range noise (1 cm). A face on a cell edge then puts a sixth of its echoes into
+#: the cell in front (against half without it), which the beams that cross that cell
+#: outvote; and a surface's cell is mapped free only when at most this much of it is solid
+HIT_DEPTH_M = 0.01
 
 #: how many updates' changed-cell boxes a grid remembers (:meth:`OccupancyGrid.changed_since`)
 _CHANGE_LOG_LENGTH = 256
@@ -214,6 +251,7 @@ def _update_kernel(
     hit_ix: np.ndarray,
     hit_iy: np.ndarray,
     box: np.ndarray,
+    hit_depth: float,
 ) -> int:
     """Integrate one scan (:meth:`OccupancyGrid.update_ranges`); returns how many cells
     changed, ``box[:4]`` widened to hold them, ``box[4:]`` to hold those that became
@@ -233,6 +271,8 @@ def _update_kernel(
             r = max_range
         dx = ch * cos_a[k] - sh * sin_a[k]
         dy = sh * cos_a[k] + ch * sin_a[k]
+        if hit:
+            r += hit_depth
         c1 = int(math.floor((sx + r * dx - origin_x) * inv))
         r1 = int(math.floor((sy + r * dy - origin_y) * inv))
         changed += _line_free(cells, lut, c0, r0, c1, r1, not hit, box)
@@ -246,6 +286,181 @@ def _update_kernel(
             changed += 1
             _widen(box, hit_iy[i], hit_ix[i])
             _widen(box[4:], hit_iy[i], hit_ix[i])
+    return changed
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pass_cell(cells, passes, y, x, crossed, box) -> int:
+    """A beam crossed cell ``(y, x)`` (inside the grid): one more pass; UNKNOWN becomes FREE
+    (1: it changed). An OCCUPIED cell goes into ``crossed`` (its count in ``crossed[0, 0]``)
+    for the end of the scan, when its hits and passes decide it
+    (:func:`_update_evidence_kernel`)."""
+    p = passes[y, x]
+    if p < 65535:
+        passes[y, x] = p + 1
+    v = cells[y, x]
+    if v == 0:
+        n = crossed[0, 0]
+        if n + 1 < crossed.shape[0]:
+            crossed[n + 1, 0] = y
+            crossed[n + 1, 1] = x
+            crossed[0, 0] = n + 1
+        return 0
+    if v == 255:
+        return 0
+    cells[y, x] = 255
+    _widen(box, y, x)
+    return 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _ray_pass(cells, passes, fx0, fy0, fx1, fy1, skip_x, skip_y, crossed, box) -> int:
+    """Every cell the segment (fx0, fy0) -> (fx1, fy1) (in cells: the grid's column and row
+    coordinates, cell (0, 0) spanning [0, 1) x [0, 1)) crosses, in order (a grid traversal:
+    each step enters the next cell the segment crosses, x or y), its end's cell included,
+    gets a pass (:func:`_pass_cell`), except cell ``(skip_y, skip_x)``. Returns how many
+    cells changed."""
+    h, w = cells.shape
+    x = int(math.floor(fx0))
+    y = int(math.floor(fy0))
+    x1 = int(math.floor(fx1))
+    y1 = int(math.floor(fy1))
+    dx = fx1 - fx0
+    dy = fy1 - fy0
+    sx = 1 if dx > 0 else -1
+    sy = 1 if dy > 0 else -1
+    inf = math.inf
+    if dx != 0.0:
+        t_dx = abs(1.0 / dx)
+        t_x = ((x + 1 - fx0) if dx > 0 else (fx0 - x)) * t_dx
+    else:
+        t_dx = inf
+        t_x = inf
+    if dy != 0.0:
+        t_dy = abs(1.0 / dy)
+        t_y = ((y + 1 - fy0) if dy > 0 else (fy0 - y)) * t_dy
+    else:
+        t_dy = inf
+        t_y = inf
+    changed = 0
+    while True:
+        last = x == x1 and y == y1
+        if 0 <= x < w and 0 <= y < h and not (x == skip_x and y == skip_y):
+            changed += _pass_cell(cells, passes, y, x, crossed, box)
+        if last:
+            break
+        if y == y1 or (x != x1 and t_x < t_y):
+            x += sx
+            t_x += t_dx
+        else:
+            y += sy
+            t_y += t_dy
+    return changed
+
+
+@numba.njit(cache=True, nogil=True)
+def _update_evidence_kernel(
+    cells: np.ndarray,
+    hits: np.ndarray,
+    passes: np.ndarray,
+    ranges: np.ndarray,
+    cos_a: np.ndarray,
+    sin_a: np.ndarray,
+    sx: float,
+    sy: float,
+    heading: float,
+    max_range: float,
+    origin_x: float,
+    origin_y: float,
+    res: float,
+    hit_depth: float,
+    free_gap: float,
+    clear_ratio: float,
+    hit_ix: np.ndarray,
+    hit_iy: np.ndarray,
+    crossed: np.ndarray,
+    box: np.ndarray,
+) -> int:
+    """Integrate one scan with the evidence rule (:class:`OccupancyGrid`, ``rule="evidence"``):
+    the cells each beam crosses up to ``free_gap`` before its measured end get a pass (a
+    no-return beam: all the way to ``max_range``), then the cell ``hit_depth`` behind its
+    end a hit, and becomes OCCUPIED while ``clear_ratio`` times its hits are at least its
+    passes. The OCCUPIED cells crossed are decided at the end, once the scan's hits are
+    counted too, so a cell on the edge never flips and back within a scan (``crossed``: a
+    (N + 1, 2) int64 buffer of them; past N cells, the rest are decided by the next scan
+    that crosses them). Returns how many cells changed, ``box[:4]`` widened to hold them,
+    ``box[4:]`` to hold those that became OCCUPIED."""
+    h, w = cells.shape
+    crossed[0, 0] = 0
+    inv = 1.0 / res
+    fx0 = (sx - origin_x) * inv
+    fy0 = (sy - origin_y) * inv
+    ch = math.cos(heading)
+    sh = math.sin(heading)
+    n_hits = 0
+    changed = 0
+    for k in range(ranges.shape[0]):
+        r = ranges[k]
+        hit = r <= max_range  # False for inf and NaN
+        dx = (ch * cos_a[k] - sh * sin_a[k]) * inv
+        dy = (sh * cos_a[k] + ch * sin_a[k]) * inv
+        if not hit:
+            changed += _ray_pass(
+                cells,
+                passes,
+                fx0,
+                fy0,
+                fx0 + max_range * dx,
+                fy0 + max_range * dy,
+                -1,
+                -1,
+                crossed,
+                box,
+            )
+            continue
+        # the hit a little behind the measured end, the free evidence up to half a cell
+        # before it: an echo's noise rarely moves either into the cell beside a surface
+        hx = int(math.floor(fx0 + (r + hit_depth) * dx))
+        hy = int(math.floor(fy0 + (r + hit_depth) * dy))
+        r_free = r - free_gap
+        if r_free > 0.0:
+            changed += _ray_pass(
+                cells,
+                passes,
+                fx0,
+                fy0,
+                fx0 + r_free * dx,
+                fy0 + r_free * dy,
+                hx,
+                hy,
+                crossed,
+                box,
+            )
+        hit_ix[n_hits] = hx
+        hit_iy[n_hits] = hy
+        n_hits += 1
+    for i in range(n_hits):
+        x = hit_ix[i]
+        y = hit_iy[i]
+        if not (0 <= x < w and 0 <= y < h):
+            continue
+        c = hits[y, x]
+        if c < 65535:
+            c += 1
+            hits[y, x] = c
+        if cells[y, x] != 0 and clear_ratio * c >= passes[y, x]:
+            cells[y, x] = 0
+            changed += 1
+            _widen(box, y, x)
+            _widen(box[4:], y, x)
+    for i in range(1, crossed[0, 0] + 1):
+        y = crossed[i, 0]
+        x = crossed[i, 1]
+        # a cell written OCCUPIED from outside counts as hit once
+        if cells[y, x] == 0 and passes[y, x] > clear_ratio * max(int(hits[y, x]), 1):
+            cells[y, x] = 255
+            changed += 1
+            _widen(box, y, x)
     return changed
 
 
@@ -328,7 +543,14 @@ class OccupancyGrid:
         resolution_m: cell size in metres (default 0.05).
         origin_x_m, origin_y_m: map-frame coordinates of the lower-left corner of cell (0, 0);
             default: the map frame's origin at the centre of the grid.
-        sticky_occupied: see the module docstring.
+        rule: ``"thesis"`` (default) or ``"evidence"`` (module docstring).
+        sticky_occupied: the thesis rule's: a FREE write never clears an OCCUPIED cell.
+        hit_depth_m: how far behind a beam's measured end its hit is taken (default
+            :data:`HIT_DEPTH_M`, 1 cm, with the evidence rule; 0 with the thesis's).
+        free_gap_m: the evidence rule's: how far before a beam's measured end the cells it
+            crosses stop getting passes (default half a cell).
+        clear_ratio: the evidence rule's: a cell is OCCUPIED while this many times its hits
+            are at least its passes (``inf``: never cleared; 0: cleared by any pass).
     """
 
     def __init__(
@@ -339,6 +561,10 @@ class OccupancyGrid:
         origin_x_m: float | None = None,
         origin_y_m: float | None = None,
         sticky_occupied: bool = True,
+        rule: str = "thesis",
+        hit_depth_m: float | None = None,
+        free_gap_m: float | None = None,
+        clear_ratio: float = CLEAR_RATIO,
     ) -> None:
         if width_cells < 1 or height_cells < 1:
             raise ValueError("width_cells and height_cells must be >= 1")
@@ -351,12 +577,37 @@ class OccupancyGrid:
         self.origin_y_m = (
             -height_cells * resolution_m / 2 if origin_y_m is None else float(origin_y_m)
         )
+        if rule not in MAP_RULES:
+            raise ValueError(f"rule must be one of {MAP_RULES}, got {rule!r}")
+        self.rule = rule
         self.sticky_occupied = sticky_occupied
+        if hit_depth_m is None:
+            hit_depth_m = HIT_DEPTH_M if rule == "evidence" else 0.0
+        if not (hit_depth_m >= 0 and math.isfinite(hit_depth_m)):
+            raise ValueError(f"hit_depth_m must be >= 0, got {hit_depth_m}")
+        #: how much further along a beam than its range the hit cell is taken, metres
+        self.hit_depth_m = float(hit_depth_m)
+        if free_gap_m is None:
+            free_gap_m = self.resolution_m / 2.0
+        if not (free_gap_m >= 0 and math.isfinite(free_gap_m)):
+            raise ValueError(f"free_gap_m must be >= 0, got {free_gap_m}")
+        #: the evidence rule's: how far before a beam's measured end its passes end, metres
+        self.free_gap_m = float(free_gap_m)
+        if not (clear_ratio >= 0 and not math.isnan(clear_ratio)):
+            raise ValueError(f"clear_ratio must be >= 0, got {clear_ratio}")
+        self.clear_ratio = float(clear_ratio)
         #: where the cells lie in the map frame (the metres <-> cells conversion)
         self.frame = GridFrame(
             height_cells, width_cells, self.resolution_m, self.origin_x_m, self.origin_y_m
         )
         self.cells = np.full((height_cells, width_cells), UNKNOWN, dtype=np.uint8)
+        #: (H, W) uint16: with the evidence rule, how many beams ended in each cell (hits)
+        #: and crossed it (passes), saturating at 65535; None with the thesis rule
+        self.hit_counts: np.ndarray | None = None
+        self.pass_counts: np.ndarray | None = None
+        if rule == "evidence":
+            self.hit_counts = np.zeros((height_cells, width_cells), dtype=np.uint16)
+            self.pass_counts = np.zeros((height_cells, width_cells), dtype=np.uint16)
         #: incremented by every update through this class that changes a cell (for caching
         #: what depends on the map)
         self.version = 0
@@ -365,6 +616,8 @@ class OccupancyGrid:
         self._changes: collections.deque[tuple] = collections.deque(maxlen=_CHANGE_LOG_LENGTH)
         self._hit_ix = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
         self._hit_iy = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
+        # the evidence rule's OCCUPIED cells crossed by a scan, decided at its end
+        self._crossed = np.zeros((1 << 16, 2), dtype=np.int64)
 
     # -- geometry --------------------------------------------------------------------------
     @property
@@ -406,7 +659,38 @@ class OccupancyGrid:
             self._hit_ix = np.empty(len(ranges), dtype=np.int64)
             self._hit_iy = np.empty(len(ranges), dtype=np.int64)
         box = np.array([_BIG, -1, _BIG, -1, _BIG, -1, _BIG, -1], dtype=np.int64)
-        changed = _update_kernel(
+        if self.rule == "evidence":
+            changed = _update_evidence_kernel(
+                self.cells,
+                self.hit_counts,
+                self.pass_counts,
+                ranges,
+                cos_a,
+                sin_a,
+                x,
+                y,
+                th,
+                float(max_range_m),
+                self.origin_x_m,
+                self.origin_y_m,
+                self.resolution_m,
+                self.hit_depth_m,
+                self.free_gap_m,
+                self.clear_ratio,
+                self._hit_ix,
+                self._hit_iy,
+                self._crossed,
+                box,
+            )
+        else:
+            changed = self._update_thesis(ranges, cos_a, sin_a, x, y, th, max_range_m, box)
+        if changed:
+            b = [int(v) for v in box]
+            self._changed(b[0], b[1], b[2], b[3], occupied=(b[4], b[5], b[6], b[7]))
+
+    def _update_thesis(self, ranges, cos_a, sin_a, x, y, th, max_range_m, box) -> int:
+        """One scan with the thesis's rule (Bresenham lines, hits marked after them)."""
+        return _update_kernel(
             self.cells,
             ranges,
             cos_a,
@@ -422,10 +706,8 @@ class OccupancyGrid:
             self._hit_ix,
             self._hit_iy,
             box,
+            self.hit_depth_m,
         )
-        if changed:
-            b = [int(v) for v in box]
-            self._changed(b[0], b[1], b[2], b[3], occupied=(b[4], b[5], b[6], b[7]))
 
     def _changed(
         self, r0: int, r1: int, c0: int, c1: int, occupied: tuple[int, int, int, int] = _NONE
@@ -481,6 +763,12 @@ class OccupancyGrid:
         cells = np.full((h + 2 * p, w + 2 * p), UNKNOWN, dtype=np.uint8)
         cells[p : p + h, p : p + w] = self.cells
         self.cells = cells
+        for name in ("hit_counts", "pass_counts"):
+            counts = getattr(self, name)
+            if counts is not None:
+                grown = np.zeros(cells.shape, dtype=np.uint16)
+                grown[p : p + h, p : p + w] = counts
+                setattr(self, name, grown)
         self.origin_x_m -= p * self.resolution_m
         self.origin_y_m -= p * self.resolution_m
         self.frame = GridFrame(
@@ -620,8 +908,12 @@ class OccupancyGrid:
         other = OccupancyGrid.__new__(OccupancyGrid)
         other.__dict__.update(self.__dict__)
         other.cells = self.cells.copy()
+        for name in ("hit_counts", "pass_counts"):
+            counts = getattr(self, name)
+            setattr(other, name, None if counts is None else counts.copy())
         other._hit_ix = self._hit_ix.copy()
         other._hit_iy = self._hit_iy.copy()
+        other._crossed = np.zeros_like(self._crossed)
         other._changes = collections.deque(self._changes, maxlen=_CHANGE_LOG_LENGTH)
         return other
 

@@ -51,6 +51,9 @@ class RobotSystem:
             time_fn)`` method it also gets the base commands.
         grow_map: the grid grows when the known area nears its edge
             (:class:`~reflex_gym.motion.sensing.SensingClock`; on the robot).
+        map_rule: the map's update rule, ``"thesis"`` (default: the thesis's, lines from
+            cell centre to cell centre, hits never cleared) or ``"evidence"`` (a cell's hits
+            against the beams that crossed it); :class:`~reflex_gym.mapping.occupancy.OccupancyGrid`.
 
     The first scan is taken here: it fixes the map frame (the sensor pose of the first scan).
     """
@@ -66,6 +69,7 @@ class RobotSystem:
         map_while_moving: bool = True,
         recorder: SensingRecorder | None = None,
         grow_map: bool = False,
+        map_rule: str = "thesis",
     ) -> None:
         self.backend = backend
         self.sensing = SensingClock(
@@ -75,6 +79,7 @@ class RobotSystem:
             map_resolution_m=map_resolution_m,
             recorder=recorder,
             grow_map=grow_map,
+            map_rule=map_rule,
         )
         base = backend.base
         if recorder is not None and hasattr(recorder, "wrap_base"):

@@ -110,6 +110,8 @@ class SensingClock:
             (up to :data:`~reflex_gym.mapping.occupancy.MAX_GRID_CELLS`), and the scan goes
             into the grown grid again (what lay past the old edge is kept). The map frame
             stays at the grid's centre; ``grid.shape`` tells the size now.
+        map_rule: the grid's update rule, ``"thesis"`` (default) or ``"evidence"``
+            (:class:`~reflex_gym.mapping.occupancy.OccupancyGrid`).
 
     Attributes:
         grid: the occupancy grid (map frame).
@@ -133,6 +135,7 @@ class SensingClock:
         map_resolution_m: float = 0.05,
         recorder: SensingRecorder | None = None,
         grow_map: bool = False,
+        map_rule: str = "thesis",
     ) -> None:
         if fidelity not in FIDELITIES:
             raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
@@ -156,7 +159,7 @@ class SensingClock:
         self.odometry = backend.odometry
         self.lidar = backend.lidar
         self.localizer = ReflectorLocalizer(config=LocalizerConfig(init_scans=1))
-        self.grid = OccupancyGrid(map_size_cells, map_size_cells, map_resolution_m)
+        self.grid = OccupancyGrid(map_size_cells, map_size_cells, map_resolution_m, rule=map_rule)
         self.grow_map = bool(grow_map)
         #: how often the grid grew (``grow_map``)
         self.map_growths = 0

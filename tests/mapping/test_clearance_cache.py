@@ -24,8 +24,9 @@ def _scans(world_name: str, poses: list[Pose2D]):
         yield p, s300.scan_at(p, 0.0).ranges_m
 
 
-def test_changed_since_holds_every_changed_cell_and_a_repeat_scan_changes_nothing():
-    grid = OccupancyGrid(400, 400, 0.05)
+@pytest.mark.parametrize("rule", ["evidence", "thesis"])
+def test_changed_since_holds_every_changed_cell_and_a_repeat_scan_changes_nothing(rule):
+    grid = OccupancyGrid(400, 400, 0.05, rule=rule)
     poses = [Pose2D(-1.0, 0.5, 0.0), Pose2D(0.5, 0.5, 1.0), Pose2D(1.5, -0.5, 2.5)]
     start = grid.version
     history = [grid.cells.copy()]
@@ -38,10 +39,22 @@ def test_changed_since_holds_every_changed_cell_and_a_repeat_scan_changes_nothin
         r0, r1, c0, c1 = grid.changed_since(start + k)
         ys, xs = np.nonzero(history[k] != history[-1])
         assert len(ys) and r0 <= ys.min() and ys.max() <= r1 and c0 <= xs.min() and xs.max() <= c1
-    # the same scan again changes no cell: the version stays (caches stay valid)
+    # the same scan again changes no cell: the version stays (caches stay valid). With the
+    # thesis's rule at once; with the evidence rule once the counts have settled: a repeat
+    # adds the same hits and passes to each cell, so whether its hits outweigh its passes
+    # changes at most once, and after a while never
     pose, ranges = last
-    grid.update_ranges(ranges, S300_ANGLES_RAD, pose)
-    assert grid.version == start + 3
+    repeats = 0
+    while True:
+        before = grid.version
+        grid.update_ranges(ranges, S300_ANGLES_RAD, pose)
+        if grid.version == before:
+            break
+        repeats += 1
+        assert repeats < 200
+    if rule == "thesis":
+        assert repeats == 0
+    start = grid.version - 3 - repeats
     with pytest.raises(ValueError, match="not older"):
         grid.changed_since(grid.version)
     # a change made by hand that bumps the version: not known
@@ -126,7 +139,8 @@ def test_the_cache_says_where_the_free_space_may_have_narrowed_since_it_last_com
     # a beam's hit: the box of the new obstacle cell, 2 cells wider (the 3 x 3 closing)
     iy, ix = g.cell_of(0.52, 0.02)
     x, y = g.cell_centre(iy, ix)
-    g.update_ranges(np.array([0.3]), np.array([0.0]), Pose2D(x - 0.3, y, 0.0))
+    # (the beam ends 1 cm before the cell's centre: its hit, half a cell further, is there)
+    g.update_ranges(np.array([0.29]), np.array([0.0]), Pose2D(x - 0.3, y, 0.0))
     assert g.cells[iy, ix] == OCCUPIED
     assert g.occupied_since(g.version - 1) == (iy, iy, ix, ix)
     assert cache.narrowed_box() == (iy - 2, iy + 2, ix - 2, ix + 2)

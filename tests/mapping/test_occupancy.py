@@ -18,6 +18,11 @@ def small_grid(**kw):
     return OccupancyGrid(20, 20, 0.1, origin_x_m=0.0, origin_y_m=0.0, **kw)
 
 
+def thesis_grid(**kw):
+    """A grid with the thesis's update rule (Bresenham lines, sticky hits)."""
+    return small_grid(rule="thesis", **kw)
+
+
 def test_default_grid_is_the_thesis_map():
     g = OccupancyGrid()
     assert g.shape == (800, 800) and g.resolution_m == 0.05
@@ -27,7 +32,7 @@ def test_default_grid_is_the_thesis_map():
 
 
 def test_single_beam_marks_known_cells():
-    g = small_grid()
+    g = thesis_grid()
     g.update_ranges(np.array([0.5]), np.array([0.0]), Pose2D(0.05, 0.05, 0.0))
     free = {tuple(c) for c in np.argwhere(g.cells == FREE)}
     occ = {tuple(c) for c in np.argwhere(g.cells == OCCUPIED)}
@@ -36,7 +41,7 @@ def test_single_beam_marks_known_cells():
 
 
 def test_heading_rotates_beams_eq_3_12_3_13():
-    g = small_grid()
+    g = thesis_grid()
     # beam at +90 deg in the sensor frame with the sensor turned -90 deg: points along +x
     g.update_ranges(np.array([0.5]), np.array([math.pi / 2]), Pose2D(0.05, 0.05, -math.pi / 2))
     assert {tuple(c) for c in np.argwhere(g.cells == OCCUPIED)} == {(0, 5)}
@@ -56,7 +61,7 @@ def test_full_scan_matches_reference_bresenham():
     ranges[::37] = np.inf
     scan = Scan(ranges, np.zeros(541, bool))
     pose = Pose2D(0.37, -0.81, 0.6)
-    g = OccupancyGrid(400, 400, 0.05)
+    g = OccupancyGrid(400, 400, 0.05, rule="thesis")
     g.update(scan, pose, max_range_m=10.0)
     expected = np.full((400, 400), UNKNOWN, np.uint8)
     c0 = g.cell_of(pose.x_m, pose.y_m)
@@ -81,9 +86,9 @@ def test_full_scan_matches_reference_bresenham():
     assert np.array_equal(g.cells, expected)
 
 
-def test_occupied_is_sticky_by_default():
+def test_the_thesis_rule_keeps_occupied_cells_by_default():
     for sticky, expected in ((True, OCCUPIED), (False, FREE)):
-        g = small_grid(sticky_occupied=sticky)
+        g = thesis_grid(sticky_occupied=sticky)
         g.update_ranges(np.array([0.5]), np.array([0.0]), Pose2D(0.05, 0.05, 0.0))
         g.update_ranges(np.array([1.0]), np.array([0.0]), Pose2D(0.05, 0.05, 0.0))
         assert g.cells[0, 5] == expected
@@ -91,7 +96,7 @@ def test_occupied_is_sticky_by_default():
 
 
 def test_a_hit_is_not_erased_by_a_neighbouring_beam_of_the_same_scan():
-    g = small_grid(sticky_occupied=False)
+    g = thesis_grid(sticky_occupied=False)
     # beam 0 ends at cell (0, 5); beam 1 passes through it to (0, 9)
     g.update_ranges(np.array([0.5, 0.9]), np.array([0.0, 0.0]), Pose2D(0.05, 0.05, 0.0))
     assert g.cells[0, 5] == OCCUPIED
