@@ -289,37 +289,12 @@ def _update_kernel(
     return changed
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _pass_cell(cells, passes, y, x, crossed, box) -> int:
-    """A beam crossed cell ``(y, x)`` (inside the grid): one more pass; UNKNOWN becomes FREE
-    (1: it changed). An OCCUPIED cell goes into ``crossed`` (its count in ``crossed[0, 0]``)
-    for the end of the scan, when its hits and passes decide it
-    (:func:`_update_evidence_kernel`)."""
-    p = passes[y, x]
-    if p < 65535:
-        passes[y, x] = p + 1
-    v = cells[y, x]
-    if v == 0:
-        n = crossed[0, 0]
-        if n + 1 < crossed.shape[0]:
-            crossed[n + 1, 0] = y
-            crossed[n + 1, 1] = x
-            crossed[0, 0] = n + 1
-        return 0
-    if v == 255:
-        return 0
-    cells[y, x] = 255
-    _widen(box, y, x)
-    return 1
-
-
 @numba.njit(cache=True, nogil=True)
 def _ray_pass(cells, passes, fx0, fy0, fx1, fy1, skip_x, skip_y, crossed, box) -> int:
     """Every cell the segment (fx0, fy0) -> (fx1, fy1) (in cells: the grid's column and row
     coordinates, cell (0, 0) spanning [0, 1) x [0, 1)) crosses, in order (a grid traversal:
     each step enters the next cell the segment crosses, x or y), its end's cell included,
-    gets a pass (:func:`_pass_cell`), except cell ``(skip_y, skip_x)``. Returns how many
-    cells changed."""
+    gets a pass, except cell ``(skip_y, skip_x)``. Returns how many cells changed."""
     h, w = cells.shape
     x = int(math.floor(fx0))
     y = int(math.floor(fy0))
@@ -346,7 +321,23 @@ def _ray_pass(cells, passes, fx0, fy0, fx1, fy1, skip_x, skip_y, crossed, box) -
     while True:
         last = x == x1 and y == y1
         if 0 <= x < w and 0 <= y < h and not (x == skip_x and y == skip_y):
-            changed += _pass_cell(cells, passes, y, x, crossed, box)
+            # one more pass; UNKNOWN becomes FREE; an OCCUPIED cell goes into ``crossed``
+            # (its count in crossed[0, 0]) for the end of the scan, when its hits and passes
+            # decide it (written out here: a call per cell cost 7 times the traversal)
+            p = passes[y, x]
+            if p < 65535:
+                passes[y, x] = p + 1
+            v = cells[y, x]
+            if v == 0:
+                n = crossed[0, 0]
+                if n + 1 < crossed.shape[0]:
+                    crossed[n + 1, 0] = y
+                    crossed[n + 1, 1] = x
+                    crossed[0, 0] = n + 1
+            elif v != 255:
+                cells[y, x] = 255
+                changed += 1
+                _widen(box, y, x)
         if last:
             break
         if y == y1 or (x != x1 and t_x < t_y):
