@@ -91,6 +91,7 @@ def test_decode_reads_an_endless_device_as_a_stream_with_progress():
     try:
         line = proc.stderr.readline()  # the first progress line, about a second in
         assert line.startswith("decode: ") and "MB read" in line
+        read_mb = float(line.split()[1])
         with open(f"/proc/{proc.pid}/status") as f:
             rss_kb = next(int(x.split()[1]) for x in f if x.startswith("VmRSS"))
         assert rss_kb < 400_000  # constant memory: it does not read the whole "file" first
@@ -103,4 +104,6 @@ def test_decode_reads_an_endless_device_as_a_stream_with_progress():
     last = out.strip().splitlines()[-1]
     assert last.startswith("0 telegrams, 0 CRC failures,") and "Traceback" not in err
     skipped, total = int(last.split()[5]), int(last.split()[-1])
-    assert skipped == total > 1_000_000
+    # every byte read was skipped, at least as many as the progress line had counted (how
+    # many depends on the host's speed: a busy one read 0.9 MB in the first second)
+    assert skipped == total >= read_mb * 1e6 - 0.05e6 and total > 0
