@@ -607,8 +607,8 @@ class OccupancyGrid:
         self._changes: collections.deque[tuple] = collections.deque(maxlen=_CHANGE_LOG_LENGTH)
         self._hit_ix = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
         self._hit_iy = np.empty(len(S300_ANGLES_RAD), dtype=np.int64)
-        # the evidence rule's OCCUPIED cells crossed by a scan, decided at its end
-        self._crossed = np.zeros((1 << 16, 2), dtype=np.int64)
+        # the evidence rule's OCCUPIED cells crossed by a scan, decided at its end (1 MB)
+        self._crossed = np.zeros(((1 << 16) if rule == "evidence" else 1, 2), dtype=np.int64)
 
     # -- geometry --------------------------------------------------------------------------
     @property
