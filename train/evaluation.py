@@ -169,6 +169,7 @@ def evaluate(
     d_metres: tuple[float, ...] = (10.0, 25.0, 50.0),
     progress: Callable[[int, int, str, dict[str, Any]], None] | None = None,
     baseline: str | None = None,
+    map_rule: str = "thesis",
 ) -> dict[str, Any]:
     """Run every agent on ``suite`` (a name in :data:`~reflex_gym.train.envs.SUITES`), or on
     ``worlds`` (then ``suite`` only labels them); write the tables and plots to ``out_dir``
@@ -176,7 +177,8 @@ def evaluate(
     of the suite each (its statistics are over runs x worlds). ``max_steps=None`` gives
     each world its budget (:meth:`ExploreEnv.step_budget`). ``progress(done, total, agent,
     episode)`` is called after every episode. ``baseline``: the agent the others' T95 is
-    compared with (default ``frontier`` when evaluated, else the first)."""
+    compared with (default ``frontier`` when evaluated, else the first). ``map_rule``: the
+    maps' update rule (:class:`~reflex_gym.envs.explore.ExploreEnv`)."""
     if worlds is None:
         if suite is None:
             raise ValueError("give a suite name or worlds")
@@ -197,7 +199,13 @@ def evaluate(
         episodes[name] = []
         for run, agent in enumerate(agent_runs):
             for i, world in enumerate(worlds):
-                env = ExploreEnv(world, fidelity=fidelity, render_mode="rgb_array", stop_on=stop_on)
+                env = ExploreEnv(
+                    world,
+                    fidelity=fidelity,
+                    render_mode="rgb_array",
+                    stop_on=stop_on,
+                    map_rule=map_rule,
+                )
                 episodes[name].append(run_episode(env, agent, seed + i, max_steps) | {"run": run})
                 done += 1
                 if progress is not None:

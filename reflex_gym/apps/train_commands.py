@@ -10,6 +10,7 @@ from pathlib import Path
 from reflex_gym.agents import make_agent
 from reflex_gym.apps.common import CliError, non_negative_int, output_dir, positive_int
 from reflex_gym.envs.explore import AREA_PER_STEP_M2
+from reflex_gym.mapping.occupancy import MAP_RULES
 from reflex_gym.motion.sensing import FIDELITIES
 from reflex_gym.train.envs import SUITES, suite_worlds
 from reflex_gym.train.evaluation import evaluate, markdown_table, worlds_from_paths
@@ -112,6 +113,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         seed=args.seed,
         progress=None if args.no_progress else show,
         baseline=args.baseline,
+        map_rule=args.map_rule,
     )
     print(markdown_table(result))
     print(
@@ -172,6 +174,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                     "every .yaml in it")  # fmt: skip
     ev.add_argument("--fidelity", choices=FIDELITIES, default="fast")
     ev.add_argument("--until", choices=("closed", "explored"), default="closed")
+    ev.add_argument("--map-rule", choices=MAP_RULES, default="thesis",
+                    help="how scans go into the map (reflex explore --help)")  # fmt: skip
     ev.add_argument("--max-steps", type=positive_int, default=None,
                     help="step limit (default: each world's budget, 60 or one step per "
                     f"{AREA_PER_STEP_M2:g} m^2)")  # fmt: skip

@@ -96,3 +96,23 @@ def test_an_unknown_baseline_is_refused(tmp_path, capsys):
     assert "--baseline 'reference': not among the agents frontier" in capsys.readouterr().err
     assert main(["evaluate", "x=random,,random", *args]) == 2
     assert "an empty model path between commas" in capsys.readouterr().err
+
+
+def test_evaluate_maps_with_the_rule_it_is_given():
+    from reflex_gym.agents import NearestFrontierAgent
+    from reflex_gym.train.evaluation import evaluate
+    from reflex_gym.world.load import load_world
+
+    world = load_world("thesis-room")
+    maps = {}
+    for rule in ("thesis", "evidence"):
+        result = evaluate(
+            {"frontier": NearestFrontierAgent()}, "x", None, worlds=[world], max_steps=2,
+            map_rule=rule,
+        )  # fmt: skip
+        (episode,) = result["episodes"]["frontier"]
+        maps[rule] = episode["coverage"]
+    # the two rules map the same scans differently, so the searched area differs
+    assert maps["evidence"] != maps["thesis"]
+    with pytest.raises(ValueError, match="map_rule"):
+        evaluate({"frontier": NearestFrontierAgent()}, "x", None, worlds=[world], map_rule="x")
