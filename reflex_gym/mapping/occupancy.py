@@ -63,6 +63,7 @@ __all__ = [
     "CellChanges",
     "OccupancyGrid",
     "bresenham_cells",
+    "grid_traversal_start",
     "known_window",
 ]
 
@@ -289,34 +290,44 @@ def _update_kernel(
     return changed
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def grid_traversal_start(ax: float, ay: float, bx: float, by: float) -> tuple:
+    """Where a grid traversal of the segment (ax, ay) -> (bx, by) starts (coordinates in
+    cells, cell (0, 0) spanning [0, 1) x [0, 1)): ``(x, y, x1, y1, sx, sy, t_x, t_y, t_dx,
+    t_dy)``, the first and the last cell, the steps, the segment's parameter at the next
+    column and row boundary, and between two of them (``inf`` along an axis it does not
+    move on). Each step enters the next cell the segment crosses: along x while ``t_x <
+    t_y`` (then ``t_x += t_dx``), else along y."""
+    x = int(math.floor(ax))
+    y = int(math.floor(ay))
+    dx = bx - ax
+    dy = by - ay
+    if dx != 0.0:
+        t_dx = abs(1.0 / dx)
+        t_x = ((x + 1 - ax) if dx > 0 else (ax - x)) * t_dx
+    else:
+        t_dx = math.inf
+        t_x = math.inf
+    if dy != 0.0:
+        t_dy = abs(1.0 / dy)
+        t_y = ((y + 1 - ay) if dy > 0 else (ay - y)) * t_dy
+    else:
+        t_dy = math.inf
+        t_y = math.inf
+    sx = 1 if dx > 0 else -1
+    sy = 1 if dy > 0 else -1
+    return x, y, int(math.floor(bx)), int(math.floor(by)), sx, sy, t_x, t_y, t_dx, t_dy
+
+
 @numba.njit(cache=True, nogil=True)
 def _ray_pass(cells, passes, fx0, fy0, fx1, fy1, skip_x, skip_y, crossed, box) -> int:
     """Every cell the segment (fx0, fy0) -> (fx1, fy1) (in cells: the grid's column and row
-    coordinates, cell (0, 0) spanning [0, 1) x [0, 1)) crosses, in order (a grid traversal:
-    each step enters the next cell the segment crosses, x or y), its end's cell included,
-    gets a pass, except cell ``(skip_y, skip_x)``. Returns how many cells changed."""
+    coordinates, cell (0, 0) spanning [0, 1) x [0, 1)) crosses, in order
+    (:func:`grid_traversal_start`; a step never passes the last cell's column or row), its
+    end's cell included, gets a pass, except cell ``(skip_y, skip_x)``. Returns how many
+    cells changed."""
     h, w = cells.shape
-    x = int(math.floor(fx0))
-    y = int(math.floor(fy0))
-    x1 = int(math.floor(fx1))
-    y1 = int(math.floor(fy1))
-    dx = fx1 - fx0
-    dy = fy1 - fy0
-    sx = 1 if dx > 0 else -1
-    sy = 1 if dy > 0 else -1
-    inf = math.inf
-    if dx != 0.0:
-        t_dx = abs(1.0 / dx)
-        t_x = ((x + 1 - fx0) if dx > 0 else (fx0 - x)) * t_dx
-    else:
-        t_dx = inf
-        t_x = inf
-    if dy != 0.0:
-        t_dy = abs(1.0 / dy)
-        t_y = ((y + 1 - fy0) if dy > 0 else (fy0 - y)) * t_dy
-    else:
-        t_dy = inf
-        t_y = inf
+    x, y, x1, y1, sx, sy, t_x, t_y, t_dx, t_dy = grid_traversal_start(fx0, fy0, fx1, fy1)
     changed = 0
     while True:
         last = x == x1 and y == y1

@@ -17,6 +17,7 @@ import numba
 import numpy as np
 
 from reflex_gym.geometry import GridFrame
+from reflex_gym.mapping.occupancy import grid_traversal_start
 from reflex_gym.world.model import World
 
 __all__ = ["DEFAULT_ROBOT_RADIUS_M", "GroundTruthRaster", "environment_area_m2", "rasterize_world"]
@@ -35,26 +36,9 @@ def _mark_supercover(
         ay = (segments[s, 1] - y0) / res
         bx = (segments[s, 2] - x0) / res
         by = (segments[s, 3] - y0) / res
-        ix = int(math.floor(ax))
-        iy = int(math.floor(ay))
-        ex = int(math.floor(bx))
-        ey = int(math.floor(by))
-        dx = bx - ax
-        dy = by - ay
-        step_x = 1 if dx > 0 else -1
-        step_y = 1 if dy > 0 else -1
-        if dx != 0.0:
-            t_dx = abs(1.0 / dx)
-            t_mx = ((ix + 1 - ax) if dx > 0 else (ax - ix)) * t_dx
-        else:
-            t_dx = 1e300
-            t_mx = 1e300
-        if dy != 0.0:
-            t_dy = abs(1.0 / dy)
-            t_my = ((iy + 1 - ay) if dy > 0 else (ay - iy)) * t_dy
-        else:
-            t_dy = 1e300
-            t_my = 1e300
+        ix, iy, ex, ey, step_x, step_y, t_mx, t_my, t_dx, t_dy = grid_traversal_start(
+            ax, ay, bx, by
+        )
         n = abs(ex - ix) + abs(ey - iy) + 1
         for _ in range(n + 2):
             if 0 <= ix < w and 0 <= iy < h:
