@@ -252,7 +252,6 @@ def _update_kernel(
     hit_ix: np.ndarray,
     hit_iy: np.ndarray,
     box: np.ndarray,
-    hit_depth: float,
 ) -> int:
     """Integrate one scan (:meth:`OccupancyGrid.update_ranges`); returns how many cells
     changed, ``box[:4]`` widened to hold them, ``box[4:]`` to hold those that became
@@ -272,8 +271,6 @@ def _update_kernel(
             r = max_range
         dx = ch * cos_a[k] - sh * sin_a[k]
         dy = sh * cos_a[k] + ch * sin_a[k]
-        if hit:
-            r += hit_depth
         c1 = int(math.floor((sx + r * dx - origin_x) * inv))
         r1 = int(math.floor((sy + r * dy - origin_y) * inv))
         changed += _line_free(cells, lut, c0, r0, c1, r1, not hit, box)
@@ -547,8 +544,8 @@ class OccupancyGrid:
             default: the map frame's origin at the centre of the grid.
         rule: ``"thesis"`` (default) or ``"evidence"`` (module docstring).
         sticky_occupied: the thesis rule's: a FREE write never clears an OCCUPIED cell.
-        hit_depth_m: how far behind a beam's measured end its hit is taken (default
-            :data:`HIT_DEPTH_M`, 1 cm, with the evidence rule; 0 with the thesis's).
+        hit_depth_m: the evidence rule's: how far behind a beam's measured end its hit is
+            taken (default :data:`HIT_DEPTH_M`, 1 cm; the thesis's rule has 0).
         free_gap_m: the evidence rule's: how far before a beam's measured end the cells it
             crosses stop getting passes (default half a cell).
         clear_ratio: the evidence rule's: a cell is OCCUPIED while this many times its hits
@@ -587,6 +584,10 @@ class OccupancyGrid:
             hit_depth_m = HIT_DEPTH_M if rule == "evidence" else 0.0
         if not (hit_depth_m >= 0 and math.isfinite(hit_depth_m)):
             raise ValueError(f"hit_depth_m must be >= 0, got {hit_depth_m}")
+        if rule == "thesis" and hit_depth_m != 0.0:
+            raise ValueError(
+                f"hit_depth_m is the evidence rule's; the thesis's has 0, got {hit_depth_m}"
+            )
         #: how much further along a beam than its range the hit cell is taken, metres
         self.hit_depth_m = float(hit_depth_m)
         if free_gap_m is None:
@@ -708,7 +709,6 @@ class OccupancyGrid:
             self._hit_ix,
             self._hit_iy,
             box,
-            self.hit_depth_m,
         )
 
     def _changed(

@@ -96,6 +96,8 @@ def test_the_thesis_rule_is_there_for_the_thesiss_maps():
     assert g.cells[0, 3] == OCCUPIED  # sticky: never cleared
     with pytest.raises(ValueError, match="rule"):
         small_grid(rule="bayes")
+    with pytest.raises(ValueError, match="hit_depth_m"):
+        small_grid(rule="thesis", hit_depth_m=0.01)
     with pytest.raises(ValueError, match="clear_ratio"):
         small_grid(clear_ratio=float("nan"))
 
