@@ -23,7 +23,11 @@ from reflex_gym.mapping.reachability import Reachability
 from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 
-__all__ = ["EarlierStop", "goals_from_earlier_stops"]
+__all__ = ["STOP_SNAP_M", "EarlierStop", "goals_from_earlier_stops"]
+
+#: a stop without room to turn in its own cell stands for the nearest cell with room within
+#: this, metres (a target at the edge of those cells is reached a few centimetres off)
+STOP_SNAP_M = 0.10
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,7 +86,18 @@ def goals_from_earlier_stops(
         )
         ly, lx = reach.robot_cell
         if not (reach.inside(ly, lx) and reach.turnable[ly, lx]):
-            continue
+            # the robot stopped a cell or two beside the cells with room to turn (a target
+            # at their edge, reached within the mover's tolerance): the nearest of those it
+            # connects to, where it would turn
+            near = reach.nearest_target(*xy, STOP_SNAP_M)
+            if near is None:
+                continue
+            xy = near
+            reach = (
+                here.at(xy)
+                if here is not None
+                else Reachability(cells, frame, xy, params, fill_specks=True)
+            )
         clusters = (
             clusters_of(reach)
             if clusters_of is not None

@@ -57,6 +57,29 @@ def test_goals_are_seen_from_a_stop_the_robot_can_drive_back_to():
     assert list(goals_from_earlier_stops(cells, view.frame, [(1.5, 0.0)], PARAMS)) == []
 
 
+def test_a_stop_a_cell_or_two_off_the_room_to_turn_stands_for_the_nearest_cell_with_room():
+    # a target nudged to the edge of the cells with room to turn is reached a few cm off
+    # them; that stop used to be passed over, the agents found no way out of the pocket and
+    # stayed until the stall ended the episode (a SLAM office map turned by 17 degrees,
+    # reference agent: 51 % searched, then 99.7 % with this)
+    cells = _pocket_map()
+    view = MapView(cells, *POCKET, math.pi, RES)
+    here = Reachability(cells, view.frame, POCKET, PARAMS, fill_specks=True)
+    off = (-0.40, 1.0)  # 0.40 m from the room's east wall: less than the 0.45 m to turn
+    ly, lx = here.to_local(*off)
+    assert not here.turnable[ly, lx]
+    stops = list(goals_from_earlier_stops(cells, view.frame, [off], PARAMS, here=here))
+    assert len(stops) == 1
+    sy, sx = stops[0].reach.robot_cell
+    assert stops[0].reach.turnable[sy, sx]
+    assert math.dist(stops[0].xy, off) <= 0.10
+    goals = [c.goal_xy for c in stops[0].clusters if c.goal_xy is not None]
+    assert goals and all(g[0] < -3.0 for g in goals)
+    assert all(stops[0].drivable(g) for g in goals)
+    # farther than STOP_SNAP_M from any cell with room to turn: passed over
+    assert list(goals_from_earlier_stops(cells, view.frame, [(-0.30, 1.0)], PARAMS)) == []
+
+
 def _decide_in_the_room_then_in_the_pocket(agent) -> dict:
     cells = _pocket_map()
     before = cells.copy()  # the corridor's end not seen yet from the room
