@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import platform
 import time
@@ -24,6 +25,52 @@ SLAM_MAPS = (
     MAPS_DIR / "turtlebot3_office" / "map_office_raw.yaml",
     MAPS_DIR / "aws_bookstore" / "bookstore.yaml",
 )
+
+
+#: the turns of :func:`turned_slam_maps`, degrees
+TURNS_DEG = (17.0, 30.0, 45.0)
+
+
+def turned_slam_maps(degrees: tuple[float, ...] = TURNS_DEG) -> list[World]:
+    """The SLAM maps turned by each of ``degrees`` (counter-clockwise) about their image's
+    centre, nearest pixel, unknown where the turn brings in nothing, and started as a map
+    without ``reflex.start`` is (:func:`~reflex_gym.world.rosmap.default_start`, facing
+    +x). A map's frame is square to the building only when the robot that made it started
+    so: here every wall is a staircase of pixels on the robot's map too, as on such maps."""
+    import cv2
+
+    from reflex_gym.geometry import GridFrame
+    from reflex_gym.mapping.map_files import read_map_server_yaml
+    from reflex_gym.world.rosmap import default_start, world_from_solid
+
+    out = []
+    for path in SLAM_MAPS:
+        m = read_map_server_yaml(path)
+        # 0 free, 1 occupied, 2 unknown; rows growing with y, so a turn counter-clockwise in
+        # the map frame is cv2's clockwise turn of the image as stored
+        labels = np.full(m.free.shape, 2, np.uint8)
+        labels[m.free] = 0
+        labels[m.occupied] = 1
+        h, w = labels.shape
+        for deg in degrees:
+            turn = cv2.getRotationMatrix2D((w / 2, h / 2), -deg, 1.0)
+            c, s = abs(turn[0, 0]), abs(turn[0, 1])
+            nw, nh = int(math.ceil(h * s + w * c)), int(math.ceil(h * c + w * s))
+            turn[0, 2] += nw / 2 - w / 2
+            turn[1, 2] += nh / 2 - h / 2
+            turned = cv2.warpAffine(labels, turn, (nw, nh), flags=cv2.INTER_NEAREST, borderValue=2)
+            frame = GridFrame(nh, nw, m.resolution_m, m.origin_x_m, m.origin_y_m)
+            free = turned == 0
+            name = f"{path.stem}-turned-{deg:g}"
+            world = world_from_solid(
+                ~free,
+                frame,
+                default_start(free, frame),
+                name,
+                f"{path.name} turned by {deg:g} degrees (nearest pixel)",
+            )
+            out.append(world)
+    return out
 
 
 def bench_worlds() -> list[World]:

@@ -2,8 +2,10 @@
 maps (fast fidelity, until nothing reachable is left), and their decision times on a floor
 of 40 m x 40 m.
 
-Coverage part: ``reflex evaluate reference frontier --suite buildings --until explored``
-and the same with ``--worlds bench/maps``: per agent, how many floors were searched to 95 %,
+Coverage part: ``reflex evaluate reference frontier --suite buildings --until explored``,
+the same with ``--worlds bench/maps``, and on those two SLAM maps turned by 17, 30 and 45
+degrees (:func:`~bench.common.turned_slam_maps`: walls at an angle to the map's cells, as on
+a map made by a robot that started askew): per agent, how many floors were searched to 95 %,
 how many ended with "no reachable unsearched area left", collisions. Latency part: the maps
 a frontier agent sees exploring a generated building of 40 m x 40 m (the first 40 steps),
 decided on in order, as one episode, twice by each agent (and by the shipped learned
@@ -34,7 +36,13 @@ from reflex_gym.world.building import building_raster, generate_building
 from reflex_gym.world.doorways import doorway_reports
 from reflex_gym.world.rosmap import world_from_solid
 
-from .common import MAPS_DIR, decision_times, known_window_m, maps_while_exploring
+from .common import (
+    MAPS_DIR,
+    decision_times,
+    known_window_m,
+    maps_while_exploring,
+    turned_slam_maps,
+)
 
 
 def _agents() -> dict:
@@ -46,6 +54,8 @@ def coverage(quick: bool = False) -> list[dict]:
     sets = {
         "buildings": suite_worlds("buildings")[: 3 if quick else None],
         "SLAM maps": worlds_from_paths([MAPS_DIR]),
+        # the same floors on a map whose frame is not square to their walls
+        "SLAM maps turned": turned_slam_maps()[: 2 if quick else None],
     }
     rows = []
     for set_name, worlds in sets.items():
