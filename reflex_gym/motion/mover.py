@@ -741,6 +741,8 @@ class Mover:
         driven = list(legs)
         retraced = bool(self._retracing)
         stops = [(here.x_m, here.y_m)]
+        # legs not to be backed along: the strip behind the robot's end there is not clear
+        face_forward: list[tuple[float, float]] = []
         while legs:
             leg = legs[0]
             r = self.sensing.robot_pose_map()
@@ -752,7 +754,9 @@ class Mover:
                 continue
             # a short leg behind the robot may be backed along (a smaller turn, or none), and
             # so may the way back along a move it made
-            reverse_ok = back or math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) <= _MAX_REVERSE_M
+            reverse_ok = (
+                back or math.hypot(leg[0] - r.x_m, leg[1] - r.y_m) <= _MAX_REVERSE_M
+            ) and leg not in face_forward
             t = self.turn_to(
                 face=leg, either_end=reverse_ok, then_drive=True, then_stop=len(legs) == 1
             )
@@ -777,10 +781,23 @@ class Mover:
                 self.stop_and_map(self.stop_s)  # the thesis's stop after turning and homing
             k += 1
             here = self.sensing.robot_pose_map()
+            backing = facing_error(None, leg, True).backing(here)
             if back:
                 safe = self._retrace_leg_is_safe((here.x_m, here.y_m), leg, from_here=True)
             else:
-                safe = self.segment_is_safe((here.x_m, here.y_m), leg, stop_at_b=len(legs) == 1)
+                # backed along, the leg's end is where the body's rear leads, behind the
+                # scanner, whatever comes next: the rear's room beyond the end is checked on
+                # every backed leg, not only the move's last (a rear backed into a wall the
+                # map had never shown, at the end of a leg before the robot turned)
+                safe = self.segment_is_safe(
+                    (here.x_m, here.y_m), leg, stop_at_b=len(legs) == 1 or backing
+                )
+                if not safe and backing and leg not in face_forward:
+                    # turn to face it instead, the scanner looking the way the body goes
+                    face_forward.append(leg)
+                    replans += 1
+                    if replans <= 3:
+                        continue
             if not safe:
                 # the turn moved the robot: the straight drive from here was never checked
                 path = self.plan_from_here(target_xy)
@@ -795,7 +812,7 @@ class Mover:
                 legs = [tuple(q) for q in path[1:]]
                 driven += legs
                 continue
-            d = self.drive_to(leg, backward=facing_error(None, leg, True).backing(here))
+            d = self.drive_to(leg, backward=backing)
             if d == "obstacle ahead":
                 # the map showed something the plan did not know: around it from here
                 path = self.plan_from_here(target_xy)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from reflex_gym.geometry import Pose2D
-from reflex_gym.mapping.occupancy import FREE, OCCUPIED
+from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.motion.robot_system import RobotSystem
 from reflex_gym.robot import RobotParameters, SpaceNeeds
@@ -359,3 +359,44 @@ def test_a_drive_watches_the_line_it_drives_not_the_line_to_its_target():
         Pose2D(1.5, 0.02 + 1.5 * math.tan(off.heading_rad), off.heading_rad), b
     )
     assert not mover._obstacle_ahead(Pose2D(0.0, 0.02, math.radians(-2.0)), b)  # away from it
+
+
+def test_a_leg_backed_along_keeps_room_for_the_rear_beyond_its_end_when_more_legs_follow():
+    # the scanner never sees behind the robot; a leg behind it (within 2 m) may be backed
+    # along, and the rear then leads. Its room beyond the leg's end was checked only on a
+    # move's last leg, so a rear backed to a waypoint with a wall the map had never shown
+    # just behind it touched that wall (an office SLAM map turned by 30 degrees). Such a
+    # leg is now driven facing it unless the rear has that room.
+    post = np.array([[-1.30, 0.26], [-1.22, 0.26], [-1.22, 0.34], [-1.30, 0.34], [-1.30, 0.26]])
+    world = World("post", "", (square_room(3.0).walls[0], post), start_pose=Pose2D(0, 0, 0))
+    rs = RobotSystem(SimBackend(world, physics_dt_s=0.1, seed=0), fidelity="fast")
+    to_map = rs.map_in_world.inverse()
+
+    def m(x: float, y: float) -> tuple[float, float]:
+        return tuple(float(v) for v in to_map.transform_points(np.array([[x, y]]))[0])
+
+    fill_map_from_truth(rs, world)
+    g = rs.sensing.grid
+    for x in (-1.225, -1.275, -1.325):  # round the post: never seen, unknown on the map
+        for y in (0.275, 0.325, 0.375):
+            g.cells[g.cell_of(*m(x, y))] = UNKNOWN
+    g.version += 1
+    here = rs.robot_pose_map()
+    b, c = m(-0.975, 0.025), m(-0.975, 1.5)
+    start = (here.x_m, here.y_m)
+    # the strip to b is clear, the rear's room beyond it (the unseen corner) is not
+    assert rs.mover.segment_is_safe(start, b, stop_at_b=False)
+    assert not rs.mover.segment_is_safe(start, b, stop_at_b=True)
+    drives: list[tuple[tuple[float, float], bool]] = []
+    drive_to = rs.mover.drive_to
+
+    def spy(xy, tolerance_m=0.03, backward=False):
+        drives.append((tuple(xy), backward))
+        return drive_to(xy, tolerance_m, backward)
+
+    rs.mover.drive_to = spy
+    rs.mover._first_legs = lambda here, target: [b, c]
+    report = rs.move_to(c)
+    assert report.collisions == 0, report.reason
+    assert drives and drives[0][0] == b
+    assert not drives[0][1]  # before: backed along, its rear corner 3.5 cm from the post
