@@ -403,41 +403,24 @@ def _update_evidence_kernel(
         hit = r <= max_range  # False for inf and NaN
         dx = (ch * cos_a[k] - sh * sin_a[k]) * inv
         dy = (sh * cos_a[k] + ch * sin_a[k]) * inv
-        if not hit:
+        if hit:
+            # the hit a little behind the measured end, the free evidence up to half a cell
+            # before it: an echo's noise rarely moves either into the cell beside a surface
+            hx = int(math.floor(fx0 + (r + hit_depth) * dx))
+            hy = int(math.floor(fy0 + (r + hit_depth) * dy))
+            end = r - free_gap
+        else:  # no return: passes all the way to max_range, no hit
+            hx = -1
+            hy = -1
+            end = max_range
+        if not hit or end > 0.0:
             changed += _ray_pass(
-                cells,
-                passes,
-                fx0,
-                fy0,
-                fx0 + max_range * dx,
-                fy0 + max_range * dy,
-                -1,
-                -1,
-                crossed,
-                box,
+                cells, passes, fx0, fy0, fx0 + end * dx, fy0 + end * dy, hx, hy, crossed, box
             )
-            continue
-        # the hit a little behind the measured end, the free evidence up to half a cell
-        # before it: an echo's noise rarely moves either into the cell beside a surface
-        hx = int(math.floor(fx0 + (r + hit_depth) * dx))
-        hy = int(math.floor(fy0 + (r + hit_depth) * dy))
-        r_free = r - free_gap
-        if r_free > 0.0:
-            changed += _ray_pass(
-                cells,
-                passes,
-                fx0,
-                fy0,
-                fx0 + r_free * dx,
-                fy0 + r_free * dy,
-                hx,
-                hy,
-                crossed,
-                box,
-            )
-        hit_ix[n_hits] = hx
-        hit_iy[n_hits] = hy
-        n_hits += 1
+        if hit:
+            hit_ix[n_hits] = hx
+            hit_iy[n_hits] = hy
+            n_hits += 1
     for i in range(n_hits):
         x = hit_ix[i]
         y = hit_iy[i]
