@@ -93,11 +93,7 @@ def goals_from_earlier_stops(
             if near is None:
                 continue
             xy = near
-            reach = (
-                here.at(xy)
-                if here is not None
-                else Reachability(cells, frame, xy, params, fill_specks=True)
-            )
+            reach = reach.at(xy)  # the same map: only what depends on the place again
         clusters = (
             clusters_of(reach)
             if clusters_of is not None
