@@ -10,14 +10,18 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from reflex_gym.agents import NearestFrontierAgent
 from reflex_gym.envs.explore import ExploreEnv
+from reflex_gym.geometry import GridFrame
+from reflex_gym.mapping.map_files import read_map_server_yaml
 from reflex_gym.world.generate import generate_world
 from reflex_gym.world.load import BUILTIN_WORLDS, load_world
 from reflex_gym.world.model import World
 from reflex_gym.world.raster import rasterize_world
+from reflex_gym.world.rosmap import default_start, world_from_solid
 
 #: the third-party SLAM maps kept beside the benchmarks (their licences in the folders)
 MAPS_DIR = Path(__file__).resolve().parent / "maps"
@@ -37,30 +41,23 @@ def turned_slam_maps(degrees: tuple[float, ...] = TURNS_DEG) -> list[World]:
     without ``reflex.start`` is (:func:`~reflex_gym.world.rosmap.default_start`, facing
     +x). A map's frame is square to the building only when the robot that made it started
     so: here every wall is a staircase of pixels on the robot's map too, as on such maps."""
-    import cv2
-
-    from reflex_gym.geometry import GridFrame
-    from reflex_gym.mapping.map_files import read_map_server_yaml
-    from reflex_gym.world.rosmap import default_start, world_from_solid
-
     out = []
     for path in SLAM_MAPS:
         m = read_map_server_yaml(path)
-        # 0 free, 1 occupied, 2 unknown; rows growing with y, so a turn counter-clockwise in
-        # the map frame is cv2's clockwise turn of the image as stored
-        labels = np.full(m.free.shape, 2, np.uint8)
-        labels[m.free] = 0
-        labels[m.occupied] = 1
-        h, w = labels.shape
+        # rows grow with y, so a turn counter-clockwise in the map frame is cv2's clockwise
+        # turn of the image as stored; what the turn brings in from outside is not free
+        free_px = m.free.astype(np.uint8)
+        h, w = free_px.shape
         for deg in degrees:
             turn = cv2.getRotationMatrix2D((w / 2, h / 2), -deg, 1.0)
             c, s = abs(turn[0, 0]), abs(turn[0, 1])
             nw, nh = int(math.ceil(h * s + w * c)), int(math.ceil(h * c + w * s))
             turn[0, 2] += nw / 2 - w / 2
             turn[1, 2] += nh / 2 - h / 2
-            turned = cv2.warpAffine(labels, turn, (nw, nh), flags=cv2.INTER_NEAREST, borderValue=2)
+            free = (
+                cv2.warpAffine(free_px, turn, (nw, nh), flags=cv2.INTER_NEAREST, borderValue=0) > 0
+            )
             frame = GridFrame(nh, nw, m.resolution_m, m.origin_x_m, m.origin_y_m)
-            free = turned == 0
             name = f"{path.stem}-turned-{deg:g}"
             world = world_from_solid(
                 ~free,
