@@ -138,12 +138,13 @@ def doorways(quick: bool = False) -> dict:
     other on the same buildings."""
     n = 2 if quick else 10
     out = {"buildings": n}
+    seeds = range(HELD_OUT_SEED0, HELD_OUT_SEED0 + n)
+    floors = [(building_raster(seed), generate_building(seed)) for seed in seeds]
     for rule in MAP_RULES:
         reports = []
-        for seed in range(HELD_OUT_SEED0, HELD_OUT_SEED0 + n):
-            b = building_raster(seed)
+        for b, world in floors:
             env = ExploreEnv(
-                generate_building(seed),
+                world,
                 fidelity="fast",
                 stop_on=("no_frontier", "stall"),
                 map_rule=rule,
