@@ -52,7 +52,8 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
   unsearched), or whose target did not move the robot, is skipped for the rest of the
   episode (``blacklist_radius_m`` around it). Without this the thesis loop can send the
   robot to the same unobservable pixel for ever. A *target* the robot went to that showed
-  nothing new (fewer than :attr:`ColourSequenceAgent.MIN_NEW_CELLS` cells) is not taken
+  nothing new (fewer than :attr:`ColourSequenceAgent.MIN_NEW_CELLS` cells seen free that
+  were unknown: cells turned black are not searched space) is not taken
   again (``blacklist_radius_m`` around it), whichever unsearched point it would serve:
   the points along an unseen aisle or behind a shelf are many, and each one nudged to the
   same reachable cell sent the robot back across the floor to look from there once more
@@ -247,12 +248,13 @@ class ColourSequenceAgent(MapAgent):
             "last_point": None,
             "last_pose": None,
             "chosen": [],
-            "last_known": None,
             # targets the robot went to that showed nothing new
             "fruitless": [],
         }
 
-    #: a move that made fewer cells known than this (0.05 m^2 at 5 cm) searched nothing
+    #: a move after which the map has seen fewer cells free than this (0.05 m^2 at 5 cm)
+    #: searched nothing: cells that turned black (a wall seen again, a cell thicker with the
+    #: thesis's rule) and walls behind walls are not searched space
     MIN_NEW_CELLS = 20
 
     # -- the thesis's geometry ------------------------------------------------------------------
@@ -320,25 +322,22 @@ class ColourSequenceAgent(MapAgent):
     def decide(self, view: MapView, memory: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         here = (view.x_m, view.y_m)
         last = memory["last_point"]
-        known = int(np.count_nonzero(view.cells != UNKNOWN))
+        # the map followed from the last decision: how many cells it has seen free since
+        observed = episode_map(memory)
+        reach = observed_reachability(view, self.params, observed)
         if last is not None and memory["last_pose"] is not None:
             lx, ly = memory["last_pose"]
             if math.hypot(here[0] - lx, here[1] - ly) < 0.05:
                 memory["blacklist"].append(last)  # the target did not move the robot
                 if memory["last_target"] is not None:
                     memory["failed_targets"].append(memory["last_target"])
-            elif (
-                memory["last_known"] is not None
-                and known - memory["last_known"] < self.MIN_NEW_CELLS
-                and self.at_frontiers
-            ):
+            elif observed.newly_free < self.MIN_NEW_CELLS and self.at_frontiers:
                 # going there showed nothing new: not that point, nor the rest of its frontier,
                 # nor that place for another point
                 memory["blacklist"].append(last)
                 memory["blacklist"].extend(memory.get("last_cluster_xy", []))
                 if memory["last_target"] is not None:
                     memory.setdefault("fruitless", []).append(memory["last_target"])
-        memory["last_known"] = known
         memory.setdefault("stood", []).append(here)
         came_from = remember_position(memory, here)
 
@@ -347,7 +346,6 @@ class ColourSequenceAgent(MapAgent):
                 xy, memory.get("fruitless"), self.blacklist_radius_m
             )
 
-        reach = observed_reachability(view, self.params, episode_map(memory))
         rows, cols = reach.rows, reach.cols
         pts = unsearched_points(seal_walls(reach.cells), self.sequences, self.min_white_run_px)
         explanation: dict[str, Any] = {"unsearched_points": len(pts)}

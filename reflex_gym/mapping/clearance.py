@@ -293,6 +293,9 @@ class ObservedMap:
         self._filled: np.ndarray | None = None
         #: the box of the known cells (row min, row max, col min, col max), or None
         self._known: tuple[int, int, int, int] | None = None
+        #: how many cells the last :meth:`update` saw FREE that were UNKNOWN on the map
+        #: before (on the first map, or one of another shape: its FREE cells)
+        self.newly_free = 0
 
     def update(self, cells: np.ndarray, resolution_m: float) -> None:
         """Follow the map to ``cells`` ((H, W) uint8, the three values), cells of
@@ -306,10 +309,13 @@ class ObservedMap:
             grid.assign(cells)
             self._filled = fill_specks(grid.cells)
             self._known = _known_box(grid.cells)
+            self.newly_free = int(np.count_nonzero(grid.cells == FREE))
             return
         changes = grid.assign(cells)
         if changes is None:
+            self.newly_free = 0
             return
+        self.newly_free = changes.newly_free
         h, w = cells.shape
         r0, r1, c0, c1 = changes.changed
         # the specks: a cell's closing depends on the cells within 2 of it, so computed on

@@ -103,11 +103,14 @@ class CellChanges:
         changed: every cell that differs.
         occupied: those that became OCCUPIED.
         unknown: those that became UNKNOWN.
+        newly_free: how many cells were UNKNOWN and are FREE now (what the map has seen
+            of free space since the last map, without the free cells that turned black).
     """
 
     changed: tuple[int, int, int, int]
     occupied: tuple[int, int, int, int]
     unknown: tuple[int, int, int, int]
+    newly_free: int = 0
 
 
 # what a FREE write turns each cell value into
@@ -129,8 +132,8 @@ def _beam_directions(angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _assign_kernel(cells: np.ndarray, new: np.ndarray, box: np.ndarray) -> int:
     """Copy ``new`` into ``cells`` ((H, W) uint8, both C-contiguous), widening ``box``
     (changed rows min/max, columns min/max, then the same for the cells that became
-    OCCUPIED and for those that became UNKNOWN) to hold the cells that differ; returns how
-    many did. Compared 8 cells at a
+    OCCUPIED and for those that became UNKNOWN) to hold the cells that differ, and counting
+    in ``box[12]`` those that went from UNKNOWN to FREE; returns how many differed. Compared 8 cells at a
     time (a 40 m map is 2.5 M cells, and most do not change between observations)."""
     h, w = cells.shape
     flat = cells.reshape(-1)
@@ -155,6 +158,8 @@ def _assign_cell(flat: np.ndarray, other: np.ndarray, j: int, w: int, box: np.nd
     v = other[j]
     if v == flat[j]:
         return 0
+    if v == 255 and flat[j] == 128:  # seen free for the first time
+        box[12] += 1
     flat[j] = v
     y = j // w
     x = j - y * w
@@ -776,12 +781,12 @@ class OccupancyGrid:
                 f"cells must be uint8 of the grid's shape {self.cells.shape}, got "
                 f"{cells.dtype} {cells.shape}"
             )
-        box = np.array([_BIG, -1, _BIG, -1] * 3, dtype=np.int64)
+        box = np.array([_BIG, -1, _BIG, -1] * 3 + [0], dtype=np.int64)
         if not _assign_kernel(self.cells, np.ascontiguousarray(cells), box):
             return None
         b = tuple(int(v) for v in box)
         self._changed(b[0], b[1], b[2], b[3], occupied=b[4:8])
-        return CellChanges(b[0:4], b[4:8], b[8:12])  # type: ignore[arg-type]
+        return CellChanges(b[0:4], b[4:8], b[8:12], b[12])  # type: ignore[arg-type]
 
     def occupied_since(self, version: int) -> tuple[int, int, int, int] | None:
         """``(row min, row max, col min, col max)``, inclusive, holding every cell that became

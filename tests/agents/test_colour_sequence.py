@@ -1,5 +1,6 @@
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -190,6 +191,33 @@ def test_a_target_that_showed_nothing_new_is_not_taken_again():
     first = agent.last_explanations[0]["target_xy"]
     # the robot stands at that target and the map is as it was: nothing new seen there
     there = {"map": obs["map"], "pose": np.array([*first, obs["pose"][2]], np.float32)}
+    agent.predict(there, None, np.array([False]), True)
+    again = agent.last_explanations[0]
+    assert "stay" not in again["how"]
+    assert math.dist(again["target_xy"], first) > agent.blacklist_radius_m, again
+
+
+def test_a_target_after_which_only_black_cells_appeared_showed_nothing_new():
+    # with the thesis's rule a scan taken again thickens the walls it sees (unknown cells
+    # behind a face, free cells in front of it turn black): more cells known, no space
+    # searched. That is nothing new: counting known cells, the agent went back to such
+    # places, 8 moves without a searched cell until the env's stall rule ended the episode
+    # (gen-building-910012, 95.9 %)
+    _env, obs = _explored_by_the_frontier_agent("generate:obstacles", seed=9, steps=3)
+    agent = ColourSequenceAgent()
+    agent.predict(obs, None, np.array([True]), True)
+    first = agent.last_explanations[0]["target_xy"]
+    cells = obs["map"][0].copy()
+    # 100 unknown cells behind the walls' faces turn black (each beside a black cell, away
+    # from free space)
+    black = cells == 0
+    beside = np.zeros_like(black)
+    beside[1:-1, 1:-1] = black[:-2, 1:-1] | black[2:, 1:-1] | black[1:-1, :-2] | black[1:-1, 2:]
+    free_near = cv2.dilate((cells == 255).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    behind = np.argwhere(beside & (cells == 128) & ~free_near)
+    assert len(behind) >= 100
+    cells[tuple(behind[:100].T)] = 0
+    there = {"map": cells[None], "pose": np.array([*first, obs["pose"][2]], np.float32)}
     agent.predict(there, None, np.array([False]), True)
     again = agent.last_explanations[0]
     assert "stay" not in again["how"]

@@ -210,6 +210,7 @@ def test_assign_records_the_box_of_the_cells_that_differ_and_of_those_made_occup
     changes = grid.assign(cells)
     assert changes.changed == (10, 30, 5, 22) and changes.occupied == (30, 30, 5, 5)
     assert changes.unknown[0] > changes.unknown[1]
+    assert changes.newly_free == 6  # the 2 x 3 cells seen free; the black one is not
     assert grid.version == v + 1
     assert np.array_equal(grid.cells, cells) and grid.cells is not cells
     assert grid.changed_since(v) == (10, 30, 5, 22)
@@ -256,7 +257,10 @@ def test_observed_map_follows_maps_that_come_whole(width):
             cells[tuple(known[0])] = 128  # the first known cell unknown again
         specks = np.argwhere(cells == 255)
         cells[tuple(specks[len(specks) // 3] + 1)] = 128  # a speck to fill, maybe
+        before = observed._grid.cells.copy() if k else np.full_like(cells, 128)
         observed.update(cells, 0.05)
+        # the cells seen free that were unknown (free ones turned black do not count)
+        assert observed.newly_free == np.count_nonzero((cells == 255) & (before == 128))
         # from scratch (a window's distance transform may round the last bit differently)
         full = np.minimum(clearance_from_cells(cells, 0.05), CLEARANCE_CAP_M)
         np.testing.assert_allclose(observed.clearance(), full, rtol=0, atol=1e-6)
@@ -268,6 +272,9 @@ def test_observed_map_follows_maps_that_come_whole(width):
     small[10:20, 5:9] = 255
     small[10, 5:9] = 0
     observed.update(small, 0.1)
+    assert observed.newly_free == 36  # afresh: every free cell
+    observed.update(small, 0.1)
+    assert observed.newly_free == 0  # the same map: nothing seen
     np.testing.assert_allclose(
         observed.clearance(),
         np.minimum(clearance_from_cells(small, 0.1), CLEARANCE_CAP_M),
