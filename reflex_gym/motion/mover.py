@@ -686,6 +686,32 @@ class Mover:
                 return back, [tuple(p) for p in path[1:]]
         return None
 
+    def _remember_route(
+        self,
+        stops: list[tuple[float, float]],
+        chain: list[tuple[float, float]],
+        driven_back: int,
+        back_upto: int | None,
+    ) -> None:
+        """Keep a move's ``stops`` (map frame, in the order reached) in :attr:`recent_routes`.
+        ``chain``: :meth:`retrace_points` when the move began; ``driven_back``: how many of
+        its stops the move drove back through (the last of them ``stops[back_upto]``).
+
+        A move that drove back through some of the way back leaves as the way back from
+        where it ends its own stops from the last one driven back through, then the rest of
+        the old way back beyond it: not the stops it drove back through, which lead into
+        the pocket it left, nor only its own stops, which ended the way back at the pocket
+        (a retrace cut short by a leg that was not safe after the turn left the robot
+        there with no way out, and an episode ended "nothing reachable left" at 36 %)."""
+        if driven_back > 0 and back_upto is not None:
+            older = list(reversed(chain[driven_back - 1 :]))
+            self.recent_routes.clear()
+            if len(older) > 1:
+                self.recent_routes.append(older)
+            stops = stops[back_upto:]
+        if len(stops) > 1:
+            self.recent_routes.append(stops)
+
     def _retraced_legs(self, target_xy: tuple[float, float]) -> list[tuple[float, float]] | None:
         """The legs of :meth:`retrace_route` (back, then on), or ``None``."""
         found = self.retrace_route(target_xy)
@@ -740,6 +766,11 @@ class Mover:
         escaped = False
         driven = list(legs)
         retraced = bool(self._retracing)
+        # the way back as it was (newest first) and how many of its stops this move drives
+        # back through; the index in ``stops`` of the last one reached
+        chain = self.retrace_points() if retraced else []
+        n_back = len(self._retracing)
+        back_upto: int | None = None
         stops = [(here.x_m, here.y_m)]
         # legs not to be backed along: the strip behind the robot's end there is not clear
         face_forward: list[tuple[float, float]] = []
@@ -751,6 +782,7 @@ class Mover:
                 legs.pop(0)
                 if back:
                     self._retracing.pop(0)
+                    back_upto = len(stops) - 1
                 continue
             # a short leg behind the robot may be backed along (a smaller turn, or none), and
             # so may the way back along a move it made
@@ -781,6 +813,12 @@ class Mover:
                 self.stop_and_map(self.stop_s)  # the thesis's stop after turning and homing
             k += 1
             here = self.sensing.robot_pose_map()
+            if math.dist(stops[-1], (here.x_m, here.y_m)) > 0.02:
+                # the turn moved the robot (a nudge where it cannot turn, a K-turn): where
+                # the leg begins is a stop of the way back too, so a retrace arrives there
+                # along the line the leg was driven, with the body as it stood then (not at
+                # the stop before the turn with the leg's heading: a corner in a wall)
+                stops.append((here.x_m, here.y_m))
             backing = facing_error(None, leg, True).backing(here)
             if back:
                 safe = self._retrace_leg_is_safe((here.x_m, here.y_m), leg, from_here=True)
@@ -827,19 +865,19 @@ class Mover:
                 reason = d
                 break
             legs.pop(0)
-            if back:
-                self._retracing.pop(0)
             now = self.sensing.robot_pose_map()
             stops.append((now.x_m, now.y_m))
+            if back:
+                self._retracing.pop(0)
+                back_upto = len(stops) - 1
         self.base.set_drive(0.0)
         self.stop_and_map(self.stop_s)  # the thesis's stop at the point
         end = self.sensing.robot_pose_map()
         if math.dist(stops[-1], (end.x_m, end.y_m)) > 0.02:
             stops.append((end.x_m, end.y_m))
-        if retraced:
-            self.recent_routes.clear()  # driven back along them: this move's stops replace them
-        if len(stops) > 1:
-            self.recent_routes.append(stops)
+        self._remember_route(
+            stops, chain, n_back - len(self._retracing) if back_upto is not None else 0, back_upto
+        )
         reached = math.hypot(target_xy[0] - end.x_m, target_xy[1] - end.y_m) <= goal_tolerance_m
         if reason == "reached" and not reached:
             reason = "stopped short of the target"

@@ -251,6 +251,12 @@ def test_a_robot_whose_way_in_narrowed_drives_back_the_way_it_came():
     assert out.reached and out.collisions == 0, out.reason
     end = rs.backend.odometry.pose
     assert math.hypot(end.x_m - 1.5, end.y_m - 0.8) < 0.2
+    # the way back from the room no longer leads into the corridor it left (before: the
+    # move's own stops, which began there)
+    way_back = rs.mover.retrace_points()
+    assert way_back and math.dist(way_back[-1], m(1.0, 0.0)) < 0.1
+    to_world = rs.map_in_world
+    assert all(to_world.transform_points(np.array([q]))[0][0] > 0.5 for q in way_back)
     # the drive check of the agents and the env says so too, given where it came from
     rs2 = _known_corridor_system(0.7, start=Pose2D(1.0, 0.0, math.pi))
     assert rs2.move_to(m(-1.4, 0.0)).reached
@@ -268,6 +274,63 @@ def test_a_robot_whose_way_in_narrowed_drives_back_the_way_it_came():
     # the same from the check without came_from, which keeps its own answer
     twin = cut.with_came_from([m(1.0, 0.0)])
     assert twin(room) and not cut(room)
+
+
+def test_a_move_that_drove_back_part_of_the_way_keeps_the_rest_of_the_way_back():
+    # the robot went A -> B, then B -> C -> D into a pocket; a move then drove back through C
+    # and B and on to E, where it ended (here: a leg not safe after the turn). The way back
+    # from E is B, then A: not C and D, back into the pocket, and not a way back that ends
+    # at D (before: the move's own stops replaced the routes, D -> C -> B -> E, and a robot
+    # stuck where such a move ended had no way out: gen-building-900012, "nothing reachable
+    # left" at 36 %)
+    rs = _known_corridor_system(0.7, start=Pose2D(1.0, 0.0, math.pi))
+    mover = rs.mover
+    here = rs.robot_pose_map()
+    e = (here.x_m, here.y_m)
+    a, b, c, d = (
+        (e[0] + 3.0, e[1]),
+        (e[0] + 2.0, e[1]),
+        (e[0] + 1.5, e[1] + 0.5),
+        (e[0] + 1.0, e[1] + 1.0),
+    )
+    mover.recent_routes.extend([[a, b], [b, c, d]])
+    # where the move began (D), the way back was C, B, A
+    chain = [c, b, a]
+    mover._remember_route([d, c, b, e], chain, driven_back=2, back_upto=2)
+    assert list(mover.recent_routes) == [[a, b], [b, e]]
+    assert mover.retrace_points() == [b, a]
+    # a move that drove back through none of it: its stops follow the old way back
+    mover.recent_routes.clear()
+    mover.recent_routes.extend([[a, b], [b, c, d]])
+    mover._remember_route([d, e], chain, driven_back=0, back_upto=None)
+    assert mover.retrace_points() == [d, c, b, a]
+    # one that drove back all the way and on: the way back begins where it left the old one
+    mover.recent_routes.clear()
+    mover.recent_routes.extend([[a, b], [b, c, d]])
+    mover._remember_route([d, c, b, a, e], chain, driven_back=3, back_upto=3)
+    assert mover.retrace_points() == [a]
+
+
+def test_where_a_turn_moved_the_robot_is_a_stop_of_the_way_back():
+    # a K-turn (or a nudge where the robot cannot turn) moves the robot before the leg:
+    # the way back must reach the leg's start along the leg, with the body as it stood then;
+    # from the stop before the turn, at the leg's heading, the body's corner lay in a wall
+    # (gen-building-900012: the way back past a chair refused, the robot stuck at 36 %)
+    rs = _known_corridor_system(0.7, start=Pose2D(1.0, 0.0, math.pi))
+    to_map = rs.map_in_world.inverse()
+    start = rs.robot_pose_map()
+    target = tuple(float(v) for v in to_map.transform_points(np.array([[2.2, 0.9]]))[0])
+    report = rs.move_to(target)
+    assert report.reached and report.collisions == 0, report.reason
+    stops = rs.mover.recent_routes[-1]
+    assert len(stops) == 3  # where it stood, where the turn left it, where it ended
+    assert math.dist(stops[0], (start.x_m, start.y_m)) < 1e-9
+    assert math.dist(stops[1], stops[0]) > 0.02
+    assert math.dist(stops[2], target) < 0.1
+    # the leg from the turn's end was driven straight: the robot's heading points along it
+    end = rs.robot_pose_map()
+    along = math.atan2(stops[2][1] - stops[1][1], stops[2][0] - stops[1][0])
+    assert abs(math.remainder(end.heading_rad - along, math.pi)) < math.radians(3)
 
 
 def test_a_stretch_of_the_way_back_driven_from_off_its_line_is_checked_for_the_bodys_end():
