@@ -130,8 +130,10 @@ __all__ = ["AREA_PER_STEP_M2", "MIN_STEP_BUDGET", "STOP_CONDITIONS", "ExploreEnv
 
 #: the step budget of a world (:meth:`ExploreEnv.step_budget`): at least this many steps ...
 MIN_STEP_BUDGET = 60
-#: ... or one step per this much reachable free area, m^2
-AREA_PER_STEP_M2 = 4.0
+#: ... or one step per this much reachable free area, m^2 (the reference agent has needed
+#: up to one step per 4.0 m^2 of a furnished floor; the stall rule ends an episode that
+#: searches nothing more, so the budget leaves room)
+AREA_PER_STEP_M2 = 2.5
 
 #: what may end an episode (``stop_on``): the thesis's check, no frontier left, a stall
 STOP_CONDITIONS = ("occupied_map_check", "no_frontier", "stall")
@@ -672,7 +674,7 @@ class ExploreEnv(gym.Env):
         """Steps to allow this episode (after :meth:`reset`): :data:`MIN_STEP_BUDGET` (60,
         the registered ids' limit), or one per :data:`AREA_PER_STEP_M2` of the world's
         reachable free area (on the robot: of ``environment_area_m2``), whichever is more. A
-        step is one move to an observation point; a floor of 900 m^2 gets 225."""
+        step is one move to an observation point; a floor of 900 m^2 gets 360."""
         if self.system is None:
             raise RuntimeError("call reset() first")
         if self._raster is not None:
