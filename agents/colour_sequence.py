@@ -464,11 +464,14 @@ class ColourSequenceAgent(MapAgent):
             # last, a cluster whose goal the robot has not stood at, skipped or not: what the
             # env still counts as unsearched until the robot has looked from there
             # (``VISITED_RADIUS_M``), so the episode ends by "nothing reachable left"
+            # (a target that showed nothing new does not rule it out: a move there that ended
+            # short never stood there, and the env kept that cluster open while the agent
+            # stayed, until the stall rule ended the episode)
             unvisited = sorted(
                 (math.dist(here, c.goal_xy), c.goal_xy)
                 for c in clusters
                 if c.goal_xy is not None
-                and not near_failed(c.goal_xy)
+                and not near_any(c.goal_xy, memory["failed_targets"], self.failed_target_radius_m)
                 and not near_any(c.goal_xy, memory.get("stood"), VISITED_RADIUS_M)
             )
             for _, g in unvisited[:8]:

@@ -243,6 +243,15 @@ def test_with_every_point_skipped_the_agent_looks_from_a_frontier_goal_it_has_no
     assert went["how"] == "no usable unsearched point: a frontier not looked from"
     goals = [c.goal_xy for c in env.frontier_analysis().clusters if c.goal_xy is not None]
     assert min(math.dist(went["target_xy"], g) for g in goals) < 1e-9
+    # a goal by a target that showed nothing new, where the robot never stood (its move
+    # there ended short), is still taken: the env counts that cluster open until the robot
+    # has stood at its goal (before: the agent stayed until the stall rule ended the
+    # episode, gen-building-900000 at 96.2 %)
+    memory["fruitless"] = [went["target_xy"]]
+    memory["last_point"] = None  # (not "the target did not move the robot": not a failure)
+    agent.predict(obs, None, np.array([False]), True)
+    assert agent.last_explanations[0]["target_xy"] == went["target_xy"]
+    memory["fruitless"] = []
     # once it has stood there, that goal is not taken again
     memory["stood"].append(went["target_xy"])
     agent.predict(obs, None, np.array([False]), True)
