@@ -341,8 +341,13 @@ class ColourSequenceAgent(MapAgent):
         memory.setdefault("stood", []).append(here)
         came_from = remember_position(memory, here)
 
+        def near_failed_target(xy: tuple[float, float]) -> bool:
+            """Near a target that did not move the robot."""
+            return near_any(xy, memory["failed_targets"], self.failed_target_radius_m)
+
         def near_failed(xy: tuple[float, float]) -> bool:
-            return near_any(xy, memory["failed_targets"], self.failed_target_radius_m) or near_any(
+            """Near such a target, or one that showed nothing new."""
+            return near_failed_target(xy) or near_any(
                 xy, memory.get("fruitless"), self.blacklist_radius_m
             )
 
@@ -471,7 +476,7 @@ class ColourSequenceAgent(MapAgent):
                 (math.dist(here, c.goal_xy), c.goal_xy)
                 for c in clusters
                 if c.goal_xy is not None
-                and not near_any(c.goal_xy, memory["failed_targets"], self.failed_target_radius_m)
+                and not near_failed_target(c.goal_xy)
                 and not near_any(c.goal_xy, memory.get("stood"), VISITED_RADIUS_M)
             )
             for _, g in unvisited[:8]:

@@ -765,10 +765,9 @@ class Mover:
         replans = 0
         escaped = False
         driven = list(legs)
-        retraced = bool(self._retracing)
         # the way back as it was (newest first) and how many of its stops this move drives
         # back through; the index in ``stops`` of the last one reached
-        chain = self.retrace_points() if retraced else []
+        chain = self.retrace_points() if self._retracing else []
         n_back = len(self._retracing)
         back_upto: int | None = None
         stops = [(here.x_m, here.y_m)]
@@ -875,9 +874,7 @@ class Mover:
         end = self.sensing.robot_pose_map()
         if math.dist(stops[-1], (end.x_m, end.y_m)) > 0.02:
             stops.append((end.x_m, end.y_m))
-        self._remember_route(
-            stops, chain, n_back - len(self._retracing) if back_upto is not None else 0, back_upto
-        )
+        self._remember_route(stops, chain, n_back - len(self._retracing), back_upto)
         reached = math.hypot(target_xy[0] - end.x_m, target_xy[1] - end.y_m) <= goal_tolerance_m
         if reason == "reached" and not reached:
             reason = "stopped short of the target"
