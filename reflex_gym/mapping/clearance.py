@@ -16,6 +16,7 @@ import sys
 import cv2
 import numpy as np
 
+from reflex_gym.mapping.distance import exact_distance_cells
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid, known_window
 
 __all__ = [
@@ -54,7 +55,7 @@ def passable_distance_cells(cells: np.ndarray, specks_filled: bool = False) -> n
         else cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     )
     closed[cells == OCCUPIED] = 0  # passable: closed free space, never an occupied cell
-    return cv2.distanceTransform(closed, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return exact_distance_cells(closed)
 
 
 def clearance_from_cells(

@@ -44,6 +44,7 @@ import numpy as np
 
 from reflex_gym.geometry import GridFrame
 from reflex_gym.mapping.clearance import fill_specks
+from reflex_gym.mapping.distance import chamfer_distance_cells, exact_distance_cells
 from reflex_gym.mapping.grid_search import line_avoids, strip_is_clear, view_cell
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.mapping.reachability import Reachability
@@ -464,7 +465,7 @@ class LazyFrontierClusters:
             box = (~reach.reachable[by0 : y1 + pad, bx0 : x1 + pad]).astype(np.uint8)
             d = np.full(len(ys), np.inf)
             if not box.all():
-                near = cv2.distanceTransform(box, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * res
+                near = exact_distance_cells(box) * res
                 d = near[ys - by0, xs - bx0]
             i = int(np.argmin(d))
             if d[i] <= approach_m:
@@ -695,7 +696,7 @@ def _drive_in_goal(
     allowed &= free_box
     if not allowed.any():
         return None  # (before the distance transform: most boxes have no such cell)
-    to_turn = cv2.distanceTransform((~reach_box).astype(np.uint8), cv2.DIST_L2, 5) * res
+    to_turn = chamfer_distance_cells((~reach_box).astype(np.uint8)) * res
     allowed &= to_turn <= drive_in_m
     if not allowed.any():
         return None
@@ -724,7 +725,7 @@ def _drive_in_goal(
     # near the cluster: the allowed cell nearest one of its cells (those nearest an allowed
     # cell first) with no occupied cell between them
     clear_box = np.ascontiguousarray(reach.cells[y0:y1, x0:x1] != OCCUPIED)
-    far = cv2.distanceTransform((~allowed).astype(np.uint8), cv2.DIST_L2, 5) * res
+    far = chamfer_distance_cells((~allowed).astype(np.uint8)) * res
     d = far[by, bx]
     for i in np.argsort(d, kind="stable")[:_DRIVE_IN_TRIES]:
         if d[i] > approach_m:

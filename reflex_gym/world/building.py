@@ -34,6 +34,7 @@ import cv2
 import numpy as np
 
 from reflex_gym.geometry import GridFrame, Pose2D
+from reflex_gym.mapping.distance import exact_distance_cells
 from reflex_gym.mapping.map_files import save_map_server
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from reflex_gym.world.format import heading_entry
@@ -516,7 +517,7 @@ def _artefacts(rng: np.random.Generator, cv: _Canvas, doors) -> None:
 def _start(rng: np.random.Generator, cv: _Canvas, corridors) -> Pose2D:
     """A free pixel in a corridor with 1.6 m of free space ahead along it."""
     free = (cv.img == _FREE).astype(np.uint8)
-    dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * RESOLUTION_M
+    dist = exact_distance_cells(free) * RESOLUTION_M
     order = rng.permutation(len(corridors))
     for k in order:
         x0, y0, x1, y1 = corridors[int(k)]

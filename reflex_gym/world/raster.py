@@ -17,6 +17,7 @@ import numba
 import numpy as np
 
 from reflex_gym.geometry import GridFrame
+from reflex_gym.mapping.distance import exact_distance_cells
 from reflex_gym.mapping.occupancy import grid_traversal_start
 from reflex_gym.world.model import World
 
@@ -111,7 +112,7 @@ class GroundTruthRaster:
     def clearance_m(self) -> np.ndarray:
         """(H, W) float32: distance from each cell centre to the nearest occupied cell, m."""
         free = (~self.occupied).astype(np.uint8)
-        dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        dist = exact_distance_cells(free)
         # distance between cell centres, minus half a cell to reach the occupied cell's edge
         return np.maximum(dist - 0.5, 0.0).astype(np.float32) * self.resolution_m
 

@@ -31,6 +31,7 @@ import cv2
 import numpy as np
 
 from reflex_gym.geometry import GridFrame, Pose2D
+from reflex_gym.mapping.distance import exact_distance_cells
 from reflex_gym.mapping.map_files import MapFormatError, MapServerMap, read_map_server_yaml
 from reflex_gym.world.format import _Ctx, _pose
 from reflex_gym.world.model import DEFAULT_REFLECTOR_DIAMETER_M, Reflector, World
@@ -132,7 +133,7 @@ def default_start(free: np.ndarray, frame: GridFrame) -> Pose2D:
     region = labels == best
     # a border of solid pixels: the edge of the image bounds the world as a wall does
     padded = np.pad(region.astype(np.uint8), 1)
-    dist = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    dist = exact_distance_cells(padded)[1:-1, 1:-1]
     iy, ix = np.unravel_index(int(np.argmax(dist)), dist.shape)
     return Pose2D(*frame.centre_of(int(iy), int(ix)), 0.0)
 
