@@ -21,14 +21,15 @@ __all__ = ["chamfer_distance_cells", "exact_distance_cells"]
 def _transform(mask: np.ndarray, mask_size: int) -> np.ndarray:
     if mask.ndim != 2 or mask.dtype != np.uint8:
         raise ValueError(f"mask must be a 2-D uint8 array, got {mask.ndim}-D {mask.dtype}")
-    was = cv2.ipp.useIPP()
+    ipp = getattr(cv2, "ipp", None)  # (a build without IPP may lack the switch)
+    was = ipp is not None and ipp.useIPP()
     if was:
-        cv2.ipp.setUseIPP(False)
+        ipp.setUseIPP(False)
     try:
         return cv2.distanceTransform(mask, cv2.DIST_L2, mask_size)
     finally:
         if was:
-            cv2.ipp.setUseIPP(True)
+            ipp.setUseIPP(True)
 
 
 def exact_distance_cells(mask: np.ndarray) -> np.ndarray:

@@ -171,53 +171,53 @@ _UNIFORM = np.ones((1, 1), dtype=np.float32)
 
 
 @numba.njit(cache=True, inline="always")
-def _heap_pop(heap_f, heap_i, size):
-    """Remove the binary min-heap's root: ``(its item, the new size)``."""
-    cur = heap_i[0]
+def _heap_pop(heap, size):
+    """Remove the binary min-heap's root: ``(its item, the new size)``. ``heap``: (N, 2)
+    float64, each row a key and an item (a flat cell index, exact in a float64): one array,
+    so a step reads one cache line per entry, and a push returns one array, not two (two
+    arrays made the search 2.2 times slower on a 40 m map)."""
+    cur = heap[0, 1]
     size -= 1
     if size > 0:  # sift the last element down from the root
-        lf = heap_f[size]
-        li = heap_i[size]
+        lf = heap[size, 0]
+        li = heap[size, 1]
         k = 0
         while True:
             c = 2 * k + 1
             if c >= size:
                 break
-            if c + 1 < size and heap_f[c + 1] < heap_f[c]:
+            if c + 1 < size and heap[c + 1, 0] < heap[c, 0]:
                 c += 1
-            if heap_f[c] >= lf:
+            if heap[c, 0] >= lf:
                 break
-            heap_f[k] = heap_f[c]
-            heap_i[k] = heap_i[c]
+            heap[k, 0] = heap[c, 0]
+            heap[k, 1] = heap[c, 1]
             k = c
-        heap_f[k] = lf
-        heap_i[k] = li
-    return cur, size
+        heap[k, 0] = lf
+        heap[k, 1] = li
+    return int(cur), size
 
 
 @numba.njit(cache=True, inline="always")
-def _heap_push(heap_f, heap_i, size, f, item):
-    """Add ``item`` with key ``f``; the heap's arrays double when full. Returns
-    ``(heap_f, heap_i, size)`` (new arrays when they grew)."""
-    if size == heap_f.shape[0]:
-        grown_f = np.empty(2 * size)
-        grown_i = np.empty(2 * size, dtype=np.int64)
-        grown_f[:size] = heap_f[:size]
-        grown_i[:size] = heap_i[:size]
-        heap_f = grown_f
-        heap_i = grown_i
+def _heap_push(heap, size, f, item):
+    """Add ``item`` with key ``f``; the heap doubles when full. Returns ``(heap, size)``
+    (a new array when it grew)."""
+    if size == heap.shape[0]:
+        grown = np.empty((2 * size, 2))
+        grown[:size] = heap[:size]
+        heap = grown
     k = size
     size += 1
     while k > 0:  # sift up
         pk = (k - 1) // 2
-        if heap_f[pk] <= f:
+        if heap[pk, 0] <= f:
             break
-        heap_f[k] = heap_f[pk]
-        heap_i[k] = heap_i[pk]
+        heap[k, 0] = heap[pk, 0]
+        heap[k, 1] = heap[pk, 1]
         k = pk
-    heap_f[k] = f
-    heap_i[k] = item
-    return heap_f, heap_i, size
+    heap[k, 0] = f
+    heap[k, 1] = item
+    return heap, size
 
 
 @numba.njit(cache=True)
@@ -231,12 +231,9 @@ def weighted_search(ok: np.ndarray, cost: np.ndarray, sy: int, sx: int, gy: int,
     # the heap holds stale entries too (no decrease-key); it starts at one entry per cell
     # and doubles when full (a heap sized for the worst case, 8 per cell, costs more to touch
     # than most searches take)
-    heap_f = np.empty(h * w + 16)
-    heap_i = np.empty(h * w + 16, dtype=np.int64)
+    heap = np.empty((h * w + 16, 2))
     touched = np.empty(0, dtype=np.int64)
-    found, _, _, _, _ = _search(
-        ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched, False
-    )
+    found, _, _, _ = _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap, touched, False)
     return g, parent, found
 
 
@@ -258,8 +255,7 @@ class SearchWorkspace:
         self.g = np.full(n, np.inf)
         self.parent = np.full(n, -1, dtype=np.int64)
         self.closed = np.zeros(n, dtype=np.bool_)
-        self.heap_f = np.empty(1024)
-        self.heap_i = np.empty(1024, dtype=np.int64)
+        self.heap = np.empty((1024, 2))
         self.touched = np.empty(1024, dtype=np.int64)
 
     @classmethod
@@ -300,7 +296,7 @@ def astar_path(
             f"workspace of {workspace.capacity} cells for a grid of {ok.shape} ({n} cells)"
         )
     ws = workspace
-    path, ws.heap_f, ws.heap_i, ws.touched = _astar_in(
+    path, ws.heap, ws.touched = _astar_in(
         ok,
         cost,
         start[0],
@@ -310,18 +306,17 @@ def astar_path(
         ws.g,
         ws.parent,
         ws.closed,
-        ws.heap_f,
-        ws.heap_i,
+        ws.heap,
         ws.touched,
     )
     return path
 
 
 @numba.njit(cache=True)
-def _astar_in(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched):
+def _astar_in(ok, cost, sy, sx, gy, gx, g, parent, closed, heap, touched):
     """:func:`astar_path` in a workspace: search, read the path, restore the arrays."""
-    found, heap_f, heap_i, touched, n_touched = _search(
-        ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched, True
+    found, heap, touched, n_touched = _search(
+        ok, cost, sy, sx, gy, gx, g, parent, closed, heap, touched, True
     )
     w = ok.shape[1]
     goal = gy * w + gx
@@ -345,15 +340,15 @@ def _astar_in(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touch
         g[c] = np.inf
         parent[c] = -1
         closed[c] = False
-    return out, heap_f, heap_i, touched
+    return out, heap, touched
 
 
 @numba.njit(cache=True)
-def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched, track):
+def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap, touched, track):
     """The search of :func:`weighted_search` in given arrays (``g`` inf, ``parent`` -1,
     ``closed`` False on entry); with ``track``, the cells it wrote are listed in
-    ``touched``. Returns (found, heap_f, heap_i, touched, number touched): arrays that had
-    to grow are new."""
+    ``touched``. Returns (found, heap, touched, number touched): arrays that had to grow
+    are new."""
     h, w = ok.shape
     uniform = cost.shape[0] == 1 and cost.shape[1] == 1
     has_goal = gy >= 0
@@ -364,8 +359,8 @@ def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched
     if track:
         touched[0] = start
         n_touched = 1
-    heap_f[0] = math.hypot(sy - gy, sx - gx) if has_goal else 0.0
-    heap_i[0] = start
+    heap[0, 0] = math.hypot(sy - gy, sx - gx) if has_goal else 0.0
+    heap[0, 1] = start
     size = 1
     dys = np.array([1, -1, 0, 0, 1, 1, -1, -1])
     dxs = np.array([0, 0, 1, -1, 1, -1, 1, -1])
@@ -373,7 +368,7 @@ def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched
     steps = np.array([1.0, 1.0, 1.0, 1.0, r2, r2, r2, r2])
     found = False
     while size > 0:
-        cur, size = _heap_pop(heap_f, heap_i, size)
+        cur, size = _heap_pop(heap, size)
         if closed[cur]:
             continue
         closed[cur] = True
@@ -382,6 +377,7 @@ def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched
             break
         y = cur // w
         x = cur % w
+        g_cur = g[cur]
         for m in range(8):
             ny = y + dys[m]
             nx = x + dxs[m]
@@ -390,7 +386,7 @@ def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched
             if dys[m] != 0 and dxs[m] != 0 and not (ok[y, nx] and ok[ny, x]):
                 continue
             ni = ny * w + nx
-            nc = g[cur] + (steps[m] if uniform else steps[m] * cost[ny, nx])
+            nc = g_cur + (steps[m] if uniform else steps[m] * cost[ny, nx])
             if nc < g[ni]:
                 if track and g[ni] == np.inf:
                     if n_touched == touched.shape[0]:
@@ -402,8 +398,8 @@ def _search(ok, cost, sy, sx, gy, gx, g, parent, closed, heap_f, heap_i, touched
                 g[ni] = nc
                 parent[ni] = cur
                 f = nc + math.hypot(ny - gy, nx - gx) if has_goal else nc
-                heap_f, heap_i, size = _heap_push(heap_f, heap_i, size, f, ni)
-    return found, heap_f, heap_i, touched, n_touched
+                heap, size = _heap_push(heap, size, f, ni)
+    return found, heap, touched, n_touched
 
 
 def ground_distance_cells(ok: np.ndarray, start: tuple[int, int]) -> np.ndarray:
