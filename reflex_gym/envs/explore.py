@@ -544,8 +544,9 @@ class ExploreEnv(gym.Env):
             stats["clusters"], drivable=stats["drivable"], nearest_first_to=here, **kwargs
         )
         if not stats["frontier_reachable"]:
-            # the robot system can also drive back the way it came (Mover.retrace_route)
-            came_from = self.system.mover.retrace_points()
+            # the robot system can also drive back the way it came (Mover.retrace_route), as
+            # far as the way back is still safe on the map
+            came_from = self.system.mover.drivable_retrace_points()
             if came_from:
                 if "drivable_back" not in stats:
                     stats["drivable_back"] = stats["drivable"].with_came_from(came_from)

@@ -659,6 +659,24 @@ class Mover:
             end = route[0]
         return out
 
+    def drivable_retrace_points(self) -> list[tuple[float, float]]:
+        """:meth:`retrace_points` up to the first stretch back that is no longer safe on the
+        map as it is now (something seen since stands in the way, or it leaves the map):
+        the stops the robot can still drive back to, newest first (map frame, metres), by
+        :meth:`retrace_route`'s check of each stretch. The env's ending counts the goals
+        reached the way back from these alone (it counted the whole way back, so a robot
+        whose way out had narrowed on arrival was sent to goals the mover then refused:
+        three moves without moving, "stalled")."""
+        here = self.sensing.robot_pose_map()
+        end = (here.x_m, here.y_m)
+        out: list[tuple[float, float]] = []
+        for q in self.retrace_points():
+            if not self._retrace_leg_is_safe(end, q):
+                break
+            out.append(q)
+            end = q
+        return out
+
     def retrace_route(
         self, target_xy: tuple[float, float]
     ) -> tuple[list[tuple[float, float]], list[tuple[float, float]]] | None:
@@ -671,14 +689,9 @@ class Mover:
         turn's heading tolerance (the robot returns along the line it came by)."""
         grid = self.sensing.grid
         clr = self.sensing.clearance()
-        here = self.sensing.robot_pose_map()
-        end = (here.x_m, here.y_m)
         back: list[tuple[float, float]] = []
-        for q in self.retrace_points():
-            if not self._retrace_leg_is_safe(end, q):
-                return None  # something seen since stands in the way back (or off the map)
+        for q in self.drivable_retrace_points():
             back.append(q)
-            end = q
             if clr[grid.cell_of(*q)] < self._normal_needs.turn_m:
                 continue  # it cannot turn there: further back
             path = plan_path(grid, q, target_xy, self._normal_needs, clearance=clr)

@@ -252,7 +252,8 @@ def _pocket_env() -> ExploreEnv:
     """A 6 m x 4 m room (x 0..6) with a 0.7 m corridor west of it (x -3..0), the map filled
     in from the ground truth except a strip along the room's south wall (unseen: a
     frontier); after its look-around, the robot driven into the corridor, whose sides the
-    map then shows 0.5 m apart (posts seen on arrival)."""
+    map then shows 0.5 m apart (posts seen on arrival), its way back along the corridor's
+    middle line."""
     from reflex_gym.geometry import Pose2D
     from reflex_gym.mapping.occupancy import OCCUPIED, UNKNOWN
     from reflex_gym.world.model import World
@@ -273,6 +274,14 @@ def _pocket_env() -> ExploreEnv:
         return tuple(float(v) for v in to_map.transform_points(np.array([[x, y]]))[0])
 
     assert rs.move_to(m(-1.4, 0.0)).reached
+    here = rs.robot_pose_map()
+    # the way back: along the corridor's middle line to the room, a stop every 0.6 m (the
+    # stops of the move in wander by up to 0.13 m, which posts 0.25 m off the middle put in
+    # the body's way: the mover could not drive back, and the env counted the room all the
+    # same)
+    rs.mover.recent_routes.clear()
+    way_in = [m(2.0, 0.0), m(0.6, 0.0), m(-0.2, 0.0), m(-0.8, 0.0), (here.x_m, here.y_m)]
+    rs.mover.recent_routes.append(way_in)
     for x in np.arange(-2.9, -0.05, 0.05):
         for y in (-0.25, 0.25):
             g.cells[g.cell_of(*m(x, y))] = OCCUPIED
@@ -297,6 +306,30 @@ def test_in_a_pocket_the_frontiers_beyond_its_narrowed_way_in_still_count(monkey
     env2 = _pocket_env()
     monkeypatch.setattr(explore, "goals_from_earlier_stops", lambda *a, **k: iter(()))
     assert not env2._map_statistics()["frontier_reachable"]
+
+
+def test_a_way_back_that_narrowed_on_the_map_does_not_count_for_the_ending():
+    # the pocket above with an obstacle seen since on the corridor's middle line, between
+    # the robot and the room: the mover cannot drive back (retrace_route: None), so the
+    # room's frontier is not reachable either (before: the env counted the whole way back,
+    # the agent was sent there and the mover refused three times, "stalled" at 91 % on the
+    # office map at 0.1 m per pixel)
+    from reflex_gym.mapping.occupancy import OCCUPIED
+
+    env = _pocket_env()
+    rs = env.system
+    back = rs.mover.retrace_points()
+    g = rs.grid
+    to_map = rs.map_in_world.inverse()
+    room = tuple(float(v) for v in to_map.transform_points(np.array([[3.0, 0.5]]))[0])
+    assert back and rs.mover.drivable_retrace_points() == back  # the way back is clear
+    assert rs.mover.retrace_route(room) is not None
+    block = tuple(float(v) for v in to_map.transform_points(np.array([[-1.0, 0.0]]))[0])
+    g.cells[g.cell_of(*block)] = OCCUPIED
+    g.version += 1
+    assert rs.mover.drivable_retrace_points() == []
+    assert rs.mover.retrace_route(room) is None
+    assert not env._map_statistics()["frontier_reachable"]
 
 
 @pytest.mark.parametrize("n_cells", [800, 1568, 1664, 1056, 961, 1200])
