@@ -6,8 +6,12 @@ OpenCV's ``cv2.distanceTransform`` hands the work to Intel IPP where the wheel c
 what the heap held before: the same map gave clearances 1 unit in the last place apart, a
 planned route a cell apart and an episode 1.2 mm apart after 48 moves, depending on
 ``PYTHONHASHSEED``. OpenCV's own code gives the exact Euclidean distance (the square root of
-an integer, correctly rounded) at the same speed, on every machine, so these functions turn
-IPP off for the call (OpenCV keeps that switch per thread: other threads are not touched).
+an integer, correctly rounded) at about the same speed, on every machine, so
+:func:`exact_distance_cells` turns IPP off for the call (OpenCV keeps that switch per thread:
+other threads are not touched). IPP's 5 x 5 chamfer transform gives the same values whatever
+the heap held (the tests check it) and is 2.4 times faster than OpenCV's own, so
+:func:`chamfer_distance_cells` keeps it (its values differ slightly from those of a build
+without IPP, as a chamfer's rounding may).
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import numpy as np
 __all__ = ["chamfer_distance_cells", "exact_distance_cells"]
 
 
-def _transform(mask: np.ndarray, mask_size: int) -> np.ndarray:
+def _exact_without_ipp(mask: np.ndarray) -> np.ndarray:
     if mask.ndim != 2 or mask.dtype != np.uint8:
         raise ValueError(f"mask must be a 2-D uint8 array, got {mask.ndim}-D {mask.dtype}")
     ipp = getattr(cv2, "ipp", None)  # (a build without IPP may lack the switch)
@@ -26,7 +30,7 @@ def _transform(mask: np.ndarray, mask_size: int) -> np.ndarray:
     if was:
         ipp.setUseIPP(False)
     try:
-        return cv2.distanceTransform(mask, cv2.DIST_L2, mask_size)
+        return cv2.distanceTransform(mask, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     finally:
         if was:
             ipp.setUseIPP(True)
@@ -37,10 +41,13 @@ def exact_distance_cells(mask: np.ndarray) -> np.ndarray:
     in cells (centre to centre) to the nearest zero cell; 0 at the zero cells, and a large
     value (OpenCV's) everywhere when there is none. Exact: the correctly rounded square root
     of the integer squared distance, the same in every process."""
-    return _transform(mask, cv2.DIST_MASK_PRECISE)
+    return _exact_without_ipp(mask)
 
 
 def chamfer_distance_cells(mask: np.ndarray) -> np.ndarray:
     """:func:`exact_distance_cells` approximated by OpenCV's 5 x 5 chamfer mask (within 2 %,
-    faster): the same value in every process."""
-    return _transform(mask, 5)
+    faster): the same value in every process (with IPP where the build has it: see the
+    module docstring)."""
+    if mask.ndim != 2 or mask.dtype != np.uint8:
+        raise ValueError(f"mask must be a 2-D uint8 array, got {mask.ndim}-D {mask.dtype}")
+    return cv2.distanceTransform(mask, cv2.DIST_L2, 5)
