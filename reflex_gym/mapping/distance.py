@@ -22,9 +22,17 @@ import numpy as np
 __all__ = ["chamfer_distance_cells", "exact_distance_cells"]
 
 
-def _exact_without_ipp(mask: np.ndarray) -> np.ndarray:
+def _check_mask(mask: np.ndarray) -> None:
     if mask.ndim != 2 or mask.dtype != np.uint8:
         raise ValueError(f"mask must be a 2-D uint8 array, got {mask.ndim}-D {mask.dtype}")
+
+
+def exact_distance_cells(mask: np.ndarray) -> np.ndarray:
+    """(H, W) float32: for each non-zero cell of the uint8 ``mask``, the Euclidean distance
+    in cells (centre to centre) to the nearest zero cell; 0 at the zero cells, and a large
+    value (OpenCV's) everywhere when there is none. Exact: the correctly rounded square root
+    of the integer squared distance, the same in every process (IPP off for the call)."""
+    _check_mask(mask)
     ipp = getattr(cv2, "ipp", None)  # (a build without IPP may lack the switch)
     was = ipp is not None and ipp.useIPP()
     if was:
@@ -36,18 +44,9 @@ def _exact_without_ipp(mask: np.ndarray) -> np.ndarray:
             ipp.setUseIPP(True)
 
 
-def exact_distance_cells(mask: np.ndarray) -> np.ndarray:
-    """(H, W) float32: for each non-zero cell of the uint8 ``mask``, the Euclidean distance
-    in cells (centre to centre) to the nearest zero cell; 0 at the zero cells, and a large
-    value (OpenCV's) everywhere when there is none. Exact: the correctly rounded square root
-    of the integer squared distance, the same in every process."""
-    return _exact_without_ipp(mask)
-
-
 def chamfer_distance_cells(mask: np.ndarray) -> np.ndarray:
     """:func:`exact_distance_cells` approximated by OpenCV's 5 x 5 chamfer mask (within 2 %,
     faster): the same value in every process (with IPP where the build has it: see the
     module docstring)."""
-    if mask.ndim != 2 or mask.dtype != np.uint8:
-        raise ValueError(f"mask must be a 2-D uint8 array, got {mask.ndim}-D {mask.dtype}")
+    _check_mask(mask)
     return cv2.distanceTransform(mask, cv2.DIST_L2, 5)

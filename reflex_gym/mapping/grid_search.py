@@ -175,7 +175,7 @@ def _heap_pop(heap, size):
     """Remove the binary min-heap's root: ``(its item, the new size)``. ``heap``: (N, 2)
     float64, each row a key and an item (a flat cell index, exact in a float64): one array,
     so a step reads one cache line per entry, and a push returns one array, not two (two
-    arrays made the search 2.2 times slower on a 40 m map)."""
+    arrays made the slowest searches of a 40 m map 1.3-1.4 times slower)."""
     cur = heap[0, 1]
     size -= 1
     if size > 0:  # sift the last element down from the root

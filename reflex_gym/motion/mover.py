@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -667,15 +668,18 @@ class Mover:
         reached the way back from these alone (it counted the whole way back, so a robot
         whose way out had narrowed on arrival was sent to goals the mover then refused:
         three moves without moving, "stalled")."""
+        return list(self._drivable_way_back())
+
+    def _drivable_way_back(self) -> Iterator[tuple[float, float]]:
+        """:meth:`drivable_retrace_points` one stop at a time, each stretch checked only
+        when the caller asks for the stop at its end."""
         here = self.sensing.robot_pose_map()
         end = (here.x_m, here.y_m)
-        out: list[tuple[float, float]] = []
         for q in self.retrace_points():
             if not self._retrace_leg_is_safe(end, q):
-                break
-            out.append(q)
+                return
+            yield q
             end = q
-        return out
 
     def retrace_route(
         self, target_xy: tuple[float, float]
@@ -690,7 +694,7 @@ class Mover:
         grid = self.sensing.grid
         clr = self.sensing.clearance()
         back: list[tuple[float, float]] = []
-        for q in self.drivable_retrace_points():
+        for q in self._drivable_way_back():  # stretches checked as far as needed
             back.append(q)
             if clr[grid.cell_of(*q)] < self._normal_needs.turn_m:
                 continue  # it cannot turn there: further back
