@@ -156,6 +156,10 @@ HEADING_TOLERANCE_RAD = math.radians(2.0)
 SAFETY_MARGIN_M = 0.05
 #: the margin kept while leaving a tight spot (:meth:`SpaceNeeds.tight`), metres
 TIGHT_MARGIN_M = 0.02
+#: what the way back keeps (:meth:`SpaceNeeds.tight` with it), metres: it retraces the line
+#: the robot drove, with its body, and cells a scan marks since, a cell thick where a beam
+#: grazes a corner, narrow that line by up to a cell
+RETRACE_MARGIN_M = 0.01
 #: extra room a K-turn needs beyond the circumscribed circle and the margin, metres: with the
 #: 30 degree lock a 90 or 180 degree turn needs 0.45 m of clearance at the centre (measured
 #: with the turn planner in circular pockets and in corridors: 0.43 m in a 0.9 m corridor)
@@ -220,14 +224,15 @@ class SpaceNeeds:
             drift_per_m2=math.tan(params.home_tolerance_rad / 2) / params.wheelbase_m / 2,
         )
 
-    def tight(self) -> SpaceNeeds:
+    def tight(self, margin_m: float = TIGHT_MARGIN_M) -> SpaceNeeds:
         """The needs for a move no route serves with the usual margin (chairs and table legs
         seen on arrival can narrow every way out of a corner or a room below the usual
-        strip): 2 cm kept instead of the margin, everything else as it is. The mover plans
-        and drives such a move with them, and :class:`~reflex_gym.motion.paths.DriveCheck`
-        answers with them for a goal it cannot reach otherwise."""
+        strip): ``margin_m`` (2 cm) kept instead of the margin, everything else as it is.
+        The mover plans and drives such a move with them, and
+        :class:`~reflex_gym.motion.paths.DriveCheck` answers with them for a goal it cannot
+        reach otherwise; the way back keeps :data:`RETRACE_MARGIN_M`."""
         margin = self.drive_m - self.half_width_m
-        cut = max(margin - TIGHT_MARGIN_M, 0.0)
+        cut = max(margin - margin_m, 0.0)
         return dataclasses.replace(
             self,
             drive_m=self.drive_m - cut,

@@ -41,8 +41,15 @@ from reflex_gym.mapping.grid_search import strip_is_clear, strip_occupied
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED
 from reflex_gym.motion.paths import plan_escape, plan_path
 from reflex_gym.motion.sensing import SensingClock
-from reflex_gym.motion.turns import FacingGoal, Move, facing_error, moves_fit, plan_turn
-from reflex_gym.robot import HEADING_TOLERANCE_RAD, SpaceNeeds, body_outline
+from reflex_gym.motion.turns import (
+    FacingGoal,
+    Move,
+    facing_error,
+    moves_fit,
+    plan_partial_turn,
+    plan_turn,
+)
+from reflex_gym.robot import HEADING_TOLERANCE_RAD, RETRACE_MARGIN_M, SpaceNeeds, body_outline
 from reflex_gym.scan import S300_SCAN_PERIOD_S
 
 __all__ = ["MoveReport", "Mover"]
@@ -66,6 +73,13 @@ _BLOCKED_MARGIN_M = 0.02
 _DRIFT_MARGIN_M = 0.01
 #: how often one turn is planned again for drift (beyond its ``max_plans``)
 _MAX_DRIFT_REPLANS = 3
+#: partial turns (:func:`~reflex_gym.motion.turns.plan_partial_turn`) a turn may drive, each
+#: followed by a scan, before it gives up
+_MAX_PARTIAL_TURNS = 6
+#: the least a partial turn must turn towards its goal, radians
+_PARTIAL_TURN_MIN_RAD = math.radians(10.0)
+#: the scan a robot takes after a partial turn (it stands this long while the map updates), s
+_PARTIAL_TURN_LOOK_S = 4 * S300_SCAN_PERIOD_S
 
 
 @dataclass
@@ -170,7 +184,8 @@ class Mover:
                 )
         if fast and moved and self.map_while_moving:
             self.sensing.map(self.sensing.scan())  # fast fidelity: a scan where it stopped
-        return True
+        # a collision in the last chunk ends the move too (its time runs out all the same)
+        return self.odometry.collisions == start_c
 
     # -- steering -------------------------------------------------------------------------------
     def home(self) -> None:
@@ -220,6 +235,7 @@ class Mover:
         either_end: bool = False,
         then_drive: bool = False,
         then_stop: bool = True,
+        partial: bool = False,
     ) -> str:
         """Turn until the heading is within 2 degrees of ``heading_rad``, or of the direction
         to the point ``face`` (with ``either_end``: or of the direction away from it, to back
@@ -234,11 +250,17 @@ class Mover:
         the rest of the plan is checked from where the robot is (:func:`moves_fit`: timed
         moves end off the plan); when it would bring the outline closer to an obstacle or
         unknown space than the plan's margin, the turn is planned again from there (up to 3
-        more times). Returns a reason.
+        more times).
+
+        With ``partial``, when no whole turn fits the known free space, the robot turns as
+        far towards the goal as it does fit (:func:`~reflex_gym.motion.turns.plan_partial_turn`:
+        at least 10 degrees), scans, and plans again (up to 6 partial turns, not counted in
+        ``max_plans``): the scanner is blind behind the robot, and a robot that stands facing
+        a wall sees the space its turn needs only as it turns. Returns a reason.
         """
         p = self.params
         err = facing_error(heading_rad, face, either_end)
-        plans, replans = 0, 0
+        plans, replans, partials = 0, 0, 0
         while plans < max_plans:
             plans += 1
             here = self.sensing.robot_pose_map()
@@ -282,6 +304,22 @@ class Mover:
                         break
                 if plan is not None:
                     break
+            turned_part = False
+            if plan is None and partial and partials < _MAX_PARTIAL_TURNS:
+                plan_margin = min(margin, 0.01)
+                plan = plan_partial_turn(
+                    self.sensing.clearance(),
+                    (self.sensing.grid.origin_x_m, self.sensing.grid.origin_y_m),
+                    self.sensing.grid.resolution_m,
+                    p,
+                    here,
+                    err,
+                    min_gain_rad=_PARTIAL_TURN_MIN_RAD,
+                    tolerance_rad=_HEADING_TOLERANCE_RAD,
+                    margin_m=plan_margin,
+                    current_steer=steer,
+                )
+                turned_part = plan is not None
             if plan is None:
                 return "no room to turn"
             drifted = False
@@ -300,7 +338,12 @@ class Mover:
                     return "turn timed out"
                 if err(self.sensing.robot_pose_map()) <= _HEADING_TOLERANCE_RAD:
                     return "turned"
-            if drifted and replans < _MAX_DRIFT_REPLANS:
+            if turned_part:
+                # look: the scanner now sees part of what was behind it
+                partials += 1
+                plans -= 1
+                self.stop_and_map(_PARTIAL_TURN_LOOK_S)
+            elif drifted and replans < _MAX_DRIFT_REPLANS:
                 replans += 1
                 plans -= 1  # a plan cut short by drift does not count against max_plans
         return (
@@ -473,7 +516,8 @@ class Mover:
         self, a: tuple[float, float], b: tuple[float, float], from_here: bool = False
     ) -> bool:
         """:meth:`segment_is_safe` for a stretch of the way back along a move the robot made
-        (:meth:`retrace_route`): the tight needs, less the heading tolerance's drift. Along
+        (:meth:`retrace_route`): the tight needs with :data:`~reflex_gym.robot.RETRACE_MARGIN_M`
+        (1 cm) kept, less the heading tolerance's drift. Along
         the line it came by the body's leading end at ``b`` lies where the body stood;
         ``from_here`` (the check after the turn before the stretch, from where the robot
         then stands): also that end beyond ``b`` where it cannot turn there, since the turn
@@ -487,7 +531,7 @@ class Mover:
             clr,
             grid.cell_of(*a),
             cb,
-            self._normal_needs.tight().along_heading(),
+            self._normal_needs.tight(RETRACE_MARGIN_M).along_heading(),
             grid.resolution_m,
             front=from_here and not roomy,
             start_free_m=self.needs.body_radius_m,
@@ -594,7 +638,7 @@ class Mover:
             reason = "no room to drive 1 m ahead"
         if not reason.startswith("collision"):
             # the turn still shows what lies beside and behind, even without the drive
-            r = self.turn_to(start.heading_rad - math.pi / 2)
+            r = self.turn_to(start.heading_rad - math.pi / 2, partial=True)
             if r != "turned":
                 reason = r if reason == "look-around done" else f"{reason}; {r}"
             self.home()
@@ -757,7 +801,7 @@ class Mover:
             # nowhere to go: the robot turns round, so the scanner sees the quarter behind it
             # that it cannot see (what an agent that names this spot may still want to see),
             # and makes the thesis's stop (the map updates); it says so
-            t = self.turn_to(here.heading_rad + math.pi)
+            t = self.turn_to(here.heading_rad + math.pi, partial=True)
             self.home()
             self.stop_and_map(self.stop_s)
             end = self.sensing.robot_pose_map()
@@ -822,8 +866,15 @@ class Mover:
                         legs = route
                         driven += legs
                         continue
-                reason = t
-                break
+                    # nowhere to turn by the known map: as far as it fits, then look (the
+                    # scanner is blind behind the robot; a start facing a wall)
+                    t = self.turn_to(
+                        face=leg, either_end=reverse_ok, then_drive=True,
+                        then_stop=len(legs) == 1, partial=True,
+                    )  # fmt: skip
+                if t != "turned":
+                    reason = t
+                    break
             self.home()
             if k == 0:
                 self.stop_and_map(self.stop_s)  # the thesis's stop after turning and homing

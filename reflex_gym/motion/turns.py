@@ -23,7 +23,7 @@ from reflex_gym.geometry import Pose2D, wrap_angle
 from reflex_gym.mapping.grid_search import strip_clear
 from reflex_gym.robot import RobotParameters, SpaceNeeds, body_displacement, body_outline
 
-__all__ = ["FacingGoal", "Move", "facing_error", "moves_fit", "plan_turn"]
+__all__ = ["FacingGoal", "Move", "facing_error", "moves_fit", "plan_partial_turn", "plan_turn"]
 
 
 @dataclass(frozen=True)
@@ -117,6 +117,7 @@ def _turn_search(
     strip_k1,
     strip_k2,
     strip_free,
+    partial,
 ):
     """A* over (x, y, heading, steering) with the moves' swept outlines checked.
 
@@ -125,8 +126,13 @@ def _turn_search(
     (:func:`~reflex_gym.mapping.grid_search.strip_clear` with the ``strip_*`` arguments):
     the turn ends where the next leg can start.
 
-    Returns ``(n_moves, moves)``: ``moves[k] = (steer, direction, length_m)`` in driving
-    order, ``n_moves = -1`` when no plan was found within ``max_nodes`` expansions."""
+    With ``partial``, when no pose within the tolerance is found, the plan ends at the pose
+    found with the least heading error (a move that fits only part of its length counts up
+    to its last fitting sample), when that is less than the start's.
+
+    Returns ``(n_moves, moves, complete)``: ``moves[k] = (steer, direction, length_m)`` in
+    driving order, ``n_moves = -1`` when no plan was found within ``max_nodes`` expansions;
+    ``complete`` is False for a partial plan."""
     n_samples = samples.shape[1]
     cap = max_nodes * samples.shape[0] + 2
     node_x = np.empty(cap)
@@ -147,6 +153,8 @@ def _turn_search(
     out = np.empty((n_samples, 3))
     expanded = 0
     found = -1
+    best = 0
+    best_err = _heading_error(mode, goal, fx, fy, sx, sy, sth)
     while len(heap) > 0 and expanded < max_nodes:
         _, i = heapq.heappop(heap)
         if node_goal[i]:
@@ -188,20 +196,39 @@ def _turn_search(
                     n_nodes += 1
                     reached = True
                     break
-            if reached or fit < n_samples:
+            if reached:
+                continue
+            if fit < n_samples:
+                if partial and fit > 0:
+                    e = _heading_error(
+                        mode, goal, fx, fy, out[fit - 1, 0], out[fit - 1, 1], out[fit - 1, 2]
+                    )
+                    if e < best_err - 1e-9:
+                        # a dead end, kept only as the end of a partial plan
+                        node_x[n_nodes], node_y[n_nodes] = out[fit - 1, 0], out[fit - 1, 1]
+                        node_th[n_nodes] = _wrap(out[fit - 1, 2])
+                        node_g[n_nodes] = base + step_m * fit / n_samples
+                        node_steer[n_nodes], node_parent[n_nodes] = move_steer[m], i
+                        node_move[n_nodes], node_len[n_nodes] = m, step_m * fit / n_samples
+                        best, best_err = n_nodes, e
+                        n_nodes += 1
                 continue
             ex, ey, et = out[n_samples - 1, 0], out[n_samples - 1, 1], _wrap(out[n_samples - 1, 2])
             c = base + step_m
             node_x[n_nodes], node_y[n_nodes], node_th[n_nodes], node_g[n_nodes] = ex, ey, et, c
             node_steer[n_nodes], node_parent[n_nodes] = move_steer[m], i
             node_move[n_nodes], node_len[n_nodes] = m, step_m
-            heapq.heappush(
-                heap, (c + _heading_error(mode, goal, fx, fy, ex, ey, et) * r_min, n_nodes)
-            )
+            e = _heading_error(mode, goal, fx, fy, ex, ey, et)
+            if e < best_err - 1e-9:
+                best, best_err = n_nodes, e
+            heapq.heappush(heap, (c + e * r_min, n_nodes))
             n_nodes += 1
     plan = np.empty((0, 3))
-    if found < 0:
-        return -1, plan
+    complete = found >= 0
+    if not complete:
+        if not partial or best == 0:
+            return -1, plan, False
+        found = best
     count = 0
     j = found
     while node_parent[j] >= 0:
@@ -213,7 +240,7 @@ def _turn_search(
         m = node_move[j]
         plan[q, 0], plan[q, 1], plan[q, 2] = move_steer[m], move_dir[m], node_len[j]
         j = node_parent[j]
-    return count, plan
+    return count, plan, complete
 
 
 def _strip_arguments(then_drive_to, needs, then_front, origin_xy, resolution_m) -> tuple:
@@ -314,6 +341,78 @@ def plan_turn(
     """
     if goal(start) <= tolerance_rad:
         return []
+    moves, complete = _search(
+        clearance, origin_xy, resolution_m, params, start, goal, tolerance_rad, margin_m,
+        step_m, current_steer, max_nodes,
+        _strip_arguments(then_drive_to, needs, then_front, origin_xy, resolution_m), False,
+    )  # fmt: skip
+    return moves if complete else None
+
+
+def plan_partial_turn(
+    clearance: np.ndarray,
+    origin_xy: tuple[float, float],
+    resolution_m: float,
+    params: RobotParameters,
+    start: Pose2D,
+    goal: FacingGoal,
+    *,
+    min_gain_rad: float = math.radians(10.0),
+    tolerance_rad: float = math.radians(2.0),
+    margin_m: float = 0.03,
+    step_m: float = 0.15,
+    current_steer: int = 0,
+    max_nodes: int = 12000,
+) -> list[Move] | None:
+    """Moves that turn the robot as far towards ``goal`` as the known free space allows,
+    when no whole turn fits (:func:`plan_turn`'s search and rules, ending at the pose it
+    found with the least heading error): a robot that starts facing a wall, its scanner
+    blind behind it, turns part of the way, and its scans then show the space a whole turn
+    needs. ``None`` when the best pose found reduces the heading error by less than
+    ``min_gain_rad``; a plan that reaches the tolerance is returned as it is (the
+    :func:`plan_turn` of the same arguments)."""
+    e0 = goal(start)
+    if e0 <= tolerance_rad:
+        return []
+    moves, _ = _search(
+        clearance, origin_xy, resolution_m, params, start, goal, tolerance_rad, margin_m,
+        step_m, current_steer, max_nodes, _strip_arguments(None, None, False, origin_xy, 1.0),
+        True,
+    )  # fmt: skip
+    if moves is None:
+        return None
+    end = _end_pose(params, start, moves)
+    if e0 - goal(end) < min_gain_rad:
+        return None
+    return moves
+
+
+def _end_pose(params: RobotParameters, start: Pose2D, moves: list[Move]) -> Pose2D:
+    """Where ``moves`` driven exactly from ``start`` end (map frame)."""
+    x, y, th = start.x_m, start.y_m, start.heading_rad
+    for m in moves:
+        dx, dy, dth = _move_samples(params, m, 1)[-1]
+        c, s = math.cos(th), math.sin(th)
+        x, y, th = x + c * dx - s * dy, y + s * dx + c * dy, th + dth
+    return Pose2D(x, y, float(wrap_angle(th)))
+
+
+def _search(
+    clearance: np.ndarray,
+    origin_xy: tuple[float, float],
+    resolution_m: float,
+    params: RobotParameters,
+    start: Pose2D,
+    goal: FacingGoal,
+    tolerance_rad: float,
+    margin_m: float,
+    step_m: float,
+    current_steer: int,
+    max_nodes: int,
+    strip_arguments: tuple,
+    partial: bool,
+) -> tuple[list[Move] | None, bool]:
+    """``(moves, complete)`` of :func:`_turn_search` (``None`` when it found none)."""
     n_samples = 10
     samples = np.stack(
         [_move_samples(params, Move(m.steer, m.direction, step_m), n_samples) for m in _MOVES]
@@ -322,7 +421,7 @@ def plan_turn(
     dirs = np.array([m.direction for m in _MOVES], np.int64)
     mode = 0 if goal.face_xy is None else (2 if goal.either_end else 1)
     fx, fy = goal.face_xy if mode else (0.0, 0.0)
-    n, moves = _turn_search(
+    n, moves, complete = _turn_search(
         np.ascontiguousarray(clearance, dtype=np.float32),
         float(origin_xy[0]),
         float(origin_xy[1]),
@@ -346,11 +445,12 @@ def plan_turn(
         params.lock_to_lock_s / 2 * params.drive_speed_m_s,
         params.min_turn_radius_m,
         int(max_nodes),
-        *_strip_arguments(then_drive_to, needs, then_front, origin_xy, resolution_m),
+        *strip_arguments,
+        bool(partial),
     )
     if n < 0:
-        return None
-    return [Move(int(s), int(d), float(length)) for s, d, length in moves]
+        return None, False
+    return [Move(int(s), int(d), float(length)) for s, d, length in moves], bool(complete)
 
 
 def moves_fit(

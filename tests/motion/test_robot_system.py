@@ -7,6 +7,7 @@ from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN
 from reflex_gym.motion.paths import DriveCheck
 from reflex_gym.motion.robot_system import RobotSystem
+from reflex_gym.motion.turns import Move, facing_error
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.sim.backend import SimBackend
 from reflex_gym.sim.s300 import S300NoiseModel, SimulatedS300
@@ -463,3 +464,72 @@ def test_a_leg_backed_along_keeps_room_for_the_rear_beyond_its_end_when_more_leg
     assert report.collisions == 0, report.reason
     assert drives and drives[0][0] == b
     assert not drives[0][1]  # before: backed along, its rear corner 3.5 cm from the post
+
+
+@pytest.mark.parametrize("fidelity", ["fast", "kinematic"])
+def test_a_robot_that_starts_facing_a_wall_turns_as_far_as_it_sees_room_then_looks_again(
+    fidelity,
+):
+    # the scanner is blind in the quarter behind the robot: a robot that starts 0.6 m from a
+    # wall, facing it, knows only a strip beside the wall and its own footprint, and no whole
+    # K-turn fits there. It refused every turn ("no room to turn") and never moved
+    # (gen-building-900013 from a random start: 10 % searched). It now turns as far as the
+    # known space allows, looks, and turns on as the scans show the room behind it.
+    world = World("wall-ahead", "", square_room(3.0).walls, start_pose=Pose2D(2.4, 0.0, 0.0))
+    rs = RobotSystem(SimBackend(world, physics_dt_s=0.1, seed=0), fidelity=fidelity)
+    r = rs.initial_lookaround()
+    assert r.reason == "no room to drive 1 m ahead"  # no "no room to turn" after it
+    assert r.collisions == 0
+    end = rs.backend.odometry.pose
+    assert end.heading_rad == pytest.approx(-math.pi / 2, abs=math.radians(3))
+    # then a target behind it, back in the room
+    m = rs.move_to(tuple(rs.map_in_world.inverse().transform_points(np.array([[0.0, 0.0]]))[0]))
+    assert m.reached and m.collisions == 0, m.reason
+    end = rs.backend.odometry.pose
+    assert math.hypot(end.x_m, end.y_m) < 0.2
+
+
+def test_a_k_turn_move_that_hits_something_at_its_end_reports_the_collision():
+    # the fast fidelity drives a move in chunks of up to 0.4 s and asked about a collision
+    # only before each chunk: one in the last chunk went unreported, the K-turn went on as
+    # if the move had been driven, and no contact was marked (gen-building-910006, frontier
+    # agent: a rear backed onto a wall edge in unknown space)
+    post = np.array([[-0.40, -0.05], [-0.36, -0.05], [-0.36, 0.05], [-0.40, 0.05], [-0.40, -0.05]])
+    world = World("post", "", (square_room(3.0).walls[0], post), start_pose=Pose2D(0, 0, 0))
+    rs = RobotSystem(SimBackend(world, physics_dt_s=0.1, seed=0), fidelity="fast")
+    mover = rs.mover
+    move = Move(0, -1, 0.15)  # straight back 15 cm: the rear (0.25 m behind) meets the post
+    # after 11 cm, in the move's second chunk (0.75 s at 0.2 m/s)
+    ok = mover._drive_move(move, facing_error(math.pi / 2, None))
+    assert not ok
+    assert rs.backend.odometry.collisions >= 1  # the post's faces it touched
+    assert rs.backend.odometry.pose.x_m == pytest.approx(-0.11, abs=0.02)
+
+
+def test_the_way_back_keeps_a_centimetre_where_a_cell_seen_since_narrowed_the_line_it_drove():
+    # the way back retraces the line the robot drove with its body; a corner seen since at a
+    # grazing angle is drawn a cell into it. With the tight needs' 2 cm (and the homing
+    # residual's drift) a stretch whose line passes 0.225 m from a cell was refused, the
+    # robot stood in a pocket, and the episode ended "nothing reachable left" with rooms
+    # unsearched (gen-building-900003 from a random start, reference agent: 86.5 %, now
+    # 97.7 %). The way back keeps 1 cm (RETRACE_MARGIN_M); a cell nearer still is refused.
+    from reflex_gym.mapping.grid_search import strip_is_clear
+
+    rs = RobotSystem(SimBackend(square_room(6.0), physics_dt_s=0.1, seed=0), fidelity="fast")
+    g = rs.sensing.grid
+    mover = rs.mover
+    mover._normal_needs = mover.needs
+    a, b = (-1.775, 0.025), (0.025, 0.025)  # cell centres, 1.8 m apart
+    for y_m, safe in ((0.275, True), (0.225, False)):
+        g.cells[...] = FREE
+        g.cells[g.cell_of(-0.125, y_m)] = OCCUPIED  # near b, beside the line
+        g.version += 1
+        clr = mover.sensing.clearance()
+        assert clr[g.cell_of(-0.125, 0.025)] == pytest.approx(y_m - 0.025 - 0.025)
+        assert mover._retrace_leg_is_safe(a, b) == safe
+        # the 2 cm of before refused the first too
+        tight = mover.needs.tight().along_heading()
+        assert not strip_is_clear(
+            clr, g.cell_of(*a), g.cell_of(*b), tight, g.resolution_m, front=False,
+            start_free_m=mover.needs.body_radius_m,
+        )  # fmt: skip

@@ -5,7 +5,7 @@ import numpy as np
 
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.grid_search import strip_is_clear
-from reflex_gym.motion.turns import facing_error, moves_fit, plan_turn
+from reflex_gym.motion.turns import facing_error, moves_fit, plan_partial_turn, plan_turn
 from reflex_gym.robot import RobotParameters, SpaceNeeds
 from reflex_gym.sim.base import SimulatedBase
 from reflex_gym.world.model import World
@@ -138,3 +138,34 @@ def test_moves_fit_checks_a_plan_from_where_the_robot_is():
     assert not moves_fit(clr, origin, 0.05, P, Pose2D(-0.1, 0, 0), plan, 0.0)
     assert not moves_fit(clr, origin, 0.05, P, Pose2D(0, 0, math.radians(10)), plan, 0.0)
     assert moves_fit(clr, origin, 0.05, P, Pose2D(0, 0, 0), [], 0.03)
+
+
+def test_a_partial_turn_turns_as_far_as_the_known_space_allows():
+    # known free: a strip 0.75 m deep along a wall ahead (what a robot that stands facing
+    # the wall knows, its scanner blind behind it), the rest unknown: no whole quarter turn
+    # fits (0.8 m would take one)
+    res = 0.05
+    n = 120
+    free = np.zeros((n, n), np.uint8)
+    c = n // 2
+    free[c - 20 : c + 20, c - 6 : c + 9] = 1  # x from -0.3 to +0.45 m, y +-1 m
+    dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    clr = (np.maximum(dist - 0.5, 0) * res).astype(np.float32)
+    origin = (-c * res, -c * res)
+    err = facing_error(-math.pi / 2, None)
+    start = Pose2D(0.0, 0.0, 0.0)
+    assert plan_turn(clr, origin, res, P, start, err, margin_m=0.01, max_nodes=12000) is None
+    moves = plan_partial_turn(clr, origin, res, P, start, err, margin_m=0.01)
+    assert moves
+    assert moves_fit(clr, origin, res, P, start, moves, 0.01)
+    end = drive_plan(moves, 20.0, 20.0).pose  # open space: only the kinematics
+    assert err(start) - err(end) >= math.radians(10.0)
+    # it demands its gain: 1.2 rad is more than the strip allows
+    assert err(start) - err(end) < math.radians(60.0)
+    assert (
+        plan_partial_turn(clr, origin, res, P, start, err, margin_m=0.01, min_gain_rad=1.2) is None
+    )
+    # where a whole turn fits, the partial plan is that turn
+    big, big_origin = box_clearance(5.5, 5.5)
+    whole = plan_turn(big, big_origin, res, P, start, err, max_nodes=12000)
+    assert plan_partial_turn(big, big_origin, res, P, start, err, max_nodes=12000) == whole
