@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,6 +73,34 @@ _BLOCKED_MARGIN_M = 0.02
 _DRIFT_MARGIN_M = 0.01
 #: how often one turn is planned again for drift (beyond its ``max_plans``)
 _MAX_DRIFT_REPLANS = 3
+#: K-turns kept for the way back (:attr:`Mover.turn_records`): more than the stops of
+#: :data:`RETRACE_MOVES` moves can hold
+_TURN_RECORDS_KEPT = 64
+#: a K-turn driven back keeps its outline on cells with more clearance than this, metres: it
+#: sweeps what the body swept (marked free as it went), so only a cell marked since stops it
+_TURN_BACK_MARGIN_M = 0.0
+
+
+def _never_within(pose: Pose2D) -> float:
+    """A heading error that never ends a move early: a K-turn driven back drives each of
+    its moves whole."""
+    return math.inf
+
+
+@dataclass(frozen=True)
+class TurnRecord:
+    """A K-turn that moved the robot from one stop of a move to the next, map frame.
+
+    Attributes:
+        start, end: the robot's pose where it began and where it ended.
+        moves: the moves as driven (front-axle lengths), in order.
+    """
+
+    start: Pose2D
+    end: Pose2D
+    moves: tuple[Move, ...]
+
+
 #: partial turns (:func:`~reflex_gym.motion.turns.plan_partial_turn`) a turn may drive, each
 #: followed by a scan, before it gives up
 _MAX_PARTIAL_TURNS = 6
@@ -140,6 +168,13 @@ class Mover:
         self.recent_routes: deque[list[tuple[float, float]]] = deque(maxlen=RETRACE_MOVES)
         self._normal_needs = self.needs
         self._retracing: list[tuple[float, float]] = []
+        #: the K-turns that moved the robot between two stops of :attr:`recent_routes`:
+        #: ``(stop it began at, stop it ended at)`` -> :class:`TurnRecord` (the way back
+        #: drives such a stretch as the turn's moves in reverse, not as a straight line)
+        self.turn_records: dict[tuple[tuple[float, float], tuple[float, float]], TurnRecord] = {}
+        # the K-turn moves driven since the last stop (front-axle lengths as driven)
+        self._moves_since_stop: list[Move] = []
+        self._pose_at_stop: Pose2D | None = None
 
     def stop_and_map(self, duration_s: float, map_update: bool = True) -> None:
         """Stop the drive and stand for ``duration_s`` (the thesis's stops) while the map
@@ -330,7 +365,7 @@ class Mover:
                     # from where the robot is
                     drifted = True
                     break
-                ok = self._drive_move(move, err)
+                ok = self._logged_move(move, err)
                 if not ok:
                     if self.odometry.last_error == "collision":
                         self.sensing.mark_contact()
@@ -366,6 +401,85 @@ class Mover:
             moves,
             margin_m,
         )
+
+    def _logged_move(self, move: Move, err: Callable[[Pose2D], float]) -> bool:
+        """:meth:`_drive_move`, the move as driven kept for the way back (its front-axle
+        length from the centre's path: at full lock the centre moves
+        ``hypot(1, tan(lock) / 2)`` times as far)."""
+        d0 = self.odometry.distance_m
+        ok = self._drive_move(move, err)
+        factor = math.hypot(1.0, math.tan(self.params.max_steer_rad) / 2.0) if move.steer else 1.0
+        driven = (self.odometry.distance_m - d0) / factor
+        if driven > 1e-4:
+            self._moves_since_stop.append(Move(move.steer, move.direction, driven))
+        return ok
+
+    def _new_stop(self, stops: list[tuple[float, float]]) -> None:
+        """Append where the robot stands to a move's ``stops``; when K-turn moves brought it
+        there from the stop before, keep them (:attr:`turn_records`)."""
+        now = self.sensing.robot_pose_map()
+        xy = (now.x_m, now.y_m)
+        if self._moves_since_stop and stops and self._pose_at_stop is not None:
+            self.turn_records[(stops[-1], xy)] = TurnRecord(
+                self._pose_at_stop, now, tuple(self._moves_since_stop)
+            )
+            while len(self.turn_records) > _TURN_RECORDS_KEPT:
+                self.turn_records.pop(next(iter(self.turn_records)))
+        stops.append(xy)
+        self._mark_stop()
+
+    def _mark_stop(self) -> None:
+        """Start logging K-turn moves afresh from where the robot stands."""
+        self._moves_since_stop = []
+        self._pose_at_stop = self.sensing.robot_pose_map()
+
+    def _turn_back(self, a: tuple[float, float], b: tuple[float, float]) -> list[Move] | None:
+        """The moves that drive the way back from stop ``a`` to stop ``b`` when K-turn moves
+        brought the robot from ``b`` to ``a``: those moves, each reversed (the same lock,
+        the other direction, the same length), last first; ``None`` when no turn did."""
+        rec = self.turn_records.get((b, a))
+        if rec is None:
+            return None
+        return [Move(m.steer, -m.direction, m.length_m) for m in reversed(rec.moves)]
+
+    def _turn_back_fits(
+        self, a: tuple[float, float], b: tuple[float, float], start: Pose2D
+    ) -> bool:
+        """Does the K-turn from ``b`` to ``a``, driven back from ``start`` (map frame), keep
+        the body's outline on passable cells of the map as it is now? (It is the space the
+        body swept, marked free as it went: only what a scan marked since can stand there.)"""
+        moves = self._turn_back(a, b)
+        return moves is not None and self._rest_fits_from(start, moves, _TURN_BACK_MARGIN_M)
+
+    def _rest_fits_from(self, start: Pose2D, moves: list[Move], margin_m: float) -> bool:
+        """:func:`~reflex_gym.motion.turns.moves_fit` of ``moves`` from ``start``."""
+        grid = self.sensing.grid
+        return moves_fit(
+            self.sensing.clearance(),
+            (grid.origin_x_m, grid.origin_y_m),
+            grid.resolution_m,
+            self.params,
+            start,
+            moves,
+            margin_m,
+        )
+
+    def _drive_turn_back(self, moves: list[Move]) -> str:
+        """Drive a K-turn back (:meth:`_turn_back`), each move's rest checked from where the
+        robot is before it is driven: ``"reached"``, ``"collision while driving back"``, or
+        ``"drifted"`` (the rest would no longer fit: the caller goes on as after a turn)."""
+        for k, move in enumerate(moves):
+            if k and not self._rest_fits_from(
+                self.sensing.robot_pose_map(), moves[k:], _TURN_BACK_MARGIN_M
+            ):
+                return "drifted"
+            if not self._logged_move(move, _never_within):
+                if self.odometry.last_error == "collision":
+                    self.sensing.mark_contact()
+                    return "collision while driving back"
+                return "turn timed out"
+        self.home()
+        return "reached"
 
     def _drive_move(self, move: Move, err: FacingGoal) -> bool:
         """Drive one move of a K-turn: the steering to the move's lock (or homed), then the
@@ -720,7 +834,10 @@ class Mover:
         here = self.sensing.robot_pose_map()
         end = (here.x_m, here.y_m)
         for q in self.retrace_points():
-            if not self._retrace_leg_is_safe(end, q):
+            rec = self.turn_records.get((q, end))
+            if rec is not None and self._turn_back_fits(end, q, rec.end):
+                pass  # a K-turn brought the robot here from q: its moves driven back
+            elif not self._retrace_leg_is_safe(end, q):
                 return
             yield q
             end = q
@@ -801,6 +918,7 @@ class Mover:
             # nowhere to go: the robot turns round, so the scanner sees the quarter behind it
             # that it cannot see (what an agent that names this spot may still want to see),
             # and makes the thesis's stop (the map updates); it says so
+            self._mark_stop()
             t = self.turn_to(here.heading_rad + math.pi, partial=True)
             self.home()
             self.stop_and_map(self.stop_s)
@@ -809,7 +927,9 @@ class Mover:
                 # the K-turn moved the robot (1.3 m in a room): a move of the way back, or
                 # the stops before it would no longer lead from where it stands and a pocket
                 # it had driven into would have no way out
-                self.recent_routes.append([(here.x_m, here.y_m), (end.x_m, end.y_m)])
+                route = [(here.x_m, here.y_m)]
+                self._new_stop(route)
+                self.recent_routes.append(route)
             looked = "turned round" if t == "turned" else t
             return MoveReport(
                 False,
@@ -832,6 +952,7 @@ class Mover:
         n_back = len(self._retracing)
         back_upto: int | None = None
         stops = [(here.x_m, here.y_m)]
+        self._mark_stop()
         # legs not to be backed along: the strip behind the robot's end there is not clear
         face_forward: list[tuple[float, float]] = []
         while legs:
@@ -844,6 +965,39 @@ class Mover:
                     self._retracing.pop(0)
                     back_upto = len(stops) - 1
                 continue
+            if back:
+                # the way back across a K-turn: its moves in reverse, not a straight line
+                # (one that moved the robot 1.1 m round a wall's end cut the corner)
+                undo = self._turn_back((r.x_m, r.y_m), leg)
+                if undo is None:
+                    undo = next(
+                        (
+                            self._turn_back(b, leg)
+                            for (a_, b) in self.turn_records
+                            if a_ == leg and math.dist(b, (r.x_m, r.y_m)) <= 0.05
+                        ),
+                        None,
+                    )
+                if undo is not None and self._rest_fits_from(r, undo, _TURN_BACK_MARGIN_M):
+                    self._mark_stop()
+                    u = self._drive_turn_back(undo)
+                    if u.startswith("collision") or u == "turn timed out":
+                        reason = u
+                        break
+                    if (
+                        u == "reached"
+                        and math.dist(
+                            leg,
+                            (self.sensing.robot_pose_map().x_m, self.sensing.robot_pose_map().y_m),
+                        )
+                        <= 0.1
+                    ):
+                        legs.pop(0)
+                        self._new_stop(stops)
+                        self._retracing.pop(0)
+                        back_upto = len(stops) - 1
+                        continue
+                    r = self.sensing.robot_pose_map()  # drifted: on from here as after a turn
             # a short leg behind the robot may be backed along (a smaller turn, or none), and
             # so may the way back along a move it made
             reverse_ok = (
@@ -885,7 +1039,7 @@ class Mover:
                 # the leg begins is a stop of the way back too, so a retrace arrives there
                 # along the line the leg was driven, with the body as it stood then (not at
                 # the stop before the turn with the leg's heading: a corner in a wall)
-                stops.append((here.x_m, here.y_m))
+                self._new_stop(stops)
             backing = facing_error(None, leg, True).backing(here)
             if back:
                 safe = self._retrace_leg_is_safe((here.x_m, here.y_m), leg, from_here=True)
@@ -932,8 +1086,7 @@ class Mover:
                 reason = d
                 break
             legs.pop(0)
-            now = self.sensing.robot_pose_map()
-            stops.append((now.x_m, now.y_m))
+            self._new_stop(stops)
             if back:
                 self._retracing.pop(0)
                 back_upto = len(stops) - 1
@@ -941,7 +1094,7 @@ class Mover:
         self.stop_and_map(self.stop_s)  # the thesis's stop at the point
         end = self.sensing.robot_pose_map()
         if math.dist(stops[-1], (end.x_m, end.y_m)) > 0.02:
-            stops.append((end.x_m, end.y_m))
+            self._new_stop(stops)
         self._remember_route(stops, chain, n_back - len(self._retracing), back_upto)
         reached = math.hypot(target_xy[0] - end.x_m, target_xy[1] - end.y_m) <= goal_tolerance_m
         if reason == "reached" and not reached:

@@ -36,9 +36,15 @@ def test_ping_and_status(sim, capsys):
 def test_steer_to_each_lock_then_home_to_the_centre(sim, capsys):
     code, out, _ = _base(sim, capsys, "steer", "left")
     assert code == 0 and "at the left lock" in out and "left limit ON" in out
-    assert sim.state.steer_deg == pytest.approx(30.0) and sim.state.steer_motor == 0
+    # the harness reports its state every 20 ms on a pipe another thread reads: the report
+    # read last may predate the answer the command printed (a loaded CI host read 29.86
+    # degrees, the motor still running, after "left limit ON")
+    state = sim.wait_state(lambda s: s.left, 2.0)
+    assert state.steer_deg == pytest.approx(30.0)
+    assert sim.wait_state(lambda s: s.steer_motor == 0, 2.0).steer_deg == pytest.approx(30.0)
     code, out, _ = _base(sim, capsys, "steer", "right")
-    assert code == 0 and "right limit ON" in out and sim.state.steer_deg == pytest.approx(-30.0)
+    assert code == 0 and "right limit ON" in out
+    assert sim.wait_state(lambda s: s.right, 2.0).steer_deg == pytest.approx(-30.0)
     code, out, _ = _base(sim, capsys, "home")
     assert code == 0 and "homed: the steering stands on the centre mark" in out
     assert abs(sim.state.steer_deg) <= 0.25

@@ -533,3 +533,41 @@ def test_the_way_back_keeps_a_centimetre_where_a_cell_seen_since_narrowed_the_li
             clr, g.cell_of(*a), g.cell_of(*b), tight, g.resolution_m, front=False,
             start_free_m=mover.needs.body_radius_m,
         )  # fmt: skip
+
+
+def test_the_way_back_across_a_k_turn_drives_its_moves_in_reverse():
+    # a K-turn that moves the robot (a U-turn here: 1.3 m) is a stretch of the way back.
+    # It was checked and driven as the straight line from where the turn ended to where it
+    # began, which cuts through what the turn's arcs went round: in a nook of
+    # map_office_raw a wall 0.12 m from that line refused the only way out and the episode
+    # ended at 47.7 % (now 99.8 %). The turn's moves are kept and driven back in reverse.
+    rs = RobotSystem(SimBackend(square_room(6.0), physics_dt_s=0.1, seed=0), fidelity="fast")
+    g = rs.sensing.grid
+    g.cells[...] = FREE
+    g.version += 1
+    m = rs.move_to((-3.0, 1.3))  # behind the robot: a U-turn first, then the leg
+    assert m.reached, m.reason
+    mover = rs.mover
+    start, turned, _leg_end = mover.recent_routes[-1]
+    assert math.dist(start, turned) > 1.0  # the U-turn moved the robot
+    rec = mover.turn_records[(start, turned)]
+    assert rec.start == Pose2D(0.0, 0.0, 0.0) and len(rec.moves) > 3
+    # a post where the line from the turn's end to its start passes, inside the U-turn
+    post = ((start[0] + turned[0]) / 2, (start[1] + turned[1]) / 2)
+    g.cells[g.cell_of(*post)] = OCCUPIED
+    g.version += 1
+    assert not mover._retrace_leg_is_safe(turned, start)  # the straight line is blocked
+    assert mover.drivable_retrace_points() == [turned, start]  # the turn driven back is not
+    # driven back from where it ended, the moves in reverse end where it began
+    undo = mover._turn_back(turned, start)
+    assert [(u.steer, -u.direction, u.length_m) for u in reversed(undo)] == [
+        (v.steer, v.direction, v.length_m) for v in rec.moves
+    ]
+    assert mover.drive_to(turned, backward=True) == "reached"  # back along the leg
+    here = rs.robot_pose_map()
+    assert math.dist((here.x_m, here.y_m), turned) < 0.1
+    back = rs.mover._drive_turn_back(mover._turn_back((here.x_m, here.y_m), start) or undo)
+    assert back == "reached"
+    end_pose = rs.robot_pose_map()
+    assert rs.backend.odometry.collisions == 0
+    assert math.hypot(end_pose.x_m, end_pose.y_m) < 0.15
