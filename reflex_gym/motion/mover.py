@@ -391,16 +391,7 @@ class Mover:
         """Do the rest of a K-turn's ``moves``, driven from where the robot is now, keep the
         body's outline more than ``margin_m`` from obstacles and unknown space on the map as
         it is now (:func:`~reflex_gym.motion.turns.moves_fit`)?"""
-        grid = self.sensing.grid
-        return moves_fit(
-            self.sensing.clearance(),
-            (grid.origin_x_m, grid.origin_y_m),
-            grid.resolution_m,
-            self.params,
-            self.sensing.robot_pose_map(),
-            moves,
-            margin_m,
-        )
+        return self._rest_fits_from(self.sensing.robot_pose_map(), moves, margin_m)
 
     def _logged_move(self, move: Move, err: Callable[[Pose2D], float]) -> bool:
         """:meth:`_drive_move`, the move as driven kept for the way back (its front-axle
