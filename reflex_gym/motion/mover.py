@@ -175,6 +175,8 @@ class Mover:
         # the K-turn moves driven since the last stop (front-axle lengths as driven)
         self._moves_since_stop: list[Move] = []
         self._pose_at_stop: Pose2D | None = None
+        # a straight drive since the last stop: the stretch to the next is no K-turn alone
+        self._drove_since_stop = False
 
     def stop_and_map(self, duration_s: float, map_update: bool = True) -> None:
         """Stop the drive and stand for ``duration_s`` (the thesis's stops) while the map
@@ -410,7 +412,12 @@ class Mover:
         there from the stop before, keep them (:attr:`turn_records`)."""
         now = self.sensing.robot_pose_map()
         xy = (now.x_m, now.y_m)
-        if self._moves_since_stop and stops and self._pose_at_stop is not None:
+        if (
+            self._moves_since_stop
+            and not self._drove_since_stop
+            and stops
+            and self._pose_at_stop is not None
+        ):
             self.turn_records[(stops[-1], xy)] = TurnRecord(
                 self._pose_at_stop, now, tuple(self._moves_since_stop)
             )
@@ -422,6 +429,7 @@ class Mover:
     def _mark_stop(self) -> None:
         """Start logging K-turn moves afresh from where the robot stands."""
         self._moves_since_stop = []
+        self._drove_since_stop = False
         self._pose_at_stop = self.sensing.robot_pose_map()
 
     def _turn_back(self, a: tuple[float, float], b: tuple[float, float]) -> list[Move] | None:
@@ -1062,6 +1070,7 @@ class Mover:
                 legs = [tuple(q) for q in path[1:]]
                 driven += legs
                 continue
+            self._drove_since_stop = True  # (a drive cut short adds no stop)
             d = self.drive_to(leg, backward=backing)
             if d == "obstacle ahead":
                 # the map showed something the plan did not know: around it from here

@@ -571,3 +571,22 @@ def test_the_way_back_across_a_k_turn_drives_its_moves_in_reverse():
     end_pose = rs.robot_pose_map()
     assert rs.backend.odometry.collisions == 0
     assert math.hypot(end_pose.x_m, end_pose.y_m) < 0.15
+
+
+def test_a_stretch_with_a_drive_in_it_is_no_k_turn_of_the_way_back():
+    # a turn that moved the robot less than 2 cm adds no stop, so its moves and the leg
+    # driven after it make one stretch: that stretch is a straight drive back, not the
+    # turn's moves in reverse (which would end where the leg began)
+    rs = RobotSystem(SimBackend(square_room(6.0), physics_dt_s=0.1, seed=0), fidelity="fast")
+    mover = rs.mover
+    a = (0.0, 0.0)
+    for drove, kept in ((False, True), (True, False)):
+        mover.turn_records.clear()
+        stops = [a]
+        mover._mark_stop()
+        mover._moves_since_stop.append(Move(1, 1, 0.03))
+        mover._drove_since_stop = drove
+        mover._new_stop(stops)
+        here = rs.robot_pose_map()
+        assert ((a, (here.x_m, here.y_m)) in mover.turn_records) == kept
+        assert mover._moves_since_stop == [] and not mover._drove_since_stop
