@@ -441,14 +441,28 @@ class Mover:
             return None
         return [Move(m.steer, -m.direction, m.length_m) for m in reversed(rec.moves)]
 
-    def _turn_back_fits(
-        self, a: tuple[float, float], b: tuple[float, float], start: Pose2D
-    ) -> bool:
-        """Does the K-turn from ``b`` to ``a``, driven back from ``start`` (map frame), keep
-        the body's outline on passable cells of the map as it is now? (It is the space the
-        body swept, marked free as it went: only what a scan marked since can stand there.)"""
+    def _turn_back_fits(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """Did a K-turn bring the robot from ``b`` to ``a``, and do its moves, driven back
+        from where it ended, keep the body's outline on passable cells of the map as it is
+        now? (It is the space the body swept, marked free as it went: only what a scan
+        marked since can stand there.)"""
         moves = self._turn_back(a, b)
-        return moves is not None and self._rest_fits_from(start, moves, _TURN_BACK_MARGIN_M)
+        return moves is not None and self._rest_fits_from(
+            self.turn_records[(b, a)].end, moves, _TURN_BACK_MARGIN_M
+        )
+
+    def _turn_back_to(self, here: tuple[float, float], b: tuple[float, float]) -> list[Move] | None:
+        """:meth:`_turn_back` from where the robot stands, ``here``, to stop ``b``: the turn
+        that ended at ``here`` exactly, else the first that ended within 5 cm of it (the way
+        back arrives a little off its stops)."""
+        undo = self._turn_back(here, b)
+        if undo is None:
+            near = next(
+                (e for (a, e) in self.turn_records if a == b and math.dist(e, here) <= 0.05),
+                None,
+            )
+            undo = None if near is None else self._turn_back(near, b)
+        return undo
 
     def _rest_fits_from(self, start: Pose2D, moves: list[Move], margin_m: float) -> bool:
         """:func:`~reflex_gym.motion.turns.moves_fit` of ``moves`` from ``start``."""
@@ -833,10 +847,8 @@ class Mover:
         here = self.sensing.robot_pose_map()
         end = (here.x_m, here.y_m)
         for q in self.retrace_points():
-            rec = self.turn_records.get((q, end))
-            if rec is not None and self._turn_back_fits(end, q, rec.end):
-                pass  # a K-turn brought the robot here from q: its moves driven back
-            elif not self._retrace_leg_is_safe(end, q):
+            # a K-turn that brought the robot here from q is driven back as its moves
+            if not self._turn_back_fits(end, q) and not self._retrace_leg_is_safe(end, q):
                 return
             yield q
             end = q
@@ -967,36 +979,21 @@ class Mover:
             if back:
                 # the way back across a K-turn: its moves in reverse, not a straight line
                 # (one that moved the robot 1.1 m round a wall's end cut the corner)
-                undo = self._turn_back((r.x_m, r.y_m), leg)
-                if undo is None:
-                    undo = next(
-                        (
-                            self._turn_back(b, leg)
-                            for (a_, b) in self.turn_records
-                            if a_ == leg and math.dist(b, (r.x_m, r.y_m)) <= 0.05
-                        ),
-                        None,
-                    )
+                undo = self._turn_back_to((r.x_m, r.y_m), leg)
                 if undo is not None and self._rest_fits_from(r, undo, _TURN_BACK_MARGIN_M):
                     self._mark_stop()
                     u = self._drive_turn_back(undo)
                     if u.startswith("collision") or u == "turn timed out":
                         reason = u
                         break
-                    if (
-                        u == "reached"
-                        and math.dist(
-                            leg,
-                            (self.sensing.robot_pose_map().x_m, self.sensing.robot_pose_map().y_m),
-                        )
-                        <= 0.1
-                    ):
+                    now = self.sensing.robot_pose_map()
+                    if u == "reached" and math.dist(leg, (now.x_m, now.y_m)) <= 0.1:
                         legs.pop(0)
                         self._new_stop(stops)
                         self._retracing.pop(0)
                         back_upto = len(stops) - 1
                         continue
-                    r = self.sensing.robot_pose_map()  # drifted: on from here as after a turn
+                    r = now  # drifted: on from here as after a turn
             # a short leg behind the robot may be backed along (a smaller turn, or none), and
             # so may the way back along a move it made
             reverse_ok = (

@@ -389,12 +389,13 @@ def plan_partial_turn(
 
 def _end_pose(params: RobotParameters, start: Pose2D, moves: list[Move]) -> Pose2D:
     """Where ``moves`` driven exactly from ``start`` end (map frame)."""
-    x, y, th = start.x_m, start.y_m, start.heading_rad
+    pose = start
     for m in moves:
-        dx, dy, dth = _move_samples(params, m, 1)[-1]
-        c, s = math.cos(th), math.sin(th)
-        x, y, th = x + c * dx - s * dy, y + s * dx + c * dy, th + dth
-    return Pose2D(x, y, float(wrap_angle(th)))
+        d = m.direction * m.length_m
+        pose = pose.compose(
+            Pose2D(*body_displacement(params, d, m.steer * params.max_steer_rad, 1.0))
+        )
+    return pose
 
 
 def _search(
