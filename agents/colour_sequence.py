@@ -34,8 +34,9 @@ Where the thesis leaves a gap, the choices (parameters below, tested in
   it. For the scan, white pixels touching a black one (8-neighbours) count as black, which
   seals those bands; doors lose 10 cm of their width in the scan only.
 * *Specks*: single unseen pixels inside searched space (diverging beams leave them far from
-  the scanner) are filled before scanning (a 3x3 closing of the white pixels); otherwise
-  every such speck reads White-Gray-White and the robot would be sent to each one.
+  the scanner) are filled before scanning (an unseen pixel between two white ones on
+  opposite sides, :func:`~reflex_gym.mapping.clearance.speck_cells`); otherwise every such
+  speck reads White-Gray-White and the robot would be sent to each one.
 * *A point the robot cannot stand on or drive to*: the env takes targets only in known free
   space with room for the body, and the robot gets there by straight legs, turning only
   where it has room (:class:`reflex_gym.motion.paths.DriveCheck`). When the thesis's point

@@ -1,11 +1,14 @@
 """Clearance: how far each cell of a map is from anything the robot may not touch.
 
 Passable cells are the FREE ones, plus the UNKNOWN specks inside free space that diverging
-beams leave far from the scanner (a 3x3 closing of the free cells fills them); OCCUPIED cells
-never are. The clearance of a cell is the distance from its centre to the nearest cell that is
-not passable, metres (centre-to-centre distance minus half a cell). The robot's centre may
-stand where the clearance is at least the robot's radius plus a margin: the known free space
-inflated by the robot.
+beams leave far from the scanner: an UNKNOWN cell between two FREE cells on opposite sides of
+it (left and right, or above and below), a gap one cell wide (:func:`speck_cells`); OCCUPIED
+cells never are. (A 3 x 3 closing of the free cells, the rule before, also fills gaps two
+cells wide, and with them the unseen tip of a wall band two cells thick seen from its sides:
+the end of a door's jamb, which the robot then backed into.) The clearance of a cell is the
+distance from its centre to the nearest cell that is not passable, metres (centre-to-centre
+distance minus half a cell). The robot's centre may stand where the clearance is at least
+the robot's radius plus a margin: the known free space inflated by the robot.
 """
 
 from __future__ import annotations
@@ -13,11 +16,11 @@ from __future__ import annotations
 import math
 import sys
 
-import cv2
+import numba
 import numpy as np
 
 from reflex_gym.mapping.distance import exact_distance_cells
-from reflex_gym.mapping.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid, known_window
+from reflex_gym.mapping.occupancy import FREE, UNKNOWN, OccupancyGrid, known_window
 
 __all__ = [
     "CLEARANCE_CAP_M",
@@ -27,6 +30,7 @@ __all__ = [
     "clearance_map",
     "fill_specks",
     "passable_distance_cells",
+    "speck_cells",
     "with_free_disk",
 ]
 
@@ -34,9 +38,9 @@ __all__ = [
 def clearance_map(grid: OccupancyGrid) -> np.ndarray:
     """(H, W) float32: distance (m) from each cell centre to the nearest non-passable cell.
 
-    Passable: FREE cells, and UNKNOWN specks inside free space (a 3x3 closing of the free
-    cells fills the single unseen cells that diverging beams leave far from the scanner);
-    OCCUPIED cells never. Computed on the known part of the map; elsewhere 0.
+    Passable: FREE cells, and UNKNOWN specks inside free space (:func:`speck_cells`: the
+    unseen gaps one cell wide that diverging beams leave far from the scanner); OCCUPIED
+    cells never. Computed on the known part of the map; elsewhere 0.
     """
     return clearance_from_cells(grid.cells, grid.resolution_m, grid.known_window(margin_cells=3))
 
@@ -45,17 +49,43 @@ def passable_distance_cells(cells: np.ndarray, specks_filled: bool = False) -> n
     """(H, W) float32: distance in cells, centre to centre, from each cell to the nearest
     non-passable one (:func:`clearance_map`'s rule); ``None`` when no cell is free. The
     clearance in metres is ``(d - 0.5) * resolution``. ``specks_filled``: the map's specks
-    are filled already (the closing is idempotent, so it is skipped)."""
-    free = (cells == FREE).astype(np.uint8)
+    are filled already (:func:`fill_specks`), so its FREE cells are the passable ones."""
+    free = (cells == FREE).view(np.uint8)
     if not free.any():
         return None
-    closed = (
-        free
-        if specks_filled
-        else cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-    )
-    closed[cells == OCCUPIED] = 0  # passable: closed free space, never an occupied cell
-    return exact_distance_cells(closed)
+    passable = free if specks_filled else _passable_kernel(cells)
+    return exact_distance_cells(passable)
+
+
+def speck_cells(cells: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the UNKNOWN cells of a map in the three values that lie between two FREE
+    cells on opposite sides (left and right, or above and below): the unseen specks and
+    one-cell streaks that diverging beams leave between their lines far from the scanner
+    (a streak along a diagonal has free cells above and below each of its cells). Not
+    across a diagonal: the corner cell at the end of an unseen wall band two cells thick
+    has free cells at the two ends of a diagonal. Cells outside the array count as not
+    free. One pass over the map as given (a cell filled does not count as free for its
+    neighbours)."""
+    return _passable_kernel(np.ascontiguousarray(cells, dtype=np.uint8)) > (cells == FREE)
+
+
+@numba.njit(cache=True, nogil=True)
+def _passable_kernel(cells: np.ndarray) -> np.ndarray:
+    """(H, W) uint8: 1 on the FREE cells and the specks (:func:`speck_cells`), 0 elsewhere,
+    in one pass."""
+    h, w = cells.shape
+    out = np.zeros((h, w), np.uint8)
+    for y in range(h):
+        for x in range(w):
+            v = cells[y, x]
+            if v == 255:
+                out[y, x] = 1
+            elif v == 128 and 0 < y < h - 1 and 0 < x < w - 1:
+                if (cells[y, x - 1] == 255 and cells[y, x + 1] == 255) or (
+                    cells[y - 1, x] == 255 and cells[y + 1, x] == 255
+                ):
+                    out[y, x] = 1
+    return out
 
 
 def clearance_from_cells(
@@ -103,13 +133,10 @@ def with_free_disk(
 
 
 def fill_specks(cells: np.ndarray) -> np.ndarray:
-    """A copy of ``cells`` with isolated unknown specks inside free space made free: a 3x3
-    closing of the free cells fills the single unseen cells that diverging beams leave far
-    from the scanner (the rule :func:`clearance_map` applies)."""
-    free = (cells == FREE).astype(np.uint8)
-    closed = cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)) > 0
-    out = cells.copy()
-    out[closed & (cells == UNKNOWN)] = FREE
+    """A copy of ``cells`` with the unseen specks inside free space made free
+    (:func:`speck_cells`: the rule :func:`clearance_map` applies)."""
+    out = np.array(cells, dtype=np.uint8)
+    out[_passable_kernel(out).view(np.bool_)] = FREE
     return out
 
 
@@ -205,10 +232,10 @@ class ClearanceCache:
     def narrowed_box(self) -> tuple[int, int, int, int] | None:
         """Where the grid's passable space may have shrunk since the clearance map was last
         computed: ``(row min, row max, col min, col max)`` of the cells that became OCCUPIED
-        since (:meth:`OccupancyGrid.occupied_since`), widened by the 2 cells the 3 x 3
-        closing reaches, or the whole grid when that is not known; ``None`` when nothing
+        since (:meth:`OccupancyGrid.occupied_since`), widened by 2 cells (a speck depends on
+        the cells next to it), or the whole grid when that is not known; ``None`` when nothing
         can have shrunk. The other changes turn cells FREE, which can only widen the
-        passable space (the closing of the free cells is monotone): away from the box every
+        passable space (more free cells never unmake a speck): away from the box every
         clearance of the map last returned is still at most the grid's, so whatever kept
         its distance there on that map still does."""
         grid = self.grid
@@ -234,7 +261,7 @@ class ClearanceCache:
         grid = self.grid
         h, w = grid.cells.shape
         cap_cells = int(math.ceil(self.cap_m / grid.resolution_m)) + 1
-        # the passable mask of a cell depends on cells 2 away (the 3 x 3 closing)
+        # the passable mask of a cell depends on the cells next to it (the specks); 2 kept
         r0, r1, c0, c1 = box[0] - 2, box[1] + 2, box[2] - 2, box[3] + 2
         # cells whose capped clearance may change, and the map that decides them (+2 more
         # for the closing at the window's edge)
@@ -319,8 +346,8 @@ class ObservedMap:
         self.newly_free = changes.newly_free
         h, w = cells.shape
         r0, r1, c0, c1 = changes.changed
-        # the specks: a cell's closing depends on the cells within 2 of it, so computed on
-        # the changed box and 4 cells more, kept within 2
+        # the specks: a cell's depends on the cells next to it, so computed on the changed
+        # box and 4 cells more, kept within 2
         win = (slice(max(r0 - 4, 0), min(r1 + 5, h)), slice(max(c0 - 4, 0), min(c1 + 5, w)))
         out = (slice(max(r0 - 2, 0), min(r1 + 3, h)), slice(max(c0 - 2, 0), min(c1 + 3, w)))
         sub = fill_specks(grid.cells[win])
