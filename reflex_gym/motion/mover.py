@@ -646,10 +646,11 @@ class Mover:
         (:meth:`retrace_route`): the tight needs with :data:`~reflex_gym.robot.RETRACE_MARGIN_M`
         (1 cm) kept, less the heading tolerance's drift. Along
         the line it came by the body's leading end at ``b`` lies where the body stood;
-        ``from_here`` (the check after the turn before the stretch, from where the robot
-        then stands): also that end beyond ``b`` where it cannot turn there, since the turn
-        can move the robot off the line and the body then arrives at ``b`` at another angle
-        (a retraced stretch driven from 0.2 m aside hit a wall with the body's corner)."""
+        ``from_here`` (the check after a turn before the stretch that moved the robot, from
+        where it then stands): also that end beyond ``b`` where it cannot turn there, since
+        the turn can move the robot off the line and the body then arrives at ``b`` at
+        another angle (a retraced stretch driven from 0.2 m aside hit a wall with the body's
+        corner)."""
         grid = self.sensing.grid
         clr = self.sensing.clearance()
         cb = grid.cell_of(*b)
@@ -1038,7 +1039,14 @@ class Mover:
                 self._new_stop(stops)
             backing = facing_error(None, leg, True).backing(here)
             if back:
-                safe = self._retrace_leg_is_safe((here.x_m, here.y_m), leg, from_here=True)
+                # a turn that moved the robot leaves it off the line it came by: then also
+                # the body's leading end beyond the stop; one that did not (the heading was
+                # within the tolerance already) leaves it on the line, and backing along it
+                # retraces what the body swept (a robot that had backed into a room through
+                # a tight passage stood aligned with its way out and was refused it, three
+                # moves in a row, until the episode ended as stalled)
+                turned_away = math.dist((r.x_m, r.y_m), (here.x_m, here.y_m)) > 0.02
+                safe = self._retrace_leg_is_safe((here.x_m, here.y_m), leg, from_here=turned_away)
             else:
                 # backed along, the leg's end is where the body's rear leads, behind the
                 # scanner, whatever comes next: the rear's room beyond the end is checked on

@@ -590,3 +590,44 @@ def test_a_stretch_with_a_drive_in_it_is_no_k_turn_of_the_way_back():
         here = rs.robot_pose_map()
         assert ((a, (here.x_m, here.y_m)) in mover.turn_records) == kept
         assert mover._moves_since_stop == [] and not mover._drove_since_stop
+
+
+def test_a_robot_on_the_line_it_came_by_backs_along_it_without_the_ends_check():
+    # the robot drove forward from b to a; a scan since marked a wall cell at the corner of
+    # where its rear was at b (the thesis's rule draws a wall face a cell into the room). The
+    # end check after a turn (test above) is for a robot the turn moved off the line; one
+    # that stands on it, aligned (no turn needed), retraces what its body swept. Before, it
+    # was refused that way back after every turn that did not move it: on
+    # gen-building-900012 (reference agent) a robot that had come into a room through a
+    # tight passage was refused its way out three moves in a row and the episode ended as
+    # stalled at 95.8 %.
+    rs = RobotSystem(SimBackend(square_room(6.0), physics_dt_s=0.1, seed=0), fidelity="fast")
+    g = rs.sensing.grid
+    g.cells[...] = FREE
+    here = rs.robot_pose_map()
+    c, s = math.cos(here.heading_rad), math.sin(here.heading_rad)
+    a = (here.x_m, here.y_m)
+    b = (a[0] - 1.0 * c, a[1] - 1.0 * s)  # 1 m behind the robot, on its heading's line
+    along, aside = 1.0 + 0.23, 0.18  # beyond b, at the rear corner of the body there
+    g.cells[g.cell_of(a[0] - along * c - aside * s, a[1] - along * s + aside * c)] = OCCUPIED
+    g.version += 1
+    mover = rs.mover
+    assert mover.sensing.clearance()[g.cell_of(*b)] < mover.needs.turn_m  # no turning at b
+    assert mover._retrace_leg_is_safe(a, b)
+    assert not mover._retrace_leg_is_safe(a, b, from_here=True)
+    # where it came to b from, with room to turn: back and to the right (away from the cell)
+    k, q = math.cos(math.radians(40)), math.sin(math.radians(40))
+    c_ = (b[0] - k * c + q * s, b[1] - k * s - q * c)
+    assert mover._retrace_leg_is_safe(b, c_)
+    mover.recent_routes.append([c_, b, a])
+    target = (c_[0] - 1.5 * s, c_[1] + 1.5 * c)  # 1.5 m to the side of that
+    # the way back first (as for an agent's target that only the way back leads to)
+    mover._first_legs = lambda pose, xy: mover._retraced_legs(xy)
+    report = rs.move_to(target)
+    assert report.reached and report.collisions == 0, report.reason
+    # it backed through b to where it came from (the way back it leaves begins there),
+    # then went on; before, the way back was refused at once and the robot drove straight
+    # to the target
+    stops = mover.recent_routes[-1]
+    assert math.dist(stops[0], c_) < 0.05, stops
+    assert report.path_length_m > math.dist(a, b) + math.dist(b, c_)
