@@ -21,6 +21,8 @@ __all__ = [
     "GroundDistanceSearch",
     "SearchWorkspace",
     "astar_path",
+    "exact_strip_clear",
+    "exact_strip_is_clear",
     "grid_search",
     "ground_distance_cells",
     "line_avoids",
@@ -123,6 +125,120 @@ def strip_clear(
                 if not clearance[cy, cx] > 0.0:
                     return False
     return True
+
+
+@numba.njit(cache=True, nogil=True)
+def exact_strip_clear(
+    clearance: np.ndarray,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    front_cells: float,
+    front_half_cells: float,
+    need0: float,
+    k1: float,
+    k2: float,
+    res: float,
+    start_free_cells: float = 0.0,
+) -> bool:
+    """:func:`strip_clear` along the segment itself: ``(ax, ay) -> (bx, by)`` in cells (the
+    grid's column and row coordinates, cell ``(0, 0)`` spanning [0, 1) x [0, 1)), every cell
+    the segment crosses tested (a grid traversal, :func:`grid_traversal_start` of
+    :mod:`~reflex_gym.mapping.occupancy`'s kind), not the line between the centres of the
+    end cells, which lies up to half a cell to one side of it: through a door that the map
+    shows a cell narrower than it is that is the jamb's cell. ``s`` is the distance along
+    the segment from its start to the cell's centre's foot on it; the front, as there,
+    beyond the end along the segment's direction."""
+    h, w = clearance.shape
+    dx = bx - ax
+    dy = by - ay
+    length = math.hypot(dx, dy)
+    ux = dx / length if length > 0.0 else 0.0
+    uy = dy / length if length > 0.0 else 0.0
+    x = int(math.floor(ax))
+    y = int(math.floor(ay))
+    x1 = int(math.floor(bx))
+    y1 = int(math.floor(by))
+    if dx != 0.0:
+        t_dx = abs(1.0 / dx)
+        t_x = ((x + 1 - ax) if dx > 0 else (ax - x)) * t_dx
+    else:
+        t_dx = math.inf
+        t_x = math.inf
+    if dy != 0.0:
+        t_dy = abs(1.0 / dy)
+        t_y = ((y + 1 - ay) if dy > 0 else (ay - y)) * t_dy
+    else:
+        t_dy = math.inf
+        t_y = math.inf
+    sx = 1 if dx > 0 else -1
+    sy = 1 if dy > 0 else -1
+    while True:
+        if not (0 <= x < w and 0 <= y < h):
+            return False
+        # the cell centre's distance along the segment from its start, in cells
+        r = max((x + 0.5 - ax) * ux + (y + 0.5 - ay) * uy, 0.0)
+        s = r * res
+        if math.hypot(x + 0.5 - ax, y + 0.5 - ay) <= start_free_cells:
+            if not clearance[y, x] > 0.0:
+                return False
+        elif clearance[y, x] < need0 + k1 * s + k2 * s * s:
+            return False
+        if x == x1 and y == y1:
+            break
+        if y == y1 or (x != x1 and t_x < t_y):
+            x += sx
+            t_x += t_dx
+        else:
+            y += sy
+            t_y += t_dy
+    if front_cells <= 0.0 or length <= 0.0:
+        return True
+    pad = front_cells + front_half_cells
+    for cy in range(max(int(math.floor(by - pad)), 0), min(int(math.ceil(by + pad)), h - 1) + 1):
+        for cx in range(
+            max(int(math.floor(bx - pad)), 0), min(int(math.ceil(bx + pad)), w - 1) + 1
+        ):
+            px, py = cx + 0.5 - bx, cy + 0.5 - by
+            along = px * ux + py * uy
+            if 0.0 < along <= front_cells and abs(py * ux - px * uy) <= front_half_cells:
+                if not clearance[cy, cx] > 0.0:
+                    return False
+    return True
+
+
+def exact_strip_is_clear(
+    clearance: np.ndarray,
+    frame: GridFrame,
+    a_xy: tuple[float, float],
+    b_xy: tuple[float, float],
+    needs: SpaceNeeds,
+    *,
+    front: bool = True,
+    start_free_m: float = 0.0,
+) -> bool:
+    """:func:`strip_is_clear` for the segment ``a_xy -> b_xy`` itself (map frame, metres;
+    ``clearance`` on ``frame``'s cells): :func:`exact_strip_clear`. What the way back
+    checks a stretch the robot drove by: it returns along that line."""
+    res = frame.resolution_m
+    ext = needs.front_clear_m / res if front else 0.0
+    return bool(
+        exact_strip_clear(
+            clearance,
+            (a_xy[0] - frame.origin_x_m) / res,
+            (a_xy[1] - frame.origin_y_m) / res,
+            (b_xy[0] - frame.origin_x_m) / res,
+            (b_xy[1] - frame.origin_y_m) / res,
+            ext,
+            needs.drive_m / res,
+            needs.drive_m,
+            needs.drift_per_m,
+            needs.drift_per_m2,
+            res,
+            start_free_m / res,
+        )
+    )
 
 
 def strip_is_clear(

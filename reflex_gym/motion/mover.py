@@ -37,7 +37,7 @@ import numpy as np
 from reflex_gym.backend import Base, Odometry
 from reflex_gym.geometry import Pose2D
 from reflex_gym.mapping.clearance import with_free_disk
-from reflex_gym.mapping.grid_search import strip_is_clear, strip_occupied
+from reflex_gym.mapping.grid_search import exact_strip_is_clear, strip_is_clear, strip_occupied
 from reflex_gym.mapping.occupancy import FREE, OCCUPIED
 from reflex_gym.motion.paths import plan_escape, plan_path
 from reflex_gym.motion.sensing import SensingClock
@@ -655,12 +655,15 @@ class Mover:
         clr = self.sensing.clearance()
         cb = grid.cell_of(*b)
         roomy = grid.frame.contains(*cb) and clr[cb] >= self._normal_needs.turn_m
-        return strip_is_clear(
+        # the cells the line itself crosses, not the line between the centres of its end
+        # cells (up to half a cell aside: through a door the map shows a cell narrower than
+        # it is, that was the jamb's cell, and the way back through it was refused)
+        return exact_strip_is_clear(
             clr,
-            grid.cell_of(*a),
-            cb,
+            grid.frame,
+            a,
+            b,
             self._normal_needs.tight(RETRACE_MARGIN_M).along_heading(),
-            grid.resolution_m,
             front=from_here and not roomy,
             start_free_m=self.needs.body_radius_m,
         )

@@ -145,3 +145,41 @@ def test_view_cell_is_the_nearest_allowed_cell_in_sight_the_first_in_row_major_a
         assert tuple(int(v) for v in view_cell(free, allowed, ty, tx, radius)) == want
     with pytest.raises(ValueError, match="radius_cells"):
         view_cell(free, allowed, 3, 3, math.inf)
+
+
+def test_the_exact_strip_tests_the_cells_the_segment_crosses_not_the_line_between_cell_centres():
+    # a door 12 cells (0.60 m) wide in a wall along a row; the cells with 0.21 m of
+    # clearance (the way back's need) are its middle four, x 1.40-1.60 m. A stretch from
+    # x = 1.56 to 1.605 m crosses the wall's row in that band; its far end lies in the cell
+    # beyond (centre 1.625 m), so the line between the end cells' centres crosses the row in
+    # the cell beside the band (0.175 m). The way back was refused such a door on
+    # gen-building-900000 (fast fidelity, the reference agent shut in after 10 moves, 24.3 %).
+    from reflex_gym.geometry import GridFrame
+    from reflex_gym.mapping.clearance import clearance_from_cells
+    from reflex_gym.mapping.grid_search import exact_strip_is_clear, strip_is_clear
+    from reflex_gym.mapping.occupancy import FREE, OCCUPIED
+    from reflex_gym.robot import RETRACE_MARGIN_M, RobotParameters, SpaceNeeds
+
+    res = 0.05
+    cells = np.full((60, 60), FREE, dtype=np.uint8)
+    cells[30, :24] = OCCUPIED
+    cells[30, 36:] = OCCUPIED  # the door: columns 24-35, x from 1.20 to 1.80 m
+    frame = GridFrame(60, 60, res, 0.0, 0.0)
+    clr = clearance_from_cells(cells, res)
+    needs = SpaceNeeds.of(RobotParameters()).tight(RETRACE_MARGIN_M).along_heading()
+    a, b = (1.56, 1.28), (1.605, 1.74)
+    assert clr[30, 31] >= needs.drive_m > clr[30, 32]
+    cell_a, cell_b = frame.cell_of(*a), frame.cell_of(*b)
+    assert not strip_is_clear(clr, cell_a, cell_b, needs, res, front=False)
+    assert exact_strip_is_clear(clr, frame, a, b, needs, front=False)
+    # a segment that does pass beside the band is refused, and one through the wall
+    assert not exact_strip_is_clear(clr, frame, (1.63, 1.28), (1.63, 1.74), needs, front=False)
+    assert not exact_strip_is_clear(clr, frame, (0.5, 1.28), (0.5, 1.74), needs, front=False)
+    # its front beyond the end is the same rectangle as strip_is_clear's
+    assert exact_strip_is_clear(clr, frame, (1.5, 0.5), (1.5, 1.2), needs, front=True)
+    # (0.5 m: the body's half length and 1 cm beyond the end reach the wall's row at 1.50 m)
+    assert not exact_strip_is_clear(clr, frame, (0.5, 0.5), (0.5, 1.27), needs, front=True)
+    assert exact_strip_is_clear(clr, frame, (0.5, 0.5), (0.5, 1.27), needs, front=False)
+    ends = frame.cell_of(0.5, 0.5), frame.cell_of(0.5, 1.27)
+    assert not strip_is_clear(clr, *ends, needs, res, front=True)
+    assert strip_is_clear(clr, *ends, needs, res, front=False)
