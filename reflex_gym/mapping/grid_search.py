@@ -143,41 +143,44 @@ def exact_strip_clear(
     start_free_cells: float = 0.0,
 ) -> bool:
     """:func:`strip_clear` along the segment itself: ``(ax, ay) -> (bx, by)`` in cells (the
-    grid's column and row coordinates, cell ``(0, 0)`` spanning [0, 1) x [0, 1)), every cell
-    the segment crosses tested (a grid traversal, :func:`grid_traversal_start` of
-    :mod:`~reflex_gym.mapping.occupancy`'s kind), not the line between the centres of the
-    end cells, which lies up to half a cell to one side of it: through a door that the map
-    shows a cell narrower than it is that is the jamb's cell. ``s`` is the distance along
-    the segment from its start to the cell's centre's foot on it; the front, as there,
-    beyond the end along the segment's direction."""
+    grid's column and row coordinates, cell ``(0, 0)`` spanning [0, 1) x [0, 1)). Like
+    Bresenham's line one cell per column (or row, along the longer axis) from the start's
+    cell to the end's, but the cell the segment passes through at that column's centre, not
+    the one nearest the line between the centres of the end cells, which lies up to half a
+    cell to one side of the segment: through a door that the map shows a cell narrower than
+    it is, that is the jamb's cell. ``s`` is the distance along the segment from its start
+    to the cell centre's foot on it; the front, as there, beyond the end along the segment's
+    direction."""
     h, w = clearance.shape
     dx = bx - ax
     dy = by - ay
     length = math.hypot(dx, dy)
     ux = dx / length if length > 0.0 else 0.0
     uy = dy / length if length > 0.0 else 0.0
-    x = int(math.floor(ax))
-    y = int(math.floor(ay))
+    x0 = int(math.floor(ax))
+    y0 = int(math.floor(ay))
     x1 = int(math.floor(bx))
     y1 = int(math.floor(by))
-    if dx != 0.0:
-        t_dx = abs(1.0 / dx)
-        t_x = ((x + 1 - ax) if dx > 0 else (ax - x)) * t_dx
-    else:
-        t_dx = math.inf
-        t_x = math.inf
-    if dy != 0.0:
-        t_dy = abs(1.0 / dy)
-        t_y = ((y + 1 - ay) if dy > 0 else (ay - y)) * t_dy
-    else:
-        t_dy = math.inf
-        t_y = math.inf
-    sx = 1 if dx > 0 else -1
-    sy = 1 if dy > 0 else -1
-    while True:
+    along_x = abs(x1 - x0) >= abs(y1 - y0)
+    n = max(abs(x1 - x0), abs(y1 - y0))
+    for k in range(n + 1):
+        if along_x:
+            x = x0 + (k if x1 >= x0 else -k)
+            # the segment's row at this column's centre, kept within the end cells' rows
+            yf = ay + (x + 0.5 - ax) * (dy / dx) if dx != 0.0 else ay
+            y = int(math.floor(yf))
+            y = min(max(y, min(y0, y1)), max(y0, y1))
+        else:
+            y = y0 + (k if y1 >= y0 else -k)
+            xf = ax + (y + 0.5 - ay) * (dx / dy) if dy != 0.0 else ax
+            x = int(math.floor(xf))
+            x = min(max(x, min(x0, x1)), max(x0, x1))
+        if k == 0:
+            x, y = x0, y0
+        elif k == n:
+            x, y = x1, y1
         if not (0 <= x < w and 0 <= y < h):
             return False
-        # the cell centre's distance along the segment from its start, in cells
         r = max((x + 0.5 - ax) * ux + (y + 0.5 - ay) * uy, 0.0)
         s = r * res
         if math.hypot(x + 0.5 - ax, y + 0.5 - ay) <= start_free_cells:
@@ -185,14 +188,6 @@ def exact_strip_clear(
                 return False
         elif clearance[y, x] < need0 + k1 * s + k2 * s * s:
             return False
-        if x == x1 and y == y1:
-            break
-        if y == y1 or (x != x1 and t_x < t_y):
-            x += sx
-            t_x += t_dx
-        else:
-            y += sy
-            t_y += t_dy
     if front_cells <= 0.0 or length <= 0.0:
         return True
     pad = front_cells + front_half_cells

@@ -655,9 +655,9 @@ class Mover:
         clr = self.sensing.clearance()
         cb = grid.cell_of(*b)
         roomy = grid.frame.contains(*cb) and clr[cb] >= self._normal_needs.turn_m
-        # the cells the line itself crosses, not the line between the centres of its end
-        # cells (up to half a cell aside: through a door the map shows a cell narrower than
-        # it is, that was the jamb's cell, and the way back through it was refused)
+        # the cells the segment itself passes through, not those of the line between the
+        # centres of its end cells (up to half a cell aside: through a door the map shows a
+        # cell narrower than it is, that was the jamb's cell, and the way back was refused)
         return exact_strip_is_clear(
             clr,
             grid.frame,

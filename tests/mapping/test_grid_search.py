@@ -147,7 +147,7 @@ def test_view_cell_is_the_nearest_allowed_cell_in_sight_the_first_in_row_major_a
         view_cell(free, allowed, 3, 3, math.inf)
 
 
-def test_the_exact_strip_tests_the_cells_the_segment_crosses_not_the_line_between_cell_centres():
+def test_the_exact_strip_tests_the_cells_the_segment_passes_not_the_line_between_cell_centres():
     # a door 12 cells (0.60 m) wide in a wall along a row; the cells with 0.21 m of
     # clearance (the way back's need) are its middle four, x 1.40-1.60 m. A stretch from
     # x = 1.56 to 1.605 m crosses the wall's row in that band; its far end lies in the cell
