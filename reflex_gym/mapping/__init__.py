@@ -12,7 +12,7 @@
 Nothing here knows the world's ground truth (:mod:`reflex_gym.world.coverage` compares).
 """
 
-from reflex_gym.mapping.clearance import clearance_map, fill_specks
+from reflex_gym.mapping.clearance import clearance_map, fill_specks, speck_cells
 from reflex_gym.mapping.frontiers import (
     FrontierCluster,
     frontier_clusters,
@@ -50,4 +50,5 @@ __all__ = [
     "reachable_frontier_exists",
     "save_map_server",
     "save_png",
+    "speck_cells",
 ]
