@@ -264,7 +264,7 @@ class ClearanceCache:
         # the passable mask of a cell depends on the cells next to it (the specks); 2 kept
         r0, r1, c0, c1 = box[0] - 2, box[1] + 2, box[2] - 2, box[3] + 2
         # cells whose capped clearance may change, and the map that decides them (+2 more
-        # for the closing at the window's edge)
+        # for the specks at the window's edge)
         out_r = slice(max(r0 - cap_cells, 0), min(r1 + cap_cells + 1, h))
         out_c = slice(max(c0 - cap_cells, 0), min(c1 + cap_cells + 1, w))
         pad = 2 * cap_cells + 2

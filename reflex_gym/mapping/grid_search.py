@@ -95,11 +95,7 @@ def strip_clear(
         if not (0 <= x < w and 0 <= y < h):
             return False
         r = math.hypot(x - x0, y - y0)
-        s = r * res
-        if r <= start_free_cells:
-            if not clearance[y, x] > 0.0:
-                return False
-        elif clearance[y, x] < need0 + k1 * s + k2 * s * s:
+        if not _cell_keeps(clearance, x, y, r, r * res, need0, k1, k2, start_free_cells):
             return False
         if x == x1 and y == y1:
             break
@@ -114,12 +110,31 @@ def strip_clear(
     if front_cells <= 0.0 or length <= 0.0:
         return True
     ux, uy = (x1 - x0) / length, (y1 - y0) / length
+    return _front_clear(clearance, float(x1), float(y1), ux, uy, front_cells, front_half_cells)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _cell_keeps(clearance, x, y, dist_cells, s, need0, k1, k2, start_free_cells) -> bool:
+    """:func:`strip_clear`'s test of cell ``(x, y)`` at ``dist_cells`` from the start and
+    ``s`` metres along the way: passable within ``start_free_cells`` of the start, else the
+    clearance ``need0 + k1 * s + k2 * s**2``."""
+    if dist_cells <= start_free_cells:
+        return clearance[y, x] > 0.0
+    return not clearance[y, x] < need0 + k1 * s + k2 * s * s
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _front_clear(clearance, ex, ey, ux, uy, front_cells, front_half_cells) -> bool:
+    """Is every cell passable whose centre lies in the rectangle from ``(ex, ey)`` to
+    ``front_cells`` beyond it along ``(ux, uy)``, ``front_half_cells`` either side (the
+    body's front)? Coordinates in cells, cell ``(cx, cy)``'s centre at ``(cx, cy)``."""
+    h, w = clearance.shape
     pad = front_cells + front_half_cells
-    for cy in range(max(int(math.floor(y1 - pad)), 0), min(int(math.ceil(y1 + pad)), h - 1) + 1):
+    for cy in range(max(int(math.floor(ey - pad)), 0), min(int(math.ceil(ey + pad)), h - 1) + 1):
         for cx in range(
-            max(int(math.floor(x1 - pad)), 0), min(int(math.ceil(x1 + pad)), w - 1) + 1
+            max(int(math.floor(ex - pad)), 0), min(int(math.ceil(ex + pad)), w - 1) + 1
         ):
-            px, py = cx - x1, cy - y1
+            px, py = cx - ex, cy - ey
             along = px * ux + py * uy
             if 0.0 < along <= front_cells and abs(py * ux - px * uy) <= front_half_cells:
                 if not clearance[cy, cx] > 0.0:
@@ -181,26 +196,14 @@ def exact_strip_clear(
             x, y = x1, y1
         if not (0 <= x < w and 0 <= y < h):
             return False
-        r = max((x + 0.5 - ax) * ux + (y + 0.5 - ay) * uy, 0.0)
-        s = r * res
-        if math.hypot(x + 0.5 - ax, y + 0.5 - ay) <= start_free_cells:
-            if not clearance[y, x] > 0.0:
-                return False
-        elif clearance[y, x] < need0 + k1 * s + k2 * s * s:
+        along = max((x + 0.5 - ax) * ux + (y + 0.5 - ay) * uy, 0.0)
+        dist = math.hypot(x + 0.5 - ax, y + 0.5 - ay)
+        if not _cell_keeps(clearance, x, y, dist, along * res, need0, k1, k2, start_free_cells):
             return False
     if front_cells <= 0.0 or length <= 0.0:
         return True
-    pad = front_cells + front_half_cells
-    for cy in range(max(int(math.floor(by - pad)), 0), min(int(math.ceil(by + pad)), h - 1) + 1):
-        for cx in range(
-            max(int(math.floor(bx - pad)), 0), min(int(math.ceil(bx + pad)), w - 1) + 1
-        ):
-            px, py = cx + 0.5 - bx, cy + 0.5 - by
-            along = px * ux + py * uy
-            if 0.0 < along <= front_cells and abs(py * ux - px * uy) <= front_half_cells:
-                if not clearance[cy, cx] > 0.0:
-                    return False
-    return True
+    # in the helper's coordinates (a cell's centre at its index) the end lies half a cell lower
+    return _front_clear(clearance, bx - 0.5, by - 0.5, ux, uy, front_cells, front_half_cells)
 
 
 def exact_strip_is_clear(
